@@ -1,0 +1,46 @@
+# piston_vib: the two commands for a fresh machine are `make demo` and `make test`.
+# Both start with `make setup`, which builds .venv (Python 3.11) from pinned requirements.
+
+PYTHON_BOOTSTRAP ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+# Discovery never leaves this machine; each run gets its own domain unless the caller sets one.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 1 )))
+export ROS_DOMAIN_ID
+export MPLBACKEND := Agg
+
+.PHONY: setup demo test lint typecheck unit bench clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements/venv.txt requirements/constraints.txt setup.py setup.cfg package.xml
+	test -x $(PY) || $(PYTHON_BOOTSTRAP) -m venv $(VENV)
+	$(PY) -m pip install --quiet -r requirements/venv.txt -c requirements/constraints.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	@# setup.cfg puts executables in lib/piston_vib_ros (where `ros2 run` looks); link them
+	@# into .venv/bin too, so they are console scripts of the virtualenv as well.
+	for f in $(VENV)/lib/piston_vib_ros/*; do ln -sf "../lib/piston_vib_ros/$$(basename $$f)" $(VENV)/bin/; done
+	touch $(STAMP)
+
+demo: setup
+	$(PY) -m piston_vib_ros demo --out demo_out
+
+lint: setup
+	$(VENV)/bin/ruff check piston_vib_core piston_vib_ros test bench setup.py launch
+	$(VENV)/bin/ruff format --check piston_vib_core piston_vib_ros test bench setup.py launch
+
+typecheck: setup
+	$(VENV)/bin/mypy piston_vib_core
+
+unit: setup
+	$(PY) -m pytest -q test
+
+test: lint typecheck unit
+
+bench: setup
+	$(PY) bench/run_all.py
+
+clean:
+	rm -rf $(VENV) demo_out build install log *.egg-info

@@ -1,0 +1,283 @@
+"""Engine and oil parameters: one validated dataclass, YAML presets, one-by-one overrides.
+
+Every field carries its SI unit in its name. `PARAM_SPECS` holds, per field, the unit, a
+description and the allowed range; it is the single source for validation here and for the
+ROS parameter descriptors in `piston_vib_ros`.
+
+Presets are YAML files in `piston_vib_core/presets/` (the repository's `config/` points there).
+A preset may be a plain mapping of canonical names, or a ROS 2 params file
+(`/**: ros__parameters: {...}` or `<node>: ros__parameters: {...}`), so the same file serves
+`load_preset()` and `--ros-args --params-file`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .viscosity import OIL_GRADES, TEMPERATURE_MAX_C, TEMPERATURE_MIN_C, normalize_grade, oil_viscosity_pa_s
+
+PRESET_DIR = Path(__file__).resolve().parent / "presets"
+DEFAULT_PRESET = "seed_127cc"
+
+
+class ParameterError(ValueError):
+    """An invalid parameter: names the key, the value and what is allowed."""
+
+    def __init__(self, key: str, value: object, allowed: str):
+        self.key = key
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"invalid parameter {key}={value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Unit, meaning and allowed range of one parameter."""
+
+    unit: str
+    description: str
+    kind: type = float
+    low: float | None = None
+    high: float | None = None
+    low_inclusive: bool = True
+    high_inclusive: bool = True
+    choices: tuple[str, ...] = ()
+    optional: bool = False
+
+    def allowed(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.kind is int:
+            text = "an integer"
+        elif self.kind is bool:
+            return "true or false"
+        else:
+            text = "a finite number"
+        lo = "" if self.low is None else ("[" if self.low_inclusive else "(") + f"{self.low:g}"
+        hi = "" if self.high is None else f"{self.high:g}" + ("]" if self.high_inclusive else ")")
+        if lo or hi:
+            text += f" in {lo or '(-inf'}, {hi or 'inf)'}"
+        if self.unit:
+            text += f" [{self.unit}]"
+        if self.optional:
+            text += ", or null for the derived value"
+        return text
+
+    def check(self, key: str, value: Any) -> Any:
+        """Return `value` coerced to the field's type, or raise ParameterError."""
+        if value is None and self.optional:
+            return None
+        if self.choices:
+            if not isinstance(value, str):
+                raise ParameterError(key, value, self.allowed())
+            if key == "oil_grade":
+                try:
+                    return normalize_grade(value)
+                except KeyError:
+                    raise ParameterError(key, value, self.allowed()) from None
+            if value not in self.choices:
+                raise ParameterError(key, value, self.allowed())
+            return value
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ParameterError(key, value, self.allowed())
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(key, value, self.allowed())
+        if self.kind is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ParameterError(key, value, self.allowed())
+            value = int(value)
+        else:
+            value = float(value)
+            if not math.isfinite(value):
+                raise ParameterError(key, value, self.allowed())
+        if self.low is not None and (value < self.low or (value == self.low and not self.low_inclusive)):
+            raise ParameterError(key, value, self.allowed())
+        if self.high is not None and (value > self.high or (value == self.high and not self.high_inclusive)):
+            raise ParameterError(key, value, self.allowed())
+        return value
+
+
+def _pos(unit: str, description: str, **kw: Any) -> ParamSpec:
+    return ParamSpec(unit, description, low=0.0, low_inclusive=False, **kw)
+
+
+def _nonneg(unit: str, description: str, **kw: Any) -> ParamSpec:
+    return ParamSpec(unit, description, low=0.0, **kw)
+
+
+PARAM_SPECS: dict[str, ParamSpec] = {
+    "crank_radius_m": _pos("m", "crank radius rc (half the stroke)", high=1.0),
+    "rod_length_m": _pos("m", "connecting-rod length L, pin to pin; must exceed the crank radius", high=5.0),
+    "piston_radius_m": _pos("m", "piston radius r (half the bore)", high=1.0),
+    "skirt_length_m": _pos("m", "skirt length l (axial length of the oil film)", high=1.0),
+    "clearance_m": _pos("m", "skirt-liner clearance d (radial); seed source: 0.5 mm", high=0.01),
+    "mass_lateral_kg": _pos("kg", "M: piston + pin + rings, the mass of the lateral (x) motion", high=100.0),
+    "mass_reciprocating_kg": _pos("kg", "mp: piston + pin, the mass of the reciprocating (y) motion", high=100.0),
+    "rod_mass_kg": _nonneg("kg", "connecting-rod mass mr", high=100.0),
+    "crank_inertia_kg_m2": _nonneg("kg m^2", "crankshaft inertia Ic (not used by the seed's eq 32)", high=100.0),
+    "rod_mass_ratio": ParamSpec(
+        "", "j: share of rod mass lumped at the small end (source Table 3: 0.4)", low=0.0, high=1.0
+    ),
+    "oil_grade": ParamSpec("", "oil grade for the viscosity fit", kind=str, choices=tuple(sorted(OIL_GRADES))),
+    "oil_temperature_c": ParamSpec(
+        "deg C", "oil temperature for the viscosity fit", low=TEMPERATURE_MIN_C, high=TEMPERATURE_MAX_C
+    ),
+    "viscosity_pa_s": _pos("Pa s", "dynamic viscosity override (null: from oil grade and temperature)", high=10.0, optional=True),
+    "step_force_n": ParamSpec("N", "F0: amplitude of the step excitation", low=-1e7, high=1e7),
+    "step_period_s": _pos("s", "tau: period of the step excitation (one crank revolution)", high=1e3),
+    "stiffness_ref_displacement_m": _pos("m", "y in eq 4, k = R F / y^2 (source: the stroke 2 rc)", high=1.0),
+    "stiffness_angle_rad": ParamSpec(
+        "rad", "alpha in eq 5-6 (kx = k sin alpha, ky = k cos alpha); default asin(rc/L)", low=0.0, high=math.pi / 2
+    ),
+    "stiffness_x_n_per_m": _nonneg("N/m", "kx override (null: eq 4-6)", high=1e12, optional=True),
+    "stiffness_y_n_per_m": _nonneg("N/m", "ky override (null: eq 4-6)", high=1e12, optional=True),
+    "harmonics": ParamSpec("", "n: Fourier harmonics of eq 35", kind=int, low=1, high=100000),
+}
+
+
+@dataclass(frozen=True)
+class PistonParams:
+    """Engine, piston and oil parameters (SI units in the names).
+
+    Defaults are the source's Table 3 plus the assumptions PHYSICS.md section 2 documents
+    (piston radius 28.45 mm from 127 cc and a 50 mm stroke, skirt 30 mm, SAE 30 at 40 C).
+    Construction validates every field; use `replace()` to change some.
+    """
+
+    crank_radius_m: float = 0.025
+    rod_length_m: float = 0.15
+    piston_radius_m: float = 0.02845
+    skirt_length_m: float = 0.030
+    clearance_m: float = 0.5e-3
+    mass_lateral_kg: float = 0.33
+    mass_reciprocating_kg: float = 0.2
+    rod_mass_kg: float = 0.35
+    crank_inertia_kg_m2: float = 1.3e-3
+    rod_mass_ratio: float = 0.4
+    oil_grade: str = "SAE30"
+    oil_temperature_c: float = 40.0
+    viscosity_pa_s: float | None = None
+    step_force_n: float = 5.0
+    step_period_s: float = 0.1
+    stiffness_ref_displacement_m: float = 0.05
+    stiffness_angle_rad: float = field(default=math.asin(0.025 / 0.15))
+    stiffness_x_n_per_m: float | None = None
+    stiffness_y_n_per_m: float | None = None
+    harmonics: int = 10
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, PARAM_SPECS[f.name].check(f.name, getattr(self, f.name)))
+        if self.rod_length_m <= self.crank_radius_m:
+            raise ParameterError(
+                "rod_length_m", self.rod_length_m, f"must exceed crank_radius_m = {self.crank_radius_m:g} m"
+            )
+        if self.clearance_m >= self.piston_radius_m:
+            raise ParameterError(
+                "clearance_m", self.clearance_m, f"must be below piston_radius_m = {self.piston_radius_m:g} m"
+            )
+
+    @property
+    def viscosity(self) -> float:
+        """Dynamic viscosity in use [Pa s]: the override, else the grade at the oil temperature."""
+        if self.viscosity_pa_s is not None:
+            return self.viscosity_pa_s
+        return oil_viscosity_pa_s(self.oil_grade, self.oil_temperature_c)
+
+    @property
+    def piston_area_m2(self) -> float:
+        return math.pi * self.piston_radius_m**2
+
+    def replace(self, **changes: Any) -> PistonParams:
+        """A validated copy with `changes` applied (unknown keys raise ParameterError)."""
+        return from_mapping(changes, base=self)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PistonParams))
+assert set(PARAM_NAMES) == set(PARAM_SPECS), "PARAM_SPECS and PistonParams disagree"
+
+
+def from_mapping(values: Mapping[str, Any], base: PistonParams | None = None) -> PistonParams:
+    """PistonParams from `base` (default: the dataclass defaults) with `values` applied."""
+    unknown = sorted(set(values) - set(PARAM_NAMES))
+    if unknown:
+        raise ParameterError(unknown[0], values[unknown[0]], "unknown parameter; known: " + ", ".join(PARAM_NAMES))
+    merged = (base or PistonParams()).to_dict()
+    merged.update(values)
+    return PistonParams(**merged)
+
+
+def _unwrap_ros_params(data: Mapping[str, Any]) -> Mapping[str, Any]:
+    """Accept `{node: {ros__parameters: {...}}}` as well as a plain mapping."""
+    for value in data.values():
+        if isinstance(value, Mapping) and "ros__parameters" in value:
+            params = value["ros__parameters"]
+            if not isinstance(params, Mapping):
+                raise ParameterError("ros__parameters", params, "must be a mapping")
+            return {k: v for k, v in params.items() if k in PARAM_NAMES}
+    return data
+
+
+def read_param_file(path: str | Path) -> dict[str, Any]:
+    """The parameter mapping in a YAML file (plain or ROS params-file form), unvalidated."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ParameterError("params_file", str(path), f"cannot be read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError("params_file", str(path), f"is not valid YAML ({exc})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, Mapping):
+        raise ParameterError("params_file", str(path), "must hold a mapping of parameter names")
+    return dict(_unwrap_ros_params(data))
+
+
+def preset_path(name: str) -> Path:
+    """Path of the preset called `name` (without .yaml)."""
+    path = PRESET_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise ParameterError("preset", name, "unknown preset; known: " + ", ".join(list_presets()))
+    return path
+
+
+def list_presets() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
+
+
+def load_params(path: str | Path, **overrides: Any) -> PistonParams:
+    """PistonParams from a YAML file, with keyword overrides applied on top."""
+    values = read_param_file(path)
+    values.update(overrides)
+    return from_mapping(values)
+
+
+def load_preset(name: str = DEFAULT_PRESET, **overrides: Any) -> PistonParams:
+    """PistonParams of a named preset, e.g. `load_preset("seed_127cc", oil_temperature_c=80)`."""
+    return load_params(preset_path(name), **overrides)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """'key=value' (value parsed as YAML scalar) -> (key, value)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ParameterError("--set", text, "expected key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        value = raw
+    return key, value

@@ -1,0 +1,44 @@
+"""Exact periodic steady state of a linear DOF under a sampled periodic force (PHYSICS.md s. 6).
+
+The force is the periodic interpolant of its samples over one period (held or linear, as in
+`linear_sdof`). From rest, one period gives z_f(tau); the periodic initial state solves
+z0 = Phi(tau) z0 + z_f(tau), i.e. z0 = (I - Phi(tau))^-1 z_f(tau). No truncation, no
+transient: the result repeats exactly from one period to the next.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .linear_sdof import SecondOrderSystem, StreamingSolver, transition_matrix
+
+FloatArray = NDArray[np.float64]
+
+
+def periodic_steady_state(
+    system: SecondOrderSystem, t_s: ArrayLike, force_n: ArrayLike, period_s: float, hold: str = "zoh"
+) -> tuple[FloatArray, FloatArray]:
+    """(x [m], v [m/s]) at `t_s` in steady state.
+
+    `t_s` is non-decreasing and spans less than one period from t_s[0]; a repeated time is a
+    zero-length step, which is how a jump in the force is given (left value, then right value).
+    """
+    t = np.asarray(t_s, dtype=float).reshape(-1)
+    f = np.asarray(force_n, dtype=float).reshape(-1)
+    if t.shape != f.shape or t.size == 0:
+        raise ValueError("t_s and force_n must be non-empty and of equal length")
+    if np.any(np.diff(t) < 0) or t[-1] - t[0] >= period_s:
+        raise ValueError("t_s must not decrease and must span less than one period")
+    # Close the period: the last interval runs to t0 + tau, towards f[0] for a linear hold.
+    t_closed = np.append(t, t[0] + period_s)
+    f_closed = np.append(f, f[0] if hold == "foh" else f[-1])
+    x_rest, v_rest = StreamingSolver(system, hold).process(t_closed, f_closed)
+    phi, _, _ = transition_matrix(system, period_s)
+    try:
+        z0 = np.linalg.solve(np.eye(2) - phi, np.array([x_rest[-1], v_rest[-1]]))
+    except np.linalg.LinAlgError:
+        raise ValueError("no periodic steady state: the system is undamped at this period") from None
+    # Free response from z0 added to the forced response from rest (linearity).
+    x_free, v_free = StreamingSolver(system, hold, z0[0], z0[1]).process(t, np.zeros_like(t))
+    return x_rest[:-1] + x_free, v_rest[:-1] + v_free

@@ -1,0 +1,137 @@
+"""The source's linear 2-DOF piston model (`seed`), eqs (1)-(32), typos fixed (PHYSICS.md s. 2).
+
+- Rod angle, eq 23: L sin(phi) = rc sin(theta). (Eq 24 prints the ratio upside down.)
+- Stiffness, eq 4-6: k = R F / y^2 with R = rc, F = F0, y = a reference displacement;
+  ky = k cos(alpha), kx = k sin(alpha). Not a physical restoring force: the source's choice.
+- Damping, eq 21: Cx = 3 (pi r - d) pi^2 r^2 l mu / d^3; eq 22: Cy = pi r l mu / d.
+- Forces from crank torque, eq 25-31: R = (T / rc) sin(theta), Fx = R sin(phi),
+  Fy = -Fg + R cos(phi), Fg = p * pi r^2 (0 without cylinder pressure). As published; they are
+  wrong away from theta = 90 deg (the `squeeze` model has the exact ones).
+- Step excitation (s. 6, 10): R = F0 for the first half of each period tau, 0 for the second;
+  theta = 2 pi t / tau.
+- Eq 32: M x'' + Cx x' + kx x = Fx and mp y'' + Cy y' + ky y = Fy, uncoupled.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .linear_sdof import SecondOrderSystem
+from .params import PistonParams
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SeedCoefficients:
+    """Derived coefficients of eq 32 for one parameter set."""
+
+    viscosity_pa_s: float
+    stiffness_n_per_m: float
+    kx_n_per_m: float
+    ky_n_per_m: float
+    cx_n_s_per_m: float
+    cy_n_s_per_m: float
+    mass_x_kg: float
+    mass_y_kg: float
+
+    @property
+    def system_x(self) -> SecondOrderSystem:
+        return SecondOrderSystem(self.mass_x_kg, self.cx_n_s_per_m, self.kx_n_per_m)
+
+    @property
+    def system_y(self) -> SecondOrderSystem:
+        return SecondOrderSystem(self.mass_y_kg, self.cy_n_s_per_m, self.ky_n_per_m)
+
+    def summary(self) -> dict[str, float]:
+        sx, sy = self.system_x, self.system_y
+        return {
+            "viscosity_pa_s": self.viscosity_pa_s,
+            "stiffness_n_per_m": self.stiffness_n_per_m,
+            "kx_n_per_m": self.kx_n_per_m,
+            "ky_n_per_m": self.ky_n_per_m,
+            "cx_n_s_per_m": self.cx_n_s_per_m,
+            "cy_n_s_per_m": self.cy_n_s_per_m,
+            "natural_frequency_x_rad_s": sx.natural_frequency_rad_s,
+            "natural_frequency_y_rad_s": sy.natural_frequency_rad_s,
+            "damping_ratio_x": sx.damping_ratio,
+            "damping_ratio_y": sy.damping_ratio,
+        }
+
+
+def damping_lateral_n_s_per_m(radius_m: float, skirt_length_m: float, clearance_m: float, viscosity_pa_s: float) -> float:
+    """Eq 21: Cx = 3 (pi r - d) pi^2 r^2 l mu / d^3 [N s/m]."""
+    r, d = radius_m, clearance_m
+    return 3.0 * (math.pi * r - d) * math.pi**2 * r**2 * skirt_length_m * viscosity_pa_s / d**3
+
+
+def damping_axial_n_s_per_m(radius_m: float, skirt_length_m: float, clearance_m: float, viscosity_pa_s: float) -> float:
+    """Eq 22 with eq 18's area A = pi r l: Cy = A mu / d [N s/m] (Couette shear)."""
+    return math.pi * radius_m * skirt_length_m * viscosity_pa_s / clearance_m
+
+
+def seed_coefficients(params: PistonParams) -> SeedCoefficients:
+    """Stiffness (eq 4-6, or the overrides), damping (eq 21-22) and masses of eq 32."""
+    mu = params.viscosity
+    k = params.crank_radius_m * params.step_force_n / params.stiffness_ref_displacement_m**2
+    k = abs(k)  # a negative step amplitude does not make a negative spring
+    kx = params.stiffness_x_n_per_m
+    ky = params.stiffness_y_n_per_m
+    return SeedCoefficients(
+        viscosity_pa_s=mu,
+        stiffness_n_per_m=k,
+        kx_n_per_m=k * math.sin(params.stiffness_angle_rad) if kx is None else kx,
+        ky_n_per_m=k * math.cos(params.stiffness_angle_rad) if ky is None else ky,
+        cx_n_s_per_m=damping_lateral_n_s_per_m(params.piston_radius_m, params.skirt_length_m, params.clearance_m, mu),
+        cy_n_s_per_m=damping_axial_n_s_per_m(params.piston_radius_m, params.skirt_length_m, params.clearance_m, mu),
+        mass_x_kg=params.mass_lateral_kg,
+        mass_y_kg=params.mass_reciprocating_kg,
+    )
+
+
+def rod_angle_rad(theta_rad: ArrayLike, crank_radius_m: float, rod_length_m: float) -> FloatArray:
+    """Eq 23: phi = asin((rc / L) sin theta) [rad]."""
+    return np.arcsin((crank_radius_m / rod_length_m) * np.sin(np.asarray(theta_rad, dtype=float)))
+
+
+def seed_forces(
+    theta_rad: ArrayLike,
+    torque_n_m: ArrayLike,
+    params: PistonParams,
+    pressure_pa: ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Eq 25-31: (Fx, Fy) [N] on the piston from crank angle [rad], torque [N m], pressure [Pa]."""
+    theta = np.asarray(theta_rad, dtype=float)
+    phi = rod_angle_rad(theta, params.crank_radius_m, params.rod_length_m)
+    reaction = np.asarray(torque_n_m, dtype=float) / params.crank_radius_m * np.sin(theta)
+    fx = reaction * np.sin(phi)
+    fy = reaction * np.cos(phi)
+    if pressure_pa is not None:
+        fy = fy - np.asarray(pressure_pa, dtype=float) * params.piston_area_m2
+    return fx, fy
+
+
+def step_reaction_n(t_s: ArrayLike, params: PistonParams) -> FloatArray:
+    """The source's step: F0 in the first half of each period, 0 in the second [N]."""
+    phase = np.mod(np.asarray(t_s, dtype=float), params.step_period_s) / params.step_period_s
+    return np.where(phase < 0.5, params.step_force_n, 0.0)
+
+
+def step_excitation(t_s: ArrayLike, params: PistonParams) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(theta [rad], Fx [N], Fy [N]) of the step excitation at times `t_s`."""
+    t = np.asarray(t_s, dtype=float)
+    theta = 2.0 * math.pi * t / params.step_period_s
+    phi = rod_angle_rad(theta, params.crank_radius_m, params.rod_length_m)
+    reaction = step_reaction_n(t, params)
+    return theta, reaction * np.sin(phi), reaction * np.cos(phi)
+
+
+def equivalent_torque_n_m(theta_rad: ArrayLike, reaction_n: ArrayLike, crank_radius_m: float) -> FloatArray:
+    """Inverse of eq 25: the torque T giving reaction R at theta (NaN where sin theta = 0)."""
+    s = np.sin(np.asarray(theta_rad, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(reaction_n, dtype=float) * crank_radius_m / s
