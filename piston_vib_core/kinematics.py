@@ -35,7 +35,9 @@ def pin_position_m(theta_rad: ArrayLike, crank_radius_m: float, rod_length_m: fl
     return crank_radius_m * np.cos(th) + np.sqrt(rod_length_m**2 - (crank_radius_m * np.sin(th)) ** 2)
 
 
-def pin_velocity_m_per_s(theta_rad: ArrayLike, omega_rad_s: ArrayLike, crank_radius_m: float, rod_length_m: float) -> FloatArray:
+def pin_velocity_m_per_s(
+    theta_rad: ArrayLike, omega_rad_s: ArrayLike, crank_radius_m: float, rod_length_m: float
+) -> FloatArray:
     """v = -rc w sin(theta) [1 + lambda cos(theta) / sqrt(1 - lambda^2 sin^2 theta)] [m/s]."""
     th, w = _arr(theta_rad), _arr(omega_rad_s)
     lam = crank_radius_m / rod_length_m

@@ -193,7 +193,7 @@ def _modal(system: SecondOrderSystem, h: FloatArray) -> Transition:
     l1, l2 = system.eigenvalues()
     inv_m = 1.0 / system.mass_kg
     if l1.imag == 0.0:  # overdamped: real arithmetic is enough and twice as fast
-        l1, l2 = l1.real, l2.real  # type: ignore[assignment]
+        l1, l2 = l1.real, l2.real
         hc = h
     else:
         hc = h.astype(np.complex128)
@@ -252,9 +252,7 @@ class Discretizer:
         return out
 
 
-def _propagate(
-    tr: Transition, rx: FloatArray, rv: FloatArray, x0: float, v0: float
-) -> tuple[FloatArray, FloatArray]:
+def _propagate(tr: Transition, rx: FloatArray, rv: FloatArray, x0: float, v0: float) -> tuple[FloatArray, FloatArray]:
     """z_i = Phi_i z_{i-1} + r_i for i = 1..n, z_0 = (x0, v0); returns x_1..n, v_1..n."""
     n = rx.size
     if n == 1:

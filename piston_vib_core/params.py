@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,17 @@ import yaml
 from .viscosity import OIL_GRADES, TEMPERATURE_MAX_C, TEMPERATURE_MIN_C, normalize_grade, oil_viscosity_pa_s
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads YAML 1.2 floats such as 2e-5 (PyYAML's 1.1 rules make it a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
+    list("-+0123456789."),
+)
 DEFAULT_PRESET = "seed_127cc"
 
 
@@ -131,7 +143,9 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     "oil_temperature_c": ParamSpec(
         "deg C", "oil temperature for the viscosity fit", low=TEMPERATURE_MIN_C, high=TEMPERATURE_MAX_C
     ),
-    "viscosity_pa_s": _pos("Pa s", "dynamic viscosity override (null: from oil grade and temperature)", high=10.0, optional=True),
+    "viscosity_pa_s": _pos(
+        "Pa s", "dynamic viscosity override (null: from oil grade and temperature)", high=10.0, optional=True
+    ),
     "step_force_n": ParamSpec("N", "F0: amplitude of the step excitation", low=-1e7, high=1e7),
     "step_period_s": _pos("s", "tau: period of the step excitation (one crank revolution)", high=1e3),
     "stiffness_ref_displacement_m": _pos("m", "y in eq 4, k = R F / y^2 (source: the stroke 2 rc)", high=1.0),
@@ -234,7 +248,7 @@ def read_param_file(path: str | Path) -> dict[str, Any]:
     """The parameter mapping in a YAML file (plain or ROS params-file form), unvalidated."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_Loader)
     except OSError as exc:
         raise ParameterError("params_file", str(path), f"cannot be read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
@@ -277,7 +291,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not key:
         raise ParameterError("--set", text, "expected key=value")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = yaml.load(raw, Loader=_Loader) if raw.strip() else None
     except yaml.YAMLError:
         value = raw
     return key, value

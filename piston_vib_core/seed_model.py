@@ -63,7 +63,9 @@ class SeedCoefficients:
         }
 
 
-def damping_lateral_n_s_per_m(radius_m: float, skirt_length_m: float, clearance_m: float, viscosity_pa_s: float) -> float:
+def damping_lateral_n_s_per_m(
+    radius_m: float, skirt_length_m: float, clearance_m: float, viscosity_pa_s: float
+) -> float:
     """Eq 21: Cx = 3 (pi r - d) pi^2 r^2 l mu / d^3 [N s/m]."""
     r, d = radius_m, clearance_m
     return 3.0 * (math.pi * r - d) * math.pi**2 * r**2 * skirt_length_m * viscosity_pa_s / d**3

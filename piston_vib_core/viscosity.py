@@ -63,7 +63,6 @@ def oil_viscosity_pa_s(grade: str, temperature_c: float) -> float:
     t = float(temperature_c)
     if not (TEMPERATURE_MIN_C <= t <= TEMPERATURE_MAX_C) or math.isnan(t):
         raise ValueError(
-            f"oil temperature {t} C is outside the viscosity fit's range "
-            f"[{TEMPERATURE_MIN_C}, {TEMPERATURE_MAX_C}] C"
+            f"oil temperature {t} C is outside the viscosity fit's range [{TEMPERATURE_MIN_C}, {TEMPERATURE_MAX_C}] C"
         )
     return float(OIL_GRADES[normalize_grade(grade)].viscosity_pa_s(t))

@@ -1,0 +1,176 @@
+"""Single-zone cylinder pressure of a four-stroke engine (PHYSICS.md section 5).
+
+Cycle angle psi [rad] is measured from the firing TDC; one cycle is 720 deg (4 pi) and any psi is
+reduced to [-360, 360) deg:
+
+- [-360, -180) deg, intake stroke: p = intake_pressure_pa (manifold pressure at full load);
+- [-180, exhaust_open_deg), closed cylinder from BDC: polytropic compression and expansion with
+  exponent n plus a Wiebe heat release. The single-zone energy balance with a polytropic
+  exponent, dp/dpsi = -n (p / V) dV/dpsi + (n - 1) / V dQ/dpsi, integrates exactly to
+      p V^n = p_bdc V_bdc^n + (n - 1) Q int V^(n-1) dx_b,
+  so only the integral is tabulated (fine grid, trapezoid rule) and V(psi) is exact;
+- [exhaust_open_deg, exhaust_open_deg + blowdown_deg): blowdown, a cosine blend from the closed
+  cylinder pressure to exhaust_pressure_pa;
+- the rest of the exhaust stroke: p = exhaust_pressure_pa.
+
+Wiebe burn fraction, Heywood's convention: x_b = 1 - exp(-a u^(m + 1)), u = (psi - psi_s) / dpsi,
+with form factor m = 2, so the exponent is m + 1 = 3, and a = 5 (x_b = 99.3 % at u = 1).
+
+Volume from the exact slider-crank: V = V_c + A (rc + L - y_pin), V_c = V_d / (CR - 1).
+`heat_release_j` is the net (apparent) heat release, i.e. fuel energy times combustion
+efficiency minus wall heat loss; 0 gives the motored cycle. Defaults: a 124 cc air-cooled
+single, 56.5 x 49.5 mm, CR 9, at full load: peak about 50 bar about 10 deg after TDC, motored
+TDC pressure 9^1.3 bar = 17.4 bar.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .kinematics import pin_position_m
+
+FloatArray = NDArray[np.float64]
+CYCLE_RAD = 4.0 * math.pi
+_TABLE_STEP_DEG = 0.05
+
+
+@dataclass(frozen=True)
+class CylinderPressureParams:
+    """Geometry, gas exchange and combustion of the single-zone model (SI units; angles in deg
+    after the firing TDC, negative before it)."""
+
+    bore_m: float = 0.0565
+    stroke_m: float = 0.0495
+    rod_length_m: float = 0.1  # assumption: L / rc about 4, typical of small singles
+    compression_ratio: float = 9.0
+    polytropic_exponent: float = 1.3
+    intake_pressure_pa: float = 1.0e5  # at BDC before compression; throttled part load is lower
+    exhaust_pressure_pa: float = 1.05e5
+    heat_release_j: float = 215.0  # net; about 60 % of the fuel energy of a full-load charge
+    burn_start_deg: float = -12.0
+    burn_duration_deg: float = 50.0
+    wiebe_a: float = 5.0
+    wiebe_m: float = 2.0  # form factor; the exponent is wiebe_m + 1
+    exhaust_open_deg: float = 130.0
+    blowdown_deg: float = 70.0
+    crankcase_pressure_pa: float = 1.0e5  # under the piston, for the net gas force
+
+    def __post_init__(self) -> None:
+        positive = ("bore_m", "stroke_m", "rod_length_m", "burn_duration_deg", "wiebe_a", "blowdown_deg")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+        for name in ("intake_pressure_pa", "exhaust_pressure_pa", "heat_release_j", "crankcase_pressure_pa"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}={value!r}: must be a finite number >= 0")
+        if not (math.isfinite(self.compression_ratio) and self.compression_ratio > 1):
+            raise ValueError(f"compression_ratio={self.compression_ratio!r}: must be > 1")
+        if not (math.isfinite(self.polytropic_exponent) and self.polytropic_exponent > 1):
+            raise ValueError(f"polytropic_exponent={self.polytropic_exponent!r}: must be > 1")
+        if not (math.isfinite(self.wiebe_m) and self.wiebe_m >= 0):
+            raise ValueError(f"wiebe_m={self.wiebe_m!r}: must be >= 0")
+        if 2 * self.rod_length_m <= self.stroke_m:
+            raise ValueError(f"rod_length_m={self.rod_length_m!r}: must exceed the crank radius {self.stroke_m / 2!r}")
+        if not -180.0 <= self.burn_start_deg < self.exhaust_open_deg:
+            raise ValueError(f"burn_start_deg={self.burn_start_deg!r}: must lie in [-180, exhaust_open_deg)")
+        if not 0.0 < self.exhaust_open_deg and self.exhaust_open_deg + self.blowdown_deg <= 360.0:
+            raise ValueError(
+                f"exhaust_open_deg={self.exhaust_open_deg!r}, blowdown_deg={self.blowdown_deg!r}: "
+                "the exhaust must open after TDC and blow down before the gas-exchange TDC (360 deg)"
+            )
+
+    @property
+    def crank_radius_m(self) -> float:
+        return 0.5 * self.stroke_m
+
+    @property
+    def piston_area_m2(self) -> float:
+        return 0.25 * math.pi * self.bore_m**2
+
+    @property
+    def displacement_m3(self) -> float:
+        return self.piston_area_m2 * self.stroke_m
+
+    @property
+    def clearance_volume_m3(self) -> float:
+        return self.displacement_m3 / (self.compression_ratio - 1.0)
+
+    def replace(self, **changes: float) -> CylinderPressureParams:
+        return dataclasses.replace(self, **changes)
+
+
+def cycle_angle_deg(cycle_angle_rad: ArrayLike) -> FloatArray:
+    """Cycle angle reduced to [-360, 360) deg after the firing TDC."""
+    deg = np.degrees(np.asarray(cycle_angle_rad, dtype=float))
+    return np.asarray(np.mod(deg + 360.0, 720.0) - 360.0)
+
+
+class CylinderPressureModel:
+    """p(psi) of `CylinderPressureParams`; vectorised, any cycle angle (wrapped every 720 deg)."""
+
+    def __init__(self, params: CylinderPressureParams | None = None):
+        self.params = params or CylinderPressureParams()
+        p = self.params
+        n = p.polytropic_exponent
+        # Tabulate I(psi) = int_{-180}^{psi} V^(n-1) dx_b over the closed part of the cycle.
+        steps = max(2, math.ceil((p.exhaust_open_deg + p.blowdown_deg + 180.0) / _TABLE_STEP_DEG))
+        self._grid_deg = np.linspace(-180.0, p.exhaust_open_deg + p.blowdown_deg, steps + 1)
+        integrand = self.volume_m3(np.radians(self._grid_deg)) ** (n - 1.0) * self.burn_rate_per_deg(self._grid_deg)
+        increments = 0.5 * (integrand[1:] + integrand[:-1]) * np.diff(self._grid_deg)
+        self._integral = np.concatenate(([0.0], np.cumsum(increments)))
+        self._pv_bdc = p.intake_pressure_pa * self.volume_m3(math.pi) ** n
+
+    def volume_m3(self, crank_angle_rad: ArrayLike) -> FloatArray:
+        """Cylinder volume [m^3] at crank angle theta (0 = TDC)."""
+        p = self.params
+        rc, rod = p.crank_radius_m, p.rod_length_m
+        y = pin_position_m(crank_angle_rad, rc, rod)
+        return np.asarray(p.clearance_volume_m3 + p.piston_area_m2 * (rc + rod - y))
+
+    def burn_fraction(self, cycle_deg: ArrayLike) -> FloatArray:
+        """Wiebe x_b = 1 - exp(-a u^(m+1)), u = (psi - psi_s) / dpsi (0 before the burn starts)."""
+        p = self.params
+        u = np.clip((np.asarray(cycle_deg, dtype=float) - p.burn_start_deg) / p.burn_duration_deg, 0.0, None)
+        return np.asarray(-np.expm1(-p.wiebe_a * u ** (p.wiebe_m + 1.0)))
+
+    def burn_rate_per_deg(self, cycle_deg: ArrayLike) -> FloatArray:
+        """dx_b/dpsi [1/deg]."""
+        p = self.params
+        u = np.clip((np.asarray(cycle_deg, dtype=float) - p.burn_start_deg) / p.burn_duration_deg, 0.0, None)
+        m1 = p.wiebe_m + 1.0
+        return np.asarray(p.wiebe_a * m1 / p.burn_duration_deg * u**p.wiebe_m * np.exp(-p.wiebe_a * u**m1))
+
+    def closed_pressure_pa(self, cycle_deg: ArrayLike) -> FloatArray:
+        """Pressure of the closed cylinder (compression, burn, expansion), valid on the table's span."""
+        p = self.params
+        deg = np.asarray(cycle_deg, dtype=float)
+        integral = np.interp(deg, self._grid_deg, self._integral)
+        n = p.polytropic_exponent
+        pv = self._pv_bdc + (n - 1.0) * p.heat_release_j * integral
+        return np.asarray(pv / self.volume_m3(np.radians(deg)) ** n)
+
+    def pressure_pa(self, cycle_angle_rad: ArrayLike) -> FloatArray:
+        """Absolute cylinder pressure [Pa] at cycle angle psi [rad] after the firing TDC."""
+        p = self.params
+        deg = cycle_angle_deg(cycle_angle_rad)
+        out = np.where(deg < 0.0, p.intake_pressure_pa, p.exhaust_pressure_pa).astype(float)
+        closed = (deg >= -180.0) & (deg < p.exhaust_open_deg + p.blowdown_deg)
+        if np.any(closed):
+            d = deg[closed]
+            pc = self.closed_pressure_pa(d)
+            s = np.clip((d - p.exhaust_open_deg) / p.blowdown_deg, 0.0, 1.0)
+            w = 0.5 * (1.0 - np.cos(math.pi * s))  # 0 until the exhaust opens, 1 at the end of blowdown
+            out[closed] = (1.0 - w) * pc + w * p.exhaust_pressure_pa
+        return out
+
+    def gas_force_n(self, cycle_angle_rad: ArrayLike) -> FloatArray:
+        """Net gas force on the crown [N], (p - p_crankcase) A, positive pushing towards the crank."""
+        p = self.params
+        return np.asarray((self.pressure_pa(cycle_angle_rad) - p.crankcase_pressure_pa) * p.piston_area_m2)

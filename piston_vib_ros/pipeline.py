@@ -1,0 +1,159 @@
+"""The dynamics node's logic without ROS: validate crank samples, keep time, run the model.
+
+The live node (`dynamics_node`) and offline replay (`commands.replay`) both push their samples
+through a `DynamicsPipeline`, so a replayed run reproduces the live one exactly. Pure Python
+and numpy: unit-testable without a ROS graph (the nav2_simple_commander split).
+
+Per batch of samples (arrays of equal length, stamps in integer nanoseconds):
+- rows with NaN or Inf in any field are dropped (`non_finite`);
+- rows whose stamp is not after the last accepted one are dropped (`stamp_not_increasing`):
+  backwards or repeated stamps would ask the solver to go back in time;
+- a gap longer than `max_gap_s` since the last accepted sample restarts the state from rest
+  with a new time origin (`gap_restarts`, the sample itself is kept): after a bench pause, the
+  old state means nothing;
+- the solver runs in float seconds from the stream's origin, t = (stamp - origin) * 1e-9,
+  because float seconds since the epoch resolve only ~0.2 us.
+Nothing invalid ever reaches the model, so its outputs are always finite.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from piston_vib_core.params import PistonParams
+from piston_vib_core.stream import PistonStream, StreamOutput, make_stream
+
+DROP_REASONS = ("non_finite", "stamp_not_increasing")
+
+
+@dataclass
+class PipelineResult:
+    """Outputs for the accepted samples of one batch (rows match `stamp_ns`)."""
+
+    stamp_ns: NDArray[np.int64]
+    output: StreamOutput
+    dropped: dict[str, int] = field(default_factory=dict)
+    events: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.size)
+
+
+def _empty_output() -> StreamOutput:
+    e = np.empty(0)
+    return StreamOutput(e, e, e, e, e, e, e)
+
+
+class DynamicsPipeline:
+    """Validated, time-keeping front end of a core model stream."""
+
+    def __init__(self, params: PistonParams, model: str = "seed", max_gap_s: float = 0.5):
+        if not max_gap_s > 0:
+            raise ValueError(f"max_gap_s={max_gap_s!r}: must be > 0")
+        self.max_gap_s = float(max_gap_s)
+        self.counters: Counter[str] = Counter()
+        self.set_params(params, model)
+
+    def set_params(self, params: PistonParams, model: str | None = None) -> None:
+        """Swap parameters (and model); the state restarts from rest at the next sample."""
+        stream: PistonStream = make_stream(params, model or getattr(self, "model", "seed"))
+        self.params = params
+        self.model = stream.model
+        self.stream = stream
+        self.reset()
+
+    def reset(self) -> None:
+        self.stream.reset()
+        self.origin_ns: int | None = None
+        self.last_stamp_ns: int | None = None
+
+    def process(
+        self,
+        stamp_ns: ArrayLike,
+        theta_rad: ArrayLike,
+        torque_n_m: ArrayLike,
+        omega_rad_s: ArrayLike | None = None,
+        pressure_pa: ArrayLike | None = None,
+    ) -> PipelineResult:
+        stamps = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
+        cols = {
+            "theta_rad": theta_rad,
+            "torque_n_m": torque_n_m,
+            "omega_rad_s": omega_rad_s,
+            "pressure_pa": pressure_pa,
+        }
+        arrays: dict[str, NDArray[np.float64]] = {}
+        for name, value in cols.items():
+            if value is None:
+                continue
+            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            if arr.shape != stamps.shape:
+                raise ValueError(f"{name} has shape {arr.shape}, stamps have {stamps.shape}")
+            arrays[name] = arr
+        dropped: dict[str, int] = {}
+        events: list[str] = []
+        ok = np.ones(stamps.size, dtype=bool)
+        for arr in arrays.values():
+            ok &= np.isfinite(arr)
+        if (n_bad := int(stamps.size - ok.sum())) > 0:
+            dropped["non_finite"] = n_bad
+        # Stamps must rise strictly, across batches too: keep each row above the running max.
+        floor = np.iinfo(np.int64).min if self.last_stamp_ns is None else self.last_stamp_ns
+        candidate = np.where(ok, stamps, np.iinfo(np.int64).min)
+        running = np.maximum.accumulate(np.concatenate(([floor], candidate)))[:-1]
+        rising = stamps > running
+        if (n_back := int((ok & ~rising).sum())) > 0:
+            dropped["stamp_not_increasing"] = n_back
+        ok &= rising
+        for reason, n in dropped.items():
+            self.counters[reason] += n
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            return PipelineResult(stamps[:0], _empty_output(), dropped, events)
+        kept_stamps = stamps[idx]
+        kept = {k: v[idx] for k, v in arrays.items()}
+        # Split where the gap exceeds the limit; each later segment restarts the state.
+        prev = np.concatenate(
+            ([self.last_stamp_ns if self.last_stamp_ns is not None else kept_stamps[0]], kept_stamps[:-1])
+        )
+        gaps = np.flatnonzero((kept_stamps - prev) > int(self.max_gap_s * 1e9))
+        bounds = [0, *gaps.tolist(), idx.size]
+        outputs: list[StreamOutput] = []
+        for start, stop in itertools.pairwise(bounds):
+            if start == stop:
+                continue
+            if start in gaps or self.origin_ns is None:
+                if self.origin_ns is not None:
+                    gap_s = (int(kept_stamps[start]) - int(prev[start])) * 1e-9
+                    events.append(f"gap of {gap_s:.3f} s > max_gap_s {self.max_gap_s:g} s: state restarted from rest")
+                    self.counters["gap_restarts"] += 1
+                self.stream.reset()
+                self.origin_ns = int(kept_stamps[start])
+            seg = slice(start, stop)
+            t = (kept_stamps[seg] - self.origin_ns).astype(float) * 1e-9
+            out = self.stream.process(
+                t,
+                kept["theta_rad"][seg],
+                kept["torque_n_m"][seg],
+                kept["omega_rad_s"][seg] if "omega_rad_s" in kept else None,
+                kept["pressure_pa"][seg] if "pressure_pa" in kept else None,
+            )
+            outputs.append(out)
+        self.last_stamp_ns = int(kept_stamps[-1])
+        self.counters["accepted"] += int(idx.size)
+        return PipelineResult(kept_stamps, _concat(outputs), dropped, events)
+
+
+def _concat(outputs: list[StreamOutput]) -> StreamOutput:
+    if len(outputs) == 1:
+        return outputs[0]
+    names = ("t_s", "fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
+    merged = {n: np.concatenate([getattr(o, n) for o in outputs]) for n in names}
+    extra_keys = set().union(*(o.extra for o in outputs))
+    extra = {k: np.concatenate([o.extra[k] for o in outputs]) for k in extra_keys if all(k in o.extra for o in outputs)}
+    return StreamOutput(**merged, extra=extra)

@@ -1,0 +1,72 @@
+"""The node's logic without ROS: validation, counters, gaps, time origin, chunk independence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import piston_vib_core as pv
+from piston_vib_core.stream import make_stream
+from piston_vib_ros.pipeline import DynamicsPipeline
+
+SEED = pv.PistonParams()
+
+
+def crank_samples(n: int, start_ns: int = 1_765_000_000_000_000_000, rate_hz: float = 2000.0) -> dict[str, np.ndarray]:
+    stamps = start_ns + (np.arange(n) * (1e9 / rate_hz)).astype(np.int64)
+    t = (stamps - stamps[0]) * 1e-9
+    theta = np.mod(2 * np.pi * 50 * t, 2 * np.pi)
+    return {"stamp_ns": stamps, "theta_rad": theta, "torque_n_m": 5 + 20 * np.sin(theta) ** 2}
+
+
+def test_equals_the_core_stream_on_relative_time() -> None:
+    s = crank_samples(4000)
+    res = DynamicsPipeline(SEED).process(**s)
+    ref = make_stream(SEED).process((s["stamp_ns"] - s["stamp_ns"][0]) * 1e-9, s["theta_rad"], s["torque_n_m"])
+    np.testing.assert_array_equal(res.stamp_ns, s["stamp_ns"])
+    np.testing.assert_array_equal(res.output.x_m, ref.x_m)
+    np.testing.assert_array_equal(res.output.y_m, ref.y_m)
+
+
+def test_any_split_gives_the_same_outputs() -> None:
+    s = crank_samples(3000)
+    whole = DynamicsPipeline(SEED).process(**s)
+    p = DynamicsPipeline(SEED)
+    parts = [p.process(**{k: v[i : i + 37] for k, v in s.items()}) for i in range(0, 3000, 37)]
+    x = np.concatenate([r.output.x_m for r in parts])
+    np.testing.assert_allclose(x, whole.output.x_m, rtol=0, atol=1e-12 * np.abs(whole.output.x_m).max())
+
+
+def test_bad_rows_are_dropped_and_counted() -> None:
+    s = crank_samples(10)
+    s["torque_n_m"][3] = np.nan
+    s["theta_rad"][4] = np.inf
+    s["stamp_ns"][6] = s["stamp_ns"][2]  # backwards
+    s["stamp_ns"][8] = s["stamp_ns"][7]  # repeated
+    p = DynamicsPipeline(SEED)
+    res = p.process(**s)
+    assert res.dropped == {"non_finite": 2, "stamp_not_increasing": 2}
+    assert len(res) == 6 and np.isfinite(res.output.x_m).all()
+    assert p.counters["accepted"] == 6
+    late = p.process(s["stamp_ns"][:1], [0.0], [1.0])  # older than everything accepted
+    assert len(late) == 0 and p.counters["stamp_not_increasing"] == 3
+
+
+def test_long_gap_restarts_from_rest_with_a_new_origin() -> None:
+    s = crank_samples(200)
+    p = DynamicsPipeline(SEED, max_gap_s=0.5)
+    p.process(**s)
+    later = crank_samples(100, start_ns=int(s["stamp_ns"][-1]) + 2_000_000_000)
+    res = p.process(**later)
+    assert p.counters["gap_restarts"] == 1 and "restarted" in res.events[0]
+    fresh = DynamicsPipeline(SEED).process(**later)
+    np.testing.assert_array_equal(res.output.x_m, fresh.output.x_m)
+
+
+def test_ragged_and_invalid_configuration_raise() -> None:
+    with pytest.raises(ValueError, match="shape"):
+        DynamicsPipeline(SEED).process([1, 2, 3], [0.0, 1.0], [1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match="max_gap_s"):
+        DynamicsPipeline(SEED, max_gap_s=0)
+    with pytest.raises(ValueError, match="unknown model"):
+        DynamicsPipeline(SEED, model="nope")
