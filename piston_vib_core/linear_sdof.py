@@ -16,7 +16,10 @@ How the coefficients are computed, per step and vectorised over steps of any len
 
 The recursion over many samples is a unit lower-triangular banded linear system (bandwidth 3),
 solved in one LAPACK call (dtbtrs): that is the same arithmetic as the sample-by-sample loop,
-in compiled code, so a million samples take tens of milliseconds.
+in compiled code, so a million samples take tens of milliseconds. With uniform steps and
+well-separated eigenvalues it is cheaper still in modal coordinates, q_i <- mu_i q_i + g_i with
+mu_i = exp(lambda_i h): one first-order IIR filter per mode (scipy.signal.lfilter; a single
+complex one for an underdamped pair, whose second mode is the conjugate).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
+from scipy.signal import lfilter
 
 FloatArray = NDArray[np.float64]
 
@@ -38,6 +42,8 @@ _MODAL_SEPARATION = 0.1
 # Steps equal to within this relative tolerance share one set of coefficients: float
 # timestamps (t = k * dt) carry that much rounding, far below any physical time scale.
 _UNIFORM_RTOL = 1e-9
+# Below this many uniform steps the banded solve is as fast and avoids the modal transform.
+_MODAL_MIN_BATCH = 64
 
 
 @dataclass(frozen=True)
@@ -223,7 +229,7 @@ class Discretizer:
         self._taylor = _taylor_coefficients(system)
         l1, l2 = system.eigenvalues()
         self._lam = max(abs(l1), abs(l2))
-        self._separated = self._lam > 0 and abs(l1 - l2) >= _MODAL_SEPARATION * self._lam
+        self.separated = self._lam > 0 and abs(l1 - l2) >= _MODAL_SEPARATION * self._lam
 
     def __call__(self, h: ArrayLike) -> Transition:
         h = np.ascontiguousarray(h, dtype=float).reshape(-1)
@@ -236,7 +242,7 @@ class Discretizer:
         if idx_small.size:
             out.put(idx_small, _taylor(self._taylor, h[idx_small], _TAYLOR_RADIUS))
         idx_big = np.flatnonzero(~small)
-        if self._separated:
+        if self.separated:
             out.put(idx_big, _modal(self.system, h[idx_big]))
             return out
         # Close eigenvalues, long steps: Taylor on h / 2^p, then p squarings.
@@ -279,6 +285,43 @@ def _propagate(tr: Transition, rx: FloatArray, rv: FloatArray, x0: float, v0: fl
     return sol[0::2].copy(), sol[1::2].copy()
 
 
+class _ModalFilter:
+    """Uniform-step recursion in modal coordinates (needs distinct, well-separated eigenvalues)."""
+
+    def __init__(self, system: SecondOrderSystem, tr: Transition, h: float):
+        l1, l2 = system.eigenvalues()
+        self.conjugate = l1.imag != 0.0
+        lam = np.array([l1, l2]) if self.conjugate else np.array([l1.real, l2.real])
+        self.lam = lam
+        self.h = h
+        self.mu = np.exp(lam * h)
+        d = lam[1] - lam[0]
+        # W = V^-1 for V = [[1, 1], [l1, l2]]: modal weights of the state and input vectors.
+        self.w = np.array([[lam[1], -1.0], [-lam[0], 1.0]]) / d
+        self.g0 = self.w @ np.array([tr.g0x[0], tr.g0v[0]])
+        self.g1 = self.w @ np.array([tr.g1x[0], tr.g1v[0]])
+
+    def run(self, f: FloatArray, f_last: float, linear: bool, x0: float, v0: float) -> tuple[FloatArray, FloatArray]:
+        """Modal forcing g_k = alpha f_{k-1} + beta f_k is a 2-tap FIR: one lfilter does FIR and IIR.
+
+        Hold: g = G0 f_{k-1} (zoh) or G0 f_{k-1} + G1 (f_k - f_{k-1}) / h (foh), in modal weights.
+        """
+        q0 = self.w @ np.array([x0, v0])
+        modes = 1 if self.conjugate else 2
+        q = []
+        for i in range(modes):
+            beta = self.g1[i] / self.h if linear else 0.0 * self.g0[i]
+            alpha = self.g0[i] - beta
+            zi = [alpha * f_last + self.mu[i] * q0[i]]  # transposed direct form II state
+            y, _ = lfilter([beta, alpha], [1.0, -self.mu[i]], f, zi=zi)
+            q.append(y)
+        if self.conjugate:
+            qr, qi = q[0].real, q[0].imag
+            lr, li = self.lam[0].real, self.lam[0].imag
+            return 2.0 * qr, 2.0 * (lr * qr - li * qi)
+        return q[0] + q[1], self.lam[0] * q[0] + self.lam[1] * q[1]
+
+
 class StreamingSolver:
     """The exact solver fed sample by sample or in arrays; the state carries across calls.
 
@@ -309,6 +352,22 @@ class StreamingSolver:
         self.v = self._v0
         self._cache_h: float | None = None
         self._cache_tr: Transition | None = None
+        self._modal_h: float | None = None
+        self._modal: _ModalFilter | None = None
+
+    def _uniform_step(self, h: FloatArray) -> float | None:
+        """The common step if all are equal to timestamp rounding (1e-9 relative), else None."""
+        h0 = float(h[0])
+        if h0 > 0 and abs(float(h.max()) - h0) <= _UNIFORM_RTOL * h0 and abs(float(h.min()) - h0) <= _UNIFORM_RTOL * h0:
+            return h0
+        return None
+
+    def _modal_filter(self, h0: float) -> _ModalFilter | None:
+        if not self.discretizer.separated:
+            return None
+        if self._modal is None or self._modal_h != h0:
+            self._modal_h, self._modal = h0, _ModalFilter(self.system, self.discretizer(np.array([h0])), h0)
+        return self._modal
 
     def _transition(self, h: FloatArray) -> Transition:
         if h.size == 1:  # single-sample streams: reuse the last step's coefficients
@@ -316,10 +375,9 @@ class StreamingSolver:
             if hv != self._cache_h or self._cache_tr is None:
                 self._cache_h, self._cache_tr = hv, self.discretizer(h)
             return self._cache_tr
-        # Uniform steps (to timestamp rounding, 1e-9 relative): one evaluation for all.
-        h0 = float(h[0])
-        if h0 > 0 and abs(float(h.max()) - h0) <= _UNIFORM_RTOL * h0 and abs(float(h.min()) - h0) <= _UNIFORM_RTOL * h0:
-            one = self.discretizer(h[:1])
+        h0 = self._uniform_step(h)
+        if h0 is not None:  # one evaluation for all steps
+            one = self.discretizer(np.array([h0]))
             return Transition(*(np.full(h.size, getattr(one, f)[0]) for f in _TRANSITION_FIELDS))
         return self.discretizer(h)
 
@@ -330,36 +388,52 @@ class StreamingSolver:
             raise ValueError(f"t_s and force_n differ in length: {t.size} vs {f.size}")
         if t.size == 0:
             return np.empty(0), np.empty(0)
-        if not (np.isfinite(t).all() and np.isfinite(f).all()):
+        if not (_all_finite(t) and _all_finite(f)):
             raise ValueError("t_s and force_n must be finite")
-        x_out = np.empty(t.size)
-        v_out = np.empty(t.size)
-        start = 0
-        if self.t_last is None:
-            x_out[0], v_out[0] = self.x, self.v
-            self.t_last, self.f_last = float(t[0]), float(f[0])
-            start = 1
-            if t.size == 1:
-                return x_out, v_out
-        t_prev = np.concatenate(([self.t_last], t[start:-1]))
-        f_prev = np.concatenate(([self.f_last], f[start:-1]))
-        h = t[start:] - t_prev
-        if (h < 0).any():
-            i = int(np.flatnonzero(h < 0)[0]) + start
-            raise ValueError(f"sample times go backwards at index {i}: {t_prev[i - start]!r} -> {t[i]!r}")
-        tr = self._transition(h)
-        rx = tr.g0x * f_prev
-        rv = tr.g0v * f_prev
-        if self.hold == "foh":
-            with np.errstate(divide="ignore", invalid="ignore"):
-                slope = np.where(h > 0, (f[start:] - f_prev) / h, 0.0)
-            rx += tr.g1x * slope
-            rv += tr.g1v * slope
-        x, v = _propagate(tr, rx, rv, self.x, self.v)
-        x_out[start:], v_out[start:] = x, v
+        first = self.t_last is None
+        t_last = float(t[0]) if first else self.t_last
+        f_last = float(f[0]) if first else self.f_last
+        tt, ff = (t[1:], f[1:]) if first else (t, f)
+        n = tt.size
+        if n == 0:  # only the very first sample: it sets the start
+            self.t_last, self.f_last = t_last, f_last
+            return np.array([self.x]), np.array([self.v])
+        h = np.empty(n)
+        h[0] = tt[0] - t_last
+        np.subtract(tt[1:], tt[:-1], out=h[1:])
+        if float(h.min()) < 0:
+            i = int(np.flatnonzero(h < 0)[0])
+            prev = t_last if i == 0 else tt[i - 1]
+            raise ValueError(f"sample times go backwards at index {i + int(first)}: {prev!r} -> {tt[i]!r}")
+        h0 = self._uniform_step(h) if n >= _MODAL_MIN_BATCH else None
+        modal = self._modal_filter(h0) if h0 is not None else None
+        if modal is not None:
+            x, v = modal.run(ff, f_last, self.hold == "foh", self.x, self.v)
+        else:
+            f_prev = np.empty(n)
+            f_prev[0] = f_last
+            f_prev[1:] = ff[:-1]
+            tr = self._transition(h)
+            rx = tr.g0x * f_prev
+            rv = tr.g0v * f_prev
+            if self.hold == "foh":
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    slope = np.where(h > 0, (ff - f_prev) / h, 0.0)
+                rx += tr.g1x * slope
+                rv += tr.g1v * slope
+            x, v = _propagate(tr, rx, rv, self.x, self.v)
+        x0, v0 = self.x, self.v
         self.x, self.v = float(x[-1]), float(v[-1])
         self.t_last, self.f_last = float(t[-1]), float(f[-1])
-        return x_out, v_out
+        if first:  # the first sample's output is the initial state
+            return np.concatenate(([x0], x)), np.concatenate(([v0], v))
+        return x, v
+
+
+def _all_finite(a: FloatArray) -> bool:
+    # A finite sum proves every element finite (NaN and Inf propagate); only if it is not,
+    # or overflowed, look element by element.
+    return math.isfinite(float(np.add.reduce(a))) or bool(np.isfinite(a).all())
 
 
 def simulate(

@@ -110,18 +110,29 @@ def test_streaming_in_chunks_equals_one_call(hold: str) -> None:
     np.testing.assert_allclose(v, v_all, rtol=0, atol=1e-12 * np.abs(v_all).max())
 
 
-def test_uniform_steps_take_the_same_path_as_uneven_ones() -> None:
-    sys = SecondOrderSystem(0.33, 4.6e4, 8.33)
-    t = np.arange(5000) * 1e-4
-    f = np.cos(60 * t)
-    x_fast, _ = simulate(sys, t, f, hold="foh")
-    s = StreamingSolver(sys, "foh")
-    x_one = np.concatenate([s.process(t[i : i + 1], f[i : i + 1])[0] for i in range(t.size)])
-    np.testing.assert_allclose(x_fast, x_one, rtol=0, atol=1e-12 * np.abs(x_one).max())
+@pytest.mark.parametrize("mck", [(0.33, 4.6e4, 8.33), (0.2, 0.48, 49.3), (1.0, 2.0, 1.0), (0.5, 300.0, 2e3)])
+@pytest.mark.parametrize("hold", ["zoh", "foh"])
+def test_uniform_batches_equal_sample_by_sample(mck: tuple[float, float, float], hold: str) -> None:
+    """Uniform batches take the modal IIR path; single samples take the state-space step."""
+    sys = SecondOrderSystem(*mck)
+    t = 3.0 + np.arange(5000) * 1e-4  # float times: steps equal only to rounding
+    f = np.cos(60 * t) + 0.3
+    s = StreamingSolver(sys, hold)
+    x_fast, v_fast = s.process(t[:2500], f[:2500])
+    x2, v2 = s.process(t[2500:], f[2500:])
+    one = StreamingSolver(sys, hold)
+    ref = [one.process(t[i : i + 1], f[i : i + 1]) for i in range(t.size)]
+    x_one = np.concatenate([r[0] for r in ref])
+    v_one = np.concatenate([r[1] for r in ref])
+    np.testing.assert_allclose(np.concatenate([x_fast, x2]), x_one, rtol=0, atol=1e-11 * np.abs(x_one).max())
+    np.testing.assert_allclose(np.concatenate([v_fast, v2]), v_one, rtol=0, atol=1e-11 * np.abs(v_one).max())
 
 
 def test_bad_input_raises_and_leaves_the_state_alone() -> None:
     s = StreamingSolver(SecondOrderSystem(1.0, 1.0, 1.0))
+    with pytest.raises(ValueError, match="backwards"):
+        s.process([0.0, 0.1, 0.05], [1.0, 1.0, 1.0])
+    assert s.t_last is None
     s.process([0.0, 0.1], [1.0, 1.0])
     state = (s.x, s.v, s.t_last)
     with pytest.raises(ValueError, match="backwards"):
