@@ -24,6 +24,7 @@ complex one for an underdamped pair, whose second mode is the conjugate).
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -221,15 +222,78 @@ def _modal(system: SecondOrderSystem, h: FloatArray) -> Transition:
     )
 
 
+def _cexpm1(z: complex) -> complex:
+    """e^z - 1 without cancellation: Re = expm1(x) cos y - 2 sin^2(y/2), Im = e^x sin y."""
+    x, y = z.real, z.imag
+    return complex(math.expm1(x) * math.cos(y) - 2.0 * math.sin(0.5 * y) ** 2, math.exp(x) * math.sin(y))
+
+
+def _phi12_scalar(z: complex) -> tuple[complex, complex]:
+    if abs(z) < 0.5:
+        s1 = s2 = 0j
+        for n in range(_terms_needed(abs(z)), -1, -1):
+            s1 = s1 * z + _INV_FACT[n + 1]
+            s2 = s2 * z + _INV_FACT[n + 2]
+        return s1, s2
+    e = _cexpm1(z)
+    return e / z, (e - z) / (z * z)
+
+
+_INV_FACT = [1.0 / math.factorial(n) for n in range(_TAYLOR_TERMS + 3)]
+
+Coefficients = tuple[float, float, float, float, float, float, float, float]
+
+
 class Discretizer:
-    """Computes `Transition`s of one system for arrays of step lengths [s]."""
+    """Computes `Transition`s of one system for arrays of step lengths [s].
+
+    `scalar(h)` does the same for one step in plain Python floats: the single-sample hot path
+    of a live node, where numpy's per-call overhead would dominate.
+    """
 
     def __init__(self, system: SecondOrderSystem):
         self.system = system
         self._taylor = _taylor_coefficients(system)
+        self._taylor_rows = [tuple(float(c) for c in row) for row in self._taylor]
         l1, l2 = system.eigenvalues()
+        self._l1, self._l2 = l1, l2
         self._lam = max(abs(l1), abs(l2))
         self.separated = self._lam > 0 and abs(l1 - l2) >= _MODAL_SEPARATION * self._lam
+
+    def scalar(self, h: float) -> Coefficients:
+        """(p11, p12, p21, p22, g0x, g0v, g1x, g1v) for one step of h seconds."""
+        rho = h * self._lam
+        if rho <= _TAYLOR_RADIUS:
+            rows = self._taylor_rows
+            terms = _terms_needed(rho)
+            a0, a1, a2, a3, a4, a5, a6, a7 = rows[terms - 1]
+            for n in range(terms - 2, -1, -1):  # Horner, unrolled: this is per-sample Python
+                c0, c1, c2, c3, c4, c5, c6, c7 = rows[n]
+                a0, a1, a2, a3 = a0 * h + c0, a1 * h + c1, a2 * h + c2, a3 * h + c3
+                a4, a5, a6, a7 = a4 * h + c4, a5 * h + c5, a6 * h + c6, a7 * h + c7
+            hh = h * h
+            return (a0, a1, a2, a3, a4 * h, a5 * h, a6 * hh, a7 * hh)
+        if not self.separated:
+            tr = self(np.array([h]))
+            return tuple(float(getattr(tr, f)[0]) for f in _TRANSITION_FIELDS)  # type: ignore[return-value]
+        l1, l2 = self._l1, self._l2
+        inv_m = 1.0 / self.system.mass_kg
+        e1, e2 = cmath.exp(l1 * h), cmath.exp(l2 * h)
+        f1a, f2a = _phi12_scalar(l1 * h)
+        f1b, f2b = _phi12_scalar(l2 * h)
+        p1, p2 = h * f1a, h * f1b
+        q1, q2 = h * h * f2a, h * h * f2b
+        d = l2 - l1
+        return (
+            ((l2 * e1 - l1 * e2) / d).real,
+            ((e2 - e1) / d).real,
+            (l1 * l2 * (e1 - e2) / d).real,
+            ((l2 * e2 - l1 * e1) / d).real,
+            ((p2 - p1) / d).real * inv_m,
+            ((l2 * p2 - l1 * p1) / d).real * inv_m,
+            ((q2 - q1) / d).real * inv_m,
+            ((l2 * q2 - l1 * q1) / d).real * inv_m,
+        )
 
     def __call__(self, h: ArrayLike) -> Transition:
         h = np.ascontiguousarray(h, dtype=float).reshape(-1)
@@ -354,6 +418,34 @@ class StreamingSolver:
         self._cache_tr: Transition | None = None
         self._modal_h: float | None = None
         self._modal: _ModalFilter | None = None
+        self._scalar_h: float | None = None
+        self._scalar_c: Coefficients | None = None
+
+    def step(self, t_s: float, force_n: float) -> tuple[float, float]:
+        """One sample in plain floats: same contract as `process` with arrays of length 1."""
+        t, f = float(t_s), float(force_n)
+        if not (math.isfinite(t) and math.isfinite(f)):
+            raise ValueError("t_s and force_n must be finite")
+        if self.t_last is None:
+            self.t_last, self.f_last = t, f
+            return self.x, self.v
+        h = t - self.t_last
+        if h < 0:
+            raise ValueError(f"sample times go backwards: {self.t_last!r} -> {t!r}")
+        if h != self._scalar_h or self._scalar_c is None:
+            self._scalar_h, self._scalar_c = h, self.discretizer.scalar(h)
+        p11, p12, p21, p22, g0x, g0v, g1x, g1v = self._scalar_c
+        fp = self.f_last
+        rx, rv = g0x * fp, g0v * fp
+        if self.hold == "foh" and h > 0:
+            slope = (f - fp) / h
+            rx += g1x * slope
+            rv += g1v * slope
+        x, v = self.x, self.v
+        self.x = p11 * x + p12 * v + rx
+        self.v = p21 * x + p22 * v + rv
+        self.t_last, self.f_last = t, f
+        return self.x, self.v
 
     def _uniform_step(self, h: FloatArray) -> float | None:
         """The common step if all are equal to timestamp rounding (1e-9 relative), else None."""

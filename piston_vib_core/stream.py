@@ -104,6 +104,22 @@ class PistonStream(Protocol):
     def last_time_s(self) -> float | None: ...
 
 
+StepResult = tuple[float, float, float, float, float, float]  # fx, fy, x, y, vx, vy
+
+
+class SteppablePistonStream(PistonStream, Protocol):
+    """A stream with a plain-float single-sample path (same results as `process` of one)."""
+
+    def step(
+        self,
+        t_s: float,
+        theta_rad: float,
+        torque_n_m: float,
+        omega_rad_s: float | None = None,
+        pressure_pa: float | None = None,
+    ) -> StepResult: ...
+
+
 class CrankTracker:
     """Unwraps crank angle across calls and derives crank speed when it is not measured."""
 
@@ -179,6 +195,32 @@ class SeedStream:
         x, vx = self._sx.process(t, fx)
         y, vy = self._sy.process(t, fy)
         return StreamOutput(t, fx, fy, x, y, vx, vy)
+
+    def step(
+        self,
+        t_s: float,
+        theta_rad: float,
+        torque_n_m: float,
+        omega_rad_s: float | None = None,
+        pressure_pa: float | None = None,
+    ) -> StepResult:
+        """One sample in plain floats (eq 25-31 with math, then each DOF's scalar step)."""
+        values = (t_s, theta_rad, torque_n_m) if pressure_pa is None else (t_s, theta_rad, torque_n_m, pressure_pa)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError("sample holds NaN or Inf")
+        if self._sx.t_last is not None and t_s < self._sx.t_last:
+            raise ValueError(f"sample time {t_s!r} is before the previous sample {self._sx.t_last!r}")
+        p = self.params
+        sin_theta = math.sin(theta_rad)
+        phi = math.asin(p.crank_radius_m / p.rod_length_m * sin_theta)
+        reaction = torque_n_m / p.crank_radius_m * sin_theta
+        fx = reaction * math.sin(phi)
+        fy = reaction * math.cos(phi)
+        if pressure_pa is not None:
+            fy -= pressure_pa * p.piston_area_m2
+        x, vx = self._sx.step(t_s, fx)
+        y, vy = self._sy.step(t_s, fy)
+        return fx, fy, x, y, vx, vy
 
 
 def make_stream(params: PistonParams, model: str = "seed", **options: object) -> PistonStream:

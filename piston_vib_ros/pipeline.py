@@ -19,6 +19,7 @@ Nothing invalid ever reaches the model, so its outputs are always finite.
 from __future__ import annotations
 
 import itertools
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -39,6 +40,7 @@ class PipelineResult:
     output: StreamOutput
     dropped: dict[str, int] = field(default_factory=dict)
     events: list[str] = field(default_factory=list)
+    index: NDArray[np.intp] = field(default_factory=lambda: np.empty(0, dtype=np.intp))  # accepted input rows
 
     def __len__(self) -> int:
         return int(self.stamp_ns.size)
@@ -68,9 +70,61 @@ class DynamicsPipeline:
         self.reset()
 
     def reset(self) -> None:
+        self.last_events: list[str] = []
         self.stream.reset()
         self.origin_ns: int | None = None
         self.last_stamp_ns: int | None = None
+
+    def process_one(
+        self,
+        stamp_ns: int,
+        theta_rad: float,
+        torque_n_m: float,
+        omega_rad_s: float | None = None,
+        pressure_pa: float | None = None,
+    ) -> tuple[float, float, float, float, float, float] | str:
+        """One sample, plain floats: (fx, fy, x, y, vx, vy), or the drop reason as a string.
+
+        Same rules and results as `process` with one-element arrays, without numpy's per-call
+        overhead (the live node's single-message path). A gap restart is counted and listed
+        in `last_events`.
+        """
+        step = getattr(self.stream, "step", None)
+        if step is None:  # a model without a scalar path: go through the array path
+            res = self.process([stamp_ns], [theta_rad], [torque_n_m], None if omega_rad_s is None else [omega_rad_s],
+                               None if pressure_pa is None else [pressure_pa])  # fmt: skip
+            self.last_events = res.events
+            if not len(res):
+                return next(iter(res.dropped))
+            o = res.output
+            return (float(o.fx_n[0]), float(o.fy_n[0]), float(o.x_m[0]), float(o.y_m[0]),
+                    float(o.vx_m_per_s[0]), float(o.vy_m_per_s[0]))  # fmt: skip
+        self.last_events = []
+        values = [theta_rad, torque_n_m]
+        if omega_rad_s is not None:
+            values.append(omega_rad_s)
+        if pressure_pa is not None:
+            values.append(pressure_pa)
+        if not all(math.isfinite(v) for v in values):
+            self.counters["non_finite"] += 1
+            return "non_finite"
+        stamp = int(stamp_ns)
+        if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
+            self.counters["stamp_not_increasing"] += 1
+            return "stamp_not_increasing"
+        if self.origin_ns is None or stamp - self.last_stamp_ns > int(self.max_gap_s * 1e9):  # type: ignore[operator]
+            if self.origin_ns is not None:
+                gap_s = (stamp - self.last_stamp_ns) * 1e-9  # type: ignore[operator]
+                self.last_events.append(
+                    f"gap of {gap_s:.3f} s > max_gap_s {self.max_gap_s:g} s: state restarted from rest"
+                )
+                self.counters["gap_restarts"] += 1
+            self.stream.reset()
+            self.origin_ns = stamp
+        out = step((stamp - self.origin_ns) * 1e-9, theta_rad, torque_n_m, omega_rad_s, pressure_pa)
+        self.last_stamp_ns = stamp
+        self.counters["accepted"] += 1
+        return out
 
     def process(
         self,
@@ -114,7 +168,7 @@ class DynamicsPipeline:
             self.counters[reason] += n
         idx = np.flatnonzero(ok)
         if idx.size == 0:
-            return PipelineResult(stamps[:0], _empty_output(), dropped, events)
+            return PipelineResult(stamps[:0], _empty_output(), dropped, events, idx)
         kept_stamps = stamps[idx]
         kept = {k: v[idx] for k, v in arrays.items()}
         # Split where the gap exceeds the limit; each later segment restarts the state.
@@ -146,7 +200,7 @@ class DynamicsPipeline:
             outputs.append(out)
         self.last_stamp_ns = int(kept_stamps[-1])
         self.counters["accepted"] += int(idx.size)
-        return PipelineResult(kept_stamps, _concat(outputs), dropped, events)
+        return PipelineResult(kept_stamps, _concat(outputs), dropped, events, idx)
 
 
 def _concat(outputs: list[StreamOutput]) -> StreamOutput:

@@ -160,3 +160,20 @@ def test_a_million_samples_is_well_under_a_second() -> None:
     x, _ = simulate(sys, t, np.ones_like(t), hold="foh")
     assert np.isfinite(x).all() and x.size == 1_000_000
     np.testing.assert_allclose(x[-1], step_response(0.2, 0.48, 49.3, 1.0, t[-1:])[0], rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "mck",
+    [(0.2, 130.0, 5e4), (0.33, 4.6e4, 8.33), (0.2, 0.48, 49.3), (1.0, 2.0, 1.0), (1.0, 0.0, 1.0), (1.0, 1.0, 0.0)],
+)
+def test_scalar_step_equals_array_path(mck: tuple[float, float, float]) -> None:
+    sys = SecondOrderSystem(*mck)
+    t = uneven_times(400, 6.0 * 2 * math.pi / max(sys.natural_frequency_rad_s, 1.0), seed=8)
+    f = np.sin(3 * t) + 0.5
+    s = StreamingSolver(sys, "foh")
+    got = np.array([s.step(a, b) for a, b in zip(t, f, strict=True)])
+    x, v = simulate(sys, t, f, hold="foh")
+    np.testing.assert_allclose(got[:, 0], x, rtol=0, atol=1e-12 * np.abs(x).max())
+    np.testing.assert_allclose(got[:, 1], v, rtol=0, atol=1e-12 * np.abs(v).max())
+    with pytest.raises(ValueError, match="backwards"):
+        s.step(t[-1] - 1.0, 0.0)

@@ -70,3 +70,22 @@ def test_ragged_and_invalid_configuration_raise() -> None:
         DynamicsPipeline(SEED, max_gap_s=0)
     with pytest.raises(ValueError, match="unknown model"):
         DynamicsPipeline(SEED, model="nope")
+
+
+def test_single_sample_path_equals_the_array_path() -> None:
+    rng = np.random.default_rng(9)
+    s = crank_samples(3000)
+    s["stamp_ns"] = s["stamp_ns"] + rng.integers(-20_000, 20_000, s["stamp_ns"].size)  # jittered stamps
+    s["torque_n_m"][[5, 50]] = np.nan
+    s["stamp_ns"][100] = s["stamp_ns"][99]
+    s["stamp_ns"][2000:] += 3_000_000_000  # a gap that restarts the state
+    arr, one = DynamicsPipeline(SEED), DynamicsPipeline(SEED)
+    whole = arr.process(**s)
+    singles = [one.process_one(int(a), float(b), float(c)) for a, b, c in zip(*s.values(), strict=True)]
+    kept = [r for r in singles if not isinstance(r, str)]
+    assert [r for r in singles if isinstance(r, str)] == ["non_finite", "non_finite", "stamp_not_increasing"]
+    assert dict(one.counters) == dict(arr.counters)
+    got = np.array(kept)
+    ref = np.column_stack([whole.output.fx_n, whole.output.fy_n, whole.output.x_m, whole.output.y_m])
+    for col in range(4):
+        np.testing.assert_allclose(got[:, col], ref[:, col], rtol=0, atol=1e-12 * np.abs(ref[:, col]).max())
