@@ -1,0 +1,189 @@
+"""Live-graph throughput and latency: source -> piston_dynamics_node -> sink, and a bare echo node.
+
+Three processes on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, this run's ROS_DOMAIN_ID):
+a paced source (bench/_bench_source.py), the node under test, and the sink (this process).
+For each rate (500 Hz, 1 kHz, 2 kHz, 5 kHz single-sample JointState) it prints the achieved
+rate at the sink, drops (sent - received), latency p50/p99/max (header stamp at send -> receipt
+at the sink) and the node's CPU; then the same for the ceiling, a bare rclpy node that only
+echoes JointState as Vector3Stamped (bench/_echo_node.py, same executor and QoS); then the
+batched input (Float64MultiArray of 1000 samples per message). All QoS reliable, so
+a drop is a real loss (history overflow), not best-effort's licence to lose.
+
+    .venv/bin/python bench/node_latency.py [--quick] [--executor events|single_threaded]
+
+Ends with: RESULT drops_1khz=... p50_ms_1khz=... p99_ms_1khz=... ratio_vs_echo=... batched_samples_per_s=...
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import psutil
+import rclpy
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+BENCH = Path(__file__).resolve().parent
+NODE_EXE = Path(sys.prefix) / "bin" / "piston_dynamics_node"
+
+
+@dataclass
+class RunResult:
+    label: str
+    rate_hz: float
+    sent: int
+    received: int
+    samples: int
+    seconds: float
+    latency_ms: np.ndarray
+    cpu_pct: float
+
+    @property
+    def drops(self) -> int:
+        return self.sent - self.received
+
+    def line(self) -> str:
+        lat = self.latency_ms
+        p50, p99, mx = (np.percentile(lat, 50), np.percentile(lat, 99), lat.max()) if lat.size else (np.nan,) * 3
+        return (
+            f"{self.label:>10} {self.rate_hz:7.0f} Hz: achieved {self.received / self.seconds:8.0f} msg/s, "
+            f"drops {self.drops:5d}/{self.sent}, latency p50 {p50:6.3f} ms p99 {p99:7.3f} ms max {mx:7.2f} ms, "
+            f"node CPU {self.cpu_pct:5.1f} %"
+        )
+
+
+def environment() -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("ROS_DOMAIN_ID", str(50 + os.getpid() % 50))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start_under_test(kind: str, ns: str, executor: str, env: dict[str, str]) -> subprocess.Popen[str]:
+    if kind == "node":
+        cmd = [str(NODE_EXE), "--ros-args", "-r", f"__ns:={ns}", "-p", f"executor:={executor}", "-p", "qos:=reliable"]
+    else:
+        cmd = [sys.executable, str(BENCH / "_echo_node.py"), ns, executor]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def measure(
+    node: rclpy.node.Node, kind: str, rate_hz: float, seconds: float, executor: str, env: dict[str, str], batch: int = 0
+) -> RunResult:
+    ns = f"/bench_{kind}_{int(rate_hz)}_{batch}_{os.getpid()}"
+    proc = start_under_test(kind, ns, executor, env)
+    topic = f"{ns}/piston/batch" if batch else f"{ns}/piston/displacement"
+    lat: list[float] = []
+    got = {"msgs": 0, "samples": 0}
+
+    def on_disp(msg: Vector3Stamped) -> None:
+        now = time.time_ns()
+        lat.append((now - (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)) * 1e-6)
+        got["msgs"] += 1
+        got["samples"] += 1
+
+    def on_batch(msg: Float64MultiArray) -> None:
+        now = time.time_ns()
+        n = msg.layout.dim[0].size if msg.layout.dim else 0
+        if n:
+            t_last = msg.data[(n - 1) * (len(msg.data) // n)]
+            lat.append((now * 1e-9 - t_last) * 1e3)
+        got["msgs"] += 1
+        got["samples"] += n
+
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+    sub = node.create_subscription(
+        Float64MultiArray if batch else Vector3Stamped, topic, on_batch if batch else on_disp, qos
+    )
+    executor_ = SingleThreadedExecutor()
+    executor_.add_node(node)
+    try:
+        deadline = time.monotonic() + 30
+        while node.count_publishers(topic) < 1 and time.monotonic() < deadline:
+            executor_.spin_once(timeout_sec=0.05)
+        count = max(1, int(rate_hz * seconds))
+        src_cmd = [sys.executable, str(BENCH / "_bench_source.py"), ns, str(rate_hz), str(count), "--reliable"]
+        if batch:
+            src_cmd += ["--batch", str(batch)]
+        ps = psutil.Process(proc.pid)
+        cpu0 = sum(ps.cpu_times()[:2])
+        t0 = time.monotonic()
+        src = subprocess.Popen(src_cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        last_rx, last_count = time.monotonic(), 0
+        hard_stop = t0 + seconds * 3 + 40
+        while time.monotonic() < hard_stop:
+            executor_.spin_once(timeout_sec=0.01)
+            if got["msgs"] != last_count:
+                last_count, last_rx = got["msgs"], time.monotonic()
+            if got["msgs"] >= count:
+                break
+            if src.poll() is not None and time.monotonic() - last_rx > 1.5:
+                break  # the source is done and nothing more arrives: the rest was dropped
+        wall = time.monotonic() - t0
+        cpu = (sum(ps.cpu_times()[:2]) - cpu0) / wall * 100
+        src.wait(timeout=30)
+        out = src.stdout.read() if src.stdout else ""
+        sent_line = [ln for ln in out.splitlines() if ln.startswith("SENT")]
+        src_secs = float(sent_line[0].split()[3]) if sent_line else wall
+        return RunResult(kind, rate_hz, count, got["msgs"], got["samples"], max(src_secs, 1e-9), np.array(lat), cpu)
+    finally:
+        executor_.remove_node(node)
+        node.destroy_subscription(sub)
+        proc.terminate()  # SIGTERM: our node's clean shutdown path
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short runs: checks the script works, not the numbers")
+    ap.add_argument("--executor", default="events", choices=("events", "single_threaded"))
+    args = ap.parse_args()
+    env = environment()
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    rates = [500.0, 1000.0] if args.quick else [500.0, 1000.0, 2000.0, 5000.0]
+    seconds = 0.5 if args.quick else 4.0
+    rclpy.init()
+    sink = rclpy.create_node("bench_sink")
+    try:
+        print(f"executor {args.executor}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, {seconds} s per run")
+        ours = {r: measure(sink, "node", r, seconds, args.executor, env) for r in rates}
+        for r in rates:
+            print(ours[r].line())
+        echo = {r: measure(sink, "echo", r, seconds, args.executor, env) for r in rates}
+        for r in rates:
+            print(echo[r].line())
+        top = rates[-1]
+        ratio = (ours[top].received / ours[top].seconds) / max(echo[top].received / echo[top].seconds, 1e-9)
+        batch = 1000
+        batch_rate = 100.0 if args.quick else 500.0
+        b = measure(sink, "node", batch_rate, seconds, args.executor, env, batch=batch)
+        print(b.line().replace("msg/s", f"msg/s ({b.samples / b.seconds:.0f} samples/s)"))
+        one = ours[1000.0]
+        p50 = float(np.percentile(one.latency_ms, 50)) if one.latency_ms.size else float("nan")
+        p99 = float(np.percentile(one.latency_ms, 99)) if one.latency_ms.size else float("nan")
+        print(f"single-sample rate at {top:.0f} Hz, ours / echo: {ratio:.2f}")
+        print(
+            f"RESULT drops_1khz={one.drops} p50_ms_1khz={p50:.3f} p99_ms_1khz={p99:.3f} "
+            f"ratio_vs_echo={ratio:.2f} batched_samples_per_s={b.samples / b.seconds:.0f}"
+        )
+    finally:
+        sink.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
