@@ -22,6 +22,8 @@ from typing import Any
 
 import yaml
 
+from .piston_forces import SIDE_FORCE_MODELS
+from .squeeze_film import ECCENTRICITY_MODELS, FILM_MODELS
 from .viscosity import OIL_GRADES, TEMPERATURE_MAX_C, TEMPERATURE_MIN_C, normalize_grade, oil_viscosity_pa_s
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
@@ -137,7 +139,10 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     "rod_mass_kg": _nonneg("kg", "connecting-rod mass mr", high=100.0),
     "crank_inertia_kg_m2": _nonneg("kg m^2", "crankshaft inertia Ic (not used by the seed's eq 32)", high=100.0),
     "rod_mass_ratio": ParamSpec(
-        "", "j: share of rod mass lumped at the small end (source Table 3: 0.4)", low=0.0, high=1.0
+        "",
+        "j: share of rod mass lumped at the small end = rod CG distance from the big end / L (source: 0.4)",
+        low=0.0,
+        high=1.0,
     ),
     "oil_grade": ParamSpec("", "oil grade for the viscosity fit", kind=str, choices=tuple(sorted(OIL_GRADES))),
     "oil_temperature_c": ParamSpec(
@@ -155,6 +160,34 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     "stiffness_x_n_per_m": _nonneg("N/m", "kx override (null: eq 4-6)", high=1e12, optional=True),
     "stiffness_y_n_per_m": _nonneg("N/m", "ky override (null: eq 4-6)", high=1e12, optional=True),
     "harmonics": ParamSpec("", "n: Fourier harmonics of eq 35", kind=int, low=1, high=100000),
+    # The `squeeze` model (PHYSICS.md section 3); the seed model ignores these.
+    "film_model": ParamSpec(
+        "", "squeeze film: full (360 deg) or half (cavitated, negative pressure cut)", kind=str, choices=FILM_MODELS
+    ),
+    "film_eccentricity_model": ParamSpec(
+        "",
+        "eccentricity factor C(e)/C0: finite (Reynolds solved for this l/R) or short (closed form)",
+        kind=str,
+        choices=ECCENTRICITY_MODELS,
+    ),
+    "film_min_thickness_m": _pos(
+        "m", "film thickness below which the film factor is held (roughness; mixed lubrication)", high=1e-3
+    ),
+    "contact_stiffness_n_per_m": _pos("N/m", "penalty stiffness of skirt-liner contact (|x| > clearance)", high=1e12),
+    "contact_damping_n_s_per_m": _nonneg("N s/m", "damping of skirt-liner contact while it is compressed", high=1e9),
+    "side_force_model": ParamSpec(
+        "",
+        "side force: lumped (two-mass rod) or rigid_rod (with the rod's rotary inertia)",
+        kind=str,
+        choices=SIDE_FORCE_MODELS,
+    ),
+    "rod_inertia_cg_kg_m2": _nonneg(
+        "kg m^2", "rod moment of inertia about its CG (null: uniform bar, mr L^2 / 12)", high=100.0, optional=True
+    ),
+    "crankcase_pressure_pa": _nonneg("Pa", "pressure under the piston; gas force = (p - this) * area", high=1e8),
+    "dead_centre_window_rad": _pos(
+        "rad", "half-width of the TDC/BDC zone where the pin force from torque is regularised", high=0.5
+    ),
 }
 
 
@@ -164,7 +197,10 @@ class PistonParams:
 
     Defaults are the source's Table 3 plus the assumptions PHYSICS.md section 2 documents
     (piston radius 28.45 mm from 127 cc and a 50 mm stroke, skirt 30 mm, SAE 30 at 40 C).
-    Construction validates every field; use `replace()` to change some.
+    The fields after `harmonics` belong to the `squeeze` model (the seed model ignores them);
+    their defaults are PHYSICS.md section 3's (full film, 1 um minimum film, 2e7 N/m and
+    1000 N s/m contact, lumped rod, 1 bar crankcase). Construction validates every field; use
+    `replace()` to change some.
     """
 
     crank_radius_m: float = 0.025
@@ -187,6 +223,15 @@ class PistonParams:
     stiffness_x_n_per_m: float | None = None
     stiffness_y_n_per_m: float | None = None
     harmonics: int = 10
+    film_model: str = "full"
+    film_eccentricity_model: str = "finite"
+    film_min_thickness_m: float = 1e-6
+    contact_stiffness_n_per_m: float = 2e7
+    contact_damping_n_s_per_m: float = 1000.0
+    side_force_model: str = "lumped"
+    rod_inertia_cg_kg_m2: float | None = None
+    crankcase_pressure_pa: float = 1.0e5
+    dead_centre_window_rad: float = 0.035
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -198,6 +243,10 @@ class PistonParams:
         if self.clearance_m >= self.piston_radius_m:
             raise ParameterError(
                 "clearance_m", self.clearance_m, f"must be below piston_radius_m = {self.piston_radius_m:g} m"
+            )
+        if self.film_min_thickness_m >= self.clearance_m:
+            raise ParameterError(
+                "film_min_thickness_m", self.film_min_thickness_m, f"must be below clearance_m = {self.clearance_m:g} m"
             )
 
     @property

@@ -1,6 +1,10 @@
 """One call from parameters to a solved case: `solve(load_preset("seed_127cc"))`.
 
-Methods (all for the seed model's step excitation, or a user's one-period force):
+Models: "seed" (the default, everything below) and "squeeze" (`solve(p, model="squeeze")`:
+a time-domain simulation of the streaming `squeeze` model from rest over `periods` periods of
+the excitation, see `solve_time_domain`).
+
+Methods of the seed model (for its step excitation, or a user's one-period force):
 - "fourier": the source's eq 33-35 with n harmonics (default: params.harmonics);
 - "exact": the exact periodic steady state, no truncation;
 - "time": exact time-domain integration from rest over `periods` periods (shows the transient).
@@ -29,6 +33,9 @@ from .seed_model import seed_coefficients, step_excitation
 
 FloatArray = NDArray[np.float64]
 METHODS = ("fourier", "exact", "time")
+MODELS = ("seed", "squeeze")
+EXCITATIONS = ("step", "engine")
+DEFAULT_RPM = 3000.0
 CSV_HEADER = ("t_s", "theta_rad", "Fx_N", "Fy_N", "x_m", "y_m")
 
 
@@ -49,6 +56,7 @@ class Solution:
     coefficients: dict[str, float]
     model: str = "seed"
     info: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, FloatArray] = field(default_factory=dict)  # model-specific per-sample outputs
 
     def peaks(self) -> dict[str, float]:
         def at_max(values: FloatArray) -> float:
@@ -116,23 +124,43 @@ def step_samples(params: PistonParams, samples_per_period: int, periods: int = 1
 def solve(
     params: PistonParams | None = None,
     *,
-    method: str = "fourier",
+    method: str | None = None,
     harmonics: int | None = None,
     periods: int = 3,
     samples_per_period: int = 2000,
+    model: str = "seed",
+    excitation: str | None = None,
+    rpm: float = DEFAULT_RPM,
 ) -> Solution:
-    """Solve the seed model under the source's step excitation.
+    """Solve the seed model under the source's step excitation (or the `squeeze` model in time).
 
     params: PistonParams (default: the built-in seed_127cc values).
-    method: "fourier" | "exact" | "time". harmonics: n for "fourier" (default params.harmonics).
-    periods: span of "time" in step periods. samples_per_period: output samples per period.
+    method: "fourier" (default) | "exact" | "time"; the squeeze model has "time" only.
+    harmonics: n for "fourier" (default params.harmonics).
+    periods: span of "time" in periods of the excitation. samples_per_period: samples per period.
+    model: "seed" | "squeeze". excitation: "step" (the source's, default for seed) or "engine"
+    (cylinder pressure and torque at `rpm`, default for squeeze; periods are 720 deg cycles).
     Returns a Solution with one period (fourier, exact) or `periods` periods (time).
     """
     params = params or PistonParams()
+    if model not in MODELS:
+        raise ValueError(f"model={model!r}: must be one of {', '.join(MODELS)}")
+    if method is None:
+        method = "fourier" if model == "seed" else "time"
     if method not in METHODS:
         raise ValueError(f"method={method!r}: must be one of {', '.join(METHODS)}")
     if periods < 1:
         raise ValueError("periods must be >= 1")
+    if excitation is None:
+        excitation = "step" if model == "seed" else "engine"
+    if excitation not in EXCITATIONS:
+        raise ValueError(f"excitation={excitation!r}: must be one of {', '.join(EXCITATIONS)}")
+    if model == "squeeze" or excitation == "engine":
+        if method != "time":
+            raise ValueError(f"method={method!r}: the {model} model under the {excitation} excitation has 'time' only")
+        from .time_domain import solve_time_domain  # the squeeze model and its excitations
+
+        return solve_time_domain(params, model, excitation, periods, samples_per_period, rpm)
     coeffs = seed_coefficients(params)
     tau = params.step_period_s
     n = harmonics if harmonics is not None else params.harmonics
@@ -170,4 +198,4 @@ def solve(
     )
 
 
-__all__ = ["CSV_HEADER", "METHODS", "Solution", "solve", "step_samples"]
+__all__ = ["CSV_HEADER", "EXCITATIONS", "METHODS", "MODELS", "Solution", "solve", "step_samples"]

@@ -22,7 +22,7 @@ from .params import PistonParams
 from .seed_model import SeedCoefficients, seed_coefficients, seed_forces
 
 FloatArray = NDArray[np.float64]
-MODELS = ("seed",)
+MODELS = ("seed", "squeeze")
 TWO_PI = 2.0 * math.pi
 
 
@@ -224,7 +224,13 @@ class SeedStream:
 
 
 def make_stream(params: PistonParams, model: str = "seed", **options: object) -> PistonStream:
-    """A streaming solver of `model` ("seed") for `params`."""
+    """A streaming solver of `model` ("seed" or "squeeze") for `params`."""
     if model == "seed":
         return SeedStream(params, **options)  # type: ignore[arg-type]
+    if model == "squeeze":
+        from .squeeze_model import SqueezeStream  # imports this module: import here, not at the top
+
+        if options:
+            raise ValueError(f"the squeeze model takes no options, got {', '.join(sorted(options))}")
+        return SqueezeStream(params)
     raise ValueError(f"unknown model {model!r}; known: {', '.join(MODELS)}")

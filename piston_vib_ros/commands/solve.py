@@ -3,6 +3,11 @@
 Writes DIR/solution.csv (t_s,theta_rad,Fx_N,Fy_N,x_m,y_m), DIR/solution.png (force and
 response against time for x and y, as the source's Fig. 13 and 14) and DIR/summary.json
 (resolved parameters, derived coefficients, peaks).
+
+--model squeeze runs the squeeze model in the time domain from rest over --periods periods of
+the engine (cylinder pressure and torque at --rpm, 720 deg per period; the default) or of the
+source's step (--excitation step); its summary.json adds c0_n_s_per_m, viscosity_pa_s and
+slap_events (time, crank angle, impact speed, side).
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import json
 from pathlib import Path
 
 from piston_vib_core.params import DEFAULT_PRESET, load_params, load_preset, parse_override
-from piston_vib_core.solve import METHODS, solve
+from piston_vib_core.solve import DEFAULT_RPM, EXCITATIONS, METHODS, MODELS, solve
 
 from . import CommandError
 
@@ -38,9 +43,16 @@ def params_from_args(args: argparse.Namespace):  # -> PistonParams
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_param_arguments(parser)
-    parser.add_argument("--method", choices=METHODS, default="fourier", help="fourier (eq 35), exact periodic, or time")
+    parser.add_argument("--model", choices=MODELS, default="seed", help="seed (the source's, default) or squeeze")
+    parser.add_argument(
+        "--method", choices=METHODS, default=None, help="fourier (eq 35, seed default), exact periodic, or time"
+    )
+    parser.add_argument(
+        "--excitation", choices=EXCITATIONS, default=None, help="step (seed default) or engine (squeeze default)"
+    )
+    parser.add_argument("--rpm", type=float, default=DEFAULT_RPM, help="engine speed of --excitation engine")
     parser.add_argument("--harmonics", type=int, default=None, help="n for --method fourier (default: parameter)")
-    parser.add_argument("--periods", type=int, default=3, help="span of --method time, in step periods")
+    parser.add_argument("--periods", type=int, default=3, help="span of --method time, in periods of the excitation")
     parser.add_argument("--samples", type=int, default=2000, help="samples per period (even)")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
@@ -53,9 +65,28 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--periods must be >= 1, got {args.periods}")
     if args.samples < 4 or args.samples % 2:
         raise CommandError(f"--samples must be an even number >= 4, got {args.samples}")
-    sol = solve(
-        params, method=args.method, harmonics=args.harmonics, periods=args.periods, samples_per_period=args.samples
-    )
+    if args.model == "seed" and args.excitation != "engine":
+        sol = solve(
+            params,
+            method=args.method or "fourier",
+            harmonics=args.harmonics,
+            periods=args.periods,
+            samples_per_period=args.samples,
+        )
+    else:
+        if args.method not in (None, "time"):
+            raise CommandError(f"--method {args.method}: the {args.model} model with this excitation has 'time' only")
+        if not 1.0 <= args.rpm <= 30000.0:
+            raise CommandError(f"--rpm must lie in [1, 30000], got {args.rpm:g}")
+        sol = solve(
+            params,
+            method="time",
+            periods=args.periods,
+            samples_per_period=args.samples,
+            model=args.model,
+            excitation=args.excitation,
+            rpm=args.rpm,
+        )
     try:
         args.out.mkdir(parents=True, exist_ok=True)
         sol.write_csv(args.out / "solution.csv")
@@ -65,6 +96,30 @@ def run(args: argparse.Namespace) -> int:
     from ..plots import plot_solution
 
     plot_solution(sol, args.out / "solution.png")
+    if sol.model == "squeeze":
+        _print_squeeze(sol)
+    else:
+        _print_seed(sol)
+    print(f"wrote {args.out / 'solution.csv'}, {args.out / 'solution.png'}, {args.out / 'summary.json'}")
+    return 0
+
+
+def _print_squeeze(sol) -> None:  # sol: Solution
+    c, info, pk = sol.coefficients, sol.info, sol.peaks()
+    where = f"engine {info['rpm']:g} rpm" if info["excitation"] == "engine" else "step excitation"
+    print(
+        f"squeeze/time ({where}, {info['periods']} periods): C0={c['c0_n_s_per_m']:.4g} N s/m "
+        f"(mu={c['viscosity_pa_s']:.4g} Pa s), film time constant M/C0={c['film_time_constant_s']:.3g} s"
+    )
+    clearance = sol.params.clearance_m
+    print(
+        f"x: {pk['x_min_m'] * 1e6:.3f} .. {pk['x_max_m'] * 1e6:.3f} um (clearance {clearance * 1e6:.4g} um, "
+        f"|e|max {info['eccentricity_max_abs']:.3f}); |FN|max {pk['fx_max_abs_n']:.4g} N; "
+        f"slap events: {len(info['slap_events'])}"
+    )
+
+
+def _print_seed(sol) -> None:  # sol: Solution
     pk = sol.peaks()
     c = sol.coefficients
     print(
@@ -76,5 +131,3 @@ def run(args: argparse.Namespace) -> int:
         f"x: mean {sol.x_m.mean():.4g} m, swing {pk['x_swing_m']:.4g} m, peak at t={pk['t_x_max_s']:.4g} s; "
         f"y: mean {sol.y_m.mean():.4g} m, swing {pk['y_swing_m']:.4g} m; |Fx|max {pk['fx_max_abs_n']:.3g} N"
     )
-    print(f"wrote {args.out / 'solution.csv'}, {args.out / 'solution.png'}, {args.out / 'summary.json'}")
-    return 0

@@ -1,0 +1,254 @@
+"""Piston forces of the `squeeze` model: from cylinder pressure, or from crank torque.
+
+Frame: y along the cylinder axis away from the crank, x lateral, positive towards the thrust
+side (the liner side the piston is pushed against in the power stroke). Crank angle theta from
+TDC, omega = dtheta/dt, alpha = domega/dt; lambda = rc / L, L sin(phi) = rc sin(theta). The
+crank pin is at B = (-rc sin theta, rc cos theta), the piston pin at A = (0, y_pin),
+e = (sin phi, cos phi) is the unit vector from B to A.
+
+Signs (checked against kinematics.py, which we agree with): Newton along +y for the piston,
+mp a = -Fg + Py, gives the axial force of the rod on the piston Py = Fg + mp a with a =
+d2y/dt2 in +y (PHYSICS.md's "Fg - m a" is for a measured towards the crank). At TDC a < 0, so
+inertia unloads the rod, as it must. Gas force Fg = (p - p_crankcase) A_piston, positive
+pushing the piston towards the crank.
+
+Two rod models, both exact for their own idealisation:
+- `lumped` (the textbook two-mass rod): a massless link with j mr at the small end
+  (reciprocating with the piston) and (1 - j) mr at the big end (rotating with the crank pin).
+  Side force FN = Fp tan(phi), Fp = Fg + (mp + j mr) a; torque on the crank
+  T = Fp D - (1 - j) mr rc^2 alpha, with the lever D = -dy/dtheta = rc sin(theta + phi) / cos(phi).
+- `rigid_rod`: the rod as a rigid body of mass mr, centre of gravity at l_b = j L from the big
+  end (the same first moment as the lumped rod) and moment of inertia I_G about it (default
+  mr L^2 / 12, the radius of gyration L/sqrt(12) of a uniform bar). Moments about the crank pin
+  give FN = [L sin(phi) Py + I_G beta'' + mr l_b (e x a_G)] / (L cos phi), beta'' = -phi''
+  the rod's angular acceleration, and T = B x (-(mr a_G + P)). It differs from the lumped
+  formula by (I_G - mr l_a l_b) beta'' / (L cos phi) only: the two agree when I_G equals the
+  two-mass value mr l_a l_b. For the source's engine (mr 0.35 kg, L 0.15 m, 3000 rpm) with a
+  uniform-bar I_G that is 148 N at most with the CG mid-rod (j = 0.5) and 139 N with j = 0.4,
+  which confirms PHYSICS.md's "about 150 N".
+
+All quantities are affine in Fg: FN = FN0 + Fg tan(phi), T = T0 + Fg D, with FN0, T0 the
+inertia-only values. Driven by torque instead of pressure:
+- the side force is FN = FN0 + (T - T0) tan(phi) / D, and tan(phi) / D = lambda / (rc (cos phi +
+  lambda cos theta)) is regular for every theta (lambda < 1): PHYSICS.md's
+  (T/rc) sin(phi) / sin(theta + phi) has only a removable singularity at TDC and BDC;
+- the axial force needs Fg = (T - T0) / D, which is truly singular at TDC/BDC (the torque says
+  nothing about the axial load there). It is regularised as the least-squares estimate
+  Fg = D (T - T0) / (D^2 + delta^2), delta = rc sin(dead_centre_window): exact where |D| >> delta,
+  tending to 0 (no gas force known) at the dead centres, with the torque noise gain bounded by
+  1 / (2 delta).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:  # params imports SIDE_FORCE_MODELS from here
+    from .params import PistonParams
+
+FloatArray = NDArray[np.float64]
+SIDE_FORCE_MODELS = ("lumped", "rigid_rod")
+
+
+@dataclass(frozen=True)
+class CrankTrainModel:
+    """Geometry, masses and options of the force computation (SI units)."""
+
+    crank_radius_m: float
+    rod_length_m: float
+    piston_mass_kg: float  # mp: piston + pin, the axial mass on the pin
+    rod_mass_kg: float
+    rod_mass_ratio: float  # j: CG distance from the big end / L = share of rod mass at the small end
+    rod_inertia_cg_kg_m2: float  # I_G about the rod's CG
+    piston_area_m2: float
+    crankcase_pressure_pa: float = 0.0
+    dead_centre_window_rad: float = 0.035
+    side_force_model: str = "lumped"
+
+    def __post_init__(self) -> None:
+        if self.side_force_model not in SIDE_FORCE_MODELS:
+            raise ValueError(f"side_force_model={self.side_force_model!r}: one of {', '.join(SIDE_FORCE_MODELS)}")
+        if not 0 < self.crank_radius_m < self.rod_length_m:
+            raise ValueError("need 0 < crank_radius_m < rod_length_m")
+
+    @classmethod
+    def from_params(cls, params: PistonParams) -> CrankTrainModel:
+        inertia = params.rod_inertia_cg_kg_m2
+        if inertia is None:
+            inertia = params.rod_mass_kg * params.rod_length_m**2 / 12.0
+        return cls(
+            crank_radius_m=params.crank_radius_m,
+            rod_length_m=params.rod_length_m,
+            piston_mass_kg=params.mass_reciprocating_kg,
+            rod_mass_kg=params.rod_mass_kg,
+            rod_mass_ratio=params.rod_mass_ratio,
+            rod_inertia_cg_kg_m2=inertia,
+            piston_area_m2=params.piston_area_m2,
+            crankcase_pressure_pa=params.crankcase_pressure_pa,
+            dead_centre_window_rad=params.dead_centre_window_rad,
+            side_force_model=params.side_force_model,
+        )
+
+    @property
+    def lam(self) -> float:
+        return self.crank_radius_m / self.rod_length_m
+
+    @property
+    def reciprocating_mass_kg(self) -> float:
+        """mp + j mr: the lumped model's reciprocating mass."""
+        return self.piston_mass_kg + self.rod_mass_ratio * self.rod_mass_kg
+
+    @property
+    def two_mass_inertia_kg_m2(self) -> float:
+        """mr l_a l_b: the CG inertia the lumped rod implies."""
+        j, ln = self.rod_mass_ratio, self.rod_length_m
+        return self.rod_mass_kg * (1.0 - j) * j * ln * ln
+
+
+@dataclass
+class Kinematics:
+    """Exact slider-crank state per sample (arrays)."""
+
+    sin_theta: FloatArray
+    cos_theta: FloatArray
+    sin_phi: FloatArray
+    cos_phi: FloatArray
+    y_pin_m: FloatArray
+    v_pin_m_per_s: FloatArray
+    a_pin_m_per_s2: FloatArray
+    lever_m: FloatArray  # D = -dy/dtheta = rc sin(theta + phi) / cos(phi)
+    phi_dot_rad_s: FloatArray
+    phi_ddot_rad_s2: FloatArray
+    omega_rad_s: FloatArray
+    alpha_rad_s2: FloatArray
+
+    @property
+    def tan_phi(self) -> FloatArray:
+        return np.asarray(self.sin_phi / self.cos_phi)
+
+
+def kinematics(
+    model: CrankTrainModel, theta_rad: ArrayLike, omega_rad_s: ArrayLike, alpha_rad_s2: ArrayLike = 0.0
+) -> Kinematics:
+    """Pin position, velocity, acceleration, lever and rod angular rates at each sample."""
+    th = np.asarray(theta_rad, dtype=float)
+    w = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), th.shape)
+    al = np.broadcast_to(np.asarray(alpha_rad_s2, dtype=float), th.shape)
+    rc, lam = model.crank_radius_m, model.lam
+    s, c = np.sin(th), np.cos(th)
+    sp = lam * s
+    cp = np.sqrt(1.0 - sp * sp)
+    lever = rc * s * (cp + lam * c) / cp
+    y = rc * c + model.rod_length_m * cp
+    v = -lever * w
+    s2 = s * s
+    centripetal = -rc * w * w * (c + lam * ((c * c - s2) + lam * lam * (s2 * s2)) / (cp * cp * cp))
+    a = centripetal - lever * al
+    phi_dot = lam * c * w / cp
+    phi_ddot = (lam * (c * al - s * w * w) + sp * phi_dot * phi_dot) / cp
+    return Kinematics(s, c, sp, cp, y, v, a, lever, phi_dot, phi_ddot, w, al)
+
+
+def _inertia_only(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, FloatArray]:
+    """(FN0, T0) [N, N m]: side force and crank torque with no gas force."""
+    rc, j, mr = model.crank_radius_m, model.rod_mass_ratio, model.rod_mass_kg
+    alpha = k.alpha_rad_s2
+    tan_phi = k.tan_phi
+    if model.side_force_model == "lumped":
+        fp0 = model.reciprocating_mass_kg * k.a_pin_m_per_s2
+        return fp0 * tan_phi, fp0 * k.lever_m - (1.0 - j) * mr * rc * rc * alpha
+    # Rigid rod: accelerations of the crank pin B and of the CG G = (1 - j) B + j A.
+    s, c = k.sin_theta, k.cos_theta
+    w2 = k.omega_rad_s * k.omega_rad_s
+    abx = -rc * (c * alpha - s * w2)
+    aby = -rc * (s * alpha + c * w2)
+    agx = (1.0 - j) * abx
+    agy = (1.0 - j) * aby + j * k.a_pin_m_per_s2
+    py0 = model.piston_mass_kg * k.a_pin_m_per_s2
+    ln = model.rod_length_m
+    e_cross_ag = k.sin_phi * agy - k.cos_phi * agx
+    beta_ddot = -k.phi_ddot_rad_s2
+    px0 = (ln * k.sin_phi * py0 + model.rod_inertia_cg_kg_m2 * beta_ddot + mr * j * ln * e_cross_ag) / (ln * k.cos_phi)
+    # Force of the crank pin on the rod, Bf = mr aG + P; torque on the crank T = B x (-Bf).
+    bfx = mr * agx + px0
+    bfy = mr * agy + py0
+    bx, by = -rc * s, rc * c
+    t0 = -(bx * bfy - by * bfx)
+    return px0, t0
+
+
+@dataclass
+class PistonForces:
+    """Per-sample forces [N] and torque [N m]."""
+
+    side_force_n: FloatArray  # FN on the piston, + towards the thrust side
+    pin_force_n: FloatArray  # Py: axial force of the rod on the piston, + = rod in compression
+    gas_force_n: FloatArray  # Fg: (p - p_crankcase) A, + towards the crank (estimated from torque)
+    torque_n_m: FloatArray  # crank torque from the rod, + drives the crank
+    kin: Kinematics
+
+
+def forces_from_pressure(
+    model: CrankTrainModel,
+    theta_rad: ArrayLike,
+    omega_rad_s: ArrayLike,
+    pressure_pa: ArrayLike,
+    alpha_rad_s2: ArrayLike = 0.0,
+) -> PistonForces:
+    """Forces and crank torque from cylinder pressure [Pa, absolute] and crank motion."""
+    k = kinematics(model, theta_rad, omega_rad_s, alpha_rad_s2)
+    fg = (np.asarray(pressure_pa, dtype=float) - model.crankcase_pressure_pa) * model.piston_area_m2
+    fn0, t0 = _inertia_only(model, k)
+    fn = fn0 + fg * k.tan_phi
+    torque = t0 + fg * k.lever_m
+    py = fg + model.piston_mass_kg * k.a_pin_m_per_s2
+    return PistonForces(np.asarray(fn), np.asarray(py), np.asarray(fg), np.asarray(torque), k)
+
+
+def forces_from_torque(
+    model: CrankTrainModel,
+    theta_rad: ArrayLike,
+    omega_rad_s: ArrayLike,
+    torque_n_m: ArrayLike,
+    alpha_rad_s2: ArrayLike = 0.0,
+) -> PistonForces:
+    """Forces from the crank torque the rod delivers [N m] (gas + piston and rod inertia).
+
+    Side force exact and regular everywhere; the axial pin force regularised at TDC/BDC.
+    """
+    k = kinematics(model, theta_rad, omega_rad_s, alpha_rad_s2)
+    torque = np.asarray(torque_n_m, dtype=float)
+    fn0, t0 = _inertia_only(model, k)
+    rc, lam = model.crank_radius_m, model.lam
+    gain = lam / (rc * (k.cos_phi + lam * k.cos_theta))  # tan(phi) / D, never singular
+    excess = torque - t0  # = Fg D
+    fn = fn0 + excess * gain
+    delta = rc * math.sin(model.dead_centre_window_rad)
+    fg = k.lever_m * excess / (k.lever_m * k.lever_m + delta * delta)
+    py = fg + model.piston_mass_kg * k.a_pin_m_per_s2
+    return PistonForces(np.asarray(fn), np.asarray(py), np.asarray(fg), np.asarray(torque), k)
+
+
+def torque_from_pressure(
+    model: CrankTrainModel,
+    theta_rad: ArrayLike,
+    omega_rad_s: ArrayLike,
+    pressure_pa: ArrayLike,
+    alpha_rad_s2: ArrayLike = 0.0,
+) -> FloatArray:
+    """The crank torque [N m] a cylinder pressure produces (what a bench would measure at the
+    crank, less the crankshaft's own inertia and friction)."""
+    return forces_from_pressure(model, theta_rad, omega_rad_s, pressure_pa, alpha_rad_s2).torque_n_m
+
+
+def max_rotary_inertia_correction_n(model: CrankTrainModel, omega_rad_s: float, samples: int = 3601) -> float:
+    """max over a revolution of |FN_rigid_rod - FN_lumped| at constant speed, pressure-driven [N]."""
+    theta = np.linspace(0.0, 2.0 * math.pi, samples)
+    k = kinematics(model, theta, omega_rad_s)
+    delta_i = model.rod_inertia_cg_kg_m2 - model.two_mass_inertia_kg_m2
+    return float(np.abs(delta_i * (-k.phi_ddot_rad_s2) / (model.rod_length_m * k.cos_phi)).max())

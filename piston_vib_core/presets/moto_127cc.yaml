@@ -1,0 +1,45 @@
+# The source's 127 cc air-cooled motorcycle single with realistic skirt clearance and oil state,
+# for the `squeeze` model (the seed model runs on it too). Same crank train, piston and masses as
+# seed_127cc.yaml, so the two presets compare the models on one engine.
+#   piston_vib_core.load_preset("moto_127cc")
+#   piston-vib solve --preset moto_127cc --model squeeze --out out/
+#   ros2 run piston_vib_ros piston_dynamics_node --ros-args --params-file config/moto_127cc.yaml -p model:=squeeze
+/**:
+  ros__parameters:
+    # Crank train and masses: the source's Table 3 (see seed_127cc.yaml)
+    crank_inertia_kg_m2: 1.3e-3
+    rod_length_m: 0.15
+    crank_radius_m: 0.025
+    mass_reciprocating_kg: 0.2   # mp: piston + pin (axial mass on the pin)
+    rod_mass_kg: 0.35
+    mass_lateral_kg: 0.33        # M: mass of the lateral motion
+    rod_mass_ratio: 0.4          # j: rod CG 0.4 L from the big end; 0.4 * 0.35 kg at the small end
+    piston_radius_m: 0.02845     # 56.9 mm bore
+    skirt_length_m: 0.030        # l/R = 1.05: neither a short nor a long bearing
+    # Skirt-liner clearance: radial, running. An aluminium piston in an iron-lined air-cooled
+    # cylinder of ~57 mm bore is fitted with 0.03-0.05 mm diametral clearance, i.e. 15-25 um
+    # radial; take 22 um (the source's 0.5 mm is 20x too large).
+    clearance_m: 22.0e-6
+    # Oil: a JASO MA 10W-40 (the usual grade for such bikes). An air-cooled single runs its sump at
+    # 100-120 C, the liner near the skirt somewhat hotter; take 110 C -> 9.3 mPa s.
+    oil_grade: SAE10W40
+    oil_temperature_c: 110.0
+    # Squeeze film: cavitated (the oil cannot carry tension on the unloaded side), exact
+    # finite-length eccentricity factor, film held below 1 um (honed liner + machined skirt:
+    # mixed lubrication starts at about that film thickness).
+    film_model: half
+    film_eccentricity_model: finite
+    film_min_thickness_m: 1.0e-6
+    # Penalty contact of skirt and liner once the clearance is used up
+    contact_stiffness_n_per_m: 2.0e7
+    contact_damping_n_s_per_m: 1000.0
+    # Side force with the rod's rotary inertia; I_G left derived: uniform-bar value mr L^2 / 12
+    side_force_model: rigid_rod
+    crankcase_pressure_pa: 1.0e5
+    dead_centre_window_rad: 0.035
+    # The seed model's step excitation and eq 4-6 stiffness, as in seed_127cc.yaml
+    step_force_n: 5.0
+    step_period_s: 0.1
+    stiffness_ref_displacement_m: 0.05
+    stiffness_angle_rad: 0.16744807921968935
+    harmonics: 10

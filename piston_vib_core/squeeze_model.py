@@ -1,0 +1,492 @@
+"""The `squeeze` model, streamed: exact piston forces, nonlinear squeeze film, wall contact.
+
+Per sample (PHYSICS.md section 3):
+- forces from cylinder pressure when given (the torque input is then not used), else from
+  crank torque (`piston_forces`);
+- lateral dynamics M x'' + C(e, sign(x x')) x' + Fc(x, x') = FN(t), e = x / c, with the
+  squeeze-film damping of `squeeze_film` (full or half film, held beyond e_cap = 1 - h_min / c)
+  and a penalty wall contact Fc = sign(x) max(0, k d + c_c d'), d = |x| - c > 0;
+- y is rigid: the exact pin kinematics, y = y_pin - (L + rc) (0 at TDC, -2 rc at BDC),
+  vy = dy_pin/dt. The film and the contact do not feed back on the crank train.
+
+Outputs: fx = FN (side force on the piston, + towards the thrust side), fy = Py (axial force
+of the rod on the piston at the pin, + = rod in compression), x, y, vx, vy, and in `extra`:
+side_force_n (= fx), film_damping_n_s_per_m C(e), eccentricity e = x / c, film_force_n C(e) x'
+and contact_force_n Fc (what the skirt puts on the liner, + on the thrust side; their sum is
+FN - M x''), gas_force_n (estimated from torque when no pressure is given), omega_rad_s.
+Piston-slap events (contact onsets) collect in `events`.
+
+Crank speed: used as given; when absent, omega_i = wrap(theta_i - theta_{i-1}) / (t_i - t_{i-1})
+(so theta may be wrapped or unwrapped), 0 at the stream's first sample, held over repeated
+times. The crank acceleration alpha is the backward difference of a *given* omega and 0 when
+omega is derived: differencing an encoder angle twice amplifies its quantisation by 1/dt^2
+(0.1 deg at 10 kHz would give 1.7e5 rad/s^2 of noise).
+
+Integrator (why this one). The film makes the lateral equation very stiff and strongly
+nonlinear: M/C0 is 0.25 us for the moto_127cc preset and C grows 300x towards the wall, while
+samples come every 20-1000 us. An explicit scheme would need ~1e4 steps per sample; an exact
+exponential one (as `linear_sdof`) does not exist for a state-dependent C. We use the
+two-stage Rosenbrock method ROS2 (Verwer et al. 1999, gamma = 1 + 1/sqrt(2)): linearly
+implicit, so each stage is one 2x2 linear solve in closed form (no Newton iteration, no
+convergence test); L-stable, so the stiff film mode relaxes in one step instead of ringing
+(the trapezoidal rule would ring with factor -1); second order, and a W-method, i.e. second
+order with any Jacobian approximation. We use that freedom: the destabilising part of
+dC/dx x' (when the skirt moves towards the centre) is dropped, which keeps det(I - gamma h J)
+>= 1 so no division can blow up; the contact stiffness is put in J as soon as contact can
+occur within the step (and the stage is redone with it if the second stage point lands in
+contact unforeseen); and the half film's direction (approach or recede, whose damping differs
+up to 3000x near the wall) is frozen over a step, so the second stage never meets a stiffness
+J does not hold. The force is linear between samples (first-order hold, the d/dt term of the
+non-autonomous form included). A sample interval is cut into n equal sub-steps, n set at the
+interval's start from the state: travel <= 20 % of the remaining gap (so C(e) changes little
+within a step) and, when contact is possible and not overdamped by the film,
+h omega_contact <= 0.3 (at most 2000 per interval). The stiff film time constant M/C needs no
+sub-steps: L-stability handles it, and accuracy only asks the force and the travel to be
+resolved. Measured against scipy's Radau at rtol 1e-10 on one engine cycle of the moto_127cc
+preset: 8e-7 of max |x| (`bench/squeeze_throughput.py`). A last-resort guard replaces an
+overflowed sub-step by a state at rest in the wall (`recoveries` counts them; none occurred in
+the tests' wild inputs), so the output is never NaN or Inf.
+
+Speed: the recursion is sequential and nonlinear, so it cannot be vectorised; numpy per step
+costs ~1 us per call, more than the whole step. So the inner loop is plain Python floats
+(closed-form 2x2 solves, film factor by linear interpolation in a table of s = -ln(1 - |e|))
+with everything else vectorised in numpy before and after it: measured 400-450 k samples/s
+whole-array and ~260 k/s in chunks of 100 on this shared 2-core machine
+(`bench/squeeze_throughput.py`); single-sample calls cost ~110 us, mostly numpy's per-call
+overhead on 1-element arrays (the seed stream's is ~95 us). A compiled
+kernel would be 50x faster but needs numba or a C build, which the core (numpy + scipy only)
+does not have.
+
+Chunk independence is exact (bit for bit): each sample's result depends only on the state and
+on this and the previous sample, never on where a chunk starts; the vectorised parts are
+element-wise, and angles are never unwrapped by a cumulative sum.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .params import PistonParams
+from .piston_forces import CrankTrainModel, PistonForces, forces_from_pressure, forces_from_torque
+from .squeeze_film import FilmDamping
+from .stream import StreamInput, StreamOutput
+
+FloatArray = NDArray[np.float64]
+TWO_PI = 2.0 * math.pi
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+MAX_SUBSTEPS = 2000  # per sample interval; bounds the cost of a long gap (accuracy then degrades, stability not)
+_TRAVEL_FRACTION = 0.2
+_CONTACT_STEP = 0.3  # h omega_contact per sub-step
+_REARM = 1e-3  # a new slap needs the skirt to leave contact by this share of the clearance
+EXTRA_KEYS = (
+    "side_force_n",
+    "film_damping_n_s_per_m",
+    "eccentricity",
+    "film_force_n",
+    "contact_force_n",
+    "gas_force_n",
+    "omega_rad_s",
+)
+
+
+@dataclass(frozen=True)
+class SlapEvent:
+    """Onset of skirt-liner contact: when, where in the cycle, how fast, on which side."""
+
+    t_s: float
+    crank_angle_rad: float  # wrapped to [0, 2 pi)
+    impact_speed_m_per_s: float  # lateral speed towards the liner at contact
+    side: str  # "thrust" (x > 0) or "anti-thrust"
+
+    def to_dict(self) -> dict[str, float | str]:
+        return asdict(self)
+
+
+class LateralFilmSolver:
+    """M x'' + C(e) x' + Fc(x, x') = F(t), streamed sample by sample (see the module docstring).
+
+    `process(t, f, theta)` returns (x, v) at the sample times; the very first sample only sets
+    the start (output: the initial state, x = v = 0). F is linear between samples. theta [rad]
+    is only used to give slap events their crank angle.
+    """
+
+    def __init__(
+        self,
+        mass_kg: float,
+        film: FilmDamping,
+        contact_stiffness_n_per_m: float,
+        contact_damping_n_s_per_m: float,
+    ):
+        if not (mass_kg > 0 and contact_stiffness_n_per_m > 0 and contact_damping_n_s_per_m >= 0):
+            raise ValueError("mass and contact stiffness must be > 0, contact damping >= 0")
+        self.mass_kg = float(mass_kg)
+        self.film = film
+        self.contact_stiffness_n_per_m = float(contact_stiffness_n_per_m)
+        self.contact_damping_n_s_per_m = float(contact_damping_n_s_per_m)
+        c_min_cap = film.c0_n_s_per_m * min(film.table_approach[-1], film.table_recede[-1])
+        critical = 2.0 * math.sqrt(self.contact_stiffness_n_per_m * self.mass_kg)
+        # Sub-step on the contact period only where the contact can ring.
+        underdamped = c_min_cap + self.contact_damping_n_s_per_m < 2.0 * critical
+        self._contact_omega = math.sqrt(self.contact_stiffness_n_per_m / self.mass_kg) if underdamped else 0.0
+        self.events: list[SlapEvent] = []
+        self.reset()
+
+    def reset(self) -> None:
+        self.t_last: float | None = None
+        self.f_last = 0.0
+        self.theta_last = 0.0
+        self.x = 0.0
+        self.v = 0.0
+        self.armed = True
+        self.events = []
+        self.recoveries = 0  # sub-steps whose result overflowed and was replaced by a safe state
+
+    def process(self, t_s: list[float], f_n: list[float], theta_rad: list[float]) -> tuple[list[float], list[float]]:
+        n = len(t_s)
+        xs = [0.0] * n
+        vs = [0.0] * n
+        if n == 0:
+            return xs, vs
+        start = 0
+        if self.t_last is None:
+            xs[0], vs[0] = self.x, self.v
+            self.t_last, self.f_last, self.theta_last = t_s[0], f_n[0], theta_rad[0]
+            start = 1
+        film = self.film
+        c0 = film.c0_n_s_per_m
+        tab_app = film.table_approach
+        tab_rec = film.table_recede
+        cells = len(tab_app) - 1
+        inv_ds = 1.0 / film.ds
+        clr = film.clearance_m
+        inv_clr = 1.0 / clr
+        e_cap = film.e_cap
+        gap_floor = clr * (1.0 - e_cap)  # = h_min
+        rearm = clr * (1.0 - _REARM)
+        kc = self.contact_stiffness_n_per_m
+        cc = self.contact_damping_n_s_per_m
+        wc = self._contact_omega
+        inv_m = 1.0 / self.mass_kg
+        g = GAMMA
+        log = math.log
+        x, v = self.x, self.v
+        tl, fl, thl = self.t_last, self.f_last, self.theta_last
+        armed = self.armed
+        for i in range(start, n):
+            ti = t_s[i]
+            fi = f_n[i]
+            h = ti - tl
+            if h > 0.0:
+                sl = (fi - fl) / h
+                sl_m = sl * inv_m
+                f0 = fl
+                nsub = 1
+                k = 0
+                hs = h
+                vq = 0.0
+                fmax = 0.0
+                while k < nsub:
+                    # --- film and contact at (x, v): value, and d/dx of the film force ---
+                    ax = x if x >= 0.0 else -x
+                    tab = tab_app if x * v >= 0.0 else tab_rec
+                    if ax < e_cap * clr:
+                        om = 1.0 - ax * inv_clr
+                        u = -log(om) * inv_ds
+                        j = int(u)
+                        if j >= cells:
+                            fac = tab[cells]
+                            dfx = 0.0
+                        else:
+                            t0 = tab[j]
+                            dt_ = tab[j + 1] - t0
+                            fac = t0 + (u - j) * dt_
+                            dfx = dt_ * inv_ds / (om * clr)  # df/d|x|
+                    else:
+                        fac = tab[cells]
+                        dfx = 0.0
+                    cf = c0 * fac
+                    # d(C v)/dx = C0 f'(|x|) sign(x) v; keep it only where it stabilises (W-method).
+                    jx = c0 * dfx * (v if x >= 0.0 else -v)
+                    if jx < 0.0:
+                        jx = 0.0
+                    jv = cf
+                    fc = 0.0
+                    if ax > clr:
+                        if x > 0.0:
+                            fc = kc * (x - clr) + cc * v
+                            if fc < 0.0:
+                                fc = 0.0
+                        else:
+                            fc = kc * (x + clr) + cc * v
+                            if fc > 0.0:
+                                fc = 0.0
+                    if k == 0:
+                        # --- sub-steps for this interval, from the state at its start ---
+                        av = v if v >= 0.0 else -v
+                        fmax = fl if fl >= 0.0 else -fl
+                        if fi > fmax or -fi > fmax:
+                            fmax = fi if fi >= 0.0 else -fi
+                        vq = fmax / (cf + cc) if fmax > 0.0 else 0.0
+                        if av > vq:
+                            vq = av
+                        travel = vq * h
+                        gap = clr - ax
+                        if gap < gap_floor:
+                            gap = gap_floor
+                        if travel > _TRAVEL_FRACTION * gap:
+                            nsub = int(travel / (_TRAVEL_FRACTION * gap)) + 1
+                        if wc > 0.0 and ax + travel > clr:
+                            nc = int(h * wc / _CONTACT_STEP) + 1
+                            if nc > nsub:
+                                nsub = nc
+                        if nsub > MAX_SUBSTEPS:
+                            nsub = MAX_SUBSTEPS
+                        hs = h / nsub
+                    av = v if v >= 0.0 else -v
+                    in_j = ax + hs * (vq if vq > av else av) > clr  # contact possible in this sub-step
+                    if in_j:
+                        jx += kc
+                        jv += cc
+                    # --- ROS2 step: (I - g hs J) k = rhs, J = [[0, 1], [-jx/M, -jv/M]] ---
+                    gh = g * hs
+                    acc = (f0 - cf * v - fc) * inv_m
+                    r2 = acc + gh * sl_m
+                    while True:
+                        a = -jx * inv_m
+                        b = -jv * inv_m
+                        d22 = 1.0 - gh * b
+                        inv_det = 1.0 / (d22 - gh * gh * a)
+                        k1x = (d22 * v + gh * r2) * inv_det
+                        k1v = (gh * a * v + r2) * inv_det
+                        x2 = x + hs * k1x
+                        v2 = v + hs * k1v
+                        if in_j or (x2 if x2 >= 0.0 else -x2) <= clr:
+                            break
+                        in_j = True  # the stage point is in contact after all: redo with contact in J
+                        jx += kc
+                        jv += cc
+                    # film and contact at the second stage's point (value only). The film's
+                    # direction (half film) stays the one of the step's start: the force is then
+                    # smooth within the step, and the switch costs nothing where it happens (at
+                    # v = 0 the force is 0 either way, at x = 0 both tables give C0 / 2).
+                    ax2 = x2 if x2 >= 0.0 else -x2
+                    if ax2 < e_cap * clr:
+                        u = -log(1.0 - ax2 * inv_clr) * inv_ds
+                        j = int(u)
+                        if j >= cells:
+                            fac2 = tab[cells]
+                        else:
+                            t0 = tab[j]
+                            fac2 = t0 + (u - j) * (tab[j + 1] - t0)
+                    else:
+                        fac2 = tab[cells]
+                    fc2 = 0.0
+                    if ax2 > clr:
+                        if x2 > 0.0:
+                            fc2 = kc * (x2 - clr) + cc * v2
+                            if fc2 < 0.0:
+                                fc2 = 0.0
+                        else:
+                            fc2 = kc * (x2 + clr) + cc * v2
+                            if fc2 > 0.0:
+                                fc2 = 0.0
+                    acc2 = (f0 + sl * hs - c0 * fac2 * v2 - fc2) * inv_m
+                    r1 = v2 - 2.0 * k1x
+                    r2 = acc2 - 2.0 * k1v - gh * sl_m
+                    k2x = (d22 * r1 + gh * r2) * inv_det
+                    k2v = (gh * a * r1 + r2) * inv_det
+                    xn = x + hs * (1.5 * k1x + 0.5 * k2x)
+                    vn = v + hs * (1.5 * k1v + 0.5 * k2v)
+                    if not (xn - xn == 0.0 and vn - vn == 0.0):  # overflow: never seen, but never NaN
+                        lim = clr + (fmax + 1.0) / kc
+                        xn = lim if x > lim else (-lim if x < -lim else x)
+                        vn = 0.0
+                        self.recoveries += 1
+                    axn = xn if xn >= 0.0 else -xn
+                    if armed:
+                        if axn > clr:
+                            self._record(tl, h, k, hs, ax, axn, v, vn, xn, thl, theta_rad[i])
+                            armed = False
+                    elif axn < rearm:
+                        armed = True
+                    x, v = xn, vn
+                    f0 += sl * hs
+                    k += 1
+            xs[i] = x
+            vs[i] = v
+            tl, fl, thl = ti, fi, theta_rad[i]
+        self.x, self.v = x, v
+        self.t_last, self.f_last, self.theta_last = tl, fl, thl
+        self.armed = armed
+        return xs, vs
+
+    def _record(
+        self,
+        t_prev: float,
+        h: float,
+        k: int,
+        hs: float,
+        ax_old: float,
+        ax_new: float,
+        v_old: float,
+        v_new: float,
+        x_new: float,
+        theta_prev: float,
+        theta_now: float,
+    ) -> None:
+        clr = self.film.clearance_m
+        r = (clr - ax_old) / (ax_new - ax_old) if ax_new > ax_old else 1.0
+        r = min(max(r, 0.0), 1.0)
+        t_ev = t_prev + (k + r) * hs
+        v_ev = v_old + r * (v_new - v_old)
+        d_theta = theta_now - theta_prev
+        d_theta -= TWO_PI * round(d_theta / TWO_PI)
+        theta_ev = (theta_prev + (t_ev - t_prev) / h * d_theta) % TWO_PI
+        side = "thrust" if x_new > 0.0 else "anti-thrust"
+        self.events.append(SlapEvent(t_ev, theta_ev, abs(v_ev), side))
+
+
+class CrankSpeed:
+    """Crank speed and acceleration per sample, element-wise from this and the previous sample."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.t_last: float | None = None
+        self.theta_last = 0.0
+        self.omega_last = 0.0
+
+    def process(self, t: FloatArray, theta: FloatArray, omega: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+        """(omega [rad/s], alpha [rad/s^2]) at each sample; commits the last sample."""
+        n = t.size
+        first = self.t_last is None
+        t_prev = np.empty(n)
+        t_prev[1:] = t[:-1]
+        t_prev[0] = t[0] if first else self.t_last
+        h = t - t_prev
+        moving = h > 0.0
+        if omega is None:
+            d = np.empty(n)
+            d[1:] = theta[1:] - theta[:-1]
+            d[0] = 0.0 if first else theta[0] - self.theta_last
+            d -= TWO_PI * np.round(d / TWO_PI)
+            w_raw = np.divide(d, h, out=np.zeros(n), where=moving)
+            # Repeated times hold the previous speed (forward fill over non-moving samples).
+            idx = np.where(moving, np.arange(n), -1)
+            np.maximum.accumulate(idx, out=idx)
+            w = np.where(idx >= 0, w_raw[np.maximum(idx, 0)], 0.0 if first else self.omega_last)
+            alpha = np.zeros(n)
+        else:
+            w = omega
+            w_prev = np.empty(n)
+            w_prev[1:] = w[:-1]
+            w_prev[0] = w[0] if first else self.omega_last
+            alpha = np.divide(w - w_prev, h, out=np.zeros(n), where=moving)
+        self.t_last, self.theta_last, self.omega_last = float(t[-1]), float(theta[-1]), float(w[-1])
+        return np.asarray(w, dtype=float), alpha
+
+
+class SqueezeStream:
+    """Streaming `squeeze` model (the `PistonStream` protocol of `stream`)."""
+
+    model = "squeeze"
+
+    def __init__(self, params: PistonParams):
+        self.params = params
+        self.crank = CrankTrainModel.from_params(params)
+        self.film = FilmDamping(
+            params.piston_radius_m,
+            params.skirt_length_m,
+            params.clearance_m,
+            params.viscosity,
+            params.film_model,
+            params.film_eccentricity_model,
+            params.film_min_thickness_m,
+        )
+        self.lateral = LateralFilmSolver(
+            params.mass_lateral_kg, self.film, params.contact_stiffness_n_per_m, params.contact_damping_n_s_per_m
+        )
+        self.speed = CrankSpeed()
+        self._y_offset = params.rod_length_m + params.crank_radius_m
+
+    @property
+    def c0_n_s_per_m(self) -> float:
+        return self.film.c0_n_s_per_m
+
+    @property
+    def events(self) -> list[SlapEvent]:
+        """Slap events since the last reset (oldest first)."""
+        return self.lateral.events
+
+    def pop_events(self) -> list[SlapEvent]:
+        """The slap events since the last call, removed from the list."""
+        out = self.lateral.events
+        self.lateral.events = []
+        return out
+
+    @property
+    def last_time_s(self) -> float | None:
+        return self.lateral.t_last
+
+    def reset(self) -> None:
+        self.lateral.reset()
+        self.speed.reset()
+
+    def forces(
+        self, theta: FloatArray, omega: FloatArray, alpha: FloatArray, torque: FloatArray, pressure: FloatArray | None
+    ) -> PistonForces:
+        if pressure is not None:
+            return forces_from_pressure(self.crank, theta, omega, pressure, alpha)
+        return forces_from_torque(self.crank, theta, omega, torque, alpha)
+
+    def process(
+        self,
+        t_s: ArrayLike,
+        theta_rad: ArrayLike,
+        torque_n_m: ArrayLike,
+        omega_rad_s: ArrayLike | None = None,
+        pressure_pa: ArrayLike | None = None,
+    ) -> StreamOutput:
+        inp = StreamInput.from_arrays(t_s, theta_rad, torque_n_m, omega_rad_s, pressure_pa)
+        t = inp.t_s
+        if t.size == 0:
+            e = np.empty(0)
+            return StreamOutput(e, e, e, e, e, e, e, {k: e for k in EXTRA_KEYS})
+        last = self.lateral.t_last
+        if last is not None and t[0] < last:
+            raise ValueError(f"sample time {t[0]!r} is before the previous sample {last!r}")
+        if t.size > 1 and np.any(np.diff(t) < 0):
+            raise ValueError("sample times go backwards within the batch")
+        omega, alpha = self.speed.process(t, inp.theta_rad, inp.omega_rad_s)
+        frc = self.forces(inp.theta_rad, omega, alpha, inp.torque_n_m, inp.pressure_pa)
+        fn = frc.side_force_n
+        xs, vs = self.lateral.process(t.tolist(), fn.tolist(), inp.theta_rad.tolist())
+        x = np.array(xs)
+        vx = np.array(vs)
+        c = self.film.damping_n_s_per_m(x / self.film.clearance_m, vx)
+        extra = {
+            "side_force_n": fn,
+            "film_damping_n_s_per_m": c,
+            "eccentricity": x / self.film.clearance_m,
+            "film_force_n": c * vx,
+            "contact_force_n": contact_force_n(x, vx, self.params),
+            "gas_force_n": frc.gas_force_n,
+            "omega_rad_s": omega,
+        }
+        y = frc.kin.y_pin_m - self._y_offset
+        return StreamOutput(t, fn, frc.pin_force_n, x, np.asarray(y), vx, frc.kin.v_pin_m_per_s, extra)
+
+
+def contact_force_n(x_m: ArrayLike, v_m_per_s: ArrayLike, params: PistonParams) -> FloatArray:
+    """Fc: the force the skirt puts on the liner in contact [N], + on the thrust side (0 off contact)."""
+    x = np.asarray(x_m, dtype=float)
+    v = np.asarray(v_m_per_s, dtype=float)
+    c, k, cc = params.clearance_m, params.contact_stiffness_n_per_m, params.contact_damping_n_s_per_m
+    pos = np.where(x > c, np.maximum(k * (x - c) + cc * v, 0.0), 0.0)
+    neg = np.where(x < -c, np.minimum(k * (x + c) + cc * v, 0.0), 0.0)
+    return np.asarray(pos + neg)
