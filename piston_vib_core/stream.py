@@ -120,39 +120,6 @@ class SteppablePistonStream(PistonStream, Protocol):
     ) -> StepResult: ...
 
 
-class CrankTracker:
-    """Unwraps crank angle across calls and derives crank speed when it is not measured."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self.t_last: float | None = None
-        self.theta_last: float | None = None  # unwrapped
-
-    def unwrap(self, theta: FloatArray) -> FloatArray:
-        if self.theta_last is None:
-            return np.unwrap(theta)
-        joined = np.unwrap(np.concatenate(([self.theta_last], theta)))
-        return joined[1:]
-
-    def speed(self, t: FloatArray, theta_unwrapped: FloatArray) -> FloatArray:
-        """Backward difference (forward for the very first sample), 0 if time stands still."""
-        t_all = t if self.t_last is None else np.concatenate(([self.t_last], t))
-        th_all = theta_unwrapped if self.theta_last is None else np.concatenate(([self.theta_last], theta_unwrapped))
-        if t_all.size < 2:
-            return np.zeros(t.size)
-        dt = np.diff(t_all)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            w = np.where(dt > 0, np.diff(th_all) / dt, 0.0)
-        if self.t_last is None:
-            w = np.concatenate((w[:1], w))
-        return np.asarray(w[-t.size :])
-
-    def commit(self, t: FloatArray, theta_unwrapped: FloatArray) -> None:
-        self.t_last, self.theta_last = float(t[-1]), float(theta_unwrapped[-1])
-
-
 class SeedStream:
     """Streaming `seed` model: eq 25-31 forces from torque (and pressure), exact eq 32 response.
 
