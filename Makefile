@@ -5,13 +5,16 @@ PYTHON_BOOTSTRAP ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# colcon for test/test_packaging.py's real `colcon build`, in a virtualenv of its own.
+COLCON_VENV := .venv-colcon
+COLCON_STAMP := $(COLCON_VENV)/.installed
 # Discovery never leaves this machine; each run gets its own domain unless the caller sets one.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 1 )))
 export ROS_DOMAIN_ID
 export MPLBACKEND := Agg
 
-.PHONY: setup demo test lint typecheck unit bench clean
+.PHONY: setup colcon-venv demo test lint typecheck unit bench clean
 
 setup: $(STAMP)
 
@@ -24,19 +27,26 @@ $(STAMP): requirements/venv.txt requirements/constraints.txt setup.py setup.cfg 
 	for f in $(VENV)/lib/piston_vib_ros/*; do ln -sf "../lib/piston_vib_ros/$$(basename $$f)" $(VENV)/bin/; done
 	touch $(STAMP)
 
+colcon-venv: $(COLCON_STAMP)
+
+$(COLCON_STAMP): requirements/colcon.txt
+	test -x $(COLCON_VENV)/bin/python || $(PYTHON_BOOTSTRAP) -m venv $(COLCON_VENV)
+	$(COLCON_VENV)/bin/python -m pip install --quiet -r requirements/colcon.txt
+	touch $(COLCON_STAMP)
+
 demo: setup
 	$(PY) -m piston_vib_ros demo --out demo_out
 
 lint: setup
-	$(VENV)/bin/ruff check piston_vib_core piston_vib_ros test bench setup.py launch
-	$(VENV)/bin/ruff format --check piston_vib_core piston_vib_ros test bench setup.py launch
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 typecheck: setup
 	$(VENV)/bin/mypy piston_vib_core
 	@# Jazzy on Ubuntu 24.04 runs Python 3.12: the sources must at least compile there.
 	@py312=$$(ls /root/.pyenv/versions/3.12*/bin/python3.12 2>/dev/null | head -1); py312=$${py312:-$$(command -v python3.12)}; if [ -n "$$py312" ] && $$py312 -V >/dev/null 2>&1; then $$py312 -m compileall -q -f piston_vib_core piston_vib_ros launch bench test > /dev/null && echo "python3.12: sources compile"; fi
 
-unit: setup
+unit: setup colcon-venv
 	$(PY) -m pytest -q test
 
 test: lint typecheck unit
@@ -45,4 +55,4 @@ bench: setup
 	$(PY) bench/run_all.py
 
 clean:
-	rm -rf $(VENV) demo_out build install log *.egg-info
+	rm -rf $(VENV) $(COLCON_VENV) demo_out build install log *.egg-info

@@ -51,8 +51,8 @@ class CylinderPressureParams:
     polytropic_exponent: float = 1.3
     intake_pressure_pa: float = 1.0e5  # at BDC before compression; throttled part load is lower
     exhaust_pressure_pa: float = 1.05e5
-    heat_release_j: float = 215.0  # net; about 60 % of the fuel energy of a full-load charge
-    burn_start_deg: float = -12.0
+    heat_release_j: float = 225.0  # net; about 60 % of the ~370 J fuel energy of a full-load charge
+    burn_start_deg: float = -26.0
     burn_duration_deg: float = 50.0
     wiebe_a: float = 5.0
     wiebe_m: float = 2.0  # form factor; the exponent is wiebe_m + 1
@@ -80,7 +80,7 @@ class CylinderPressureParams:
             raise ValueError(f"rod_length_m={self.rod_length_m!r}: must exceed the crank radius {self.stroke_m / 2!r}")
         if not -180.0 <= self.burn_start_deg < self.exhaust_open_deg:
             raise ValueError(f"burn_start_deg={self.burn_start_deg!r}: must lie in [-180, exhaust_open_deg)")
-        if not 0.0 < self.exhaust_open_deg and self.exhaust_open_deg + self.blowdown_deg <= 360.0:
+        if not (self.exhaust_open_deg > 0.0 and self.exhaust_open_deg + self.blowdown_deg <= 360.0):
             raise ValueError(
                 f"exhaust_open_deg={self.exhaust_open_deg!r}, blowdown_deg={self.blowdown_deg!r}: "
                 "the exhaust must open after TDC and blow down before the gas-exchange TDC (360 deg)"

@@ -18,6 +18,7 @@ Nothing invalid ever reaches the model, so its outputs are always finite.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from collections import Counter
@@ -68,6 +69,16 @@ class DynamicsPipeline:
         self.model = stream.model
         self.stream = stream
         self.reset()
+
+    def snapshot(self) -> object:
+        """The whole mutable state (stream, time keeping, counters), for `restore`."""
+        state = (self.stream, self.origin_ns, self.last_stamp_ns, self.counters, self.last_events)
+        return copy.deepcopy(state)
+
+    def restore(self, snapshot: object) -> None:
+        """Back to the state `snapshot()` saw (used to redo a call message by message)."""
+        stream, self.origin_ns, self.last_stamp_ns, counters, events = copy.deepcopy(snapshot)  # type: ignore[misc]
+        self.stream, self.counters, self.last_events = stream, counters, events
 
     def reset(self) -> None:
         self.last_events: list[str] = []

@@ -33,7 +33,8 @@ _counter = iter(range(1, 1 << 30))
 @pytest.fixture
 def ros_namespace(request: pytest.FixtureRequest) -> str:
     """A namespace no other test uses, e.g. /t_test_roundtrip_3."""
-    name = re.sub(r"[^A-Za-z0-9_]", "_", request.node.name)[:60]
+    # ROS names forbid "__" and a trailing "_": collapse runs, strip the ends.
+    name = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9_]", "_", request.node.name))[:60].strip("_")
     return f"/t_{name}_{os.getpid()}_{next(_counter)}"
 
 

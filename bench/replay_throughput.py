@@ -1,0 +1,177 @@
+"""Input messages/s of `piston-vib replay`, against the straightforward path in the same run.
+
+Input: a generated recording of N crank/joint_state messages (one joint, with velocity, 10 kHz,
+uncompressed like rosbag2's default). Both paths read it, solve every sample with the node's
+DynamicsPipeline and write the inputs plus the node's four outputs per sample.
+- fast: `replay_file` (chunk-level reading, bulk CDR decode/encode, pipeline per chunk slice);
+- baseline (issue 6): mcap's reader, rclpy deserialize per message, InputAssembler and
+  DynamicsPipeline.process_one per message (the live node's single-sample path, plain floats),
+  messages.SampleMessages + rclpy serialize per output, mcap's writer; run on
+  the first `--baseline-n` messages (it is slow) and reported as a rate;
+- for reference, the same straightforward I/O with the solver called once for all samples, to
+  show how much of the gain is I/O and how much is batching the solver.
+Outputs: the fast path's file for the baseline's input is compared with the baseline's file,
+message by message (counts and stamps exactly, values to 1e-9 relative: the core's array path
+agrees with its one-sample path to ~1e-13, not bit for bit).
+
+    .venv/bin/python bench/replay_throughput.py [--quick] [--n N] [--baseline-n M]
+
+Ends with: RESULT msgs_per_s=... ratio_vs_baseline=...
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from piston_vib_core import load_preset
+from piston_vib_ros import topics
+from piston_vib_ros.mcap_io import cdr, message_schema, open_bag
+from piston_vib_ros.mcap_io.qos import profiles_yaml
+from piston_vib_ros.replay import OUTPUT_QOS, replay_file
+from piston_vib_ros.synthetic import write_joint_state_bag
+
+
+def baseline(in_path: Path, out_path: Path, limit: int, batch_solve: bool = False) -> tuple[int, float]:
+    """The straightforward path; returns (input messages, seconds)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from piston_vib_ros.inputs import InputAssembler
+    from piston_vib_ros.messages import SAMPLE_TOPICS, SampleMessages
+    from piston_vib_ros.pipeline import DynamicsPipeline
+
+    t0 = time.perf_counter()
+    builder = SampleMessages(topics.DEFAULT_FRAME_ID)  # one set of messages refilled, as the node does
+    pipeline = DynamicsPipeline(load_preset())
+    assembler = InputAssembler()
+    n = 0
+    with open(in_path, "rb") as fin, open(out_path, "wb") as fout:
+        reader = make_reader(fin)
+        writer = Writer(fout, compression=CompressionType.NONE, chunk_size=768 * 1024)
+        writer.start(profile="ros2", library="baseline")
+        schema_ids: dict[str, int] = {}
+
+        def channel(topic: str, type_name: str) -> int:
+            if type_name not in schema_ids:
+                s = message_schema(type_name)
+                schema_ids[type_name] = writer.register_schema(s.name, s.encoding, s.data)
+            meta = {
+                "offered_qos_profiles": profiles_yaml(OUTPUT_QOS),
+                "topic_type_hash": message_schema(type_name).type_hash,
+            }
+            return writer.register_channel(topic, "cdr", schema_ids[type_name], meta)
+
+        in_id = channel("/" + topics.JOINT_STATE_TOPIC, topics.TYPE_JOINT_STATE)
+        out_ids = [channel("/" + t, topics.OUTPUT_TOPICS[t]) for t in SAMPLE_TOPICS]
+        pending: list[tuple[int, object, int]] = []
+        for _, _, message in reader.iter_messages():
+            if n >= limit:
+                break
+            n += 1
+            writer.add_message(in_id, message.log_time, message.data, message.publish_time)
+            samples = assembler.joint_state(deserialize_message(message.data, JointState), message.log_time)
+            if batch_solve:
+                pending.append((message.log_time, samples, 0))
+                continue
+            res = pipeline.process(samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s)
+            for i, stamp in enumerate(res.stamp_ns.tolist()):
+                for cid, msg in zip(out_ids, builder.fill_row(stamp, res.output, i), strict=True):
+                    writer.add_message(cid, message.log_time, serialize_message(msg), message.log_time)
+        if batch_solve and pending:
+            cat = lambda name: np.array([getattr(s, name) for _, s, _ in pending])  # noqa: E731
+            res = pipeline.process(cat("stamp_ns"), cat("theta_rad"), cat("torque_n_m"), cat("omega_rad_s"))
+            for i, stamp in enumerate(res.stamp_ns.tolist()):
+                log = pending[int(res.index[i])][0]
+                for cid, msg in zip(out_ids, builder.fill_row(stamp, res.output, i), strict=True):
+                    writer.add_message(cid, log, serialize_message(msg), log)
+        writer.finish()
+    return n, time.perf_counter() - t0
+
+
+def decoded(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """Per topic: stamps and value columns of every message, via the bulk decoder."""
+    out: dict[str, dict[str, list[np.ndarray]]] = {}
+    with open_bag(path) as bag:
+        for table in bag.tables():
+            for cid in np.unique(table.channel_id).tolist():
+                info = bag.channels[cid]
+                sel = np.flatnonzero(table.channel_id == cid)
+                res = cdr.decode_many(info.type_name, table.buf, table.data_offset[sel], table.data_size[sel])
+                assert res.bad.size == 0, info.topic
+                cols = out.setdefault(info.topic, {})
+                for group in res.groups:
+                    for name, values in group.values.items():
+                        cols.setdefault(name, []).append(
+                            np.asarray(values)[np.argsort(group.index)].reshape(len(group.index), -1)
+                        )
+    return {t: {k: np.concatenate(v) for k, v in cols.items()} for t, cols in out.items()}
+
+
+def compare(a: Path, b: Path) -> float:
+    """Max relative difference of output values; raises if counts, stamps or layouts differ."""
+    da, db = decoded(a), decoded(b)
+    assert sorted(da) == sorted(db), (sorted(da), sorted(db))
+    worst = 0.0
+    for topic in da:
+        for name in da[topic]:
+            x, y = da[topic][name], db[topic][name]
+            assert x.shape == y.shape, (topic, name, x.shape, y.shape)
+            if name in ("sec", "nanosec"):
+                assert np.array_equal(x, y), (topic, name)
+                continue
+            scale = max(float(np.max(np.abs(y))), 1e-300)
+            worst = max(worst, float(np.max(np.abs(x - y))) / scale)
+    return worst
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    ap.add_argument("--n", type=int, default=None, help="messages for the fast path (default 1 000 000)")
+    ap.add_argument("--baseline-n", type=int, default=None, help="messages for the baseline (default 20 000)")
+    args = ap.parse_args()
+    n = args.n or (20_000 if args.quick else 1_000_000)
+    nb = min(n, args.baseline_n or (2_000 if args.quick else 20_000))
+    params = load_preset()
+    with tempfile.TemporaryDirectory(prefix="replay_bench_") as tmp:
+        d = Path(tmp)
+        write_joint_state_bag(d / "in.mcap", n)
+        write_joint_state_bag(d / "in_small.mcap", nb)
+        size_mb = os.path.getsize(d / "in.mcap") / 1e6
+        print(f"input: {n} JointState messages, {size_mb:.1f} MB; baseline on the first {nb}")
+
+        replay_file(d / "in_small.mcap", d / "warm.mcap", params)  # imports and caches warm
+        t0 = time.perf_counter()
+        rep = replay_file(d / "in.mcap", d / "fast.mcap", params)
+        fast_s = time.perf_counter() - t0
+        out_mb = os.path.getsize(d / "fast.mcap") / 1e6
+        fast_rate = n / fast_s
+        print(f"fast:      {fast_rate:12,.0f} msgs/s  ({fast_s:.2f} s, {rep.output_messages} outputs, {out_mb:.0f} MB)")
+
+        nb_done, base_s = baseline(d / "in_small.mcap", d / "base.mcap", nb)
+        base_rate = nb_done / base_s
+        print(f"baseline:  {base_rate:12,.0f} msgs/s  ({base_s:.2f} s for {nb_done}; per-message solve)")
+        _, base2_s = baseline(d / "in_small.mcap", d / "base2.mcap", nb, batch_solve=True)
+        print(f"reference: {nb_done / base2_s:12,.0f} msgs/s  (straightforward I/O, solver called once)")
+
+        replay_file(d / "in_small.mcap", d / "fast_small.mcap", params)
+        worst = compare(d / "fast_small.mcap", d / "base.mcap")
+        print(f"outputs: same topics, counts, stamps and layouts as the baseline; values within {worst:.1e} relative")
+        if worst > 1e-9:
+            print("FAIL: outputs differ from the baseline")
+            return 1
+    ratio = fast_rate / base_rate
+    print(f"RESULT msgs_per_s={fast_rate:.0f} ratio_vs_baseline={ratio:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,31 @@
+"""Executable `bench_simulator_node` (also `python -m piston_vib_ros.bench_simulator_node`).
+
+The node itself is `piston_vib_ros.bench_simulator.BenchSimulatorNode` (documented there). This
+module stays light on purpose: `main()` installs the stop-signal handlers before rclpy and
+numpy are imported (stop_signals.py). `BenchSimulatorNode` can still be imported from here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from .stop_signals import StopRequest
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    stop = StopRequest().install()
+    from .bench_simulator import NODE_NAME, BenchSimulatorNode
+    from .node_main import run
+
+    return run(BenchSimulatorNode, args, name=NODE_NAME, stop=stop)
+
+
+def __getattr__(name: str) -> Any:  # BenchSimulatorNode etc., imported only when asked for
+    from . import bench_simulator
+
+    return getattr(bench_simulator, name)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""Replay a recorded run through the solver: crank inputs in, a new MCAP with inputs and outputs.
+
+Reads the crank inputs of IN (crank/joint_state, crank/angle + crank/torque, crank/batch,
+cylinder/pressure: whichever the file has, under one namespace), pushes them through the same
+pipeline as the live dynamics node with the given parameters, and writes OUT with the inputs
+as recorded and the node's outputs (piston/force, piston/wrench, piston/displacement,
+piston/velocity; piston/batch for batched input), each output logged at its input's log time.
+OUT appears only when complete: it is written as OUT.part and renamed at the end; on any
+failure nothing is left behind. A truncated IN (no footer) is refused unless --recover.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from piston_vib_core.stream import MODELS
+
+from .. import topics
+from ..mcap_io import BagError
+from . import CommandError
+from .solve import add_param_arguments, params_from_args
+
+HELP = "recompute a recorded run with new parameters into a new MCAP file"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", type=Path, metavar="IN.mcap", help="recorded run")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.mcap", help="file to write")
+    add_param_arguments(parser)
+    parser.add_argument("--model", choices=MODELS, default="seed", help="solver model (default seed)")
+    parser.add_argument("--namespace", default=None, help="namespace of the inputs if the file has several")
+    parser.add_argument("--joint-name", default=topics.DEFAULT_JOINT_NAME, help="JointState joint (default crank)")
+    parser.add_argument("--frame-id", default=topics.DEFAULT_FRAME_ID, help="frame_id of the stamped outputs")
+    parser.add_argument("--max-gap-s", type=float, default=0.5, help="gap that restarts the state [s] (default 0.5)")
+    parser.add_argument("--compression", choices=("none", "zstd"), default="none", help="chunk compression of OUT")
+    parser.add_argument("--recover", action="store_true", help="replay the complete chunks of a truncated IN")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
+
+class _Progress:
+    """A one-line progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if not self.enabled or (now - self.last < 0.1 and done < total):
+            return
+        self.last = now
+        frac = min(1.0, done / total)
+        bar = "#" * int(frac * 30)
+        rate = done / max(now - self.t0, 1e-9) / 1e6
+        sys.stderr.write(f"\rreplay [{bar:<30}] {frac * 100:5.1f}%  {rate:6.1f} MB/s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..replay import ReplayError, replay_file  # loads rclpy's message modules: only when needed
+
+    params = params_from_args(args)
+    if not args.max_gap_s > 0:
+        raise CommandError(f"--max-gap-s must be > 0, got {args.max_gap_s}")
+    if args.output.resolve() == args.input.resolve():
+        raise CommandError("the output must not be the input file")
+    progress = _Progress(not args.quiet)
+    try:
+        report = replay_file(
+            args.input,
+            args.output,
+            params,
+            args.model,
+            namespace=args.namespace,
+            joint_name=args.joint_name,
+            frame_id=args.frame_id,
+            max_gap_s=args.max_gap_s,
+            compression=args.compression,
+            recover=args.recover,
+            progress=progress,
+        )
+    except BagError as exc:
+        raise CommandError(str(exc), exit_code=1) from None
+    except ReplayError as exc:
+        raise CommandError(f"{args.input}: {exc}", exit_code=1) from None
+    finally:
+        progress.close()
+    if not args.quiet:
+        rate = report.input_messages / max(report.seconds, 1e-9)
+        print(
+            f"replayed {report.input_messages} input messages ({', '.join(report.input_topics)}) in "
+            f"{report.seconds:.2f} s ({rate:,.0f} msg/s): {report.accepted} of {report.samples} samples solved, "
+            f"{report.output_messages} output messages -> {args.output}"
+        )
+        if report.dropped:
+            print("dropped: " + ", ".join(f"{k} {v}" for k, v in sorted(report.dropped.items())))
+        for event in report.events[:5]:
+            print(f"event: {event}")
+        if len(report.events) > 5:
+            print(f"... and {len(report.events) - 5} more events")
+    return 0

@@ -1,0 +1,441 @@
+"""`piston_dynamics` (executable `piston_dynamics_node`): crank data in, piston forces and motion out.
+
+Subscribes (relative names, so the node's namespace applies; see topics.py):
+- crank/joint_state (JointState): one sample per message, stamped with header.stamp;
+- crank/angle + crank/torque (Float64): latest-value pairing, one sample per torque message,
+  stamped on the torque's arrival (node clock), since bare numbers carry no stamp;
+- cylinder/pressure (FluidPressure): its latest value goes with every later sample (another
+  topic, so it may lag the crank sample by a message; the batch's pressure column does not);
+- crank/batch (Float64MultiArray, N x [t, theta, omega, T(, p)]): N samples per message.
+`inputs.InputAssembler` turns messages into samples, `pipeline.DynamicsPipeline` checks them
+and solves (the same code MCAP replay runs, so replay reproduces live outputs exactly).
+
+Publishes, per accepted single sample, stamped with its stamp: piston/force (Fx, Fy),
+piston/wrench, piston/displacement, piston/velocity; per batch message: piston/batch (N rows,
+t echoed). /diagnostics (DiagnosticArray) every `diagnostics_period_s`: one status named
+"<node fqn>: dynamics" (WARN while inputs are being dropped) whose values are the model, the
+last event, `dropped_total`, every counter (`received.<topic>`, `samples_accepted`,
+`samples_solved`, `published.<topic>`, `dropped.<reason>` for inputs.REJECT_REASONS and the
+pipeline's non_finite / stamp_not_increasing, `gap_restarts`, `solver_restarts`,
+`stamped_on_arrival`, `output_non_finite`, `record_errors`) and the solve time per callback
+over the last period (`solve_time_mean_us`, `solve_time_max_us`).
+
+Bad input never crashes the node and never reaches the outputs: each reason is counted and
+logged as a throttled warning (once per `warn_period_s` per reason, with the count since).
+
+Parameters: every physical parameter (ros_params.py), plus
+  model           solver model, one of piston_vib_core.stream.MODELS (runtime: restarts state)
+  joint_name      JointState joint to use (runtime)
+  frame_id        header.frame_id of the stamped outputs (runtime)
+  max_gap_s       a longer gap between samples restarts the state; also how long the latest
+                  angle/pressure stays valid for pairing (runtime)
+  qos             input reliability: best_effort (default; matches best-effort AND reliable
+                  publishers) or reliable (matches reliable publishers only) (read-only)
+  qos_depth       input and output history depth, default 1000 (1 s at 1 kHz) (read-only)
+  record_path     MCAP file to record inputs (as received) and outputs to; empty = off (read-only)
+  record_compression  none | zstd (read-only)
+  executor        events (default: rclpy.experimental.EventsExecutor; at 1 kHz JointState it
+                  keeps up where single_threaded falls behind on a loaded 2-core machine) or
+                  single_threaded (read-only)
+  diagnostics_period_s, warn_period_s (read-only)
+  force_layout, batch_in_layout, batch_out_layout: the array layouts (read-only, informative)
+A runtime change of a physical parameter or the model is validated with the core (rejected
+with its reason, the old value stays) and restarts the solver from rest at the next sample.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.task import Future
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64, Float64MultiArray
+
+from piston_vib_core.params import PARAM_SPECS, ParameterError, PistonParams
+from piston_vib_core.stream import MODELS
+
+from . import ros_params, topics
+from .inputs import InputAssembler, Rejected, Sample, Samples
+from .messages import SAMPLE_TOPICS, SampleMessages, batch_message
+from .node_main import EXECUTORS, StartupError
+from .pipeline import DynamicsPipeline
+
+NODE_NAME = "piston_dynamics"
+QOS_CHOICES = ("best_effort", "reliable")
+_PIPELINE_COUNTERS = {"accepted": "samples_accepted", "gap_restarts": "gap_restarts"}  # others are drop reasons
+_INPUTS: tuple[tuple[str, type], ...] = (
+    (topics.JOINT_STATE_TOPIC, JointState),
+    (topics.ANGLE_TOPIC, Float64),
+    (topics.TORQUE_TOPIC, Float64),
+    (topics.PRESSURE_TOPIC, FluidPressure),
+    (topics.BATCH_TOPIC, Float64MultiArray),
+)
+
+
+@dataclass
+class _Setting:
+    default: Any
+    description: str
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+
+
+def _settings() -> dict[str, _Setting]:
+    return {
+        "model": _Setting("seed", "solver model", choices=tuple(MODELS)),
+        "joint_name": _Setting(topics.DEFAULT_JOINT_NAME, "JointState joint carrying the crank"),
+        "frame_id": _Setting(topics.DEFAULT_FRAME_ID, "header.frame_id of the stamped outputs"),
+        "max_gap_s": _Setting(
+            0.5,
+            "gap between samples that restarts the state [s]; also the age limit [s] "
+            "of the latest angle and pressure used for pairing",
+        ),
+        "qos": _Setting(
+            "best_effort",
+            "input reliability (best_effort also matches reliable publishers)",
+            read_only=True,
+            choices=QOS_CHOICES,
+        ),
+        "qos_depth": _Setting(1000, "history depth of inputs and outputs", read_only=True),
+        "record_path": _Setting("", "MCAP file recording inputs and outputs (empty: off)", read_only=True),
+        "record_compression": _Setting("none", "MCAP chunk compression", read_only=True, choices=("none", "zstd")),
+        "executor": _Setting("events", "rclpy executor", read_only=True, choices=EXECUTORS),
+        "diagnostics_period_s": _Setting(1.0, "period of /diagnostics [s]", read_only=True),
+        "warn_period_s": _Setting(5.0, "throttle of bad-input warnings, per reason [s]", read_only=True),
+        "force_layout": _Setting(topics.FORCE_LAYOUT_LABEL, "order of piston/force data", read_only=True),
+        "batch_in_layout": _Setting(
+            ",".join(topics.BATCH_IN_FIELDS) + "[,pressure_pa]", "fields of crank/batch rows", read_only=True
+        ),
+        "batch_out_layout": _Setting(",".join(topics.BATCH_OUT_FIELDS), "fields of piston/batch rows", read_only=True),
+    }
+
+
+class ThrottledWarnings:
+    """At most one warning per reason per period, saying how many were suppressed since."""
+
+    def __init__(self, log: Callable[[str], None], period_s: float, now_s: Callable[[], float]):
+        self._log, self._period_s, self._now_s = log, period_s, now_s
+        self._last: dict[str, float] = {}
+        self._suppressed: Counter[str] = Counter()
+
+    def warn(self, reason: str, text: str) -> None:
+        now = self._now_s()
+        last = self._last.get(reason)
+        if last is not None and now - last < self._period_s:
+            self._suppressed[reason] += 1
+            return
+        more = self._suppressed.pop(reason, 0)
+        self._last[reason] = now
+        self._log(f"[{reason}] {text}" + (f" ({more} more since the last report)" if more else ""))
+
+
+class CallbackTiming:
+    """Count, mean and max of the input-to-output processing time per diagnostics period."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.count, self.total_ns, self.max_ns = 0, 0, 0
+
+    def add(self, ns: int) -> None:
+        self.count += 1
+        self.total_ns += ns
+        self.max_ns = max(self.max_ns, ns)
+
+    def values(self) -> dict[str, str]:
+        mean_us = self.total_ns / self.count / 1e3 if self.count else 0.0
+        return {
+            "solve_callbacks_last_period": str(self.count),
+            "solve_time_mean_us": f"{mean_us:.1f}",
+            "solve_time_max_us": f"{self.max_ns / 1e3:.1f}",
+        }
+
+
+class DynamicsNode(ros_params.CoreReasonsNode):
+    """The ROS wrapper of DynamicsPipeline (see the module docstring)."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__(NODE_NAME, **kwargs)
+        self.done: Future | None = None
+        self.counters: Counter[str] = Counter()
+        self.last_event = ""
+        self._last_dropped = 0
+        self._timing = CallbackTiming()
+        self._recorder: Any = None
+        for name, s in _settings().items():
+            desc = ParameterDescriptor(
+                description=s.description, read_only=s.read_only, additional_constraints=_choices_text(s.choices)
+            )
+            self.declare_parameter(name, s.default, desc)
+        ros_params.declare_physical_parameters(self)
+        problem = self._check_settings({n: self.get_parameter(n).value for n in _settings()})
+        if problem:
+            raise StartupError(problem)
+        self.params: PistonParams = ros_params.params_from_node(self)
+        self.executor_kind = self._p("executor")
+        self._messages = SampleMessages(self._p("frame_id"))
+        self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
+        self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"))
+        self._warnings = ThrottledWarnings(
+            self.get_logger().warning, self._p("warn_period_s"), lambda: self._now_ns() * 1e-9
+        )
+
+        depth = int(self._p("qos_depth"))
+        reliability = ReliabilityPolicy.BEST_EFFORT if self._p("qos") == "best_effort" else ReliabilityPolicy.RELIABLE
+        in_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability)
+        out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        self._pubs = {
+            topics.FORCE_TOPIC: self.create_publisher(Float64MultiArray, topics.FORCE_TOPIC, out_qos),
+            topics.WRENCH_TOPIC: self.create_publisher(WrenchStamped, topics.WRENCH_TOPIC, out_qos),
+            topics.DISPLACEMENT_TOPIC: self.create_publisher(Vector3Stamped, topics.DISPLACEMENT_TOPIC, out_qos),
+            topics.VELOCITY_TOPIC: self.create_publisher(Vector3Stamped, topics.VELOCITY_TOPIC, out_qos),
+            topics.BATCH_OUT_TOPIC: self.create_publisher(Float64MultiArray, topics.BATCH_OUT_TOPIC, out_qos),
+        }
+        self._sample_pubs = [self._pubs[t] for t in SAMPLE_TOPICS]
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
+
+        handlers: dict[str, Callable[[Any, int], Sample | Samples | None]] = {
+            topics.JOINT_STATE_TOPIC: self.assembler.joint_state,
+            topics.ANGLE_TOPIC: self.assembler.angle,
+            topics.TORQUE_TOPIC: self.assembler.torque,
+            topics.PRESSURE_TOPIC: self.assembler.pressure,
+            topics.BATCH_TOPIC: self.assembler.batch,
+        }
+        self._subs = {}
+        for topic, msg_type in _INPUTS:
+            callback = self._make_callback(topic, msg_type, handlers[topic])
+            self._subs[topic] = self.create_subscription(msg_type, topic, callback, in_qos, raw=True)
+
+        record_path = self._p("record_path")
+        if record_path:
+            self._start_recording(record_path, in_qos, out_qos)
+
+        self._pending: tuple[PistonParams, str] | None = None
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._diag_timer = self.create_timer(float(self._p("diagnostics_period_s")), self.publish_diagnostics)
+        self.get_logger().info(
+            f"model {self.pipeline.model}, joint {self.assembler.joint_name!r}, inputs "
+            f"{self._p('qos')} depth {depth}, executor {self.executor_kind}"
+            + (f", recording to {record_path}" if record_path else "")
+        )
+
+    # ---- parameters -------------------------------------------------------------------------
+
+    def _p(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    @staticmethod
+    def _check_settings(values: dict[str, Any]) -> str | None:
+        """The non-physical parameters' rules; a reason string if one is broken."""
+        settings = _settings()
+        for name, value in values.items():
+            s = settings.get(name)
+            if s is None:
+                continue
+            if s.choices and value not in s.choices:
+                return f"invalid parameter {name}={value!r}: {_choices_text(s.choices)}"
+        positive = ("max_gap_s", "diagnostics_period_s", "warn_period_s", "qos_depth")
+        for name in positive:
+            if name in values and not (isinstance(values[name], (int, float)) and 0 < values[name] < math.inf):
+                return f"invalid parameter {name}={values[name]!r}: must be a number > 0"
+        if "joint_name" in values and not values["joint_name"]:
+            return "invalid parameter joint_name='': must not be empty"
+        return None
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        values = {p.name: p.value for p in params}
+        problem = self._check_settings(values)
+        if problem:
+            return SetParametersResult(successful=False, reason=problem)
+        try:
+            new_params = ros_params.with_changes(self.params, params)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._pending = (new_params, values.get("model", self.pipeline.model))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        names = {p.name for p in params}
+        pending, self._pending = self._pending, None
+        if "joint_name" in names:
+            self.assembler.joint_name = self._p("joint_name")
+        if "frame_id" in names:
+            self._messages.frame_id = self._p("frame_id")
+        if "max_gap_s" in names:
+            self.pipeline.max_gap_s = float(self._p("max_gap_s"))
+            self.assembler.stale_after_s = float(self._p("max_gap_s"))
+        if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
+            self.params, model = pending
+            self.pipeline.set_params(self.params, model)
+            self.counters["solver_restarts"] += 1
+            self._event(f"parameters {', '.join(sorted(names))} changed: solver restarted from rest ({model})")
+
+    # ---- inputs -----------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _make_callback(
+        self, topic: str, msg_type: type, handler: Callable[[Any, int], Sample | Samples | None]
+    ) -> Callable[[bytes], None]:
+        received = f"received.{topic}"
+
+        def callback(raw: bytes) -> None:
+            t0 = time.perf_counter_ns()
+            now = self._now_ns()
+            self.counters[received] += 1
+            if self._recorder is not None:
+                self._recorder.write(self._subs[topic].topic_name, raw, now)
+            try:
+                samples = handler(deserialize_message(raw, msg_type), now)
+            except Rejected as exc:
+                self._warnings.warn(exc.reason, exc.text)
+                return
+            if samples is None:
+                return
+            if isinstance(samples, Sample):
+                self._solve_one(samples)
+            else:
+                self._solve(samples)
+            self._timing.add(time.perf_counter_ns() - t0)
+
+        return callback
+
+    def _solve_one(self, s: Sample) -> None:
+        out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
+        for event in self.pipeline.last_events:
+            self._event(event)
+        if isinstance(out, str):
+            self._warnings.warn(out, f"a sample from {s.source} dropped ({out})")
+            return
+        if not math.isfinite(sum(out)):  # a diverging model must not put NaN on the graph
+            self._non_finite_output(1)
+            return
+        self.counters["samples_solved"] += 1
+        for pub, topic, msg in zip(
+            self._sample_pubs, SAMPLE_TOPICS, self._messages.fill(s.stamp_ns, *out), strict=True
+        ):
+            self._publish(pub, topic, msg)
+
+    def _non_finite_output(self, n: int) -> None:
+        self.counters["output_non_finite"] += n
+        self._warnings.warn("output_non_finite", "the solver produced non-finite outputs: not published, state reset")
+        self.pipeline.reset()
+
+    def _solve(self, samples: Samples) -> None:
+        result = self.pipeline.process(
+            samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
+        )
+        for reason, n in result.dropped.items():
+            self._warnings.warn(reason, f"{n} sample(s) from {samples.source} dropped ({reason})")
+        for event in result.events:
+            self._event(event)
+        if not len(result):
+            return
+        out = result.output
+        # One pass: NaN and +-Inf survive the sum (inf - inf = NaN), finite values stay finite.
+        finite = np.isfinite(out.fx_n + out.fy_n + out.x_m + out.y_m + out.vx_m_per_s + out.vy_m_per_s)
+        if not finite.all():  # a diverging model must not put NaN on the graph
+            self._non_finite_output(int((~finite).sum()))
+            return
+        self.counters["samples_solved"] += len(result)
+        if samples.source == "batch":
+            assert samples.t_column_s is not None
+            topic = topics.BATCH_OUT_TOPIC
+            self._publish(self._pubs[topic], topic, batch_message(samples.t_column_s[result.index], out))
+            return
+        for i, stamp in enumerate(result.stamp_ns.tolist()):  # not reached today: only batches come here
+            for pub, topic, msg in zip(
+                self._sample_pubs, SAMPLE_TOPICS, self._messages.fill_row(stamp, out, i), strict=True
+            ):
+                self._publish(pub, topic, msg)
+
+    def _publish(self, pub: Any, topic: str, msg: Any) -> None:
+        pub.publish(msg)
+        self.counters[f"published.{topic}"] += 1
+        if self._recorder is not None:
+            self._recorder.write(pub.topic_name, serialize_message(msg), self._now_ns())
+
+    def _event(self, text: str) -> None:
+        self.last_event = text
+        self.get_logger().info(text)
+
+    # ---- recording --------------------------------------------------------------------------
+
+    def _start_recording(self, path: str, in_qos: QoSProfile, out_qos: QoSProfile) -> None:
+        from .recording import Recorder
+
+        try:
+            recorder = Recorder(path, self._p("record_compression"), on_error=self._recording_failed)
+        except (OSError, ValueError) as exc:
+            raise StartupError(f"cannot record to {path}: {exc}") from None
+        for topic, sub in self._subs.items():
+            recorder.add_channel(sub.topic_name, topics.INPUT_TOPICS[topic], in_qos)
+        for topic, pub in self._pubs.items():
+            recorder.add_channel(pub.topic_name, topics.OUTPUT_TOPICS[topic], out_qos)
+        self._recorder = recorder
+
+    def _recording_failed(self, text: str) -> None:
+        self.counters["record_errors"] += 1
+        self.get_logger().error(text)
+
+    def close(self) -> None:
+        """Finalise the recording (called by main on any shutdown)."""
+        recorder, self._recorder = self._recorder, None
+        if recorder is not None:
+            recorder.close()
+            if recorder.error is None:
+                self.get_logger().info(f"recording finalised: {recorder.path} ({recorder.messages} messages)")
+
+    # ---- diagnostics ------------------------------------------------------------------------
+
+    def all_counters(self) -> dict[str, int]:
+        """Every counter: the node's, the assembler's (message-level drops) and the pipeline's."""
+        merged: dict[str, int] = dict(self.counters)
+        for key, value in self.assembler.counters.items():
+            merged[key if key == "stamped_on_arrival" else f"dropped.{key}"] = value
+        for key, value in self.pipeline.counters.items():
+            merged[_PIPELINE_COUNTERS.get(key, f"dropped.{key}")] = value
+        return merged
+
+    def publish_diagnostics(self) -> None:
+        if self._recorder is not None:
+            self._recorder.flush()
+        counters = self.all_counters()
+        dropped = sum(v for k, v in counters.items() if k.startswith("dropped.")) + counters.get("output_non_finite", 0)
+        status = DiagnosticStatus()
+        status.name = f"{self.get_fully_qualified_name()}: dynamics"
+        status.hardware_id = "piston_vib"
+        new_drops = dropped - self._last_dropped
+        self._last_dropped = dropped
+        status.level = DiagnosticStatus.WARN if new_drops or counters.get("record_errors") else DiagnosticStatus.OK
+        status.message = (f"{new_drops} bad input(s) dropped since the last report" if new_drops else "ok") + (
+            ", recording failed" if counters.get("record_errors") else ""
+        )
+        values = {"model": self.pipeline.model, "last_event": self.last_event, "dropped_total": str(dropped)}
+        values.update({k: str(v) for k, v in sorted(counters.items())})
+        values.update(self._timing.values())
+        self._timing.reset()
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self._diag_pub.publish(msg)
+
+
+def _choices_text(choices: tuple[str, ...]) -> str:
+    return "one of " + ", ".join(choices) if choices else ""

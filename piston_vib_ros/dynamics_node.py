@@ -1,0 +1,32 @@
+"""Executable `piston_dynamics_node` (also `python -m piston_vib_ros.dynamics_node`).
+
+The node itself is `piston_vib_ros.dynamics.DynamicsNode` (topics, parameters, diagnostics are
+documented there). This module stays light on purpose: `main()` installs the stop-signal
+handlers before rclpy and numpy are imported (stop_signals.py). `DynamicsNode` and `NODE_NAME`
+can still be imported from here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from .stop_signals import StopRequest
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    stop = StopRequest().install()
+    from .dynamics import NODE_NAME, DynamicsNode
+    from .node_main import run
+
+    return run(DynamicsNode, args, name=NODE_NAME, stop=stop)
+
+
+def __getattr__(name: str) -> Any:  # DynamicsNode etc., imported only when asked for
+    from . import dynamics
+
+    return getattr(dynamics, name)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

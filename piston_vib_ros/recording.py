@@ -1,0 +1,69 @@
+"""The dynamics node's recording hook: its inputs as received and its outputs, into one MCAP file.
+
+Inputs are recorded as the CDR bytes the subscription took (raw subscriptions), outputs as
+`serialize_message` of what was published; log_time is the receive or publish time [ns] on
+the node's clock, publish_time the same (the EventsExecutor hands no message info to
+callbacks). Topic names are the resolved ones (namespace included), as rosbag2 records them.
+The MCAP layout itself (schemas, QoS metadata, chunks, statistics) is `mcap_io.writer`'s job.
+
+A write failure (disk full, file removed) never stops the node: the writer keeps its
+`error`; this class reports it once through `on_error` and stops recording.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+
+class Recorder:
+    """Channels by topic; `write(topic, cdr, t_ns)` after `add_channel(topic, type, qos)`."""
+
+    def __init__(self, path: str | Path, compression: str = "none", on_error: Callable[[str], None] | None = None):
+        from .mcap_io.writer import BagWriter  # only nodes that record need the MCAP writer
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer: Any = BagWriter(str(self.path), compression=compression)
+        self._channels: dict[str, int] = {}
+        self._on_error = on_error
+        self.error: str | None = None
+        self.messages = 0
+
+    @property
+    def active(self) -> bool:
+        return self._writer is not None and self.error is None
+
+    def add_channel(self, topic: str, type_name: str, qos: Any | None = None) -> None:
+        """Register `topic`; `qos` is an rclpy QoSProfile (stored as offered_qos_profiles)."""
+        from .mcap_io.qos import profile_from_rclpy
+
+        profiles = [profile_from_rclpy(qos)] if qos is not None else None
+        self._channels[topic] = self._writer.add_channel(topic, type_name, profiles)
+
+    def write(self, topic: str, cdr: bytes, log_time_ns: int) -> None:
+        if not self.active:
+            return
+        self._writer.write(self._channels[topic], cdr, log_time_ns, log_time_ns)
+        self.messages += 1
+        if self._writer.error is not None:
+            self.error = str(self._writer.error)
+            if self._on_error is not None:
+                self._on_error(f"recording to {self.path} stopped: {self.error}")
+
+    def flush(self) -> None:
+        """Hand buffered messages to the OS (the node calls this about once a second, so a quiet
+        recording does not keep its last messages in memory)."""
+        if self.active:
+            self._writer.flush()
+
+    def close(self) -> None:
+        """Finalise the file (summary, statistics); safe to call twice."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.close()
+            if writer.error is not None and self.error is None:
+                self.error = str(writer.error)
+                if self._on_error is not None:
+                    self._on_error(f"recording to {self.path} failed: {self.error}")

@@ -1,0 +1,372 @@
+"""Offline replay: a recording's crank inputs through DynamicsPipeline, into a new MCAP file.
+
+Per chunk of the input file: the input messages (crank/joint_state, crank/angle,
+crank/torque, cylinder/pressure, crank/batch of one namespace, in file order = the order the
+recorder received them) become samples (`bulk_inputs`, InputAssembler's rules), the samples
+go through one `DynamicsPipeline` (the node's validation, time keeping and solver), and the
+output records are built in bulk (`bulk_outputs`, messages.py's layouts). Inputs are copied
+byte for byte; the recording's old outputs and other topics are not copied. Output messages
+get the log time of the input message that produced them, like a node that answers at once.
+
+Order inside the output: when a chunk holds only JointState messages of one size and every
+sample is accepted (the usual high-rate case), each input record is followed by its outputs;
+otherwise a chunk's inputs come first and their outputs after them. Either way chunks cover
+disjoint time spans and message indexes are sorted by log time, which is what log-time-order
+readers (rosbag2, Foxglove, rosbags) use.
+
+Differences from the live node: the pipeline gets a chunk's samples in a few calls instead of
+one call per message (same rules; the core's results agree to ~1e-13 relative, not bit for
+bit); /diagnostics is not replayed (it is timer driven).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from piston_vib_core.params import PistonParams
+from piston_vib_core.stream import StreamOutput
+
+from . import topics
+from .bulk_inputs import KIND_BATCH, KIND_JOINT_STATE, KIND_OF_SUFFIX, KIND_TORQUE, BulkAssembler, SampleBlock
+from .bulk_outputs import BatchEncoder, SampleEncoder
+from .mcap_io import BagReader, BagWriter
+from .mcap_io.cdr import gather_rows
+from .mcap_io.qos import parse_profiles
+from .mcap_io.records import MessageTable
+from .messages import SAMPLE_TOPICS
+from .pipeline import DynamicsPipeline, PipelineResult
+
+# What the node's publishers offer (dynamics_node: reliable, keep_last, qos_depth default 1000);
+# a recording of a live run keeps the profiles recorded for its outputs instead.
+OUTPUT_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "volatile"}]
+_OUT_FIELDS = ("fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
+
+
+class ReplayError(Exception):
+    """The input cannot be replayed (one line for the user)."""
+
+
+@dataclass
+class ReplayReport:
+    input_messages: int = 0
+    samples: int = 0
+    accepted: int = 0
+    output_messages: int = 0
+    dropped: Counter[str] = field(default_factory=Counter)
+    events: list[str] = field(default_factory=list)
+    namespace: str = ""
+    input_topics: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+@dataclass
+class InputChannels:
+    namespace: str
+    kinds: dict[int, int]  # input channel id -> KIND_*
+
+
+def find_inputs(reader: BagReader, namespace: str | None = None) -> InputChannels:
+    """The crank input channels of one namespace (raises ReplayError if there are none)."""
+    found: dict[str, dict[int, int]] = {}
+    for cid, info in reader.channels.items():
+        for suffix, kind in KIND_OF_SUFFIX.items():
+            if (info.topic == "/" + suffix or info.topic.endswith("/" + suffix)) and info.message_count:
+                if info.type_name != topics.INPUT_TOPICS[suffix]:
+                    continue
+                ns = info.topic[: -len(suffix) - 1]
+                found.setdefault(ns, {})[cid] = kind
+    drivers = {ns: ch for ns, ch in found.items() if set(ch.values()) - {KIND_OF_SUFFIX[topics.PRESSURE_TOPIC]}}
+    drivers = {ns: ch for ns, ch in drivers.items() if set(ch.values()) != {KIND_OF_SUFFIX[topics.ANGLE_TOPIC]}}
+    if namespace is not None:
+        ns = namespace.rstrip("/")
+        if ns and not ns.startswith("/"):
+            ns = "/" + ns
+        if ns not in drivers:
+            raise ReplayError(f"no crank inputs under namespace {namespace!r} (found: {_list(drivers) or 'none'})")
+        return InputChannels(ns, drivers[ns])
+    if not drivers:
+        names = ", ".join(sorted(info.topic for info in reader.channels.values())) or "no topics"
+        raise ReplayError(
+            f"no crank inputs ({topics.JOINT_STATE_TOPIC}, {topics.ANGLE_TOPIC} + {topics.TORQUE_TOPIC} or "
+            f"{topics.BATCH_TOPIC}) with messages in this file; it has: {names}"
+        )
+    if len(drivers) > 1:
+        raise ReplayError(f"crank inputs under several namespaces ({_list(drivers)}): choose one with --namespace")
+    ns = next(iter(drivers))
+    return InputChannels(ns, drivers[ns])
+
+
+def _list(d: dict[str, object]) -> str:
+    return ", ".join(repr(ns or "/") for ns in sorted(d))
+
+
+class ReplayEngine:
+    """Reads `reader`'s inputs, solves with `pipeline`, writes inputs and outputs to `writer`."""
+
+    def __init__(
+        self,
+        reader: BagReader,
+        writer: BagWriter,
+        pipeline: DynamicsPipeline,
+        inputs: InputChannels,
+        joint_name: str = topics.DEFAULT_JOINT_NAME,
+        frame_id: str = topics.DEFAULT_FRAME_ID,
+    ):
+        self.reader, self.writer, self.pipeline, self.inputs = reader, writer, pipeline, inputs
+        self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s)
+        self.report = ReplayReport(namespace=inputs.namespace)
+        ns = inputs.namespace
+        self._in_map = np.zeros(65536, np.uint16)  # input channel id -> output channel id
+        self._kind = np.full(65536, -1, np.int8)
+        for cid, kind in sorted(inputs.kinds.items()):
+            info = reader.channels[cid]
+            qos = _profiles(info.metadata.get("offered_qos_profiles", ""))
+            self._in_map[cid] = writer.add_channel(info.topic, info.type_name, qos)
+            self._kind[cid] = kind
+            self.report.input_topics.append(info.topic)
+        recorded = {c.topic: _profiles(c.metadata.get("offered_qos_profiles", "")) for c in reader.channels.values()}
+
+        def out_channel(suffix: str) -> int:
+            topic = f"{ns}/{suffix}"
+            return writer.add_channel(topic, topics.OUTPUT_TOPICS[suffix], recorded.get(topic) or OUTPUT_QOS)
+
+        out_ids = [out_channel(t) for t in SAMPLE_TOPICS]
+        self.samples_out = SampleEncoder(frame_id, out_ids)
+        self._batch_cid: int | None = None
+        if KIND_BATCH in inputs.kinds.values():
+            self._batch_cid = out_channel(topics.BATCH_OUT_TOPIC)
+            self.batch_out = BatchEncoder(self._batch_cid)
+
+    # -- solving -----------------------------------------------------------------------------
+    def _solve(self, block: SampleBlock) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:
+        """(accepted mask over the block's samples, outputs of the accepted ones)."""
+        n = len(block)
+        accepted = np.zeros(n, bool)
+        outs: dict[str, list[NDArray[np.float64]]] = {k: [] for k in _OUT_FIELDS}
+        if n == 0:
+            return accepted, {k: np.empty(0) for k in _OUT_FIELDS}
+        key = block.has_omega.astype(np.int8) * 2 + block.has_pressure
+        cuts = np.flatnonzero(np.diff(key)) + 1
+        bounds = [0, *cuts.tolist(), n]
+        for lo, hi in itertools.pairwise(bounds):
+            seg = slice(lo, hi)
+            snapshot = self.pipeline.snapshot()
+            report_state = (Counter(self.report.dropped), len(self.report.events))
+            res = self._process(block, seg)
+            if not _finite(res.output):
+                # The node drops a call's outputs and resets when they are not finite: redo the run
+                # message by message from the same state to drop exactly what the node drops.
+                self.pipeline.restore(snapshot)
+                self.report.dropped = report_state[0]
+                del self.report.events[report_state[1] :]
+                self._per_message(block, lo, hi, accepted, outs)
+                continue
+            accepted[lo + res.index] = True
+            for k in _OUT_FIELDS:
+                outs[k].append(getattr(res.output, k))
+        return accepted, {k: np.concatenate(v) if v else np.empty(0) for k, v in outs.items()}
+
+    def _process(self, block: SampleBlock, seg: slice | NDArray[np.intp]) -> PipelineResult:
+        res = self.pipeline.process(
+            block.stamp_ns[seg],
+            block.theta_rad[seg],
+            block.torque_n_m[seg],
+            block.omega_rad_s[seg] if block.has_omega[seg][0] else None,
+            block.pressure_pa[seg] if block.has_pressure[seg][0] else None,
+        )
+        self.report.dropped.update(res.dropped)
+        self.report.events.extend(res.events)
+        return res
+
+    def _per_message(
+        self, block: SampleBlock, lo: int, hi: int, accepted: NDArray[np.bool_], outs: dict[str, list]
+    ) -> None:
+        msg = block.message[lo:hi]
+        starts = np.flatnonzero(np.concatenate(([True], msg[1:] != msg[:-1]))) + lo
+        ends = np.append(starts[1:], hi)
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+            res = self._process(block, slice(a, b))
+            if not len(res):
+                continue
+            if not _finite(res.output):
+                o = res.output
+                bad = ~np.isfinite(o.fx_n + o.fy_n + o.x_m + o.y_m + o.vx_m_per_s + o.vy_m_per_s)
+                self.report.dropped["output_non_finite"] += int(bad.sum())
+                self.pipeline.reset()
+                continue
+            accepted[a + res.index] = True
+            for k in _OUT_FIELDS:
+                outs[k].append(getattr(res.output, k))
+
+    # -- one chunk -------------------------------------------------------------------------------
+    def chunk(self, table: MessageTable) -> None:
+        kinds = self._kind[table.channel_id]
+        block = self.assembler.assemble(table, kinds)
+        accepted, outs = self._solve(block)
+        rep = self.report
+        rep.input_messages += len(table)
+        rep.samples += len(block)
+        rep.accepted += int(accepted.sum())
+        acc_idx = np.flatnonzero(accepted)  # outs[k][j] belongs to sample acc_idx[j]
+        acc_single = ~block.batch[acc_idx]
+        s_msg = block.message[acc_idx[acc_single]]  # input row of each accepted single sample
+        stamps = block.stamp_ns[acc_idx[acc_single]]
+        out = _output(outs, acc_single)
+        log = table.log_time
+        n_in = len(table)
+        sizes = table.record_size
+        if (
+            s_msg.size == n_in
+            and np.all(kinds == KIND_JOINT_STATE)
+            and np.all(sizes == sizes[0])
+            and np.array_equal(s_msg, np.arange(n_in))
+        ):
+            self._interleaved(table, stamps, out, int(sizes[0]))
+            return
+        # general case: the chunk's input records, then their outputs
+        in_data, in_offsets = _input_records(table, self._in_map)
+        parts = [in_data]
+        offsets = [in_offsets]
+        chans = [self._in_map[table.channel_id]]
+        times = [log]
+        base = int(in_data.size)
+        if s_msg.size:
+            rows = self.samples_out.encode(stamps, log[s_msg], out)
+            g = self.samples_out.group_size
+            rec = np.asarray(self.samples_out.record_offsets, np.int64)
+            parts.append(rows.reshape(-1))
+            offsets.append((base + np.arange(s_msg.size, dtype=np.int64)[:, None] * g + rec).reshape(-1))
+            chans.append(np.tile(self.samples_out.channel_ids, s_msg.size))
+            times.append(np.repeat(log[s_msg], rec.size))
+            base += rows.size
+        b_msg = block.message[acc_idx[~acc_single]]
+        for m in np.unique(b_msg).tolist():
+            sel = ~acc_single & (block.message[acc_idx] == m)
+            rec_bytes = self.batch_out.encode(block.t_column_s[acc_idx[sel]], _output(outs, sel), int(log[m]))
+            parts.append(np.frombuffer(rec_bytes, np.uint8))
+            offsets.append(np.array([base], np.int64))
+            chans.append(np.array([self._batch_cid], np.uint16))
+            times.append(np.array([log[m]], np.int64))
+            base += len(rec_bytes)
+        rep.output_messages += sum(c.size for c in chans) - n_in
+        self.writer.write_records(
+            np.concatenate(parts), np.concatenate(offsets), np.concatenate(chans), np.concatenate(times)
+        )
+        self.writer.flush()
+
+    def _interleaved(self, table: MessageTable, stamps: NDArray[np.int64], out: StreamOutput, size_in: int) -> None:
+        n = len(table)
+        g = self.samples_out.group_size
+        row = size_in + g
+        buf = np.empty((n, row), np.uint8)
+        buf[:, :size_in] = gather_rows(table.buf, table.record_offset, size_in)
+        buf[:, 9:11] = np.frombuffer(np.uint16(self._in_map[int(table.channel_id[0])]).tobytes(), np.uint8)
+        buf[:, size_in:] = self.samples_out.template
+        self.samples_out.fill(buf, stamps, table.log_time, out, shift=size_in)
+        rec = np.concatenate(([0], size_in + np.asarray(self.samples_out.record_offsets, np.int64)))
+        offsets = (np.arange(n, dtype=np.int64)[:, None] * row + rec).reshape(-1)
+        chans = np.tile(np.concatenate(([self._in_map[int(table.channel_id[0])]], self.samples_out.channel_ids)), n)
+        times = np.repeat(table.log_time, rec.size)
+        self.report.output_messages += n * (rec.size - 1)
+        self.writer.write_records(buf.reshape(-1), offsets, chans.astype(np.uint16), times)
+        self.writer.flush()
+
+    def run(self, progress: Callable[[int, int], None] | None = None) -> ReplayReport:
+        t0 = time.perf_counter()
+        total = max(self.reader.size, 1)
+        budget = int(self.writer.chunk_size * 0.9)
+        for table in self.reader.tables(self.inputs.kinds):
+            # slices whose inputs and outputs fill about one output chunk: chunks stay disjoint in time
+            est = table.record_size + np.where(self._kind[table.channel_id] == KIND_BATCH, table.record_size, 0)
+            est += np.isin(self._kind[table.channel_id], (KIND_JOINT_STATE, KIND_TORQUE)) * self.samples_out.group_size
+            cuts = np.searchsorted(np.cumsum(est), np.arange(budget, int(est.sum()), budget))
+            for lo, hi in zip([0, *cuts.tolist()], [*cuts.tolist(), len(table)], strict=True):
+                if hi > lo:
+                    self.chunk(table.take(np.arange(lo, hi)))
+                if self.writer.error is not None:
+                    raise ReplayError(self.writer.error)
+            if progress is not None:
+                progress(self.reader.position, total)
+        for reason, count in self.assembler.counters.items():
+            if reason != "stamped_on_arrival":
+                self.report.dropped[reason] += count
+        self.report.seconds = time.perf_counter() - t0
+        return self.report
+
+
+def _finite(out: StreamOutput) -> bool:
+    """The node's check (dynamics_node._solve): one pass over the sum of the outputs."""
+    return bool(np.isfinite(out.fx_n + out.fy_n + out.x_m + out.y_m + out.vx_m_per_s + out.vy_m_per_s).all())
+
+
+def _output(outs: dict[str, NDArray[np.float64]], mask: NDArray[np.bool_]) -> StreamOutput:
+    cols = {k: v[mask] for k, v in outs.items()}
+    return StreamOutput(t_s=np.zeros(int(mask.sum())), **cols)
+
+
+def _profiles(text: str) -> list[dict] | None:
+    try:
+        return parse_profiles(text) or None
+    except (ValueError, TypeError, AttributeError):
+        return None
+
+
+def _input_records(table: MessageTable, in_map: NDArray[np.uint16]) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
+    """The table's records back to back, channel ids rewritten for the output: (bytes, offsets)."""
+    sizes = table.record_size
+    n = sizes.size
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+    first, last_end = int(table.record_offset[0]), int(table.record_offset[-1] + sizes[-1])
+    if np.array_equal(table.record_offset - first, starts):  # contiguous in the chunk: one copy
+        data = table.buf[first:last_end].copy()
+    elif np.all(sizes == sizes[0]):
+        data = gather_rows(table.buf, table.record_offset, int(sizes[0])).reshape(-1)
+    else:
+        seg = np.repeat(np.arange(n), sizes)
+        within = np.arange(int(sizes.sum()), dtype=np.int64) - starts[seg]
+        data = table.buf[table.record_offset[seg] + within]
+    cid = in_map[table.channel_id].astype("<u2").view(np.uint8).reshape(n, 2)
+    data[starts + 9] = cid[:, 0]
+    data[starts + 10] = cid[:, 1]
+    return data, starts
+
+
+def replay_file(
+    in_path: str | os.PathLike[str],
+    out_path: str | os.PathLike[str],
+    params: PistonParams,
+    model: str = "seed",
+    *,
+    namespace: str | None = None,
+    joint_name: str = topics.DEFAULT_JOINT_NAME,
+    frame_id: str = topics.DEFAULT_FRAME_ID,
+    max_gap_s: float = 0.5,
+    compression: str = "none",
+    recover: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> ReplayReport:
+    """Replay `in_path` into `out_path` (complete, or not there at all: raises on any failure)."""
+    in_path, out_path = Path(in_path), Path(out_path)
+    pipeline = DynamicsPipeline(params, model, max_gap_s)
+    with BagReader(in_path, recover=recover) as reader:
+        inputs = find_inputs(reader, namespace)
+        writer = BagWriter(out_path, compression=compression)
+        try:
+            if writer.error is not None:
+                raise ReplayError(writer.error)
+            report = ReplayEngine(reader, writer, pipeline, inputs, joint_name, frame_id).run(progress)
+            if not writer.close():
+                raise ReplayError(writer.error or "cannot finish the output")
+        except BaseException:
+            writer.abort()
+            raise
+    return report

@@ -1,0 +1,95 @@
+"""The bench simulator's physics: crank motion, torque from pressure, and the step mode."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from piston_vib_core.kinematics import pin_acceleration_m_per_s2, rod_angle_rad
+from piston_vib_core.params import PistonParams
+from piston_vib_core.seed_model import seed_forces, step_reaction_n
+from piston_vib_ros.bench_signals import BenchSignals, CrankMotion
+
+P = PistonParams()
+
+
+def test_constant_speed_crank() -> None:
+    sig = BenchSignals(P, "pressure", CrankMotion(rpm=3000.0))
+    theta, omega, alpha = sig.crank(np.array([0.0, 0.01, 0.02]))
+    np.testing.assert_allclose(theta, [0.0, 100 * math.pi * 0.01, 100 * math.pi * 0.02])
+    np.testing.assert_allclose(omega, 100 * math.pi)
+    np.testing.assert_array_equal(alpha, 0.0)
+
+
+def test_cyclic_speed_variation_is_consistent_and_has_the_asked_swing() -> None:
+    motion = CrankMotion(rpm=3000.0, speed_variation=0.1, speed_variation_order=0.5)
+    sig = BenchSignals(P, "pressure", motion)
+    t = np.linspace(0.0, 0.2, 200001)
+    theta, omega, alpha = sig.crank(t)
+    np.testing.assert_allclose(np.gradient(theta, t)[1:-1], omega[1:-1], rtol=1e-6)
+    np.testing.assert_allclose(np.gradient(omega, t)[1:-1], alpha[1:-1], atol=1e-3 * np.abs(alpha).max())
+    w0 = 100 * math.pi
+    assert (omega.max() - omega.min()) / w0 == pytest.approx(0.1, rel=1e-4)
+    # Once per 720 deg: the speed repeats after two revolutions.
+    two_revs = 2 * 2 * math.pi / w0
+    np.testing.assert_allclose(sig.crank(two_revs)[1], omega[0], rtol=1e-12)
+
+
+def test_torque_is_the_slider_crank_torque_of_gas_and_inertia_force() -> None:
+    sig = BenchSignals(P, "pressure", CrankMotion(rpm=4000.0, speed_variation=0.05))
+    t = np.linspace(0.0, 0.03, 301)
+    s = sig.at(t)
+    theta, omega, alpha = sig.crank(t)
+    area = math.pi * P.piston_radius_m**2
+    gas = (s.pressure_pa - 1.0e5) * area
+    m_rec = P.mass_reciprocating_kg + P.rod_mass_ratio * P.rod_mass_kg
+    acc = pin_acceleration_m_per_s2(theta, omega, P.crank_radius_m, P.rod_length_m, alpha)
+    phi = rod_angle_rad(theta, P.crank_radius_m, P.rod_length_m)
+    expected = (gas + m_rec * acc) * P.crank_radius_m * np.sin(theta + phi) / np.cos(phi)
+    np.testing.assert_allclose(s.torque_n_m, expected, rtol=1e-12, atol=1e-9)
+    assert np.isfinite(s.torque_n_m).all()
+
+
+def test_pressure_mode_uses_the_engines_geometry_and_fires() -> None:
+    fired = BenchSignals(P, "pressure")
+    motored = BenchSignals(P, "motored")
+    assert fired.cylinder.params.bore_m == pytest.approx(2 * P.piston_radius_m)
+    assert fired.cylinder.params.stroke_m == pytest.approx(2 * P.crank_radius_m)
+    assert fired.cylinder.params.rod_length_m == P.rod_length_m
+    psi = np.radians(np.arange(-360.0, 360.0, 0.1))
+    assert fired.cylinder.pressure_pa(psi).max() / 1e5 == pytest.approx(50.0, abs=3.0)
+    assert motored.cylinder.pressure_pa(psi).max() / 1e5 == pytest.approx(17.0, abs=1.5)
+
+
+def test_step_mode_torque_gives_the_seed_model_the_step_reaction() -> None:
+    sig = BenchSignals(P, "step")
+    t = np.arange(0, 3000) / 10000.0  # 10 kHz over three step periods
+    s = sig.at(t)
+    assert s.pressure_pa is None
+    np.testing.assert_allclose(s.theta_rad, 2 * math.pi * t / P.step_period_s)
+    fx, fy = seed_forces(s.theta_rad, s.torque_n_m, P)
+    phi = rod_angle_rad(s.theta_rad, P.crank_radius_m, P.rod_length_m)
+    reaction = step_reaction_n(t, P)
+    dead = np.abs(np.sin(s.theta_rad)) < 1e-6  # dead centres: T = 0 there
+    assert dead.sum() == 6  # theta = 0 and pi of each period
+    # At theta = 0 the step is on but no finite torque gives R = F0 there: that sample is late.
+    at_tdc = dead & (np.cos(s.theta_rad) > 0)
+    assert at_tdc.sum() == 3 and (reaction[at_tdc] == P.step_force_n).all() and (fy[at_tdc] == 0).all()
+    np.testing.assert_allclose(fx[~dead], (reaction * np.sin(phi))[~dead], atol=1e-9)
+    np.testing.assert_allclose(fy[~dead], (reaction * np.cos(phi))[~dead], atol=1e-9)
+    assert (s.torque_n_m[dead] == 0).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"rpm": 0.0}, {"rpm": math.inf}, {"speed_variation": 1.0}, {"speed_variation_order": 0.0}]
+)
+def test_invalid_motion_is_refused(kwargs: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        CrankMotion(**kwargs)
+
+
+def test_unknown_mode_is_refused() -> None:
+    with pytest.raises(ValueError, match="mode"):
+        BenchSignals(P, "fired")

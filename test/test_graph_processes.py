@@ -1,0 +1,238 @@
+"""The executables as real processes: they talk, pace, stop by themselves, and stop cleanly on signals."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64, Float64MultiArray
+
+from piston_vib_ros import topics
+from piston_vib_ros.graph_demo import run_demo
+
+BIN = Path(sys.prefix) / "bin"
+REPO = Path(__file__).resolve().parent.parent
+PRESET = REPO / "config" / "seed_127cc.yaml"
+
+
+def executable(name: str) -> str:
+    path = BIN / name
+    assert path.exists(), f"{path} missing: run `make setup` (console scripts of the virtualenv)"
+    return str(path)
+
+
+def start(name: str, namespace: str, env: dict[str, str], *params: str) -> subprocess.Popen[str]:
+    cmd = [executable(name), "--ros-args", "-r", f"__ns:={namespace}", "--params-file", str(PRESET)]
+    for p in params:
+        cmd += ["-p", p]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(proc: subprocess.Popen[str], timeout_s: float = 20.0) -> tuple[int, str]:
+    try:
+        _, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f"{proc.args[0]} did not stop within {timeout_s} s:\n{err}")
+    return proc.returncode, err
+
+
+class Observer:
+    def __init__(self, context: Any, namespace: str, types: dict[str, type]):
+        self.node = Node("observer", namespace=namespace, context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.msgs: dict[str, list[tuple[float, Any]]] = defaultdict(list)
+        for topic, t in types.items():
+            self.node.create_subscription(t, topic, self._cb(topic), QoSProfile(depth=10000))
+
+    def _cb(self, topic: str) -> Any:
+        return lambda msg: self.msgs[topic].append((time.monotonic(), msg))
+
+    def spin_until(self, condition: Any, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return bool(condition())
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def observer_factory(ros_context: object, ros_namespace: str) -> Iterator[Any]:
+    made: list[Observer] = []
+
+    def make(types: dict[str, type]) -> Observer:
+        made.append(Observer(ros_context, ros_namespace, types))
+        return made[-1]
+
+    yield make
+    for o in made:
+        o.close()
+
+
+def test_demo_runs_the_graph_and_stops_by_itself(tmp_path: Path) -> None:
+    summary = run_demo(tmp_path, duration_s=1.0, rate_hz=500.0)
+    counts = summary["messages_received"]
+    detail = f"{summary}"
+    for topic in (topics.FORCE_TOPIC, topics.WRENCH_TOPIC, topics.DISPLACEMENT_TOPIC, topics.VELOCITY_TOPIC):
+        assert counts[topic] == 500, detail
+    assert summary["exit_codes"] == {"bench_simulator": 0, "piston_dynamics": 0}, detail
+    assert summary["stderr_tracebacks"] == [], detail
+    assert summary["diagnostics"]["samples_solved"] == "500", detail
+    assert summary["diagnostics"]["dropped_total"] == "0", detail
+    for key in ("peak_abs_x_m", "peak_abs_fx_n", "peak_abs_y_m", "peak_abs_fy_n"):
+        assert np.isfinite(summary[key]) and summary[key] > 0
+    assert (tmp_path / "graph_demo.json").is_file()
+    assert len((tmp_path / "graph_demo.csv").read_text().splitlines()) == 501
+
+
+@pytest.mark.parametrize(
+    ("sig", "executor"),
+    [(signal.SIGINT, "events"), (signal.SIGTERM, "events"), (signal.SIGINT, "single_threaded")],
+    ids=["SIGINT-events", "SIGTERM-events", "SIGINT-single_threaded"],
+)
+def test_executables_talk_and_stop_cleanly_on_signals(
+    observer_factory: Any, ros_namespace: str, subprocess_env: dict[str, str], tmp_path: Path, sig: int, executor: str
+) -> None:
+    from mcap.reader import make_reader
+
+    record = tmp_path / "live.mcap"
+    obs = observer_factory({topics.DISPLACEMENT_TOPIC: Vector3Stamped, topics.BATCH_OUT_TOPIC: Float64MultiArray})
+    dyn = start(
+        "piston_dynamics_node", ros_namespace, subprocess_env, f"executor:={executor}", f"record_path:={record}"
+    )
+    sim = start(
+        "bench_simulator_node",
+        ros_namespace,
+        subprocess_env,
+        "publish:=[joint_state,pressure,batch]",
+        "batch_size:=50",
+        f"executor:={executor}",
+        "wait_for_subscribers:=1",
+    )
+    try:
+        talking = obs.spin_until(
+            lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 100 and len(obs.msgs[topics.BATCH_OUT_TOPIC]) >= 2,
+            30.0,
+        )
+    finally:
+        for proc in (sim, dyn):
+            proc.send_signal(sig)
+        (sim_rc, sim_err), (dyn_rc, dyn_err) = finish(sim), finish(dyn)
+    assert talking, f"no outputs\nsimulator:\n{sim_err}\ndynamics:\n{dyn_err}"
+    assert (sim_rc, dyn_rc) == (0, 0), f"simulator:\n{sim_err}\ndynamics:\n{dyn_err}"
+    assert "Traceback" not in sim_err and "Traceback" not in dyn_err, sim_err + dyn_err
+    # The recording was finalised by the signal's shutdown: complete file, summary readable.
+    assert record.is_file() and not record.with_name(record.name + ".part").exists(), dyn_err
+    with record.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None and summary.statistics.message_count > 100
+    topics_recorded = {c.topic for c in summary.channels.values()}
+    assert f"{ros_namespace}/{topics.JOINT_STATE_TOPIC}" in topics_recorded
+    assert f"{ros_namespace}/{topics.DISPLACEMENT_TOPIC}" in topics_recorded
+
+
+def test_simulator_publishes_every_sample_at_its_rate_and_stops_by_itself(
+    observer_factory: Any, ros_namespace: str, subprocess_env: dict[str, str]
+) -> None:
+    types = {
+        topics.JOINT_STATE_TOPIC: JointState,
+        topics.ANGLE_TOPIC: Float64,
+        topics.TORQUE_TOPIC: Float64,
+        topics.PRESSURE_TOPIC: FluidPressure,
+        topics.BATCH_TOPIC: Float64MultiArray,
+    }
+    obs = observer_factory(types)
+    rate, seconds, n = 2000.0, 0.5, 1000
+    sim = start(
+        "bench_simulator_node",
+        ros_namespace,
+        subprocess_env,
+        f"rate_hz:={rate}",
+        f"duration_s:={seconds}",
+        "publish:=[joint_state,pair,pressure,batch]",
+        "batch_size:=128",
+        "wait_for_subscribers:=1",
+        "speed_variation:=0.05",
+    )
+    done = obs.spin_until(lambda: sim.poll() is not None, 30.0)
+    obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= n, 5.0)
+    rc, err = finish(sim)
+    assert done and rc == 0 and "Traceback" not in err, err
+    js = [m for _, m in obs.msgs[topics.JOINT_STATE_TOPIC]]
+    assert len(js) == n
+    stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in js])
+    np.testing.assert_array_equal(np.diff(stamps), 500_000)  # exactly 1 / rate_hz apart
+    arrivals = [t for t, _ in obs.msgs[topics.JOINT_STATE_TOPIC]]
+    assert arrivals[-1] - arrivals[0] >= 0.8 * seconds  # paced in real time, not dumped at once
+    theta = np.array([m.position[0] for m in js])
+    assert theta.min() >= 0 and theta.max() < 2 * np.pi  # wrapped
+    for topic in (topics.ANGLE_TOPIC, topics.TORQUE_TOPIC, topics.PRESSURE_TOPIC):
+        assert len(obs.msgs[topic]) == n, topic
+    np.testing.assert_array_equal([m.data for _, m in obs.msgs[topics.ANGLE_TOPIC]], theta)
+    np.testing.assert_array_equal([m.data for _, m in obs.msgs[topics.TORQUE_TOPIC]], [m.effort[0] for m in js])
+    batches = [m for _, m in obs.msgs[topics.BATCH_TOPIC]]
+    assert [b.layout.dim[1].label for b in batches[:1]] == [",".join(topics.BATCH_IN_FIELDS_WITH_PRESSURE)]
+    table = np.concatenate([np.asarray(b.data).reshape(-1, 5) for b in batches])
+    assert len(table) == n and [b.layout.dim[0].size for b in batches[:-1]] == [128] * (len(batches) - 1)
+    np.testing.assert_array_equal(table[:, 1], theta)
+    np.testing.assert_allclose(table[:, 0], stamps * 1e-9, rtol=0, atol=1e-6)  # epoch seconds
+    pressure = np.array([m.fluid_pressure for _, m in obs.msgs[topics.PRESSURE_TOPIC]])
+    np.testing.assert_array_equal(table[:, 4], pressure)
+    assert pressure.max() > 30e5  # it fires: 0.5 s at 3000 rpm is 12 cycles
+
+
+@pytest.mark.parametrize(
+    ("name", "param", "text"),
+    [
+        (
+            "piston_dynamics_node",
+            "crank_radius_m:=2.0",
+            "invalid parameter crank_radius_m=2.0: a finite number in (0, 1]",
+        ),
+        ("piston_dynamics_node", "rod_length_m:=0.02", "must exceed crank_radius_m"),
+        ("piston_dynamics_node", "qos:=sometimes", "invalid parameter qos='sometimes'"),
+        ("bench_simulator_node", "mode:=fired", "mode='fired'"),
+        ("bench_simulator_node", "rate_hz:=-5.0", "invalid parameter rate_hz=-5.0"),
+    ],
+)
+def test_bad_startup_parameters_give_one_line_and_exit_2(
+    ros_namespace: str, subprocess_env: dict[str, str], name: str, param: str, text: str
+) -> None:
+    proc = start(name, ros_namespace, subprocess_env, param)
+    rc, err = finish(proc)
+    assert rc == 2, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and text in lines[0], err
+
+
+@pytest.mark.parametrize("delay_s", [0.2, 0.7])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_start_up_still_stops_cleanly(
+    ros_namespace: str, subprocess_env: dict[str, str], sig: int, delay_s: float
+) -> None:
+    """Imports, rclpy.init and node construction take about a second: no signal is lost there."""
+    proc = start("piston_dynamics_node", ros_namespace, subprocess_env)
+    time.sleep(delay_s)  # the point of the test is *when* the signal lands, not waiting for a condition
+    proc.send_signal(sig)
+    rc, err = finish(proc, timeout_s=15.0)
+    assert rc == 0 and "Traceback" not in err, err

@@ -1,0 +1,192 @@
+"""The bulk CDR codec against rclpy's own serialisation, on random messages of every type.
+
+Decoding: messages serialised by rclpy (uninitialised padding, and trailing bytes after empty
+sequences, as rclpy really produces them) decode in bulk to the values rclpy deserialises.
+Encoding: bulk-encoded messages deserialise, in rclpy and in rosbags, to the values encoded.
+Decoded messages are compared, never raw bytes (rclpy does not zero padding).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from mcap_util import plain
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from piston_vib_ros import topics
+from piston_vib_ros.mcap_io import cdr
+
+RNG = np.random.default_rng(20240607)
+WORDS = ["", "a", "crank", "cylinder", "base_link", "x" * 13, "joint_7"]
+
+
+def word() -> str:
+    return str(RNG.choice(WORDS))
+
+
+def stamp(msg) -> None:
+    msg.header.stamp.sec = int(RNG.integers(-(2**31), 2**31))
+    msg.header.stamp.nanosec = int(RNG.integers(0, 10**9))
+    msg.header.frame_id = word()
+
+
+def random_joint_state() -> JointState:
+    m = JointState()
+    stamp(m)
+    n = int(RNG.integers(0, 4))
+    m.name = [word() or "crank" for _ in range(n)]
+    m.position = RNG.normal(size=n).tolist()
+    m.velocity = RNG.normal(size=n).tolist() if RNG.random() < 0.6 else []
+    m.effort = RNG.normal(size=n).tolist() if RNG.random() < 0.9 else []
+    return m
+
+
+def random_float64() -> Float64:
+    return Float64(data=float(RNG.normal() * 10.0 ** int(RNG.integers(-300, 300))))
+
+
+def random_pressure() -> FluidPressure:
+    m = FluidPressure()
+    stamp(m)
+    m.fluid_pressure, m.variance = RNG.normal(size=2).tolist()
+    return m
+
+
+def random_multi_array() -> Float64MultiArray:
+    m = Float64MultiArray()
+    m.layout.dim = [
+        MultiArrayDimension(label=word(), size=int(RNG.integers(0, 9)), stride=int(RNG.integers(0, 99)))
+        for _ in range(int(RNG.integers(0, 3)))
+    ]
+    m.layout.data_offset = int(RNG.integers(0, 3))
+    m.data = RNG.normal(size=int(RNG.integers(0, 12))).tolist()
+    return m
+
+
+def random_vector3() -> Vector3Stamped:
+    m = Vector3Stamped()
+    stamp(m)
+    m.vector.x, m.vector.y, m.vector.z = RNG.normal(size=3).tolist()
+    return m
+
+
+def random_wrench() -> WrenchStamped:
+    m = WrenchStamped()
+    stamp(m)
+    w = RNG.normal(size=6).tolist()
+    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = w
+    return m
+
+
+CASES = {
+    topics.TYPE_JOINT_STATE: (random_joint_state, JointState),
+    topics.TYPE_FLOAT64: (random_float64, Float64),
+    topics.TYPE_FLUID_PRESSURE: (random_pressure, FluidPressure),
+    topics.TYPE_FLOAT64_MULTI_ARRAY: (random_multi_array, Float64MultiArray),
+    topics.TYPE_VECTOR3_STAMPED: (random_vector3, Vector3Stamped),
+    topics.TYPE_WRENCH_STAMPED: (random_wrench, WrenchStamped),
+}
+
+
+def values_as_message(type_name: str, layout: cdr.Layout, values: dict, k: int) -> dict:
+    """The plain-dict message that decoded values (row k) and the layout's structure describe."""
+    v = {name: np.asarray(col)[k] for name, col in values.items()}
+    arr = lambda name, n: np.atleast_1d(v[name]).tolist() if n else []  # noqa: E731
+    header = None
+    if "sec" in v:
+        header = {"stamp": {"sec": int(v["sec"]), "nanosec": int(v["nanosec"])}, "frame_id": layout.info["frame_id"]}
+    if type_name == topics.TYPE_JOINT_STATE:
+        i = layout.info
+        return {
+            "header": header,
+            "name": i["names"],
+            "position": arr("position", i["n_pos"]),
+            "velocity": arr("velocity", i["n_vel"]),
+            "effort": arr("effort", i["n_eff"]),
+        }
+    if type_name == topics.TYPE_FLOAT64:
+        return {"data": float(v["data"])}
+    if type_name == topics.TYPE_FLUID_PRESSURE:
+        return {"header": header, "fluid_pressure": float(v["fluid_pressure"]), "variance": float(v["variance"])}
+    if type_name == topics.TYPE_FLOAT64_MULTI_ARRAY:
+        i = layout.info
+        dims = [{"label": lb, "size": s, "stride": st} for lb, s, st in i["dims"]]
+        return {"layout": {"dim": dims, "data_offset": i["data_offset"]}, "data": arr("data", i["n_data"])}
+    xyz = lambda p: {a: float(v[f"{p}{a}"]) for a in "xyz"}  # noqa: E731
+    if type_name == topics.TYPE_VECTOR3_STAMPED:
+        return {"header": header, "vector": xyz("")}
+    return {"header": header, "wrench": {"force": xyz("force_"), "torque": xyz("torque_")}}
+
+
+@pytest.mark.parametrize("type_name", sorted(CASES))
+def test_bulk_decode_equals_rclpy(type_name: str) -> None:
+    make, cls = CASES[type_name]
+    msgs = [make() for _ in range(400)]
+    blobs = [serialize_message(m) for m in msgs]
+    buf = np.frombuffer(b"".join(blobs), np.uint8)
+    sizes = np.array([len(b) for b in blobs])
+    offsets = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    res = cdr.decode_many(type_name, buf, offsets, sizes)
+    assert res.bad.size == 0
+    seen = np.concatenate([g.index for g in res.groups])
+    assert np.array_equal(np.sort(seen), np.arange(len(msgs)))  # every message decoded exactly once
+    for group in res.groups:
+        for k, i in enumerate(group.index.tolist()):
+            expected = plain(deserialize_message(blobs[i], cls))
+            assert values_as_message(type_name, group.layout, group.values, k) == expected
+
+
+@pytest.mark.parametrize("type_name", sorted(CASES))
+def test_bulk_encode_is_what_rclpy_and_rosbags_decode(type_name: str) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    make, cls = CASES[type_name]
+    proto = make()
+    layout = cdr.parse_layout(type_name, serialize_message(proto)).trimmed()
+    n = 50
+    values = {}
+    for name, (_, _, count) in layout.values.items():
+        shape = (n,) if count == 1 else (n, count)
+        if name == "sec":
+            values[name] = RNG.integers(-(2**31), 2**31, size=n)
+        elif name == "nanosec":
+            values[name] = RNG.integers(0, 10**9, size=n)
+        else:
+            values[name] = RNG.normal(size=shape)
+    rows = cdr.encode_messages(layout, values, n)
+    for k in range(n):
+        expected = values_as_message(type_name, layout, values, k)
+        assert plain(deserialize_message(rows[k].tobytes(), cls)) == expected
+        assert plain(store.deserialize_cdr(rows[k].tobytes(), type_name)) == expected
+
+
+def test_record_rows_are_mcap_message_records() -> None:
+    layout = cdr.vector3_stamped_layout("cylinder")
+    rows = cdr.encode_records(
+        layout,
+        7,
+        np.array([10, 20]),
+        {"stamp_ns": np.array([1_500_000_000, 2_000_000_001]), "x": 1.0, "y": 2.0, "z": 0},
+    )
+    for k, log in enumerate((10, 20)):
+        rec = rows[k].tobytes()
+        assert rec[0] == 0x05 and int.from_bytes(rec[1:9], "little") == len(rec) - 9
+        assert int.from_bytes(rec[9:11], "little") == 7
+        assert int.from_bytes(rec[15:23], "little") == log == int.from_bytes(rec[23:31], "little")
+        m = deserialize_message(rec[31:], Vector3Stamped)
+        assert (m.header.stamp.sec, m.header.frame_id, m.vector.y) == ([1, 2][k], "cylinder", 2.0)
+    assert deserialize_message(rows[1, 31:].tobytes(), Vector3Stamped).header.stamp.nanosec == 1
+
+
+def test_malformed_messages_are_set_apart() -> None:
+    good = serialize_message(Vector3Stamped())
+    blobs = [good, good[:-9], b"\x01\x00\x00\x00" + good[4:], good + b"\x00" * 12, good]
+    buf = np.frombuffer(b"".join(blobs), np.uint8)
+    sizes = np.array([len(b) for b in blobs])
+    res = cdr.decode_many(topics.TYPE_VECTOR3_STAMPED, buf, np.concatenate(([0], np.cumsum(sizes)[:-1])), sizes)
+    assert sorted(res.bad.tolist()) == [1, 2, 3]
+    assert sorted(np.concatenate([g.index for g in res.groups]).tolist()) == [0, 4]

@@ -1,0 +1,139 @@
+"""Physical parameters as ROS parameters: descriptors, conversions, presets through rcl's parser."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter
+
+from piston_vib_core.params import PARAM_NAMES, PARAM_SPECS, PistonParams, list_presets, load_preset, preset_path
+from piston_vib_ros import ros_params
+from piston_vib_ros.dynamics import DynamicsNode
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_every_field_has_a_descriptor_with_unit_range_and_rule() -> None:
+    for name in PARAM_NAMES:
+        spec = PARAM_SPECS[name]
+        d = ros_params.descriptor(name)
+        assert d.name == name
+        if spec.unit:
+            assert f"[{spec.unit}]" in d.description
+        assert spec.allowed().split(" [")[0] in d.additional_constraints
+        if spec.kind is float:
+            assert d.type == ParameterType.PARAMETER_DOUBLE
+            (r,) = d.floating_point_range
+            assert r.to_value == spec.high
+            assert r.from_value == (ros_params.DERIVED if spec.optional else spec.low)
+        elif spec.kind is int:
+            assert d.type == ParameterType.PARAMETER_INTEGER
+            (r,) = d.integer_range
+            assert (r.from_value, r.to_value) == (spec.low, spec.high)
+        else:
+            assert d.type == ParameterType.PARAMETER_STRING
+        assert not d.read_only
+    assert ros_params.descriptor("crank_radius_m", read_only=True).read_only
+
+
+def test_optional_parameters_use_minus_one_for_derived() -> None:
+    assert ros_params.to_ros_value("viscosity_pa_s", None) == -1.0
+    assert ros_params.from_ros_value("viscosity_pa_s", -1.0) is None
+    assert ros_params.from_ros_value("viscosity_pa_s", 0.05) == 0.05
+    assert ros_params.with_changes(PistonParams(), {"stiffness_x_n_per_m": 0.0}).stiffness_x_n_per_m == 0.0
+    assert ros_params.with_changes(PistonParams(viscosity_pa_s=0.05), {"viscosity_pa_s": -1.0}).viscosity_pa_s is None
+    reason = ros_params.core_reason("viscosity_pa_s", -0.5)
+    assert reason is not None and "viscosity_pa_s=-0.5" in reason and "-1 selects the derived value" in reason
+
+
+@pytest.fixture
+def node_factory(ros_context: object) -> Iterator[object]:
+    nodes: list[DynamicsNode] = []
+
+    def make(**kwargs: object) -> DynamicsNode:
+        node = DynamicsNode(context=ros_context, **kwargs)
+        nodes.append(node)
+        return node
+
+    yield make
+    for node in nodes:
+        node.destroy_node()
+
+
+def test_node_declares_every_physical_parameter_with_the_default_values(node_factory) -> None:
+    node = node_factory()
+    defaults = PistonParams()
+    for name in PARAM_NAMES:
+        assert node.has_parameter(name)
+        assert node.get_parameter(name).value == ros_params.to_ros_value(name, getattr(defaults, name))
+        assert node.describe_parameter(name).description == ros_params.descriptor(name).description
+    assert node.params == defaults
+    assert node.get_parameter("force_layout").value == "Fx_N,Fy_N"
+    assert node.describe_parameter("force_layout").read_only
+
+
+def test_runtime_changes_are_checked_by_the_core_and_rejections_keep_the_old_value(node_factory) -> None:
+    node = node_factory()
+    (ok,) = node.set_parameters([Parameter("oil_temperature_c", value=80.0)])
+    assert ok.successful and node.params.oil_temperature_c == 80.0
+    cases = {
+        "rod_length_m": (0.02, "invalid parameter rod_length_m=0.02: must exceed crank_radius_m = 0.025 m"),
+        "crank_radius_m": (5.0, "invalid parameter crank_radius_m=5.0: a finite number in (0, 1] [m]"),
+        "clearance_m": (0.0, "invalid parameter clearance_m=0.0: a finite number in (0, 0.01] [m]"),
+        "harmonics": (0, "invalid parameter harmonics=0: an integer in [1, 100000]"),
+        "oil_grade": ("SAE99", "invalid parameter oil_grade='SAE99': one of"),
+        "model": ("bogus", "invalid parameter model='bogus': one of seed"),
+    }
+    for name, (value, reason) in cases.items():
+        before = node.get_parameter(name).value
+        (res,) = node.set_parameters([Parameter(name, value=value)])
+        assert not res.successful, name
+        assert res.reason.startswith(reason), (name, res.reason)
+        assert node.get_parameter(name).value == before
+    (ro,) = node.set_parameters([Parameter("qos", value="reliable")])
+    assert not ro.successful and "read-only" in ro.reason
+    assert node.params.oil_temperature_c == 80.0 and node.params.rod_length_m == 0.15
+
+
+@pytest.mark.parametrize("preset", list_presets())
+def test_every_preset_loads_as_a_ros_params_file_with_rcl_parser(preset: str) -> None:
+    """`--ros-args --params-file config/<preset>.yaml`, parsed by rcl itself, gives load_preset()."""
+    import rclpy
+    from rclpy.context import Context
+
+    from piston_vib_ros.bench_simulator import BenchSimulatorNode
+
+    path = REPO / "config" / f"{preset}.yaml"
+    assert path.resolve() == preset_path(preset).resolve()
+    context = Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context)
+    try:
+        for cls in (DynamicsNode, BenchSimulatorNode):
+            node = cls(context=context)
+            try:
+                assert ros_params.params_from_node(node) == load_preset(preset)
+            finally:
+                node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
+def test_preset_values_reach_the_node_not_just_defaults(ros_context: object, tmp_path: Path) -> None:
+    import rclpy
+    from rclpy.context import Context
+
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    oil_temperature_c: 100.0\n    viscosity_pa_s: 0.02\n")
+    context = Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context)
+    try:
+        node = DynamicsNode(context=context)
+        assert node.params.oil_temperature_c == 100.0 and node.params.viscosity_pa_s == 0.02
+        assert math.isclose(node.params.viscosity, 0.02)
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
