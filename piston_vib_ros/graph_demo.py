@@ -64,13 +64,20 @@ def _stop(proc: Any, timeout_s: float = 10.0) -> tuple[int, str]:
 
 
 def run_demo(
-    out_dir: Path, duration_s: float = 3.0, rate_hz: float = 1000.0, *, mode: str = "pressure", model: str = "seed"
+    out_dir: Path,
+    duration_s: float = 3.0,
+    rate_hz: float = 1000.0,
+    *,
+    mode: str = "pressure",
+    model: str = "seed",
+    record_path: Path | None = None,
 ) -> dict[str, Any]:
     """Run the graph for `duration_s` of simulated bench data at `rate_hz`; summary dict.
 
     `mode` is the simulator's (pressure: the fired engine at 3000 rpm; step: the source's
     step excitation at one revolution per step_period_s), `model` the dynamics node's (one of
-    piston_vib_core.stream.MODELS)."""
+    piston_vib_core.stream.MODELS); with `record_path` the dynamics node records its inputs
+    and outputs there (MCAP, finalised when it stops)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped, WrenchStamped
@@ -133,7 +140,9 @@ def run_demo(
                 executor.spin_once(timeout_sec=0.02)
             return bool(cond())
 
-        dyn_params = {"diagnostics_period_s": 0.5, "model": model}
+        dyn_params: dict[str, Any] = {"diagnostics_period_s": 0.5, "model": model}
+        if record_path is not None:
+            dyn_params["record_path"] = str(Path(record_path).resolve())
         procs["dynamics"] = _start("dynamics_node", namespace, dyn_params, preset, env)
         sim_params = {"duration_s": duration_s, "rate_hz": rate_hz, "wait_for_subscribers": 1, "mode": mode}
 
@@ -188,6 +197,7 @@ def run_demo(
         "peak_abs_fy_n": peak(1),
         "exit_codes": {"bench_simulator": sim_code, "piston_dynamics": dyn_code},
         "diagnostics": diag,
+        "record_path": None if record_path is None else str(record_path),
         "stderr_tracebacks": [name for name, err in (("sim", sim_err), ("dyn", dyn_err)) if "Traceback" in err],
     }
     (out_dir / "graph_demo.json").write_text(json.dumps(summary, indent=2) + "\n")

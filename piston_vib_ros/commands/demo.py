@@ -1,21 +1,81 @@
-"""The main job on the built-in default engine: offline solve now; the live graph once it exists."""
+"""The main job on the built-in default engine (seed_127cc), end to end, stopping by itself.
+
+1. the live ROS graph: bench_simulator (the source's step excitation, 600 rpm, 1 kHz) feeds
+   piston_dynamics, which records its inputs and outputs to OUT/demo.mcap; prints message
+   counts, peak |x| and peak |Fx|;
+2. `info` and `plot` of that recording (OUT/plots/*.png);
+3. `replay` of the recording through the offline solver (OUT/replayed.mcap), compared with
+   what the live node published;
+4. the offline steady state of the same engine (OUT/solve/: solution.csv, .png, summary.json).
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from . import solve as solve_cmd
+import numpy as np
 
-HELP = "run the demo: the default engine solved offline (and, with ROS, the bench graph)"
+from . import CommandError
+
+HELP = "run the demo: bench simulator -> dynamics node, recorded to MCAP, replayed, plotted"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("demo_out"), help="output directory")
+    parser.add_argument("--out", type=Path, default=Path("demo_out"), help="output directory (default demo_out)")
+    parser.add_argument("--duration", type=float, default=3.0, help="bench time to simulate [s] (default 3)")
+    parser.add_argument("--rate", type=float, default=1000.0, help="bench samples per second (default 1000)")
+
+
+def _outputs(path: Path) -> dict[str, np.ndarray]:
+    """stamp -> (x, y) of piston/displacement in a recording, read with the mcap library."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out: dict[int, tuple[float, float]] = {}
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _schema, channel, _message, msg in reader.iter_decoded_messages():
+            if channel.topic.endswith("/piston/displacement"):
+                out[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = (msg.vector.x, msg.vector.y)
+    keys = sorted(out)
+    return {"stamp_ns": np.array(keys, dtype=np.int64), "xy": np.array([out[k] for k in keys]).reshape(-1, 2)}
 
 
 def run(args: argparse.Namespace) -> int:
-    ns = argparse.Namespace(
-        preset=None, params=None, overrides=[], method="exact", harmonics=None, periods=3, samples=2000, out=args.out
+    from ..cli import main as cli_main
+    from ..graph_demo import print_summary, run_demo
+
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "demo.mcap"
+    bag.unlink(missing_ok=True)
+    summary = run_demo(out, args.duration, args.rate, mode="step", model="seed", record_path=bag)
+    print_summary(summary)
+    if not bag.is_file():
+        raise CommandError(f"the dynamics node left no recording at {bag}", exit_code=1)
+    print(f"\n$ piston-vib info {bag}")
+    if cli_main(["info", str(bag)]) != 0:
+        raise CommandError("info failed on the demo recording", exit_code=1)
+    print(f"\n$ piston-vib plot {bag} -o {out / 'plots'}")
+    if cli_main(["plot", str(bag), "-o", str(out / "plots")]) != 0:
+        raise CommandError("plot failed on the demo recording", exit_code=1)
+    replayed = out / "replayed.mcap"
+    print(f"\n$ piston-vib replay {bag} -o {replayed}")
+    if cli_main(["replay", str(bag), "-o", str(replayed), "--quiet"]) != 0:
+        raise CommandError("replay failed on the demo recording", exit_code=1)
+    live, again = _outputs(bag), _outputs(replayed)
+    same = np.array_equal(live["stamp_ns"], again["stamp_ns"])
+    diff = float(np.abs(live["xy"] - again["xy"]).max()) if same and live["xy"].size else float("nan")
+    scale = float(np.abs(live["xy"]).max()) if live["xy"].size else 0.0
+    print(
+        f"replay vs live: {live['stamp_ns'].size} samples, stamps {'identical' if same else 'DIFFER'}, "
+        f"max |difference| {diff:.3g} m ({diff / scale if scale else float('nan'):.2g} of the largest value)"
     )
-    return solve_cmd.run(ns)
+    print(f"\n$ piston-vib solve --method exact --out {out / 'solve'}   (the same engine, offline steady state)")
+    if cli_main(["solve", "--method", "exact", "--out", str(out / "solve")]) != 0:
+        raise CommandError("the offline solve failed", exit_code=1)
+    if any(code != 0 for code in summary["exit_codes"].values()) or not same:
+        raise CommandError("the live graph did not run cleanly (see above)", exit_code=1)
+    print(f"\ndemo outputs in {out}/")
+    return 0
