@@ -8,7 +8,8 @@ Subscribes (relative names, so the node's namespace applies; see topics.py):
   topic, so it may lag the crank sample by a message; the batch's pressure column does not);
 - crank/batch (Float64MultiArray, N x [t, theta, omega, T(, p)]): N samples per message.
 `inputs.InputAssembler` turns messages into samples, `pipeline.DynamicsPipeline` checks them
-and solves (the same code MCAP replay runs, so replay reproduces live outputs exactly).
+and solves (the same code MCAP replay runs, so replay reproduces live outputs to float rounding:
+the node takes single messages through `process_one`, replay whole chunks through `process`).
 
 Publishes, per accepted single sample, stamped with its stamp: piston/force (Fx, Fy),
 piston/wrench, piston/displacement, piston/velocity; per batch message: piston/batch (N rows,
@@ -16,7 +17,7 @@ t echoed). /diagnostics (DiagnosticArray) every `diagnostics_period_s`: one stat
 "<node fqn>: dynamics" (WARN while inputs are being dropped) whose values are the model, the
 last event, `dropped_total`, every counter (`received.<topic>`, `samples_accepted`,
 `samples_solved`, `published.<topic>`, `dropped.<reason>` for inputs.REJECT_REASONS and the
-pipeline's non_finite / stamp_not_increasing, `gap_restarts`, `solver_restarts`,
+pipeline's non_finite / stamp_not_increasing, `gap_restarts`, `stamp_jump_restarts`, `solver_restarts`,
 `stamped_on_arrival`, `output_non_finite`, `record_errors`) and the solve time per callback
 over the last period (`solve_time_mean_us`, `solve_time_max_us`).
 
@@ -74,7 +75,11 @@ from .pipeline import DynamicsPipeline
 
 NODE_NAME = "piston_dynamics"
 QOS_CHOICES = ("best_effort", "reliable")
-_PIPELINE_COUNTERS = {"accepted": "samples_accepted", "gap_restarts": "gap_restarts"}  # others are drop reasons
+_PIPELINE_COUNTERS = {  # others are drop reasons
+    "accepted": "samples_accepted",
+    "gap_restarts": "gap_restarts",
+    "stamp_jump_restarts": "stamp_jump_restarts",
+}
 _INPUTS: tuple[tuple[str, type], ...] = (
     (topics.JOINT_STATE_TOPIC, JointState),
     (topics.ANGLE_TOPIC, Float64),

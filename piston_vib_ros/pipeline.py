@@ -7,7 +7,9 @@ and numpy: unit-testable without a ROS graph (the nav2_simple_commander split).
 Per batch of samples (arrays of equal length, stamps in integer nanoseconds):
 - rows with NaN or Inf in any field are dropped (`non_finite`);
 - rows whose stamp is not after the last accepted one are dropped (`stamp_not_increasing`):
-  backwards or repeated stamps would ask the solver to go back in time;
+  backwards or repeated stamps would ask the solver to go back in time; but a jump back by
+  more than `max_gap_s` is a new run (a bench restarted its clock, a log looped) and restarts
+  the state with a new origin (`stamp_jump_restarts`, the sample is kept);
 - a gap longer than `max_gap_s` since the last accepted sample restarts the state from rest
   with a new time origin (`gap_restarts`, the sample itself is kept): after a bench pause, the
   old state means nothing;
@@ -121,9 +123,11 @@ class DynamicsPipeline:
             return "non_finite"
         stamp = int(stamp_ns)
         if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
-            self.counters["stamp_not_increasing"] += 1
-            return "stamp_not_increasing"
-        if self.origin_ns is None or stamp - self.last_stamp_ns > int(self.max_gap_s * 1e9):  # type: ignore[operator]
+            if self.last_stamp_ns - stamp <= self._gap_ns:
+                self.counters["stamp_not_increasing"] += 1
+                return "stamp_not_increasing"
+            self.last_events.append(self._jump_restart(stamp))
+        if self.origin_ns is None or stamp - self.last_stamp_ns > self._gap_ns:  # type: ignore[operator]
             if self.origin_ns is not None:
                 gap_s = (stamp - self.last_stamp_ns) * 1e-9  # type: ignore[operator]
                 self.last_events.append(
@@ -137,6 +141,17 @@ class DynamicsPipeline:
         self.counters["accepted"] += 1
         return out
 
+    @property
+    def _gap_ns(self) -> int:
+        return int(self.max_gap_s * 1e9)
+
+    def _jump_restart(self, stamp: int) -> str:
+        """Forget the run: the next sample (at `stamp`, before the last one) starts a new one."""
+        back_s = (int(self.last_stamp_ns) - stamp) * 1e-9  # type: ignore[arg-type]
+        self.counters["stamp_jump_restarts"] += 1
+        self.origin_ns = self.last_stamp_ns = None
+        return f"stamps jumped back {back_s:.3f} s (> max_gap_s {self.max_gap_s:g} s): new run, state restarted"
+
     def process(
         self,
         stamp_ns: ArrayLike,
@@ -145,7 +160,47 @@ class DynamicsPipeline:
         omega_rad_s: ArrayLike | None = None,
         pressure_pa: ArrayLike | None = None,
     ) -> PipelineResult:
+        """Validate and solve a batch (see the module docstring for the rules)."""
         stamps = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
+        cols = [theta_rad, torque_n_m, omega_rad_s, pressure_pa]
+        # A jump back by more than max_gap_s starts a new run: solve up to it, restart, go on.
+        names = ("theta_rad", "torque_n_m", "omega_rad_s", "pressure_pa")
+        part = [None if c is None else np.atleast_1d(np.asarray(c, dtype=float)) for c in cols]
+        ok = np.ones(stamps.size, dtype=bool)
+        for name, arr in zip(names, part, strict=True):
+            if arr is None:
+                continue
+            if arr.shape != stamps.shape:
+                raise ValueError(f"{name} has shape {arr.shape}, stamps have {stamps.shape}")
+            ok &= np.isfinite(arr)
+        lowest = np.iinfo(np.int64).min
+        floor = lowest if self.last_stamp_ns is None else self.last_stamp_ns
+        running = np.maximum.accumulate(np.concatenate(([floor], np.where(ok, stamps, lowest))))[:-1]
+        jumps = np.flatnonzero(ok & (running != lowest) & (running - stamps > self._gap_ns))
+        if jumps.size == 0:
+            return self._process_run(stamps, *part)
+        i = int(jumps[0])
+        first = self._process_run(stamps[:i], *(None if c is None else c[:i] for c in part))
+        event = self._jump_restart(int(stamps[i])) if self.last_stamp_ns is not None else None
+        rest = self.process(stamps[i:], *(None if c is None else c[i:] for c in part))
+        dropped = Counter(first.dropped)
+        dropped.update(rest.dropped)
+        return PipelineResult(
+            np.concatenate((first.stamp_ns, rest.stamp_ns)),
+            _concat([first.output, rest.output]),
+            dict(dropped),
+            [*first.events, *([event] if event else []), *rest.events],
+            np.concatenate((first.index, rest.index + i)),
+        )
+
+    def _process_run(
+        self,
+        stamps: NDArray[np.int64],
+        theta_rad: ArrayLike,
+        torque_n_m: ArrayLike,
+        omega_rad_s: ArrayLike | None = None,
+        pressure_pa: ArrayLike | None = None,
+    ) -> PipelineResult:
         cols = {
             "theta_rad": theta_rad,
             "torque_n_m": torque_n_m,
@@ -186,7 +241,7 @@ class DynamicsPipeline:
         prev = np.concatenate(
             ([self.last_stamp_ns if self.last_stamp_ns is not None else kept_stamps[0]], kept_stamps[:-1])
         )
-        gaps = np.flatnonzero((kept_stamps - prev) > int(self.max_gap_s * 1e9))
+        gaps = np.flatnonzero((kept_stamps - prev) > self._gap_ns)
         bounds = [0, *gaps.tolist(), idx.size]
         outputs: list[StreamOutput] = []
         for start, stop in itertools.pairwise(bounds):
@@ -215,6 +270,7 @@ class DynamicsPipeline:
 
 
 def _concat(outputs: list[StreamOutput]) -> StreamOutput:
+    outputs = [o for o in outputs if len(o)] or outputs[:1]
     if len(outputs) == 1:
         return outputs[0]
     names = ("t_s", "fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")

@@ -24,12 +24,20 @@ class Recorder:
         from .mcap_io.writer import BagWriter  # only nodes that record need the MCAP writer
 
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer: Any = BagWriter(str(self.path), compression=compression)
         self._channels: dict[str, int] = {}
         self._on_error = on_error
         self.error: str | None = None
         self.messages = 0
+        self._writer: Any = None
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            self.error = f"{exc.strerror}: {exc.filename}"
+        else:
+            self._writer = BagWriter(str(self.path), compression=compression)
+            self.error = None if self._writer.error is None else str(self._writer.error)
+        if self.error is not None and on_error is not None:  # an unwritable path: say so, keep running
+            on_error(f"cannot record to {self.path}: {self.error}")
 
     @property
     def active(self) -> bool:
@@ -37,6 +45,8 @@ class Recorder:
 
     def add_channel(self, topic: str, type_name: str, qos: Any | None = None) -> None:
         """Register `topic`; `qos` is an rclpy QoSProfile (stored as offered_qos_profiles)."""
+        if not self.active:
+            return
         from .mcap_io.qos import profile_from_rclpy
 
         profiles = [profile_from_rclpy(qos)] if qos is not None else None

@@ -350,3 +350,22 @@ def test_recording_hook_writes_inputs_as_received_and_outputs(
                 assert reader.deserialize(raw, conn.msgtype).header.frame_id == topics.DEFAULT_FRAME_ID
     assert counts[f"{ns}/{topics.JOINT_STATE_TOPIC}"] == n + 1
     assert counts[f"{ns}/{topics.VELOCITY_TOPIC}"] == n
+
+
+def test_unwritable_record_path_is_reported_and_the_node_keeps_running(
+    ros_context: object, ros_namespace: str, tmp_path: Path
+) -> None:
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("a file where the recording's directory should be")
+    h = Harness(ros_context, ros_namespace, record_path=str(blocker / "run.mcap"))
+    try:
+        n = 20
+        data = crank(n)
+        pub = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
+        for k in range(n):
+            pub.publish(joint_state(data["stamp_ns"][k], data["theta"][k], data["torque"][k]))
+        assert h.spin_until(lambda: len(h.outputs[topics.DISPLACEMENT_TOPIC]) == n)
+        assert h.spin_until(lambda: h.counter("record_errors") == 1)
+    finally:
+        h.close()
+    assert not list(tmp_path.rglob("*.mcap*"))

@@ -89,3 +89,20 @@ def test_single_sample_path_equals_the_array_path() -> None:
     ref = np.column_stack([whole.output.fx_n, whole.output.fy_n, whole.output.x_m, whole.output.y_m])
     for col in range(4):
         np.testing.assert_allclose(got[:, col], ref[:, col], rtol=0, atol=1e-12 * np.abs(ref[:, col]).max())
+
+
+def test_a_jump_back_longer_than_max_gap_is_a_new_run() -> None:
+    """A bench that restarts its clock (or a looped log) starts again; a small step back is dropped."""
+    first = crank_samples(300)
+    again = crank_samples(200, start_ns=int(first["stamp_ns"][0]) - 5_000_000_000)  # 5 s earlier
+    both = {k: np.concatenate((first[k], again[k])) for k in first}
+    arr, one = DynamicsPipeline(SEED, max_gap_s=0.5), DynamicsPipeline(SEED, max_gap_s=0.5)
+    res = arr.process(**both)
+    singles = [one.process_one(int(a), float(b), float(c)) for a, b, c in zip(*both.values(), strict=True)]
+    assert len(res) == 500 and arr.counters["stamp_jump_restarts"] == 1 and "jumped back" in res.events[0]
+    assert dict(one.counters) == dict(arr.counters)
+    fresh = DynamicsPipeline(SEED).process(**again)
+    np.testing.assert_array_equal(res.output.x_m[300:], fresh.output.x_m)
+    np.testing.assert_allclose([s[2] for s in singles[300:]], fresh.output.x_m, rtol=1e-12)
+    small = arr.process(again["stamp_ns"][-1:] - 100_000_000, [0.0], [1.0])  # 0.1 s back: a bad stamp
+    assert len(small) == 0 and arr.counters["stamp_not_increasing"] == 1
