@@ -6,8 +6,9 @@ For each rate (500 Hz, 1 kHz, 2 kHz, 5 kHz single-sample JointState) it prints t
 rate at the sink, drops (sent - received), latency p50/p99/max (header stamp at send -> receipt
 at the sink) and the node's CPU; then the same for the ceiling, a bare rclpy node that only
 echoes JointState as Vector3Stamped (bench/_echo_node.py, same executor and QoS); then the
-batched input (Float64MultiArray of 1000 samples per message). All QoS reliable, so
-a drop is a real loss (history overflow), not best-effort's licence to lose.
+batched input (Float64MultiArray of 1200 samples per message at 500 Hz: 600 k samples/s
+offered). All QoS reliable, so a drop is a real loss (history overflow), not best-effort's
+licence to lose.
 
     .venv/bin/python bench/node_latency.py [--quick] [--executor events|single_threaded]
 
@@ -168,7 +169,7 @@ def main() -> None:
             print(echo[r].line())
         top = rates[-1]
         ratio = (ours[top].received / ours[top].seconds) / max(echo[top].received / echo[top].seconds, 1e-9)
-        batch = 1000
+        batch = 1200  # x 500 messages/s: 600 k samples/s offered, above the 500 k/s target
         batch_rate = 100.0 if args.quick else 500.0
         b = measure(sink, "node", batch_rate, seconds, args.executor, env, batch=batch)
         print(b.line().replace("msg/s", f"msg/s ({b.samples / b.seconds:.0f} samples/s)"))
