@@ -342,6 +342,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.pipeline.reset()
 
     def _solve(self, samples: Samples) -> None:
+        """A batch message's samples: validated and solved together, one piston/batch out."""
         result = self.pipeline.process(
             samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
         )
@@ -358,16 +359,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self._non_finite_output(int((~finite).sum()))
             return
         self.counters["samples_solved"] += len(result)
-        if samples.source == "batch":
-            assert samples.t_column_s is not None
-            topic = topics.BATCH_OUT_TOPIC
-            self._publish(self._pubs[topic], topic, batch_message(samples.t_column_s[result.index], out))
-            return
-        for i, stamp in enumerate(result.stamp_ns.tolist()):  # not reached today: only batches come here
-            for pub, topic, msg in zip(
-                self._sample_pubs, SAMPLE_TOPICS, self._messages.fill_row(stamp, out, i), strict=True
-            ):
-                self._publish(pub, topic, msg)
+        # Only batches come here (single samples take _solve_one): one output batch per input.
+        assert samples.t_column_s is not None
+        topic = topics.BATCH_OUT_TOPIC
+        self._publish(self._pubs[topic], topic, batch_message(samples.t_column_s[result.index], out))
 
     def _publish(self, pub: Any, topic: str, msg: Any) -> None:
         pub.publish(msg)
