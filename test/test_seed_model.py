@@ -121,3 +121,11 @@ def test_stream_matches_offline_solution_of_the_same_samples() -> None:
     out = stream.process(sol.t_s, theta, torque)
     sel = np.abs(np.sin(theta)) > 1e-9
     np.testing.assert_allclose(out.fx_n[sel], sol.fx_n[sel], rtol=1e-9, atol=1e-12)
+
+
+def test_ten_harmonics_are_close_for_the_seed_case_as_the_readme_says() -> None:
+    """README: the source's n = 10 sum is within 0.1 % of the swing of the exact solution here."""
+    exact = pv.solve(SEED, method="exact")
+    four = pv.solve(SEED, method="fourier", harmonics=10)
+    assert np.abs(four.x_m - exact.x_m).max() < 1e-3 * np.ptp(exact.x_m)
+    assert np.abs(four.y_m - exact.y_m).max() < 1e-3 * np.ptp(exact.y_m)
