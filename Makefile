@@ -22,9 +22,10 @@ $(STAMP): requirements/venv.txt requirements/constraints.txt setup.py setup.cfg 
 	test -x $(PY) || $(PYTHON_BOOTSTRAP) -m venv $(VENV)
 	$(PY) -m pip install --quiet -r requirements/venv.txt -c requirements/constraints.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	@# setup.cfg puts executables in lib/piston_vib_ros (where `ros2 run` looks); link them
-	@# into .venv/bin too, so they are console scripts of the virtualenv as well.
-	for f in $(VENV)/lib/piston_vib_ros/*; do ln -sf "../lib/piston_vib_ros/$$(basename $$f)" $(VENV)/bin/; done
+	@# A legacy `setup.py develop` honours setup.cfg and puts the executables in
+	@# lib/piston_vib_ros (where `ros2 run` looks); link them into .venv/bin then, so they are
+	@# console scripts of the virtualenv either way (pip's PEP 660 install writes them there).
+	if [ -d $(VENV)/lib/piston_vib_ros ]; then for f in $(VENV)/lib/piston_vib_ros/*; do ln -sf "../lib/piston_vib_ros/$$(basename $$f)" $(VENV)/bin/; done; fi
 	touch $(STAMP)
 
 colcon-venv: $(COLCON_STAMP)

@@ -22,6 +22,8 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 def __getattr__(name: str) -> Any:  # BenchSimulatorNode etc., imported only when asked for
+    if name.startswith("__"):  # import machinery probes (__path__, ...): never load the node for those
+        raise AttributeError(name)
     from . import bench_simulator
 
     return getattr(bench_simulator, name)

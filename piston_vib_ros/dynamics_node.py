@@ -23,6 +23,8 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 def __getattr__(name: str) -> Any:  # DynamicsNode etc., imported only when asked for
+    if name.startswith("__"):  # import machinery probes (__path__, ...): never load the node for those
+        raise AttributeError(name)
     from . import dynamics
 
     return getattr(dynamics, name)

@@ -48,8 +48,13 @@ def request_qos(endpoints: Sequence[Any], depth: int = 100) -> QoSProfile:
 _KEYS = ("reliability", "durability", "deadline", "liveliness", "liveliness_lease_duration")
 
 
-def offer_qos(profiles: Sequence[Mapping[str, Any]], depth: int = 100) -> QoSProfile:
-    """A publisher QoS for playing back a topic recorded with `profiles` (offered_qos_profiles)."""
+def offer_qos(profiles: Sequence[Mapping[str, Any]], depth: int = 1000) -> QoSProfile:
+    """A publisher QoS for playing back a topic recorded with `profiles` (offered_qos_profiles).
+
+    History is KEEP_LAST `depth` (1 s at 1 kHz, as the dynamics node's inputs): a reliable
+    writer drops its oldest unacknowledged samples once that fills, which a subscriber stalled
+    on a loaded machine would otherwise cost.
+    """
     full = [normalize_profile(p) for p in profiles]
     if not full or any({k: p[k] for k in _KEYS} != {k: full[0][k] for k in _KEYS} for p in full):
         return QoSProfile(depth=depth)
