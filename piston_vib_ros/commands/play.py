@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _play(args: argparse.Namespace, bag: Any, channels: list[Any]) -> int:
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
 
     from ..graph_io import UnknownType, message_class, offer_qos
@@ -138,6 +139,11 @@ def _play(args: argparse.Namespace, bag: Any, channels: list[Any]) -> int:
         if not _is_shutdown_error(exc, context):
             raise
     finally:
+        # Reliable subscribers may not have acknowledged the last messages yet; destroying the
+        # publishers now would lose them (bounded wait, as ros2 bag play does at the end).
+        if context.ok():
+            for pub in pubs.values():
+                pub.wait_for_all_acked(Duration(seconds=2.0))
         node.destroy_node()
         rclpy.try_shutdown()
     return _done(published)
