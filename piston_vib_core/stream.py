@@ -154,10 +154,7 @@ class SeedStream:
     ) -> StreamOutput:
         inp = StreamInput.from_arrays(t_s, theta_rad, torque_n_m, omega_rad_s, pressure_pa)
         t = inp.t_s
-        if t.size and self._sx.t_last is not None and t[0] < self._sx.t_last:
-            raise ValueError(f"sample time {t[0]!r} is before the previous sample {self._sx.t_last!r}")
-        if t.size > 1 and np.any(np.diff(t) < 0):
-            raise ValueError("sample times go backwards within the batch")
+        # Times going backwards: the x solver raises before any state changes, so y is untouched.
         fx, fy = seed_forces(inp.theta_rad, inp.torque_n_m, self.params, inp.pressure_pa)
         x, vx = self._sx.process(t, fx)
         y, vy = self._sy.process(t, fy)
@@ -175,8 +172,6 @@ class SeedStream:
         values = (t_s, theta_rad, torque_n_m) if pressure_pa is None else (t_s, theta_rad, torque_n_m, pressure_pa)
         if not all(math.isfinite(v) for v in values):
             raise ValueError("sample holds NaN or Inf")
-        if self._sx.t_last is not None and t_s < self._sx.t_last:
-            raise ValueError(f"sample time {t_s!r} is before the previous sample {self._sx.t_last!r}")
         p = self.params
         sin_theta = math.sin(theta_rad)
         phi = math.asin(p.crank_radius_m / p.rod_length_m * sin_theta)
