@@ -1,0 +1,316 @@
+"""Slap events and per-cycle outputs of the `secondary` model (docs/secondary.md, section 7).
+
+Slap events, for each skirt end k (top: zeta_t, bottom: zeta_b) with eccentricity e_k and speed v_k:
+a crossing at t0 (e_k changes sign towards side s = +1 thrust, -1 anti-thrust) ends at t1, the first
+sample after t0 with s v_k <= 0. It is an event if at t1 the min film on side s, over the part of the
+skirt between the pin and end k, is <= g_s c. Impact instant t_i = argmax of s v_k on [t0, t1];
+reported: its crank angle, end, side, v_imp = s v_k(t_i) and K_imp = 1/2 m_eq v_imp^2 with
+m_eq = 1 / (g^T M_s^-1 g), g = (1, zeta_k). Resolution: the input samples.
+
+Cycles are 720 deg of the cycle angle from -360 deg (th = 0 at firing TDC); the angle is the first
+sample's theta reduced to [-360, 360) deg, then accumulated from the wrapped sample-to-sample changes
+(so theta may be given wrapped to 720 deg or unwrapped). Per cycle: the events, TKE = sum of K_imp,
+max K_s, friction loss W_f = integral P_f dt (viscous, boundary; trapezoid between samples, each
+interval counted in the cycle of its first sample), FMEP contribution W_f / V_d, mean friction power,
+min film and max contact pressure with crank angle and place, max |eps_t|, |eps_b|, |beta|. A cycle is
+reported when it has ended and no crossing begun before its end is still open; `complete` says
+whether the stream covered it from its start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+FOUR_PI = 4.0 * math.pi
+TWO_PI = 2.0 * math.pi
+ENDS = ("top", "bottom")
+
+
+@dataclass
+class CycleInputs:
+    """Per-sample arrays one chunk gives the tracker (SI)."""
+
+    t_s: FloatArray
+    cycle_angle_rad: FloatArray  # accumulated, not wrapped
+    e_end_m: tuple[FloatArray, FloatArray]  # top, bottom
+    v_end_m_per_s: tuple[FloatArray, FloatArray]
+    # min film on side s (0: thrust, 1: anti) over the part pin..end k (0: top, 1: bottom): [k][s]
+    part_min_film_m: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+    friction_power_viscous_w: FloatArray
+    friction_power_boundary_w: FloatArray
+    kinetic_energy_j: FloatArray
+    h_min_m: FloatArray
+    h_min_side: FloatArray
+    h_min_vt_rad: FloatArray
+    h_min_z_m: FloatArray
+    contact_pressure_max_pa: FloatArray
+    eps_top: FloatArray
+    eps_bottom: FloatArray
+    tilt_rad: FloatArray
+
+
+def cycle_angle_deg(angle_rad: float) -> float:
+    """Accumulated cycle angle -> [-360, 360) deg."""
+    return float((math.degrees(angle_rad) + 360.0) % 720.0 - 360.0)
+
+
+@dataclass
+class _Open:
+    index: int
+    start_t: float
+    complete: bool
+    w_visc: float = 0.0
+    w_bound: float = 0.0
+    end_t: float = 0.0
+    max_ks: float = 0.0
+    min_film: float = math.inf
+    min_film_deg: float = 0.0
+    min_film_side: float = 0.0
+    min_film_vt: float = 0.0
+    min_film_z: float = 0.0
+    max_pc: float = 0.0
+    max_pc_deg: float = 0.0
+    max_eps_t: float = 0.0
+    max_eps_b: float = 0.0
+    max_tilt: float = 0.0
+    samples: int = 0
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass
+class _Crossing:
+    side: float
+    t0: float
+    best_v: float
+    best_t: float
+    best_angle: float
+    cycle_start: int
+
+
+class CycleTracker:
+    """Accumulates slap events and cycle blocks across chunks (chunk-invariant)."""
+
+    def __init__(
+        self, clearance_m: float, gap_ratio: float, impact_masses_kg: tuple[float, float], displacement_m3: float
+    ):
+        self.clearance = clearance_m
+        self.gap = gap_ratio * clearance_m
+        self.m_eq = impact_masses_kg
+        self.v_d = displacement_m3
+        self.reset()
+
+    def reset(self) -> None:
+        self._open: _Open | None = None
+        self._closed: list[_Open] = []
+        self._done: list[dict[str, Any]] = []
+        self._events: list[dict[str, Any]] = []
+        self._cross: list[_Crossing | None] = [None, None]
+        self._prev_sign = [0.0, 0.0]
+        self._prev: tuple[float, float, float, int] | None = None  # t, P visc, P bound, cycle index
+        self._pending: list[dict[str, Any]] = []  # events whose cycle has not opened yet
+
+    def update(self, c: CycleInputs) -> None:
+        n = c.t_s.size
+        if n == 0:
+            return
+        idx = np.floor((c.cycle_angle_rad + TWO_PI) / FOUR_PI).astype(np.int64)
+        t = c.t_s
+        # friction work per interval, attributed to the cycle of the interval's first sample
+        pv, pb = c.friction_power_viscous_w, c.friction_power_boundary_w
+        if self._prev is None:
+            t_prev = np.concatenate(([t[0]], t[:-1]))
+            pv_prev = np.concatenate(([pv[0]], pv[:-1]))
+            pb_prev = np.concatenate(([pb[0]], pb[:-1]))
+            idx_prev = np.concatenate(([idx[0]], idx[:-1]))
+        else:
+            tp_, pvp, pbp, ip = self._prev
+            t_prev = np.concatenate(([tp_], t[:-1]))
+            pv_prev = np.concatenate(([pvp], pv[:-1]))
+            pb_prev = np.concatenate(([pbp], pb[:-1]))
+            idx_prev = np.concatenate(([ip], idx[:-1]))
+        dt = t - t_prev
+        dwv = 0.5 * (pv + pv_prev) * dt
+        dwb = 0.5 * (pb + pb_prev) * dt
+        self._prev = (float(t[-1]), float(pv[-1]), float(pb[-1]), int(idx[-1]))
+        # samples by cycle (contiguous runs; idx is non-decreasing for forward rotation)
+        bounds = np.flatnonzero(np.diff(idx)) + 1
+        starts = np.concatenate(([0], bounds))
+        ends = np.concatenate((bounds, [n]))
+        # events first (they need the cycle of their impact sample)
+        for k in range(2):
+            self._crossings(k, c, idx)
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+            ci = int(idx[a])
+            if self._open is None:
+                self._open = _Open(ci, float(t[a]), complete=False)
+            elif self._open.index != ci:
+                self._open.end_t = float(t[a])
+                self._closed.append(self._open)
+                self._open = _Open(ci, float(t[a]), complete=True)
+            self._accumulate(self._open, c, a, b)
+        # interval work: by idx_prev
+        for ci in np.unique(idx_prev).tolist():
+            sel = idx_prev == ci
+            target = self._find(int(ci))
+            if target is not None:
+                target.w_visc += float(dwv[sel].sum())
+                target.w_bound += float(dwb[sel].sum())
+        self._flush()
+
+    def _find(self, index: int) -> _Open | None:
+        if self._open is not None and self._open.index == index:
+            return self._open
+        for cyc in self._closed:
+            if cyc.index == index:
+                return cyc
+        return None
+
+    def _accumulate(self, o: _Open, c: CycleInputs, a: int, b: int) -> None:
+        o.samples += b - a
+        ks = float(c.kinetic_energy_j[a:b].max())
+        o.max_ks = max(o.max_ks, ks)
+        j = int(np.argmin(c.h_min_m[a:b])) + a
+        if c.h_min_m[j] < o.min_film:
+            o.min_film = float(c.h_min_m[j])
+            o.min_film_deg = cycle_angle_deg(float(c.cycle_angle_rad[j]))
+            o.min_film_side = float(c.h_min_side[j])
+            o.min_film_vt = float(c.h_min_vt_rad[j])
+            o.min_film_z = float(c.h_min_z_m[j])
+        j = int(np.argmax(c.contact_pressure_max_pa[a:b])) + a
+        if c.contact_pressure_max_pa[j] > o.max_pc:
+            o.max_pc = float(c.contact_pressure_max_pa[j])
+            o.max_pc_deg = cycle_angle_deg(float(c.cycle_angle_rad[j]))
+        o.max_eps_t = max(o.max_eps_t, float(np.abs(c.eps_top[a:b]).max()))
+        o.max_eps_b = max(o.max_eps_b, float(np.abs(c.eps_bottom[a:b]).max()))
+        o.max_tilt = max(o.max_tilt, float(np.abs(c.tilt_rad[a:b]).max()))
+
+    def _crossings(self, k: int, c: CycleInputs, idx: NDArray[np.int64]) -> None:
+        e, v = c.e_end_m[k], c.v_end_m_per_s[k]
+        sign = np.sign(e)
+        prev = np.concatenate(([self._prev_sign[k]], sign[:-1]))
+        cross_at = np.flatnonzero((sign != 0.0) & (sign != prev))
+        self._prev_sign[k] = float(sign[-1]) if sign[-1] != 0.0 else self._prev_sign[k]
+        n = e.size
+        i = 0
+        cross_list = cross_at.tolist()
+        ci = 0
+        while i < n:
+            cur = self._cross[k]
+            if cur is None:
+                while ci < len(cross_list) and cross_list[ci] < i:
+                    ci += 1
+                if ci >= len(cross_list):
+                    return
+                i0 = cross_list[ci]
+                s = float(sign[i0])
+                cur = _Crossing(s, float(c.t_s[i0]), -math.inf, float(c.t_s[i0]), 0.0, int(idx[i0]))
+                self._cross[k] = cur
+                i = i0
+            s = cur.side
+            sv = s * v[i:]
+            stop = np.flatnonzero(sv <= 0.0)
+            last = int(stop[0]) + i if stop.size else n - 1
+            seg = sv[: last - i + 1]
+            j = int(np.argmax(seg))
+            if seg[j] > cur.best_v:
+                cur.best_v = float(seg[j])
+                cur.best_t = float(c.t_s[i + j])
+                cur.best_angle = float(c.cycle_angle_rad[i + j])
+            if not stop.size:
+                return  # still open at the chunk's end
+            # ended at `last`: an event if the film on side s between the pin and this end is small
+            side_index = 0 if s > 0 else 1
+            film = float(c.part_min_film_m[k][side_index][last])
+            if film <= self.gap and cur.best_v > 0.0:
+                cyc = math.floor((cur.best_angle + TWO_PI) / FOUR_PI)
+                ev = {
+                    "crank_deg": cycle_angle_deg(cur.best_angle),
+                    "t_s": cur.best_t,
+                    "end": ENDS[k],
+                    "side": "thrust" if s > 0 else "anti-thrust",
+                    "impact_velocity_m_per_s": cur.best_v,
+                    "kinetic_energy_j": 0.5 * self.m_eq[k] * cur.best_v**2,
+                    "film_at_arrival_m": film,
+                    "cycle": cyc,
+                }
+                self._events.append(ev)
+                target = self._find(cyc)
+                if target is not None:
+                    target.events.append(ev)
+                elif self._open is None or cyc > self._open.index:
+                    self._pending.append(ev)
+            self._cross[k] = None
+            i = last + 1
+
+    def _flush(self) -> None:
+        still = []
+        for ev in self._pending:
+            target = self._find(ev["cycle"])
+            if target is not None:
+                target.events.append(ev)
+            else:
+                still.append(ev)
+        self._pending = still
+        # a closed cycle is final once no crossing begun before its end is still open
+        open_t0 = min((x.t0 for x in self._cross if x is not None), default=math.inf)
+        keep = []
+        for cyc in self._closed:
+            if open_t0 >= cyc.end_t:
+                self._done.append(self._summary(cyc))
+            else:
+                keep.append(cyc)
+        self._closed = keep
+
+    def _summary(self, o: _Open) -> dict[str, Any]:
+        events = sorted(o.events, key=lambda ev: ev["t_s"])
+        w = o.w_visc + o.w_bound
+        duration = o.end_t - o.start_t
+        return {
+            "cycle": o.index,
+            "complete": o.complete,
+            "start_t_s": o.start_t,
+            "end_t_s": o.end_t,
+            "samples": o.samples,
+            "slap_events": events,
+            "transverse_kinetic_energy_j": float(sum(ev["kinetic_energy_j"] for ev in events)),
+            "max_kinetic_energy_j": o.max_ks,
+            "friction_loss_j": w,
+            "friction_loss_viscous_j": o.w_visc,
+            "friction_loss_boundary_j": o.w_bound,
+            "fmep_pa": w / self.v_d,
+            "mean_friction_power_w": w / duration if duration > 0 else 0.0,
+            "min_film_m": o.min_film,
+            "min_film_crank_deg": o.min_film_deg,
+            "min_film_side": "thrust" if o.min_film_side > 0 else "anti-thrust",
+            "min_film_vt_rad": o.min_film_vt,
+            "min_film_z_m": o.min_film_z,
+            "max_contact_pressure_pa": o.max_pc,
+            "max_contact_pressure_crank_deg": o.max_pc_deg,
+            "max_abs_eps_top": o.max_eps_t,
+            "max_abs_eps_bottom": o.max_eps_b,
+            "max_tilt_rad": o.max_tilt,
+            "cycles_used": None,
+            "final_change_ratio": None,
+        }
+
+    def pop_events(self) -> list[dict[str, Any]]:
+        out, self._events = self._events, []
+        return out
+
+    def pop_cycle_summaries(self) -> list[dict[str, Any]]:
+        out, self._done = self._done, []
+        return out
+
+    def open_summary(self) -> dict[str, Any] | None:
+        """The running block of the cycle in progress (not yet complete)."""
+        if self._open is None:
+            return None
+        o = _Open(**{**self._open.__dict__, "events": list(self._open.events)})
+        o.end_t = self._prev[0] if self._prev else o.start_t
+        return self._summary(o)

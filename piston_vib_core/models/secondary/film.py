@@ -1,0 +1,192 @@
+"""Film forces from a Reynolds solution, and the direct film evaluator the integrator calls.
+
+Integrals over both pads (weights of `FilmGrid`, i.e. the vertex-centred control volumes, second order):
+    F_h = -integral(p cos vt dA),  M_h = -integral(p zeta cos vt dA) = zeta_t F_h + integral(p z cos vt dA),
+    W_thrust, W_anti = integral(p dA) over each pad,
+and the exact Jacobian d(F_h, M_h)/d(e_t', e_b') from the solve's basis responses (at fixed cavitation set).
+Friction from `friction`. docs/secondary.md, section 4.3.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .friction import friction_moment_n_m, viscous_friction
+from .geometry import FilmGrid
+from .params import SecondaryParams
+from .reynolds import FilmSolution, ReynoldsSolver
+
+FloatArray = NDArray[np.float64]
+# The tuple the integrator reads from a stage-1 film evaluation: (F_h [N], M_h [N m],
+# dF/de_t', dF/de_b' [N s/m], dM/de_t', dM/de_b' [N s], F_f [N], M_f [N m], dF/dU [N s/m], dM/dU [N s],
+# dF/de_t, dF/de_b [N/m], dM/de_t, dM/de_b [N]).
+FilmStage = tuple[float, float, float, float, float, float, float, float, float, float, float, float, float, float]
+
+
+@dataclass
+class FilmDetails:
+    """Per-sample film outputs beyond what the dynamics needs."""
+
+    load_thrust_n: float
+    load_anti_n: float
+    friction_viscous_n: float
+    friction_viscous_cos_n: float
+    max_pressure_pa: float
+    floor_share: float  # share of the skirt area where h < h_floor (h_f clipped)
+    solves: int
+
+
+class FilmIntegrals:
+    """Weight vectors of one grid: force, moment, pad loads (numpy dot products)."""
+
+    def __init__(self, grid: FilmGrid):
+        g = grid
+        zt = g.geom.top_from_pin_m
+        self.w_force = -g.weight * g.cos  # F_h = w_force . p
+        self.w_moment = -g.weight * g.cos * (zt - g.z)  # M_h = w_moment . p
+        self.w_thrust = g.weight * g.thrust_share
+        self.w_anti = g.weight * (1.0 - g.thrust_share)
+        self.w_fm = np.column_stack([self.w_force, self.w_moment])
+
+    def force_moment(self, p: FloatArray) -> tuple[float, float]:
+        fm = p @ self.w_fm
+        return float(fm[0]), float(fm[1])
+
+    def jacobian(self, basis: FloatArray) -> tuple[float, float, float, float, float, float]:
+        """(dF/de_t', dF/de_b', dM/de_t', dM/de_b', dF/dU, dM/dU) from the basis responses (n, 3)."""
+        j = self.w_fm.T @ basis
+        return float(j[0, 0]), float(j[0, 1]), float(j[1, 0]), float(j[1, 1]), float(j[0, 2]), float(j[1, 2])
+
+
+def adjoint_jacobian(
+    solver: ReynoldsSolver, sol: FilmSolution, u: float
+) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+    """From lambda = K^-1 (w_F, w_M): d(F_h, M_h)/d(e_t', e_b'), d/dU and d/d(e_t, e_b) at fixed free set."""
+    lam = sol.adjoint_pa
+    assert lam is not None and sol.f_u is not None
+    rhs = np.column_stack([solver._bt, solver._bb, sol.f_u, solver.position_rhs(sol, u)])
+    j = lam.T @ rhs  # (2, 5)
+    return (
+        float(j[0, 0]), float(j[0, 1]), float(j[1, 0]), float(j[1, 1]), float(j[0, 2]), float(j[1, 2]),
+        float(j[0, 3]), float(j[0, 4]), float(j[1, 3]), float(j[1, 4]),
+    )  # fmt: skip
+
+
+class DirectFilm:
+    """The film solved on the skirt grid at every call (the reference `film_solver: direct`).
+
+    `stage1` returns the forces with their velocity Jacobian and keeps the solution (for `details`, and
+    for jfo the film-fraction update `accept`); `stage2` returns forces only. A solve that fails
+    (non-finite result, LAPACK error) returns the last good result and is counted in `failures`;
+    an active set that has not settled after its iteration limit is counted too (its last iterate is used).
+    """
+
+    def __init__(self, params: SecondaryParams):
+        self.params = params
+        self.solver = ReynoldsSolver(params)
+        self.grid = self.solver.grid
+        self.integrals = FilmIntegrals(self.grid)
+        self.mu = params.viscosity
+        self.radius = params.piston_radius_m
+        self.pin_offset = params.pin_offset_m
+        self.jfo = params.cavitation_model == "jfo"
+        self.failures: dict[str, int] = {"active_set_not_converged": 0, "linalg_error": 0, "non_finite": 0}
+        self.reset()
+
+    def reset(self) -> None:
+        self.solver.reset()
+        self.theta: FloatArray | None = self.solver.initial_theta() if self.jfo else None
+        self._last_good: FilmStage = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._sol1: FilmSolution | None = None
+        self._rates1 = (0.0, 0.0, 0.0)
+
+    # --- state handling (jfo) ---------------------------------------------------------------------
+    def state(self) -> object:
+        return None if self.theta is None else self.theta.copy()
+
+    def _theta_for(self, e_t: float, e_b: float, u: float) -> FloatArray | None:
+        if self.theta is None:
+            return None
+        h_f = np.maximum(self.grid.film_at_nodes(e_t, e_b), self.params.film_min_thickness_m)
+        return self.solver.boundary_theta(self.theta, h_f, u)
+
+    def _solve(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> FilmSolution | None:
+        try:
+            sol = self.solver.solve(
+                e_t, e_b, v_t, v_b, u, theta=self._theta_for(e_t, e_b, u),
+                adjoint=self.integrals.w_fm if jac else None, basis=False,
+            )  # fmt: skip
+        except (np.linalg.LinAlgError, ValueError):
+            self.failures["linalg_error"] += 1
+            return None
+        if not sol.converged:
+            self.failures["active_set_not_converged"] += 1
+        if not (
+            np.all(np.isfinite(sol.pressure_pa)) and (sol.adjoint_pa is None or np.all(np.isfinite(sol.adjoint_pa)))
+        ):
+            self.failures["non_finite"] += 1
+            return None
+        return sol
+
+    def _forces(self, sol: FilmSolution, u: float) -> tuple[float, float, float, float]:
+        f, m = self.integrals.force_moment(sol.pressure_pa)
+        ff, cf = viscous_friction(self.grid, sol, self.mu, u)
+        return f, m, ff, friction_moment_n_m(self.radius, self.pin_offset, ff, cf)
+
+    def stage1(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
+        sol = self._solve(e_t, e_b, v_t, v_b, u, True)
+        if sol is None:
+            return self._last_good
+        f, m, ff, mf = self._forces(sol, u)
+        jac = adjoint_jacobian(self.solver, sol, u)
+        out = (f, m, jac[0], jac[1], jac[2], jac[3], ff, mf, jac[4], jac[5], jac[6], jac[7], jac[8], jac[9])
+        if not all(math.isfinite(x) for x in out):
+            self.failures["non_finite"] += 1
+            return self._last_good
+        self._sol1 = sol
+        self._rates1 = (v_t, v_b, u)
+        self._last_good = out
+        return out
+
+    def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]:
+        sol = self._solve(e_t, e_b, v_t, v_b, u, False)
+        if sol is None:
+            lg = self._last_good
+            return lg[0], lg[1], lg[6], lg[7]
+        out = self._forces(sol, u)
+        if not all(math.isfinite(x) for x in out):
+            self.failures["non_finite"] += 1
+            lg = self._last_good
+            return lg[0], lg[1], lg[6], lg[7]
+        return out
+
+    def accept(self, h_s: float) -> None:
+        """A step of h_s [s] from the last stage-1 state was accepted: advance the jfo film fraction."""
+        if self.theta is None or self._sol1 is None:
+            return
+        v_t, v_b, u = self._rates1
+        rate = self.solver.theta_rate(self._sol1, v_t, v_b, u)
+        assert self._sol1.theta is not None
+        self.theta = np.clip(self._sol1.theta + h_s * rate, 0.0, 1.0)
+
+    def details(self) -> FilmDetails:
+        """Outputs of the last stage-1 solution."""
+        sol = self._sol1
+        if sol is None:
+            return FilmDetails(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
+        p = sol.pressure_pa
+        ff, cf = viscous_friction(self.grid, sol, self.mu, self._rates1[2])
+        floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
+        return FilmDetails(
+            float(p @ self.integrals.w_thrust),
+            float(p @ self.integrals.w_anti),
+            ff,
+            cf,
+            float(p.max()),
+            floor,
+            sol.solves,
+        )

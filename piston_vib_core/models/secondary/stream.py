@@ -1,0 +1,447 @@
+"""The streaming `secondary` model: crank samples in, secondary motion, forces, film and slap out.
+
+Follows the project's `PistonStream` protocol (`piston_vib_core.stream`): `process(t, theta, torque,
+omega=None, pressure=None)` -> `StreamOutput`, `reset()`, `last_time_s`, `step()` for one sample.
+docs/secondary.md describes the model; here only how a chunk is handled:
+
+1. Inputs are checked (NaN/Inf, unequal lengths, time going backwards) before any state changes.
+2. Crank speed as the `squeeze` model derives it (given omega used as is and differenced for alpha;
+   absent omega from the wrapped angle increments, alpha = 0). Gas force (p - p_cc) A from the
+   pressure, or, without pressure, from the torque exactly as `piston_forces.forces_from_torque` does
+   (rigid rod, the piston mass m_p; the pin offset is left out of that inversion).
+3. Intervals longer than 0.5 deg of crank angle get virtual points (theta, omega, alpha and gas force
+   linear in time between the samples), so no step exceeds 0.5 deg; the primary kinematics and the drive
+   terms are computed at all points, vectorised.
+4. `SecondaryIntegrator` advances the state through the points (plain-float loop) and records the state
+   and the forces at the input samples.
+5. Outputs are assembled vectorised; slap events and cycle blocks accumulate in a `CycleTracker`
+   (`pop_events()`, `pop_cycle_summaries()`).
+
+Chunk invariance: every step depends only on the carried state and on the current and previous point,
+never on where a chunk starts, so any chunking gives bit-identical outputs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ...piston_forces import CrankTrainModel, forces_from_torque
+from ...squeeze_model import CrankSpeed
+from ...stream import StepResult, StreamInput, StreamOutput
+from .contact import ContactModel
+from .cycle import CycleInputs, CycleTracker
+from .dynamics import MassProperties, drive_terms, primary_kinematics, rod_lateral_mass_kg
+from .film import DirectFilm
+from .geometry import FilmGrid, SkirtGeometry, min_film_on_pad
+from .integrator import RECORD_FIELDS, SecondaryIntegrator
+from .params import SecondaryParams
+
+FloatArray = NDArray[np.float64]
+TWO_PI = 2.0 * math.pi
+MAX_STEP_RAD = math.radians(0.5)
+_R = {name: i for i, name in enumerate(RECORD_FIELDS)}
+
+EXTRA_KEYS = (
+    "crank_angle_deg",
+    "e_top_m",
+    "e_bottom_m",
+    "eps_top",
+    "eps_bottom",
+    "e_pin_m",
+    "tilt_rad",
+    "e_top_rate_m_per_s",
+    "e_bottom_rate_m_per_s",
+    "e_pin_rate_m_per_s",
+    "tilt_rate_rad_per_s",
+    "e_pin_accel_m_per_s2",
+    "tilt_accel_rad_per_s2",
+    "F_side_N",
+    "F_pin_N",
+    "F_gas_N",
+    "F_film_N",
+    "M_film_N_m",
+    "W_thrust_N",
+    "W_anti_N",
+    "F_contact_N",
+    "M_contact_N_m",
+    "W_contact_thrust_N",
+    "W_contact_anti_N",
+    "p_contact_max_Pa",
+    "F_friction_N",
+    "F_friction_viscous_N",
+    "F_friction_boundary_N",
+    "M_friction_N_m",
+    "P_friction_W",
+    "P_friction_viscous_W",
+    "P_friction_boundary_W",
+    "h_min_m",
+    "h_min_side",
+    "h_min_vt_rad",
+    "h_min_z_m",
+    "K_s_J",
+    "U_m_per_s",
+    "omega_rad_s",
+    "film_floor_share",
+    "film_solves",
+    "integrator_steps",
+)
+
+
+class SecondaryStream:
+    """Streaming `secondary` model (the `PistonStream` protocol of `piston_vib_core.stream`).
+
+    `cache_dir`: where the film table of `film_solver: table` is cached (default: the user's cache
+    directory, see `table.default_cache_dir`). `tolerance_scale` scales the integrator's absolute
+    tolerances (1: docs/secondary.md section 6's values).
+    """
+
+    model = "secondary"
+
+    def __init__(
+        self,
+        params: SecondaryParams,
+        *,
+        cache_dir: str | Path | None = None,
+        tolerance_scale: float = 1.0,
+    ):
+        if not (math.isfinite(tolerance_scale) and tolerance_scale > 0):
+            raise ValueError(f"tolerance_scale={tolerance_scale!r}: must be a finite number > 0")
+        self.params = params
+        self.geom = SkirtGeometry.from_params(params)
+        self.mass = MassProperties.from_params(params)
+        if params.film_solver == "table":
+            from .table import TableFilm
+
+            self.film: Any = TableFilm(params, cache_dir=cache_dir)
+        else:
+            self.film = DirectFilm(params)
+        self.grid: FilmGrid = self.film.grid
+        self.contact = ContactModel(params, self.grid)
+        cfl = self.grid.dz_m if params.cavitation_model == "jfo" else None
+        self.integrator = SecondaryIntegrator(
+            self.film,
+            self.contact,
+            self.mass,
+            clearance_m=params.clearance_m,
+            skirt_length_m=params.skirt_length_m,
+            top_from_pin_m=params.skirt_top_from_pin_m,
+            radius_m=params.piston_radius_m,
+            pin_offset_m=params.pin_offset_m,
+            boundary_friction_coeff=params.boundary_friction_coeff,
+            friction_reg_speed_m_s=params.friction_reg_speed_m_s,
+            friction_in_dynamics=params.skirt_friction_in_dynamics,
+            external_force_n=params.external_force_n,
+            external_moment_n_m=params.external_moment_n_m,
+            tolerance_scale=tolerance_scale,
+            cfl_length_m=cfl,
+        )
+        self.speed = CrankSpeed()
+        self.crank = CrankTrainModel(
+            crank_radius_m=params.crank_radius_m,
+            rod_length_m=params.rod_length_m,
+            piston_mass_kg=params.mass_lateral_kg,
+            rod_mass_kg=params.rod_mass_kg,
+            rod_mass_ratio=params.rod_mass_ratio,
+            rod_inertia_cg_kg_m2=params.rod_inertia_kg_m2,
+            piston_area_m2=params.piston_area_m2,
+            crankcase_pressure_pa=params.crankcase_pressure_pa,
+            dead_centre_window_rad=params.dead_centre_window_rad,
+            side_force_model="rigid_rod",
+        )
+        zt, zb = params.skirt_top_from_pin_m, params.skirt_bottom_from_pin_m
+        self.cycles = CycleTracker(
+            params.clearance_m,
+            params.slap_arrival_gap_ratio,
+            (self.mass.impact_mass_kg(zt), self.mass.impact_mass_kg(zb)),
+            params.displacement_m3,
+        )
+        self._m_rl = rod_lateral_mass_kg(params)
+        self._y_offset = params.rod_length_m + params.crank_radius_m
+        # z samples for the min-film outputs: 4 per film cell, plus the pin's z
+        nz = 4 * (self.grid.nz - 1) + 1
+        zs = np.union1d(np.linspace(0.0, params.skirt_length_m, nz), [zt])
+        self._z_all = zs
+        self._z_top = zs[zs <= zt + 1e-15]
+        self._z_bottom = zs[zs >= zt - 1e-15]
+        self.reset()
+
+    # --- protocol ---------------------------------------------------------------------------------
+    @property
+    def last_time_s(self) -> float | None:
+        return self._last[0] if self._last is not None else None
+
+    def reset(self) -> None:
+        self.integrator.reset()
+        self.speed.reset()
+        self.cycles.reset()
+        self._last: tuple[float, float, float, float, float] | None = None  # t, theta, omega, alpha, F_gas
+        self._angle: float | None = None  # accumulated cycle angle at the last sample [rad]
+        self._theta_last = 0.0
+
+    def pop_events(self) -> list[dict[str, Any]]:
+        """Slap events since the last call (dicts, docs/secondary.md section 7)."""
+        return self.cycles.pop_events()
+
+    def pop_cycle_summaries(self) -> list[dict[str, Any]]:
+        """Cycle blocks completed since the last call."""
+        return self.cycles.pop_cycle_summaries()
+
+    @property
+    def film_failures(self) -> dict[str, int]:
+        """Film solves that failed or did not settle, per reason (the stream kept the last good film)."""
+        return dict(self.film.failures)
+
+    def step(
+        self,
+        t_s: float,
+        theta_rad: float,
+        torque_n_m: float,
+        omega_rad_s: float | None = None,
+        pressure_pa: float | None = None,
+    ) -> StepResult:
+        """One sample (the same as `process` of one sample): (fx, fy, x, y, vx, vy)."""
+        out = self.process(
+            [t_s],
+            [theta_rad],
+            [torque_n_m],
+            None if omega_rad_s is None else [omega_rad_s],
+            None if pressure_pa is None else [pressure_pa],
+        )
+        return (
+            float(out.fx_n[0]),
+            float(out.fy_n[0]),
+            float(out.x_m[0]),
+            float(out.y_m[0]),
+            float(out.vx_m_per_s[0]),
+            float(out.vy_m_per_s[0]),
+        )
+
+    def process(
+        self,
+        t_s: ArrayLike,
+        theta_rad: ArrayLike,
+        torque_n_m: ArrayLike,
+        omega_rad_s: ArrayLike | None = None,
+        pressure_pa: ArrayLike | None = None,
+    ) -> StreamOutput:
+        inp = StreamInput.from_arrays(t_s, theta_rad, torque_n_m, omega_rad_s, pressure_pa)
+        t = inp.t_s
+        if t.size == 0:
+            e = np.empty(0)
+            return StreamOutput(e, e, e, e, e, e, e, {k: e for k in EXTRA_KEYS})
+        last = self.last_time_s
+        if last is not None and t[0] < last:
+            raise ValueError(f"sample time {t[0]!r} is before the previous sample {last!r}")
+        if t.size > 1 and np.any(np.diff(t) < 0):
+            raise ValueError("sample times go backwards within the batch")
+        theta = inp.theta_rad
+        omega, alpha = self.speed.process(t, theta, inp.omega_rad_s)
+        p = self.params
+        if inp.pressure_pa is not None:
+            gas = (inp.pressure_pa - p.crankcase_pressure_pa) * p.piston_area_m2
+        else:
+            gas = forces_from_torque(self.crank, theta, omega, inp.torque_n_m, alpha).gas_force_n
+        pts = self._points(t, theta, omega, alpha, np.asarray(gas, dtype=float))
+        kin = primary_kinematics(p, pts["theta"], pts["omega"], pts["alpha"])
+        drv = drive_terms(p, self.mass, kin, pts["gas"])
+        start = self.integrator.last_point if self._last is not None else None
+        details = getattr(self.film, "details", None)
+        recs, dets = self.integrator.run(
+            pts["t"].tolist(),
+            drv.force_n.tolist(),
+            drv.moment_n_m.tolist(),
+            drv.tan_phi.tolist(),
+            drv.u_m_per_s.tolist(),
+            drv.m12_kg_m.tolist(),
+            pts["omega"].tolist(),
+            pts["real"].tolist(),
+            start,
+            details,
+        )
+        self._last = (float(t[-1]), float(theta[-1]), float(omega[-1]), float(alpha[-1]), float(gas[-1]))
+        real = pts["real"]
+        return self._outputs(t, theta, omega, np.asarray(recs), dets, drv, real)
+
+    # --- pieces -----------------------------------------------------------------------------------
+    def _points(
+        self, t: FloatArray, theta: FloatArray, omega: FloatArray, alpha: FloatArray, gas: FloatArray
+    ) -> dict[str, Any]:
+        """The samples with virtual points inserted where an interval exceeds MAX_STEP_RAD."""
+        n = t.size
+        if self._last is None:
+            prev = np.array([t[0], theta[0], omega[0], alpha[0], gas[0]])
+            first_alone = True
+        else:
+            prev = np.array(self._last)
+            first_alone = False
+        cols = np.column_stack([t, theta, omega, alpha, gas])
+        prevs = np.vstack([prev[None, :], cols[:-1]])
+        d_theta = theta - prevs[:, 1]
+        d_theta -= TWO_PI * np.round(d_theta / TWO_PI)
+        nsub = np.maximum(1, np.ceil(np.abs(d_theta) / MAX_STEP_RAD - 1e-9)).astype(np.int64)
+        if first_alone:
+            nsub[0] = 1
+        if np.all(nsub == 1):
+            return {
+                "t": t,
+                "theta": theta,
+                "omega": omega,
+                "alpha": alpha,
+                "gas": gas,
+                "real": np.ones(n, dtype=bool),
+            }
+        rep = np.repeat(np.arange(n), nsub)
+        starts = np.repeat(np.cumsum(nsub) - nsub, nsub)
+        frac = (np.arange(rep.size) - starts + 1) / nsub[rep]
+        real = frac == 1.0
+        out: dict[str, Any] = {"real": real}
+        for name, col in (("t", 0), ("omega", 2), ("alpha", 3), ("gas", 4)):
+            a, b = prevs[rep, col], cols[rep, col]
+            out[name] = np.where(real, b, a + frac * (b - a))
+        th_a = prevs[rep, 1]
+        out["theta"] = np.where(real, cols[rep, 1], th_a + frac * d_theta[rep])
+        return out
+
+    def _cycle_angles(self, theta: FloatArray) -> FloatArray:
+        """Accumulated cycle angle [rad]: the first sample's theta in [-2 pi, 2 pi), then wrapped increments."""
+        d = np.empty(theta.size)
+        d[1:] = theta[1:] - theta[:-1]
+        d[0] = 0.0 if self._angle is None else float(theta[0]) - self._theta_last
+        d -= TWO_PI * np.round(d / TWO_PI)
+        acc = (float(theta[0]) + TWO_PI) % (2.0 * TWO_PI) - TWO_PI if self._angle is None else self._angle
+        out = np.empty(theta.size)
+        for i, di in enumerate(d.tolist()):
+            if i or self._angle is not None:
+                acc += di
+            out[i] = acc
+        self._angle = float(out[-1])
+        self._theta_last = float(theta[-1])
+        return out
+
+    def _outputs(
+        self,
+        t: FloatArray,
+        theta: FloatArray,
+        omega: FloatArray,
+        r: FloatArray,
+        dets: list[Any],
+        drv: Any,
+        real: FloatArray,
+    ) -> StreamOutput:
+        p = self.params
+        zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
+        c = p.clearance_m
+        e, b, ve, vb, ae, ab = (r[:, _R[k]] for k in ("e_p", "beta", "v_e", "v_b", "a_e", "a_b"))
+        et, eb = e + zt * b, e + zb * b
+        vt, vbt = ve + zt * vb, ve + zb * vb
+        tp = drv.tan_phi[real]
+        u = drv.u_m_per_s[real]
+        fg = drv.gas_force_n[real]
+        a_pin = drv.kin.a_pin_m_per_s2[real]
+        qr = drv.rod_side_force_n[real]
+        ffv, ffb = r[:, _R["f_fric_visc"]], r[:, _R["f_fric_bound"]]
+        ff = ffv + ffb
+        mf = r[:, _R["m_fric_visc"]] + r[:, _R["m_fric_bound"]]
+        mp, xg = self.mass.m_p, self.mass.xi_g
+        f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff) - qr - self._m_rl * ae
+        f_pin = mp * (a_pin - xg * ab) + fg - ff
+        ms = self.mass.symmetric()
+        ks = 0.5 * (ms[0, 0] * ve * ve + 2.0 * ms[0, 1] * ve * vb + ms[1, 1] * vb * vb)
+        geom = self.geom
+        h_t, vt_t, z_t = min_film_on_pad(geom, self._z_all, et, eb, +1)
+        h_a, vt_a, z_a = min_film_on_pad(geom, self._z_all, et, eb, -1)
+        thrust_min = h_t <= h_a
+        h_min = np.where(thrust_min, h_t, h_a)
+        parts = tuple(
+            tuple(min_film_on_pad(geom, zs, et, eb, side)[0] for side in (+1, -1))
+            for zs in (self._z_top, self._z_bottom)
+        )
+        n = t.size
+        w_ct = np.zeros(n)
+        w_ca = np.zeros(n)
+        pc_max = np.zeros(n)
+        for i in np.flatnonzero(r[:, _R["load_contact"]] > 0.0).tolist():
+            res = self.contact.evaluate(float(et[i]), float(eb[i]))
+            if res is not None:
+                w_ct[i], w_ca[i], pc_max[i] = res.load_thrust_n, res.load_anti_n, res.max_pressure_pa
+        if dets:
+            w_th = np.array([d.load_thrust_n for d in dets])
+            w_an = np.array([d.load_anti_n for d in dets])
+            floor = np.array([d.floor_share for d in dets])
+            solves = np.array([float(d.solves) for d in dets])
+        else:
+            w_th, w_an, floor = self.film.pad_loads_and_floor(et, eb, vt, vbt, u)
+            solves = np.zeros(n)
+        angles = self._cycle_angles(theta)
+        pf_v, pf_b = -ffv * u, -ffb * u
+        self.cycles.update(
+            CycleInputs(
+                t,
+                angles,
+                (et, eb),
+                (vt, vbt),
+                parts,  # type: ignore[arg-type]
+                pf_v,
+                pf_b,
+                ks,
+                h_min,
+                np.where(thrust_min, 1.0, -1.0),
+                np.where(thrust_min, vt_t, vt_a),
+                np.where(thrust_min, z_t, z_a),
+                pc_max,
+                et / c,
+                eb / c,
+                b,
+            )
+        )
+        extra = {
+            "crank_angle_deg": (np.degrees(angles) + 360.0) % 720.0 - 360.0,
+            "e_top_m": et,
+            "e_bottom_m": eb,
+            "eps_top": et / c,
+            "eps_bottom": eb / c,
+            "e_pin_m": e,
+            "tilt_rad": b,
+            "e_top_rate_m_per_s": vt,
+            "e_bottom_rate_m_per_s": vbt,
+            "e_pin_rate_m_per_s": ve,
+            "tilt_rate_rad_per_s": vb,
+            "e_pin_accel_m_per_s2": ae,
+            "tilt_accel_rad_per_s2": ab,
+            "F_side_N": f_side,
+            "F_pin_N": f_pin,
+            "F_gas_N": fg,
+            "F_film_N": r[:, _R["f_film"]],
+            "M_film_N_m": r[:, _R["m_film"]],
+            "W_thrust_N": w_th,
+            "W_anti_N": w_an,
+            "F_contact_N": r[:, _R["f_contact"]],
+            "M_contact_N_m": r[:, _R["m_contact"]],
+            "W_contact_thrust_N": w_ct,
+            "W_contact_anti_N": w_ca,
+            "p_contact_max_Pa": pc_max,
+            "F_friction_N": ff,
+            "F_friction_viscous_N": ffv,
+            "F_friction_boundary_N": ffb,
+            "M_friction_N_m": mf,
+            "P_friction_W": pf_v + pf_b,
+            "P_friction_viscous_W": pf_v,
+            "P_friction_boundary_W": pf_b,
+            "h_min_m": h_min,
+            "h_min_side": np.where(thrust_min, 1.0, -1.0),
+            "h_min_vt_rad": np.where(thrust_min, vt_t, vt_a),
+            "h_min_z_m": np.where(thrust_min, z_t, z_a),
+            "K_s_J": ks,
+            "U_m_per_s": u,
+            "omega_rad_s": omega,
+            "film_floor_share": floor,
+            "film_solves": solves,
+            "integrator_steps": r[:, _R["steps"]],
+        }
+        y = drv.kin.y_pin_m[real] - self._y_offset
+        return StreamOutput(t, f_side, f_pin, e, np.asarray(y), ve, u, extra)
