@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solveh_banded
+from scipy.linalg.lapack import dpbsv
 
 from .geometry import FilmGrid, SkirtGeometry
 from .params import SecondaryParams
@@ -130,6 +130,7 @@ class ReynoldsSolver:
         return out
 
     def _band(self, diag: FloatArray, gv: FloatArray, gz: FloatArray, free: BoolArray) -> FloatArray:
+        """Upper band storage (LAPACK) of K with the non-free nodes as identity rows."""
         g = self.grid
         u = g.bandwidth
         ab = np.zeros((u + 1, g.n))
@@ -141,9 +142,12 @@ class ReynoldsSolver:
     def _solve_free(
         self, diag: FloatArray, gv: FloatArray, gz: FloatArray, free: BoolArray, rhs: FloatArray
     ) -> FloatArray:
+        """K x = rhs on the free nodes (x = 0 elsewhere): one LAPACK pbsv call (banded Cholesky)."""
         ab = self._band(diag, gv, gz, free)
         b = np.where(free[:, None], rhs, 0.0)
-        x = solveh_banded(ab, b, lower=False, check_finite=False)
+        _, x, info = dpbsv(ab, b, lower=0, overwrite_ab=1, overwrite_b=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"film matrix not positive definite (LAPACK pbsv info {info})")
         return np.asarray(x)
 
     # --- one state --------------------------------------------------------------------------------

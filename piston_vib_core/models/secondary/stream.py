@@ -44,6 +44,15 @@ from .params import SecondaryParams
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 MAX_STEP_RAD = math.radians(0.5)
+SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to the cache
+
+
+def params_table_unsaved(film: Any) -> int:
+    """New table nodes not yet in the cache file (0 for the direct film)."""
+    table = getattr(film, "table", None)
+    return int(table.store.new) if table is not None else 0
+
+
 _R = {name: i for i, name in enumerate(RECORD_FIELDS)}
 
 EXTRA_KEYS = (
@@ -63,6 +72,9 @@ EXTRA_KEYS = (
     "F_side_N",
     "F_pin_N",
     "F_gas_N",
+    "F_drive_N",
+    "M_drive_N_m",
+    "tan_phi",
     "F_film_N",
     "M_film_N_m",
     "W_thrust_N",
@@ -191,6 +203,11 @@ class SecondaryStream:
         """Cycle blocks completed since the last call."""
         return self.cycles.pop_cycle_summaries()
 
+    def save_film_table(self) -> None:
+        """Write the film table's new nodes to its cache file (`film_solver: table`; else nothing)."""
+        if hasattr(self.film, "save"):
+            self.film.save()
+
     @property
     def film_failures(self) -> dict[str, int]:
         """Film solves that failed or did not settle, per reason (the stream kept the last good film)."""
@@ -264,6 +281,8 @@ class SecondaryStream:
             details,
         )
         self._last = (float(t[-1]), float(theta[-1]), float(omega[-1]), float(alpha[-1]), float(gas[-1]))
+        if params_table_unsaved(self.film) >= SAVE_EVERY_NODES:
+            self.film.save()
         real = pts["real"]
         return self._outputs(t, theta, omega, np.asarray(recs), dets, drv, real)
 
@@ -416,6 +435,9 @@ class SecondaryStream:
             "F_side_N": f_side,
             "F_pin_N": f_pin,
             "F_gas_N": fg,
+            "F_drive_N": drv.force_n[real],
+            "M_drive_N_m": drv.moment_n_m[real],
+            "tan_phi": tp,
             "F_film_N": r[:, _R["f_film"]],
             "M_film_N_m": r[:, _R["m_film"]],
             "W_thrust_N": w_th,

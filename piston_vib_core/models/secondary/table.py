@@ -1,0 +1,667 @@
+"""The real-time film of `film_solver: table` (docs/secondary.md, section 6).
+
+At fixed skirt-end eccentricities the film pressure is positively homogeneous of degree one in the
+velocity vector v = (e_t', e_b', U) (the right-hand side is linear in v; clipping and the
+complementarity problem keep p(k v) = k p(v) for k > 0), so every film output X (force, moment,
+Poiseuille friction and its cos moment, pad loads) is X(v) = |v_s|_inf X^(eps, v_s / |v_s|_inf), with
+v_s = (e_t', e_b', U c / l_s) the velocity scaled so its parts are alike. The table holds X^:
+
+- eccentricities in polar coordinates of the (eps_t, eps_b) plane, the radius normalised by the boundary
+  of the reachable region (where the min film is zero), rho = r / r_b(psi); nodes uniform in
+  u = ln(1 - rho / (1 + d)) / ln(d / (1 + d)), d = h_floor / c (geometric in the distance to the wall)
+  up to rho = 1 + d/2; psi in [0, pi] (the other half by the thrust/anti-thrust mirror symmetry);
+- directions on the gnomonic cube map of v_s (6 faces, (a, b) uniform in [-1, 1]): on a face X^ is
+  exactly piecewise linear in (a, b) (the solution is piecewise linear in v), so linear interpolation
+  errs only where the cavitation boundary sweeps the skirt;
+- 4-D simplex (Kuhn) interpolation, 5 nodes per lookup; the interpolant's gradient gives the velocity
+  Jacobian (Euler's identity on the face) and the position Jacobian for the integrator.
+Couette shear needs no pressure solve: integral(1/h_f dA) and integral(cos vt / h_f dA) are tabulated over
+(u, psi) in full (2-D, bilinear); contact is computed directly (`contact`). A state beyond the table
+(rho > 1 + d/2: film below -h_floor/2 at the wall, deep in asperity contact) is evaluated at its edge.
+
+Nodes are filled lazily: the first lookup that needs a node computes it exactly with the direct
+solver's equations and grid (gumbel from the state's three basis responses, reynolds by the active set
+method), so only the part of the 4-D space a run visits is ever computed (about 3000 nodes, 3 s, for the
+cycles of either preset; the full grid would be 1.5 million). Nodes are cached on disk in
+`secondary_film_<key hash>.npz` under the cache directory, with the full key (everything the film
+depends on, see `table_key`) stored inside and compared on load; a file whose key, shapes or values do
+not match, or that cannot be read, is ignored and replaced, never trusted. Saving merges with what the
+file holds at that moment (atomic rename), so concurrent runs only add nodes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import FilmGrid
+from .params import SecondaryParams
+from .reynolds import ReynoldsSolver
+
+FloatArray = NDArray[np.float64]
+TABLE_VERSION = 1
+N_OUT = 6  # F_h, M_h, Poiseuille F_f, Poiseuille C_f, W_thrust, W_anti
+
+
+@dataclass(frozen=True)
+class TableResolution:
+    """Nodes of the table: radial u intervals, psi intervals over [0, pi], cells per cube-face edge."""
+
+    n_u: int = 48
+    n_psi: int = 32
+    n_face: int = 32
+
+
+def default_cache_dir() -> Path:
+    """$XDG_CACHE_HOME/piston_vib (default ~/.cache/piston_vib)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "piston_vib"
+
+
+def table_key(params: SecondaryParams, res: TableResolution) -> dict[str, Any]:
+    """Everything the table depends on (the film equations, its grid, the table's own resolution)."""
+    p = params
+    return {
+        "version": TABLE_VERSION,
+        "piston_radius_m": p.piston_radius_m,
+        "skirt_length_m": p.skirt_length_m,
+        "clearance_m": p.clearance_m,
+        "skirt_top_from_pin_m": p.skirt_top_from_pin_m,
+        "skirt_profile": p.skirt_profile,
+        "skirt_barrel": [p.skirt_barrel_crown_from_top_m, p.skirt_barrel_drop_top_m, p.skirt_barrel_drop_bottom_m]
+        if p.skirt_profile == "barrel"
+        else None,
+        "skirt_profile_table": [list(x) for x in p.skirt_profile_table]
+        if p.skirt_profile == "table" and p.skirt_profile_table is not None
+        else None,
+        "skirt_ovality_m": p.skirt_ovality_m,
+        "skirt_arc_rad": p.skirt_arc_rad,
+        "film_min_thickness_m": p.film_min_thickness_m,
+        "viscosity_pa_s": p.viscosity_pa_s,
+        "cavitation_model": p.cavitation_model,
+        "film_flow": p.film_flow,
+        "film_wedge": p.film_wedge,
+        "grid": [p.grid_circumferential, p.grid_axial],
+        "resolution": [res.n_u, res.n_psi, res.n_face],
+    }
+
+
+def key_hash(key: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
+
+
+# --- coordinates ------------------------------------------------------------------------------------
+class TableCoordinates:
+    """Maps (eps_t, eps_b) to (u, psi) and back; r_b(psi) tabulated finely for the runtime."""
+
+    N_RB = 2048
+
+    def __init__(self, params: SecondaryParams, grid: FilmGrid):
+        geom = grid.geom
+        c = geom.clearance_m
+        z = np.linspace(0.0, geom.length_m, 4001)
+        a = (c + geom.profile.drop_m(z) + min(0.0, 0.5 * geom.ovality_m)) / c
+        self.psi_rb = np.linspace(0.0, math.pi, self.N_RB + 1)
+        wb = z / geom.length_m
+        rb = np.empty(self.psi_rb.size)
+        for i, ps in enumerate(self.psi_rb):
+            d = np.abs(math.cos(ps) * (1.0 - wb) + math.sin(ps) * wb)
+            rb[i] = float(np.min(np.where(d > 1e-12, a / np.maximum(d, 1e-300), np.inf)))
+        self.rb = rb
+        self.rb_list = rb.tolist()
+        self.d = params.film_min_thickness_m / c
+        self.log_ratio = math.log(self.d / (1.0 + self.d))  # u = ln(1 - rho/(1+d)) / log_ratio
+        self.rho_max = 1.0 + 0.5 * self.d
+        self.u_max = math.log1p(-self.rho_max / (1.0 + self.d)) / self.log_ratio
+
+    def rho_of_u(self, u: FloatArray) -> FloatArray:
+        return np.asarray((1.0 + self.d) * (1.0 - np.exp(u * self.log_ratio)))
+
+    def r_b(self, psi: FloatArray) -> FloatArray:
+        return np.asarray(np.interp(psi, self.psi_rb, self.rb))
+
+    def eps_of(self, u: FloatArray, psi: FloatArray) -> tuple[FloatArray, FloatArray]:
+        r = self.rho_of_u(u) * self.r_b(psi)
+        return np.asarray(r * np.cos(psi)), np.asarray(r * np.sin(psi))
+
+
+def cube_directions(n: int) -> FloatArray:
+    """(6, n+1, n+1, 3) unit-max-norm direction vectors of the gnomonic cube map (a, b uniform in [-1, 1])."""
+    a = np.linspace(-1.0, 1.0, n + 1)
+    A, B = np.meshgrid(a, a, indexing="ij")
+    one = np.ones_like(A)
+    faces = [
+        np.stack([one, A, B], -1),
+        np.stack([-one, A, B], -1),
+        np.stack([A, one, B], -1),
+        np.stack([A, -one, B], -1),
+        np.stack([A, B, one], -1),
+        np.stack([A, B, -one], -1),
+    ]
+    return np.stack(faces, 0)
+
+
+# --- nodes ------------------------------------------------------------------------------------------
+class NodeStore:
+    """Table nodes computed on first use with the direct solver's equations, kept in memory and on disk.
+
+    A node is one (u, psi) state and one cube-map direction; its values are the six outputs at the
+    unit-max-norm direction (F^ = X(v_s) for |v_s|_inf = 1). gumbel: the three basis responses of the
+    state (one banded solve, cached per state) give every direction as w . max(X v, 0); reynolds: the
+    active set method from that direction's gumbel set (a subset of the Swift-Stieber free set).
+    """
+
+    MAX_STATES = 256  # assembled states kept (bounded LRU)
+
+    def __init__(self, params: SecondaryParams, res: TableResolution, grid: FilmGrid, coords: TableCoordinates):
+        self.params = params
+        self.res = res
+        self.grid = grid
+        self.coords = coords
+        self.solver = ReynoldsSolver(params, grid)
+        g = grid
+        zt = g.geom.top_from_pin_m
+        self._w_static = np.stack([-g.weight * g.cos, -g.weight * g.cos * (zt - g.z), g.weight * g.thrust_share,
+                                   g.weight * (1.0 - g.thrust_share)])  # fmt: skip
+        self.values: dict[int, tuple[float, ...]] = {}
+        self.new = 0
+        self.solves = 0
+        self._states: dict[int, tuple[Any, ...]] = {}
+        nf = res.n_face + 1
+        self._per_state = 6 * nf * nf
+        self._scale_u = g.geom.clearance_m / g.geom.length_m
+        self.u_nodes = np.linspace(0.0, coords.u_max, res.n_u + 1)
+        self.psi_nodes = np.linspace(0.0, math.pi, res.n_psi + 1)
+
+    def direction(self, d: int) -> FloatArray:
+        """Physical (e_t', e_b', U) of cube-map direction d (face, ia, ib)."""
+        nf = self.res.n_face
+        face, rest = divmod(d, (nf + 1) ** 2)
+        ia, ib = divmod(rest, nf + 1)
+        a, b = -1.0 + 2.0 * ia / nf, -1.0 + 2.0 * ib / nf
+        k, sign = divmod(face, 2)
+        v = [a, b]
+        v.insert(k, -1.0 if sign else 1.0)
+        return np.array([v[0], v[1], v[2] / self._scale_u])
+
+    def _state(self, si: int) -> tuple[Any, ...]:
+        st = self._states.get(si)
+        if st is not None:
+            return st
+        iu, ip = divmod(si, self.res.n_psi + 1)
+        c = self.grid.geom.clearance_m
+        et, eb = self.coords.eps_of(np.array(self.u_nodes[iu]), np.array(self.psi_nodes[ip]))
+        solver, g = self.solver, self.grid
+        _, hz, _, gv, gz = solver.conductances(float(et) * c, float(eb) * c)
+        diag = solver._diag(gv, gz)
+        f_u = solver.wedge_basis(hz)
+        rhs = np.column_stack([solver._bt, solver._bb, f_u])
+        cf = hz * g.zf_width
+        wf = np.bincount(g.zf_q, cf, minlength=g.n) - np.bincount(g.zf_p, cf, minlength=g.n)
+        cc = cf * g.zf_cos
+        wc = np.bincount(g.zf_q, cc, minlength=g.n) - np.bincount(g.zf_p, cc, minlength=g.n)
+        ws = self._w_static
+        w = np.stack([ws[0], ws[1], wf, wc, ws[2], ws[3]])
+        x = solver._solve_free(diag, gv, gz, ~g.fixed, rhs)
+        self.solves += 1
+        st = (diag, gv, gz, rhs, w, x)
+        if len(self._states) >= self.MAX_STATES:
+            self._states.pop(next(iter(self._states)))
+        self._states[si] = st
+        return st
+
+    def compute(self, node: int) -> tuple[float, ...]:
+        si, d = divmod(node, self._per_state)
+        iu = si // (self.res.n_psi + 1)
+        if iu == 0 and si != 0:  # rho = 0: the same state for every psi
+            out = self.get(d)
+            self.values[node] = out
+            return out
+        diag, gv, gz, rhs, w, x = self._state(si)
+        v = self.direction(d)
+        p = x @ v
+        solver = self.solver
+        if solver.cavitation == "none":
+            vals = w @ p
+        elif solver.cavitation == "gumbel":
+            vals = w @ np.maximum(p, 0.0)
+        else:
+            fixed = self.grid.fixed
+            f0 = rhs @ v
+            tol_f = 1e-11 * (float(np.abs(f0).max()) or 1.0)
+            cav = ~fixed & ~(p > 0.0)
+            for _ in range(60):
+                free = ~(fixed | cav)
+                pp = solver._solve_free(diag, gv, gz, free, f0[:, None])[:, 0]
+                self.solves += 1
+                mult = solver.apply(pp, diag, gv, gz) - f0
+                tol_p = 1e-13 * (float(np.abs(pp).max()) or 1.0)
+                new = ~fixed & ((cav & (mult >= -tol_f)) | (~cav & (pp < -tol_p)))
+                if np.array_equal(new, cav):
+                    break
+                cav = new
+            vals = w @ np.where(free, np.maximum(pp, 0.0), 0.0)
+        out = tuple(float(x_) for x_ in vals)
+        self.values[node] = out
+        self.new += 1
+        return out
+
+    def get(self, node: int) -> tuple[float, ...]:
+        got = self.values.get(node)
+        return got if got is not None else self.compute(node)
+
+
+def couette_table(
+    params: SecondaryParams, res: TableResolution, grid: FilmGrid, coords: TableCoordinates
+) -> FloatArray:
+    """(n_u + 1, n_psi + 1, 3): integral(1/h_f dA), integral(cos vt / h_f dA), floor share, per state."""
+    g = grid
+    c = g.geom.clearance_m
+    u = np.linspace(0.0, coords.u_max, res.n_u + 1)
+    psi = np.linspace(0.0, math.pi, res.n_psi + 1)
+    uu, pp = np.meshgrid(u, psi, indexing="ij")
+    et, eb = coords.eps_of(uu.ravel(), pp.ravel())
+    h = g.base[None, :] - (et * c)[:, None] * g.cw_t[None, :] - (eb * c)[:, None] * g.cw_b[None, :]
+    floor = params.film_min_thickness_m
+    hf = np.maximum(h, floor)
+    out = np.stack(
+        [(g.weight / hf).sum(1), (g.weight * g.cos / hf).sum(1), ((h <= floor) * g.weight).sum(1) / g.weight.sum()], 1
+    )
+    return np.asarray(out.reshape(res.n_u + 1, res.n_psi + 1, 3))
+
+
+# --- cache ------------------------------------------------------------------------------------------
+def cache_path(params: SecondaryParams, res: TableResolution, cache_dir: str | Path | None) -> Path:
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    return folder / f"secondary_film_{key_hash(table_key(params, res))}.npz"
+
+
+def read_cache(path: Path, key: dict[str, Any], n_nodes: int) -> tuple[dict[int, tuple[float, ...]], str | None]:
+    """Node values of a cache file, or ({}, reason) when it is missing, foreign, damaged or mismatched."""
+    if not path.is_file():
+        return {}, None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            stored = json.loads(str(z["key"]))
+            idx = np.array(z["nodes"])
+            val = np.array(z["values"])
+    except Exception as exc:  # truncated, foreign or corrupt: rebuild, never trust
+        return {}, f"unreadable ({type(exc).__name__})"
+    if stored != key:
+        return {}, "key mismatch"
+    if idx.ndim != 1 or val.shape != (idx.size, N_OUT) or idx.dtype.kind != "i":
+        return {}, "shape mismatch"
+    if idx.size and (idx.min() < 0 or idx.max() >= n_nodes or not np.all(np.isfinite(val))):
+        return {}, "values out of range"
+    return dict(zip(idx.tolist(), map(tuple, val.tolist()), strict=True)), None
+
+
+def write_cache(path: Path, key: dict[str, Any], values: dict[int, tuple[float, ...]], n_nodes: int) -> None:
+    """Merge `values` with what the file holds now (another process may have added nodes), atomically."""
+    merged, _ = read_cache(path, key, n_nodes)
+    merged.update(values)
+    idx = np.fromiter(merged.keys(), dtype=np.int64, count=len(merged))
+    val = np.array(list(merged.values()), dtype=float).reshape(-1, N_OUT)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".tmp.npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez(tmp, key=json.dumps(key, sort_keys=True), nodes=idx, values=val)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+# --- evaluation -------------------------------------------------------------------------------------
+class FilmTable:
+    """The table of one geometry: coordinates, lazily filled nodes, Couette integrals; `outputs` vectorised."""
+
+    def __init__(self, params: SecondaryParams, res: TableResolution, grid: FilmGrid, cache_dir: str | Path | None):
+        self.params = params
+        self.res = res
+        self.grid = grid
+        self.coords = TableCoordinates(params, grid)
+        self.store = NodeStore(params, res, grid, self.coords)
+        self.couette = couette_table(params, res, grid, self.coords)
+        self.key = table_key(params, res)
+        self.path = cache_path(params, res, cache_dir)
+        nf = res.n_face + 1
+        self.strides = ((res.n_psi + 1) * 6 * nf * nf, 6 * nf * nf, nf, 1)  # u, psi, a, b
+        self.face_stride = nf * nf
+        self.n_nodes = (res.n_u + 1) * (res.n_psi + 1) * 6 * nf * nf
+        values, self.rejected = read_cache(self.path, self.key, self.n_nodes)
+        self.store.values.update(values)
+        self.loaded = len(values)
+        self.write_error: str | None = None
+
+    def save(self) -> None:
+        """Merge the nodes computed since the last save into the cache file (a read-only cache is not an error)."""
+        if self.store.new == 0:
+            return
+        try:
+            write_cache(self.path, self.key, self.store.values, self.n_nodes)
+            self.store.new = 0
+        except OSError as exc:
+            self.write_error = str(exc)
+
+    def _coords(
+        self, e_t: FloatArray, e_b: FloatArray, v: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_], FloatArray, FloatArray]:
+        """(x (N, 4) grid coordinates u, psi, a, b; face; mirrored; v in the table frame; |v_s|_inf)."""
+        co, res = self.coords, self.res
+        c = self.params.clearance_m
+        et, eb = e_t / c, e_b / c
+        mir = np.arctan2(eb, et) < 0.0
+        et = np.where(mir, -et, et)
+        eb = np.where(mir, -eb, eb)
+        vp = v.copy()
+        vp[mir, 0] *= -1.0
+        vp[mir, 1] *= -1.0
+        r = np.hypot(et, eb)
+        psi = np.arctan2(eb, et)
+        rho = np.minimum(r / co.r_b(psi), co.rho_max)
+        u = np.log1p(-rho / (1.0 + co.d)) / co.log_ratio
+        xu = np.clip(u / co.u_max * res.n_u, 0.0, res.n_u)
+        xp = np.clip(psi / math.pi * res.n_psi, 0.0, res.n_psi)
+        vs = vp * np.array([1.0, 1.0, self.store._scale_u])
+        av = np.abs(vs)
+        rows = np.arange(av.shape[0])
+        ax = np.argmax(av, axis=1)
+        m = av[rows, ax]
+        face = 2 * ax + (vs[rows, ax] < 0.0)
+        oth = np.array([[1, 2], [0, 2], [0, 1]])[ax]
+        safe = np.where(m > 0.0, m, 1.0)
+        a = vs[rows, oth[:, 0]] / safe
+        b = vs[rows, oth[:, 1]] / safe
+        half = 0.5 * res.n_face
+        x = np.stack([xu, xp, (a + 1.0) * half, (b + 1.0) * half], axis=1)
+        return x, face, mir, vp, m
+
+    def lookup(
+        self, e_t: FloatArray, e_b: FloatArray, v_phys: FloatArray
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """(outputs (N, N_OUT) in the table frame, Couette integrals (N, 3), mirrored) at N states."""
+        x, face, mir, _, m = self._coords(np.asarray(e_t, float), np.asarray(e_b, float), v_phys)
+        res = self.res
+        top = np.array([res.n_u, res.n_psi, res.n_face, res.n_face])
+        base = np.minimum(np.floor(x).astype(np.int64), top - 1)
+        frac = x - base
+        order = np.argsort(-frac, axis=1, kind="stable")
+        strides = np.array(self.strides)
+        node = base @ strides + face * self.face_stride
+        fs = np.take_along_axis(frac, order, axis=1)
+        w = np.concatenate([1.0 - fs[:, :1], fs[:, :3] - fs[:, 1:], fs[:, 3:]], axis=1)
+        nodes = [node]
+        step = strides[order]
+        for k in range(4):
+            nodes.append(nodes[-1] + step[:, k])
+        allnodes = np.stack(nodes, 1)
+        get = self.store.get
+        uniq, inv = np.unique(allnodes, return_inverse=True)
+        vals = np.array([get(int(q)) for q in uniq.tolist()]).reshape(-1, N_OUT)[inv.reshape(allnodes.shape)]
+        out = np.einsum("nk,nkj->nj", w, vals) * m[:, None]
+        cu = self.couette
+        iu, ip = base[:, 0], base[:, 1]
+        fu, fp = frac[:, 0:1], frac[:, 1:2]
+        cou = (
+            (1 - fu) * (1 - fp) * cu[iu, ip]
+            + fu * (1 - fp) * cu[iu + 1, ip]
+            + (1 - fu) * fp * cu[iu, ip + 1]
+            + (fu * fp * cu[iu + 1, ip + 1])
+        )
+        return out, cou, mir
+
+    def outputs(
+        self, e_t: FloatArray, e_b: FloatArray, v_t: FloatArray, v_b: FloatArray, u: FloatArray
+    ) -> dict[str, FloatArray]:
+        """F_h, M_h, viscous F_f and M_f, pad loads and the floor share at N states (vectorised)."""
+        uu = np.asarray(u, float)
+        v = np.column_stack([np.asarray(v_t, float), np.asarray(v_b, float), uu])
+        vals, cou, mir = self.lookup(np.asarray(e_t, float), np.asarray(e_b, float), v)
+        s = np.where(mir, -1.0, 1.0)
+        mu = self.params.viscosity
+        f_f = vals[:, 2] - mu * uu * cou[:, 0]
+        c_f = s * (vals[:, 3] - mu * uu * cou[:, 1])
+        p = self.params
+        return {
+            "F_film_N": s * vals[:, 0],
+            "M_film_N_m": s * vals[:, 1],
+            "F_friction_viscous_N": f_f,
+            "M_friction_viscous_N_m": -p.piston_radius_m * c_f + p.pin_offset_m * f_f,
+            "W_thrust_N": np.where(mir, vals[:, 5], vals[:, 4]),
+            "W_anti_N": np.where(mir, vals[:, 4], vals[:, 5]),
+            "floor_share": cou[:, 2],
+        }
+
+
+class TableFilm:
+    """`film_solver: table`: the integrator's film evaluator from the table (plain-float lookups).
+
+    Same interface as `film.DirectFilm` (stage1 with Jacobians, stage2, accept, reset, failures), and
+    `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. Nodes an interpolation
+    needs for the first time are computed then (about 0.1-1 ms each) and saved with `save()`.
+    """
+
+    def __init__(
+        self, params: SecondaryParams, cache_dir: str | Path | None = None, resolution: TableResolution | None = None
+    ):
+        self.params = params
+        self.res = resolution or TableResolution()
+        self.grid = FilmGrid(
+            ReynoldsSolver(params).geom, params.grid_circumferential, params.grid_axial, params.film_flow
+        )
+        self.table = FilmTable(params, self.res, self.grid, cache_dir)
+        t = self.table
+        co = t.coords
+        self._values = t.store.values
+        self._compute = t.store.compute
+        self._cou = t.couette[..., :2].reshape(-1).tolist()
+        self._rb = co.rb_list
+        self._nrb = TableCoordinates.N_RB
+        self._d = co.d
+        self._lr = co.log_ratio
+        self._rho_max = co.rho_max
+        self._u_max = co.u_max
+        self._c = params.clearance_m
+        self._scale_u = params.clearance_m / params.skirt_length_m
+        self._mu = params.viscosity
+        self._radius = params.piston_radius_m
+        self._dp = params.pin_offset_m
+        r = self.res
+        self._nu, self._npsi, self._nf = r.n_u, r.n_psi, r.n_face
+        self._strides = t.strides
+        self._face_stride = t.face_stride
+        self._cou_su = (r.n_psi + 1) * 2
+        self.failures: dict[str, int] = {}
+
+    @property
+    def cache_info(self) -> dict[str, Any]:
+        t = self.table
+        return {"path": str(t.path), "loaded_nodes": t.loaded, "nodes": len(t.store.values),
+                "unsaved_nodes": t.store.new, "rejected": t.rejected, "write_error": t.write_error}  # fmt: skip
+
+    def save(self) -> None:
+        self.table.save()
+
+    def reset(self) -> None:
+        return None
+
+    def accept(self, h_s: float) -> None:
+        return None
+
+    def stage1(
+        self, e_t: float, e_b: float, v_t: float, v_b: float, u: float
+    ) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float, float, float]:
+        return self._eval(e_t, e_b, v_t, v_b, u, True)  # type: ignore[return-value]
+
+    def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]:
+        out = self._eval(e_t, e_b, v_t, v_b, u, False)
+        return out[0], out[1], out[6], out[7]
+
+    def _eval(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> tuple[float, ...]:
+        c = self._c
+        et = e_t / c
+        eb = e_b / c
+        psi = math.atan2(eb, et)
+        s = 1.0
+        if psi < 0.0:
+            s = -1.0
+            et, eb, v_t, v_b = -et, -eb, -v_t, -v_b
+            psi = math.atan2(eb, et)
+        r = math.sqrt(et * et + eb * eb)
+        # boundary radius r_b(psi), linear in the fine table
+        xr = psi * self._nrb / math.pi
+        ir = int(xr)
+        if ir >= self._nrb:
+            ir = self._nrb - 1
+        rb0 = self._rb[ir]
+        drb = self._rb[ir + 1] - rb0
+        rb = rb0 + (xr - ir) * drb
+        rho = r / rb
+        radial_live = True
+        if rho >= self._rho_max:
+            rho = self._rho_max
+            radial_live = False
+        one_d = 1.0 + self._d
+        uu = math.log1p(-rho / one_d) / self._lr
+        nu, npsi, nf = self._nu, self._npsi, self._nf
+        xu = uu * nu / self._u_max
+        if xu > nu:
+            xu = float(nu)
+        xp = psi * npsi / math.pi
+        # direction on the gnomonic cube map of v_s = (v_t, v_b, U c / l_s)
+        w3 = u * self._scale_u
+        ax, ay, az = abs(v_t), abs(v_b), abs(w3)
+        if ax >= ay and ax >= az:
+            m, k, a, b = ax, 0, v_b, w3
+            face = 0 if v_t >= 0.0 else 1
+        elif ay >= az:
+            m, k, a, b = ay, 1, v_t, w3
+            face = 2 if v_b >= 0.0 else 3
+        else:
+            m, k, a, b = az, 2, v_t, v_b
+            face = 4 if w3 >= 0.0 else 5
+        if m > 0.0:
+            a /= m
+            b /= m
+        half = 0.5 * nf
+        xa = (a + 1.0) * half
+        xb = (b + 1.0) * half
+        # base cell and fractions
+        iu = int(xu)
+        if iu >= nu:
+            iu = nu - 1
+        ip = int(xp)
+        if ip >= npsi:
+            ip = npsi - 1
+        ia = int(xa)
+        if ia >= nf:
+            ia = nf - 1
+        ib = int(xb)
+        if ib >= nf:
+            ib = nf - 1
+        fr = [(xu - iu, 0), (xp - ip, 1), (xa - ia, 2), (xb - ib, 3)]
+        fr.sort(reverse=True)
+        st = self._strides
+        node = iu * st[0] + ip * st[1] + face * self._face_stride + ia * st[2] + ib * st[3]
+        values = self._values
+        vv = values.get(node) or self._compute(node)
+        f0, f1, f2, f3 = vv[0], vv[1], vv[2], vv[3]
+        wprev = 1.0
+        acc0 = acc1 = acc2 = acc3 = 0.0
+        g0 = [0.0, 0.0, 0.0, 0.0]  # d F^/d x_dim
+        g1 = [0.0, 0.0, 0.0, 0.0]  # d M^/d x_dim
+        for frac, dim in fr:
+            wj = wprev - frac
+            acc0 += wj * f0
+            acc1 += wj * f1
+            acc2 += wj * f2
+            acc3 += wj * f3
+            wprev = frac
+            node += st[dim]
+            vv = values.get(node) or self._compute(node)
+            n0, n1, n2, n3 = vv[0], vv[1], vv[2], vv[3]
+            g0[dim] = n0 - f0
+            g1[dim] = n1 - f1
+            f0, f1, f2, f3 = n0, n1, n2, n3
+        acc0 += wprev * f0
+        acc1 += wprev * f1
+        acc2 += wprev * f2
+        acc3 += wprev * f3
+        # Couette integrals, bilinear in (u, psi)
+        fu, fp = xu - iu, xp - ip
+        cou = self._cou
+        j0 = iu * self._cou_su + ip * 2
+        j1 = j0 + self._cou_su
+        i1 = (1.0 - fu) * ((1.0 - fp) * cou[j0] + fp * cou[j0 + 2]) + fu * ((1.0 - fp) * cou[j1] + fp * cou[j1 + 2])
+        i2 = (1.0 - fu) * ((1.0 - fp) * cou[j0 + 1] + fp * cou[j0 + 3]) + fu * (
+            (1.0 - fp) * cou[j1 + 1] + fp * cou[j1 + 3]
+        )
+        mu_u = self._mu * u
+        fh = s * m * acc0
+        mh = s * m * acc1
+        ff = m * acc2 - mu_u * i1
+        cf = s * (m * acc3 - mu_u * i2)
+        mf = -self._radius * cf + self._dp * ff
+        if not jac:
+            return (fh, mh, 0.0, 0.0, 0.0, 0.0, ff, mf)
+        # velocity Jacobian of F = m F^(a, b) on the face (Euler's identity for the main axis)
+        fa, fb = g0[2] * half, g0[3] * half
+        ma, mb = g1[2] * half, g1[3] * half
+        fk = acc0 - a * fa - b * fb
+        mk = acc1 - a * ma - b * mb
+        sgn = 1.0 if face % 2 == 0 else -1.0
+        if k == 0:
+            dft, dfb, dfw = sgn * fk, fa, fb
+            dmt, dmb, dmw = sgn * mk, ma, mb
+        elif k == 1:
+            dft, dfb, dfw = fa, sgn * fk, fb
+            dmt, dmb, dmw = ma, sgn * mk, mb
+        else:
+            dft, dfb, dfw = fa, fb, sgn * fk
+            dmt, dmb, dmw = ma, mb, sgn * mk
+        # mirror: F = s F'(v'), v'_t,b = s v_t,b -> dF/dv_t,b unchanged, dF/dU times s
+        dfu = s * dfw * self._scale_u
+        dmu = s * dmw * self._scale_u
+        # position Jacobian through (u, psi)
+        pft = pfb = pmt = pmb = 0.0
+        if r > 1e-9:
+            r2 = r * r
+            dpsi_t, dpsi_b = -eb / r2, et / r2
+            cp = npsi / math.pi
+            gfu, gmu = g0[0] * m, g1[0] * m
+            gfp, gmp = g0[1] * m * cp, g1[1] * m * cp
+            pft = gfp * dpsi_t
+            pfb = gfp * dpsi_b
+            pmt = gmp * dpsi_t
+            pmb = gmp * dpsi_b
+            if radial_live:
+                drb_dpsi = drb * self._nrb / math.pi
+                drho_t = (et / r) / rb - rho * drb_dpsi / rb * dpsi_t
+                drho_b = (eb / r) / rb - rho * drb_dpsi / rb * dpsi_b
+                dxu = nu / self._u_max * (-1.0 / ((one_d - rho) * self._lr))
+                pft += gfu * dxu * drho_t
+                pfb += gfu * dxu * drho_b
+                pmt += gmu * dxu * drho_t
+                pmb += gmu * dxu * drho_b
+            pft /= c
+            pfb /= c
+            pmt /= c
+            pmb /= c
+        return (fh, mh, dft, dfb, dmt, dmb, ff, mf, dfu, dmu, pft, pfb, pmt, pmb)
+
+    def pad_loads_and_floor(
+        self, e_t: FloatArray, e_b: FloatArray, v_t: FloatArray, v_b: FloatArray, u: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        out = self.table.outputs(e_t, e_b, v_t, v_b, u)
+        return out["W_thrust_N"], out["W_anti_N"], out["floor_share"]
