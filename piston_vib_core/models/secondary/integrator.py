@@ -229,10 +229,10 @@ class SecondaryIntegrator:
             start = (t[0], fd[0], md[0], tp[0], u[0], m12[0], omega[0])
             k0 = 1
         tl, fdl, mdl, tpl, ul, m12l, wl = start
+        steps = rejected = 0  # since the last recorded point (virtual points in between)
         for k in range(k0, len(t)):
             tk = t[k]
             hh = tk - tl
-            steps = rejected = 0
             if hh > 0.0:
                 dfd = (fd[k] - fdl) / hh
                 dmd = (md[k] - mdl) / hh
@@ -362,8 +362,6 @@ class SecondaryIntegrator:
                     h = h_next
                     if steps > MAX_STEPS_PER_INTERVAL:
                         break
-                stats.steps += steps
-                stats.rejected += rejected
             tl, fdl, mdl, tpl, ul, m12l, wl = tk, fd[k], md[k], tp[k], u[k], m12[k], omega[k]
             self.e, self.b, self.ve, self.vb = e, b, ve, vb
             if record[k]:
@@ -374,6 +372,11 @@ class SecondaryIntegrator:
                 recs.append(self._record(e, b, ve, vb, ae, ab, f1, steps, rejected))
                 if details is not None:
                     dets.append(details())  # type: ignore[operator]
+                stats.steps += steps
+                stats.rejected += rejected
+                steps = rejected = 0
+        stats.steps += steps
+        stats.rejected += rejected
         self.e, self.b, self.ve, self.vb = e, b, ve, vb
         self.last_point = (tl, fdl, mdl, tpl, ul, m12l, wl)
         return recs, dets

@@ -367,8 +367,9 @@ class SecondaryStream:
         ff = ffv + ffb
         mf = r[:, _R["m_fric_visc"]] + r[:, _R["m_fric_bound"]]
         mp, xg = self.mass.m_p, self.mass.xi_g
-        f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff) - qr - self._m_rl * ae
-        f_pin = mp * (a_pin - xg * ab) + fg - ff
+        ff_dyn = ff if p.skirt_friction_in_dynamics else 0.0 * ff  # the forces of the equations integrated
+        f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff_dyn) - qr - self._m_rl * ae
+        f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
         ms = self.mass.symmetric()
         ks = 0.5 * (ms[0, 0] * ve * ve + 2.0 * ms[0, 1] * ve * vb + ms[1, 1] * vb * vb)
         geom = self.geom

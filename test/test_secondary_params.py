@@ -1,0 +1,147 @@
+"""Parameters of the `secondary` model: specs, construction from PistonParams, bad geometry (docs/secondary.md s. 2)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+import piston_vib_core as pv
+from piston_vib_core.models.secondary.params import (
+    REUSED_FIELDS,
+    SECONDARY_PARAM_SPECS,
+    SecondaryParams,
+    check_profile_table,
+)
+from piston_vib_core.models.secondary.presets import (
+    LU2018_SECONDARY_VALUES,
+    MOTO_127CC_SECONDARY_VALUES,
+    lu2018_params,
+    moto_127cc_params,
+)
+from piston_vib_core.params import PARAM_SPECS, ParameterError, ParamSpec
+
+NEW_NAMES = [
+    "pin_offset_m",
+    "cg_offset_lateral_m",
+    "cg_offset_axial_m",
+    "skirt_top_from_pin_m",
+    "piston_inertia_kg_m2",
+    "skirt_profile",
+    "skirt_barrel_crown_from_top_m",
+    "skirt_barrel_drop_top_m",
+    "skirt_barrel_drop_bottom_m",
+    "skirt_profile_table",
+    "skirt_ovality_m",
+    "skirt_arc_rad",
+    "oil_film_inlet_m",
+    "cavitation_model",
+    "surface_roughness_m",
+    "asperity_eta_beta_sigma",
+    "asperity_sigma_over_beta",
+    "composite_modulus_pa",
+    "boundary_friction_coeff",
+    "asperity_f52",
+    "friction_reg_speed_m_s",
+    "rod_lateral_inertia",
+    "tilt_locked",
+    "grid_circumferential",
+    "grid_axial",
+    "periodic_tol_ratio",
+    "max_cycles",
+    "slap_arrival_gap_ratio",
+    "film_solver",
+    "film_wedge",
+    "film_flow",
+    "skirt_friction_in_dynamics",
+    "external_force_n",
+    "external_moment_n_m",
+]
+
+
+def test_every_new_parameter_has_a_spec_and_none_clashes_with_the_existing_ones() -> None:
+    assert set(SECONDARY_PARAM_SPECS) == set(NEW_NAMES)
+    assert not set(SECONDARY_PARAM_SPECS) & set(PARAM_SPECS)
+    assert all(isinstance(s, ParamSpec) and s.description for s in SECONDARY_PARAM_SPECS.values())
+    fields = {f.name for f in dataclasses.fields(SecondaryParams)}
+    assert fields == set(NEW_NAMES) | set(REUSED_FIELDS) | {"viscosity_pa_s"}
+    assert set(REUSED_FIELDS) <= set(PARAM_SPECS)
+
+
+def test_from_piston_params_takes_the_reused_fields_and_resolves_the_viscosity() -> None:
+    base = pv.load_preset("moto_127cc")
+    p = SecondaryParams.from_piston_params(base, pin_offset_m=0.5e-3)
+    assert p.viscosity_pa_s == pytest.approx(base.viscosity) and p.viscosity == pytest.approx(9.309e-3, rel=1e-3)
+    assert p.crank_radius_m == base.crank_radius_m and p.clearance_m == 22e-6 and p.pin_offset_m == 0.5e-3
+    assert p.rod_inertia_kg_m2 == pytest.approx(0.35 * 0.15**2 / 12)  # null: a uniform bar
+    with pytest.raises(ParameterError, match="unknown secondary parameter"):
+        SecondaryParams.from_piston_params(base, bore_m=0.1)
+
+
+def test_presets_carry_the_documented_values() -> None:
+    lu = lu2018_params()
+    assert lu.skirt_top_from_pin_m == 0.0373 and lu.cg_offset_axial_m == pytest.approx(0.0265)
+    assert lu.rod_mass_ratio == pytest.approx(72 / 223) and lu.rod_inertia_kg_m2 == 0.017
+    assert lu.composite_modulus_pa == 7.9e10 and lu.film_min_thickness_m == 0.54e-6
+    moto = moto_127cc_params()
+    assert moto.skirt_arc_rad == 0.873 and moto.composite_modulus_pa == 4.7e10
+    for values in (LU2018_SECONDARY_VALUES, MOTO_127CC_SECONDARY_VALUES):
+        for key, value in values.items():
+            assert SECONDARY_PARAM_SPECS[key].check(key, value) == value
+
+
+@pytest.mark.parametrize(
+    ("changes", "key", "fragment"),
+    [
+        ({"skirt_top_from_pin_m": 0.09}, "skirt_top_from_pin_m", "on the skirt"),
+        ({"skirt_barrel_crown_from_top_m": 0.1}, "skirt_barrel_crown_from_top_m", "on the skirt"),
+        ({"pin_offset_m": 0.06}, "pin_offset_m", "inside the piston"),
+        ({"skirt_arc_rad": 1.6}, "skirt_arc_rad", "1.5708"),
+        ({"skirt_arc_rad": 0.0}, "skirt_arc_rad", "(0"),
+        ({"surface_roughness_m": -1e-7}, "surface_roughness_m", "(0"),
+        ({"skirt_barrel_drop_top_m": -1e-6}, "skirt_barrel_drop_top_m", "[0"),
+        ({"skirt_profile": "table"}, "skirt_profile_table", "needed"),
+        (
+            {"skirt_profile": "table", "skirt_profile_table": [[0.0, 1e-6], [0.05, -1e-6]]},
+            "skirt_profile_table",
+            "negative",
+        ),
+        (
+            {"skirt_profile": "table", "skirt_profile_table": [[0.0, 1e-6], [0.0, 2e-6]]},
+            "skirt_profile_table",
+            "increase",
+        ),
+        ({"skirt_profile": "table", "skirt_profile_table": [[0.0, 1e-6, 3.0]]}, "skirt_profile_table", "pairs"),
+        (
+            {"skirt_profile": "table", "skirt_profile_table": [[0.0, 1e-6], [0.2, 0.0]]},
+            "skirt_profile_table",
+            "on the skirt",
+        ),
+        ({"skirt_profile": "table", "skirt_profile_table": "0 1e-6"}, "skirt_profile_table", "pairs"),
+        ({"oil_film_inlet_m": 3e-6}, "oil_film_inlet_m", "jfo"),
+        ({"oil_film_inlet_m": 3e-6, "cavitation_model": "gumbel"}, "oil_film_inlet_m", "jfo"),
+        ({"film_solver": "table", "cavitation_model": "jfo"}, "film_solver", "reynolds or gumbel"),
+        ({"grid_circumferential": 16}, "grid_circumferential", "odd"),
+        ({"cavitation_model": "elrod"}, "cavitation_model", "one of"),
+        ({"skirt_arc_rad": math.pi / 2, "film_flow": "circumferential_only"}, "film_flow", "cavitation_model none"),
+        ({"film_min_thickness_m": 60e-6}, "film_min_thickness_m", "clearance_m"),
+        ({"max_cycles": 1}, "max_cycles", "[2"),
+    ],
+)
+def test_geometry_that_cannot_be_raises_naming_key_and_value(changes: dict, key: str, fragment: str) -> None:
+    with pytest.raises(ParameterError) as info:
+        lu2018_params(**changes)
+    assert info.value.key == key and fragment in str(info.value)
+    assert repr(info.value.value) in str(info.value) or key == "skirt_profile_table"
+
+
+def test_jfo_alone_accepts_a_finite_inlet_layer_and_tables_take_both_forms() -> None:
+    p = lu2018_params(cavitation_model="jfo", oil_film_inlet_m=3e-6)
+    assert p.oil_film_inlet_m == 3e-6
+    pairs = check_profile_table("t", [[0.0, 2e-6], [0.04, 0.0], [0.0828, 1e-6]])
+    flat = check_profile_table("t", [0.0, 2e-6, 0.04, 0.0, 0.0828, 1e-6])
+    assert pairs == flat == ((0.0, 2e-6), (0.04, 0.0), (0.0828, 1e-6))
+    q = lu2018_params(skirt_profile="table", skirt_profile_table=[0.0, 2e-6, 0.0828, 0.0])
+    assert q.to_dict()["skirt_profile_table"] == [[0.0, 2e-6], [0.0828, 0.0]]
+    assert q.replace(skirt_arc_rad=1.0).skirt_profile_table == q.skirt_profile_table
