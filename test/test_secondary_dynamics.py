@@ -92,9 +92,8 @@ def test_c1_tilt_creep_under_a_pure_moment() -> None:
         cavitation_model="none", skirt_top_from_pin_m=0.0828 / 2, cg_offset_axial_m=0.0, cg_offset_lateral_m=0.0,
         external_moment_n_m=0.1, grid_circumferential=33, grid_axial=49,
     )  # fmt: skip
-    c_bb = 12 * math.pi * 0.0056 * 0.055**3 / 50e-6**3 * (
-        0.0828**3 / 12 - 0.055 * 0.0828**2 / 2 / math.tanh(0.0828 / 0.11) + 0.055**2 * 0.0828
-    )
+    bracket = 0.0828**3 / 12 - 0.055 * 0.0828**2 / 2 / math.tanh(0.0828 / 0.11) + 0.055**2 * 0.0828
+    c_bb = 12 * math.pi * 0.0056 * 0.055**3 / 50e-6**3 * bracket
     assert c_bb == pytest.approx(476.459, rel=1e-5)
     assert math.pi * 0.0056 * 0.055 * 0.0828**5 / (60 * 50e-6**3) == pytest.approx(502.10, rel=1e-4)
     s = SecondaryStream(p)
