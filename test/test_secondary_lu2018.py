@@ -1,0 +1,132 @@
+"""The Lu 2018 engine against the reference results of docs/secondary.md section 9; energy (case d); jfo.
+
+Reference (prototype, reynolds, fully flooded, 17 x 25 nodes per pad): an implementation should land within
+20 % of each value and 5 deg of each crank angle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_secondary_common import lu_periodic
+
+from piston_vib_core.models.secondary.film import DirectFilm
+from piston_vib_core.models.secondary.periodic import periodic_steady_state_secondary
+from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
+
+C = 50e-6
+BAND = 0.2
+DEG = 5.0
+
+
+def _at(s: dict[str, np.ndarray], deg: float, key: str) -> float:
+    return float(s[key][int(np.argmin(np.abs(s["crank_angle_deg"] - deg)))])
+
+
+def _crossings(s: dict[str, np.ndarray], key: str, lo: float, hi: float, up: bool) -> list[float]:
+    x, d = s[key], s["crank_angle_deg"]
+    i = np.flatnonzero((np.sign(x[1:]) != np.sign(x[:-1])) & ((x[1:] > 0) == up))
+    return [float(d[k + 1]) for k in i if lo <= d[k + 1] <= hi]
+
+
+def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
+    res = lu_periodic("direct")
+    s, cy = res.samples, res.cycle
+    assert res.converged and res.cycles_used <= 4
+    # late compression on the anti-thrust side; the crown end crosses to thrust just after firing TDC
+    assert _at(s, 0.0, "e_top_m") / C == pytest.approx(-0.36, rel=BAND)
+    (top_cross,) = _crossings(s, "e_top_m", -30.0, 60.0, up=True)
+    assert top_cross == pytest.approx(10.0, abs=DEG)
+    exp = (s["crank_angle_deg"] >= 0.0) & (s["crank_angle_deg"] <= 180.0)
+    assert np.all(s["e_bottom_m"][exp] < 0.0)  # the bottom end stays anti-thrust through expansion
+    assert _at(s, 180.0, "e_bottom_m") / C == pytest.approx(-1.0, rel=BAND)
+    # the crown leads: the tilt changes sign at the crossing
+    (tilt_cross,) = _crossings(s, "tilt_rad", -30.0, 60.0, up=True)
+    assert tilt_cross == pytest.approx(9.0, abs=DEG) and tilt_cross < top_cross + DEG
+    assert _at(s, 0.0, "tilt_rad") == pytest.approx(-0.18e-3, rel=BAND)
+    assert _at(s, 30.0, "tilt_rad") == pytest.approx(0.55e-3, rel=BAND)
+    i = int(np.argmax(np.abs(s["tilt_rad"])))
+    assert abs(s["tilt_rad"][i]) == pytest.approx(1.27e-3, rel=BAND) and s["crank_angle_deg"][i] == pytest.approx(
+        180.0, abs=20.0
+    )
+    # weaker crossings in the exhaust and intake strokes, some 70 deg from the gas-exchange TDC
+    assert _crossings(s, "e_bottom_m", 250.0, 330.0, up=True)[0] == pytest.approx(290.0, abs=DEG)
+    assert _crossings(s, "e_top_m", -330.0, -250.0, up=True)[-1] == pytest.approx(-287.0, abs=DEG)
+
+
+def test_lu2018_slap_forces_film_and_friction_within_the_reference_bands() -> None:
+    res = lu_periodic("direct")
+    s, cy = res.samples, res.cycle
+    main = max(cy["slap_events"], key=lambda ev: ev["kinetic_energy_j"])
+    assert (main["end"], main["side"]) == ("top", "thrust")
+    assert main["crank_deg"] == pytest.approx(11.0, abs=DEG)
+    assert main["impact_velocity_m_per_s"] == pytest.approx(0.032, rel=BAND)
+    assert main["kinetic_energy_j"] == pytest.approx(0.80e-3, rel=BAND)
+    assert cy["transverse_kinetic_energy_j"] == pytest.approx(0.80e-3, rel=BAND)
+    for ev in cy["slap_events"]:  # the minor ones sit at the threshold: at most about 0.01 m/s
+        assert ev is main or ev["impact_velocity_m_per_s"] < 0.015
+    fs, deg = s["F_side_N"], s["crank_angle_deg"]
+    assert fs.max() == pytest.approx(12.7e3, rel=BAND) and deg[np.argmax(fs)] == pytest.approx(20.0, abs=DEG)
+    comp = (deg > -180.0) & (deg < 0.0)
+    assert fs[comp].min() == pytest.approx(-4.35e3, rel=BAND)
+    assert cy["min_film_m"] == pytest.approx(14.7e-6, rel=BAND)
+    assert cy["min_film_crank_deg"] == pytest.approx(180.0, abs=DEG)
+    assert cy["min_film_side"] == "anti-thrust" and cy["min_film_z_m"] == pytest.approx(0.0828)
+    assert cy["max_contact_pressure_pa"] == 0.0 and s["h_min_m"].min() > 20 * 0.54e-6  # lambda > 20
+    assert cy["friction_loss_j"] == pytest.approx(11.9, rel=BAND)
+    assert cy["fmep_pa"] == pytest.approx(8.7e3, rel=BAND)
+
+
+def _works(s: dict[str, np.ndarray]) -> dict[str, float]:
+    t, ve, vb = s["t_s"], s["e_pin_rate_m_per_s"], s["tilt_rate_rad_per_s"]
+    powers = {
+        "drive": s["F_drive_N"] * ve + s["M_drive_N_m"] * vb,
+        "film": s["F_film_N"] * ve + s["M_film_N_m"] * vb,
+        "contact": s["F_contact_N"] * ve + s["M_contact_N_m"] * vb,
+        "friction": -s["tan_phi"] * s["F_friction_N"] * ve + s["M_friction_N_m"] * vb,
+    }
+    return {k: float(np.trapezoid(v, t)) for k, v in powers.items()}
+
+
+def test_d_energy_balance_over_a_converged_cycle() -> None:
+    w = _works(lu_periodic("direct").samples)
+    total = sum(abs(v) for v in w.values())
+    assert abs(sum(w.values())) < 1e-3 * total and w["contact"] == 0.0
+    # thin oil: the skirt meets the liner; the asperity force is conservative
+    pm = moto_127cc_pressure_model().pressure_pa
+    thin = periodic_steady_state_secondary(
+        moto_127cc_params(viscosity_pa_s=1e-3, grid_circumferential=9, grid_axial=13), 3000.0, pm, 1440
+    )
+    assert thin.cycle["max_contact_pressure_pa"] > 1e6
+    w = _works(thin.samples)
+    total = sum(abs(v) for v in w.values())
+    assert abs(sum(w.values())) < 1e-3 * total and abs(w["contact"]) < 1e-3 * total
+    # without the wedge term the film only dissipates
+    dry = periodic_steady_state_secondary(
+        moto_127cc_params(film_wedge=False, grid_circumferential=9, grid_axial=13), 3000.0, pm, 1440
+    )
+    w = _works(dry.samples)
+    assert w["film"] < 0.0 and abs(sum(w.values())) < 1e-3 * sum(abs(v) for v in w.values())
+
+
+def test_jfo_flooded_is_the_swift_stieber_film_and_a_thin_inlet_layer_starves_it() -> None:
+    base = {"grid_circumferential": 9, "grid_axial": 13}
+    state = (0.4 * C, -0.6 * C, 0.004, -0.002, 8.0)
+    rey = DirectFilm(lu2018_params(cavitation_model="reynolds", **base)).stage1(*state)
+    jf = DirectFilm(lu2018_params(cavitation_model="jfo", **base))
+    assert jf.stage1(*state)[:2] == pytest.approx(rey[:2], rel=1e-9)  # theta = 1 everywhere at the start
+    starved = DirectFilm(lu2018_params(cavitation_model="jfo", oil_film_inlet_m=2e-6, **base))
+    flooded = DirectFilm(lu2018_params(cavitation_model="jfo", **base))
+    dt = 2e-5  # 0.1 m of liner travel at 8 m/s, more than the skirt length
+    for _ in range(625):
+        for f in (starved, flooded):
+            f.stage1(*state)
+            f.accept(dt)
+    assert starved.theta is not None and flooded.theta is not None
+    assert 0.0 <= starved.theta.min() and starved.theta.max() <= 1.0
+    load = [f.stage1(*state) for f in (starved, flooded)]
+    assert abs(load[0][0]) < 0.5 * abs(load[1][0])  # the starved film carries far less
+    assert starved.details().friction_viscous_n > flooded.details().friction_viscous_n  # less oil, less shear (F < 0)
+    assert np.all(np.isfinite(starved.theta)) and math.isfinite(load[0][0])
