@@ -1,0 +1,206 @@
+"""Figures and numbers of docs/secondary.md: the Lu 2018 cycle, table against direct, starvation.
+
+    .venv/bin/python docs/secondary_figures.py [--starvation]
+
+Writes docs/figures/secondary_lu2018_cycle.png, secondary_table_vs_direct.png and (with --starvation, some
+minutes: jfo with contact needs small steps at the impacts) secondary_starvation.png, and prints the numbers
+the document quotes. Film tables go to a temporary directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from piston_vib_core.models.secondary.periodic import PeriodicResult, periodic_steady_state_secondary
+from piston_vib_core.models.secondary.presets import (
+    LU2018_RPM,
+    lu2018_params,
+    lu2018_pressure_pa,
+    moto_127cc_params,
+    moto_127cc_pressure_model,
+)
+
+OUT = Path(__file__).resolve().parent / "figures"
+
+
+def lu(cache: str, **kw: Any) -> PeriodicResult:
+    return periodic_steady_state_secondary(lu2018_params(**kw), LU2018_RPM, lu2018_pressure_pa, 1440, cache_dir=cache)
+
+
+def summary(res: PeriodicResult) -> dict[str, Any]:
+    cy, s = res.cycle, res.samples
+    main = max(cy["slap_events"], key=lambda ev: ev["kinetic_energy_j"]) if cy["slap_events"] else None
+    deg = s["crank_angle_deg"]
+    return {
+        "cycles_used": res.cycles_used,
+        "final_change_ratio": cy["final_change_ratio"],
+        "e_top_tdc_c": float(s["e_top_m"][np.argmin(np.abs(deg))] / 50e-6),
+        "tilt_tdc_mrad": float(s["tilt_rad"][np.argmin(np.abs(deg))] * 1e3),
+        "tilt_30_mrad": float(s["tilt_rad"][np.argmin(np.abs(deg - 30))] * 1e3),
+        "max_tilt_mrad": float(np.abs(s["tilt_rad"]).max() * 1e3),
+        "max_tilt_deg": float(deg[np.argmax(np.abs(s["tilt_rad"]))]),
+        "e_bottom_bdc_c": float(s["e_bottom_m"][np.argmin(np.abs(deg - 180))] / 50e-6),
+        "main_slap": main,
+        "events": [
+            (round(e["crank_deg"], 1), e["end"], e["side"], round(e["impact_velocity_m_per_s"], 4))
+            for e in cy["slap_events"]
+        ],
+        "tke_mj": cy["transverse_kinetic_energy_j"] * 1e3,
+        "max_side_force_kn": float(s["F_side_N"].max() / 1e3),
+        "max_side_force_deg": float(deg[np.argmax(s["F_side_N"])]),
+        "min_side_force_kn": float(s["F_side_N"].min() / 1e3),
+        "min_film_um": cy["min_film_m"] * 1e6,
+        "min_film_deg": cy["min_film_crank_deg"],
+        "min_film_side": cy["min_film_side"],
+        "friction_j": cy["friction_loss_j"],
+        "fmep_kpa": cy["fmep_pa"] / 1e3,
+        "max_contact_pa": cy["max_contact_pressure_pa"],
+        "steps": float(s["integrator_steps"].sum()),
+    }
+
+
+def crossings(s: dict[str, np.ndarray], key: str) -> list[float]:
+    x, d = s[key], s["crank_angle_deg"]
+    i = np.flatnonzero(np.sign(x[1:]) != np.sign(x[:-1]))
+    return [round(float(d[k + 1]), 1) for k in i]
+
+
+def cycle_figure(runs: dict[str, PeriodicResult]) -> None:
+    fig, ax = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+    for label, res in runs.items():
+        s = res.samples
+        d = s["crank_angle_deg"]
+        o = np.argsort(d)
+        ls = "-" if "reynolds" in label else "--"
+        ax[0].plot(d[o], s["e_top_m"][o] / 50e-6, ls, label=f"e_t/c {label}")
+        ax[0].plot(d[o], s["e_bottom_m"][o] / 50e-6, ls, label=f"e_b/c {label}")
+        ax[1].plot(d[o], s["tilt_rad"][o] * 1e3, ls, label=label)
+        ax[2].plot(d[o], s["F_side_N"][o] / 1e3, ls, label=label)
+        ax[3].plot(d[o], s["h_min_m"][o] * 1e6, ls, label=label)
+    ax[0].set_ylabel("eccentricity / c")
+    ax[1].set_ylabel("tilt [mrad]")
+    ax[2].set_ylabel("side force [kN]")
+    ax[3].set_ylabel("min film [um]")
+    ax[3].set_xlabel("crank angle [deg after firing TDC]")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    ax[0].set_title("Lu 2018 preset, 1680 rpm, periodic steady state (direct film solver)")
+    fig.tight_layout()
+    fig.savefig(OUT / "secondary_lu2018_cycle.png", dpi=110)
+    plt.close(fig)
+
+
+def table_figure(pairs: dict[str, tuple[PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
+    fig, ax = plt.subplots(len(pairs), 1, figsize=(9, 7), sharex=True)
+    out = {}
+    for a, (label, (d, t)) in zip(ax, pairs.items(), strict=True):
+        s, u = d.samples, t.samples
+        c = 50e-6 if label == "lu2018" else 22e-6
+        deg = s["crank_angle_deg"]
+        o = np.argsort(deg)
+        for key, name in (("e_top_m", "e_t"), ("e_bottom_m", "e_b")):
+            a.plot(deg[o], s[key][o] / c, "-", label=f"{name}/c direct")
+            a.plot(deg[o], u[key][o] / c, "--", label=f"{name}/c table")
+        rms = {k: float(np.sqrt(np.mean((s[k] - u[k]) ** 2)) / c) for k in ("e_top_m", "e_bottom_m")}
+
+        def pk(cy: dict[str, Any]) -> float:
+            return max([e["impact_velocity_m_per_s"] for e in cy["slap_events"]] or [0.0])
+
+        out[label] = {
+            "rms_c": rms,
+            "v_imp": (pk(d.cycle), pk(t.cycle)),
+            "fmep": (d.cycle["fmep_pa"], t.cycle["fmep_pa"]),
+            "tke": (d.cycle["transverse_kinetic_energy_j"], t.cycle["transverse_kinetic_energy_j"]),
+            "min_film": (d.cycle["min_film_m"], t.cycle["min_film_m"]),
+        }
+        a.set_ylabel("eccentricity / c")
+        a.set_title(f"{label}: film table against the direct solver (RMS {max(rms.values()):.4f} c)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, ncol=2)
+    ax[-1].set_xlabel("crank angle [deg after firing TDC]")
+    fig.tight_layout()
+    fig.savefig(OUT / "secondary_table_vs_direct.png", dpi=110)
+    plt.close(fig)
+    return out
+
+
+def starvation_figure(cache: str) -> dict[str, Any]:
+    grid = {"grid_circumferential": 9, "grid_axial": 13, "max_cycles": 8}
+    cases = {"reynolds, flooded": {"cavitation_model": "reynolds"}, "jfo, flooded": {"cavitation_model": "jfo"},
+             "jfo, h_oil 5 um": {"cavitation_model": "jfo", "oil_film_inlet_m": 5e-6},
+             "jfo, h_oil 3 um": {"cavitation_model": "jfo", "oil_film_inlet_m": 3e-6}}  # fmt: skip
+    fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    out = {}
+    for label, kw in cases.items():
+        res = lu(cache, **grid, **kw)
+        s = res.samples
+        deg = s["crank_angle_deg"]
+        o = np.argsort(deg)
+        ax[0].plot(deg[o], s["e_top_rate_m_per_s"][o], label=label)
+        ax[1].plot(deg[o], s["h_min_m"][o] * 1e6, label=label)
+        ax[2].plot(deg[o], s["p_contact_max_Pa"][o] / 1e6, label=label)
+        out[label] = summary(res) | {"converged": res.converged, "history": res.history}
+    ax[0].set_ylabel("e_t' [m/s]")
+    ax[1].set_ylabel("min film [um]")
+    ax[2].set_ylabel("max asperity pressure [MPa]")
+    ax[2].set_xlabel("crank angle [deg after firing TDC]")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    ax[0].set_title("Lu 2018 preset, starved inlet (jfo), 9 x 13 nodes per pad")
+    fig.tight_layout()
+    fig.savefig(OUT / "secondary_starvation.png", dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--starvation", action="store_true", help="also the jfo starvation runs (minutes)")
+    args = ap.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    cache = tempfile.mkdtemp(prefix="piston_vib_docs_")
+    rey, gum = lu(cache), lu(cache, cavitation_model="gumbel")
+    cycle_figure({"reynolds": rey, "gumbel": gum})
+    numbers: dict[str, Any] = {"lu2018_reynolds": summary(rey), "lu2018_gumbel": summary(gum)}
+    numbers["lu2018_crossings"] = {k: crossings(rey.samples, k) for k in ("e_top_m", "e_bottom_m", "tilt_rad")}
+    rey_t = lu(cache, film_solver="table")
+    pm = moto_127cc_pressure_model().pressure_pa
+    moto = [periodic_steady_state_secondary(moto_127cc_params(film_solver=f), 3000.0, pm, 1440, cache_dir=cache)
+            for f in ("direct", "table")]  # fmt: skip
+    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t), "moto_127cc": (moto[0], moto[1])})
+    m6 = {cav: periodic_steady_state_secondary(moto_127cc_params(cavitation_model=cav), 6000.0, pm, 1440)
+          for cav in ("gumbel", "reynolds")}  # fmt: skip
+    numbers["moto_6000rpm"] = {
+        cav: {"max_abs_side_force_n": float(np.abs(r.samples["F_side_N"]).max()),
+              "peak_end_speed_m_s": float(max(np.abs(r.samples["e_top_rate_m_per_s"]).max(),
+                                              np.abs(r.samples["e_bottom_rate_m_per_s"]).max())),
+              "min_film_um": r.cycle["min_film_m"] * 1e6, "min_film_deg": r.cycle["min_film_crank_deg"],
+              "fmep_kpa": r.cycle["fmep_pa"] / 1e3, "max_contact_pa": r.cycle["max_contact_pressure_pa"]}
+        for cav, r in m6.items()
+    }  # fmt: skip
+    fine = lu(cache, grid_circumferential=33, grid_axial=49)
+    numbers["lu2018_grid_doubled"] = summary(fine)
+    s, f = rey.samples, fine.samples
+    numbers["grid_doubling_share_of_cycle_max"] = {
+        k: float(np.abs(s[k] - f[k]).max() / np.abs(s[k]).max())
+        for k in ("F_film_N", "M_film_N_m", "F_friction_N", "e_top_m", "e_bottom_m", "tilt_rad")
+    }
+    if args.starvation:
+        numbers["starvation"] = starvation_figure(cache)
+    print(json.dumps(numbers, indent=1, default=lambda o: float(o) if isinstance(o, np.floating) else str(o)))
+
+
+if __name__ == "__main__":
+    main()
