@@ -10,7 +10,7 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
 - table against direct on the same cycle: max and RMS of e_t - e_b differences over the clearance;
 - baseline: the `squeeze` model's stream on the same samples;
 - where the table's time goes (cProfile, top entries), unless --quick.
-Targets (docs/secondary.md section 8): table >= 50 k samples/s, direct >= 1 k samples/s, step well under 1 ms.
+Targets (docs/secondary.md section 10): table >= 50 k samples/s, direct >= 1 k samples/s, step well under 1 ms.
 Rates are per CPU second of this process (time.process_time), wall time beside them: on this shared 2-core
 machine other jobs can take most of the wall time (the squeeze baseline in the same run shows how much).
 

@@ -1,4 +1,4 @@
-"""Greenwood-Tripp asperity contact: F52 against the table of docs/secondary.md section 5, case (c2)."""
+"""Greenwood-Tripp asperity contact: F52 against the table of docs/secondary.md section 5; case (c2) of section 8."""
 
 from __future__ import annotations
 

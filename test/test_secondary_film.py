@@ -1,4 +1,4 @@
-"""The skirt film against closed forms and limits: docs/secondary.md section 5 (cases a, b, d, e, f)."""
+"""The skirt film against closed forms and limits: docs/secondary.md section 8 (cases a, b, d, e, f)."""
 
 from __future__ import annotations
 

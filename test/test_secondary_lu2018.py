@@ -33,7 +33,7 @@ def _crossings(s: dict[str, np.ndarray], key: str, lo: float, hi: float, up: boo
 
 def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
     res = lu_periodic("direct")
-    s, cy = res.samples, res.cycle
+    s = res.samples
     assert res.converged and res.cycles_used <= 4
     # late compression on the anti-thrust side; the crown end crosses to thrust just after firing TDC
     assert _at(s, 0.0, "e_top_m") / C == pytest.approx(-0.36, rel=BAND)
@@ -125,7 +125,7 @@ def test_jfo_flooded_is_the_swift_stieber_film_and_a_thin_inlet_layer_starves_it
             f.stage1(*state)
             f.accept(dt)
     assert starved.theta is not None and flooded.theta is not None
-    assert 0.0 <= starved.theta.min() and starved.theta.max() <= 1.0
+    assert starved.theta.min() >= 0.0 and starved.theta.max() <= 1.0
     load = [f.stage1(*state) for f in (starved, flooded)]
     assert abs(load[0][0]) < 0.5 * abs(load[1][0])  # the starved film carries far less
     assert starved.details().friction_viscous_n > flooded.details().friction_viscous_n  # less oil, less shear (F < 0)

@@ -56,11 +56,6 @@ class FilmIntegrals:
         fm = p @ self.w_fm
         return float(fm[0]), float(fm[1])
 
-    def jacobian(self, basis: FloatArray) -> tuple[float, float, float, float, float, float]:
-        """(dF/de_t', dF/de_b', dM/de_t', dM/de_b', dF/dU, dM/dU) from the basis responses (n, 3)."""
-        j = self.w_fm.T @ basis
-        return float(j[0, 0]), float(j[0, 1]), float(j[1, 0]), float(j[1, 1]), float(j[0, 2]), float(j[1, 2])
-
 
 def adjoint_jacobian(
     solver: ReynoldsSolver, sol: FilmSolution, u: float

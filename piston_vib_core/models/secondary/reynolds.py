@@ -29,7 +29,7 @@ identity rows, so the band never changes shape.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,7 +65,6 @@ class FilmSolution:
     unconstrained_pa: FloatArray | None = None  # gumbel: the solution before clipping
     f_u: FloatArray | None = None  # the wedge right-hand side per unit U
     h_vf_m: FloatArray | None = None  # clipped film at the vt faces
-    extra: dict[str, float] = field(default_factory=dict)
 
 
 class ReynoldsSolver:

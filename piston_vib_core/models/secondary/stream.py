@@ -47,7 +47,7 @@ MAX_STEP_RAD = math.radians(0.5)
 SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to the cache
 
 
-def params_table_unsaved(film: Any) -> int:
+def unsaved_table_nodes(film: Any) -> int:
     """New table nodes not yet in the cache file (0 for the direct film)."""
     table = getattr(film, "table", None)
     return int(table.store.new) if table is not None else 0
@@ -281,7 +281,7 @@ class SecondaryStream:
             details,
         )
         self._last = (float(t[-1]), float(theta[-1]), float(omega[-1]), float(alpha[-1]), float(gas[-1]))
-        if params_table_unsaved(self.film) >= SAVE_EVERY_NODES:
+        if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         real = pts["real"]
         return self._outputs(t, theta, omega, np.asarray(recs), dets, drv, real)

@@ -134,22 +134,6 @@ class TableCoordinates:
         return np.asarray(r * np.cos(psi)), np.asarray(r * np.sin(psi))
 
 
-def cube_directions(n: int) -> FloatArray:
-    """(6, n+1, n+1, 3) unit-max-norm direction vectors of the gnomonic cube map (a, b uniform in [-1, 1])."""
-    a = np.linspace(-1.0, 1.0, n + 1)
-    A, B = np.meshgrid(a, a, indexing="ij")
-    one = np.ones_like(A)
-    faces = [
-        np.stack([one, A, B], -1),
-        np.stack([-one, A, B], -1),
-        np.stack([A, one, B], -1),
-        np.stack([A, -one, B], -1),
-        np.stack([A, B, one], -1),
-        np.stack([A, B, -one], -1),
-    ]
-    return np.stack(faces, 0)
-
-
 # --- nodes ------------------------------------------------------------------------------------------
 class NodeStore:
     """Table nodes computed on first use with the direct solver's equations, kept in memory and on disk.
