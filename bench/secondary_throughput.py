@@ -36,7 +36,7 @@ import numpy as np
 import piston_vib_core as pv
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
-from piston_vib_core.squeeze_model import SqueezeStream
+from piston_vib_core.models.squeeze import SqueezeStream
 
 RPM = 3000.0
 

@@ -25,6 +25,12 @@ SIDE_FORCE_MODELS = ("lumped", "rigid_rod")
 FILM_MODELS = ("full", "half")
 ECCENTRICITY_MODELS = ("finite", "short")
 VISCOSITY_SHEAR_MODELS = ("newtonian", "cross")
+# The `secondary` model's (docs/secondary.md, section 2).
+SKIRT_PROFILES = ("barrel", "table", "none")
+CAVITATION_MODELS = ("reynolds", "gumbel", "jfo", "none")
+F52_MODELS = ("power_fit", "exact")
+FILM_FLOWS = ("both", "axial_only", "circumferential_only")
+FILM_SOLVERS = ("direct", "table")
 
 StepResult = tuple[float, float, float, float, float, float]  # fx, fy, x, y, vx, vy of one sample
 

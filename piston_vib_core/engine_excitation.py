@@ -11,7 +11,9 @@ theta = 0 is the firing TDC, so the cycle angle of the pressure model is theta i
 
 Cylinder pressure: the single-zone model (`cylinder_pressure`) with the engine's own geometry
 (bore 2 r, stroke 2 rc, rod L) and crankcase pressure from the physical parameters, and the
-given combustion settings (heat release 0: motored).
+combustion settings of the physical parameters too (`PistonParams.cylinder_params()`:
+compression_ratio, heat_release_j, burn_start_deg, ...), unless a `cylinder` is given (its
+combustion settings then, on the engine's geometry); fired=False: heat release 0, motored.
 
 Torque: the crank torque that pressure produces through the crank train of the parameters
 (`piston_forces.CrankTrainModel.from_params`: lumped two-mass or rigid rod as
@@ -90,12 +92,14 @@ class EngineExcitation:
     ):
         self.params = params
         self.motion = motion or CrankMotion()
-        base = (cylinder or CylinderPressureParams()).replace(
-            bore_m=2.0 * params.piston_radius_m,
-            stroke_m=2.0 * params.crank_radius_m,
-            rod_length_m=params.rod_length_m,
-            crankcase_pressure_pa=params.crankcase_pressure_pa,
-        )
+        base = params.cylinder_params()
+        if cylinder is not None:
+            base = cylinder.replace(
+                bore_m=base.bore_m,
+                stroke_m=base.stroke_m,
+                rod_length_m=base.rod_length_m,
+                crankcase_pressure_pa=base.crankcase_pressure_pa,
+            )
         if not fired:
             base = base.replace(heat_release_j=0.0)
         self.cylinder = CylinderPressureModel(base)

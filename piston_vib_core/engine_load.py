@@ -24,7 +24,6 @@ from collections.abc import Callable
 from scipy.optimize import brentq
 
 from piston_vib_core.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
-from piston_vib_core.engine_excitation import EngineExcitation
 from piston_vib_core.params import PistonParams
 
 GRID_STEP_DEG = 0.05
@@ -33,10 +32,10 @@ _MAX_HEAT_RELEASE_J = 1e7
 
 
 def engine_cylinder_params(params: PistonParams, heat_release_j: float | None = None) -> CylinderPressureParams:
-    """The cylinder of the engine excitation of `params` (its geometry), at `heat_release_j` [J]
-    (None: the model's default full load)."""
-    cylinder = None if heat_release_j is None else CylinderPressureParams(heat_release_j=heat_release_j)
-    return EngineExcitation(params, cylinder=cylinder).cylinder.params
+    """The cylinder of the engine excitation of `params` (its geometry and combustion settings), at
+    `heat_release_j` [J] (None: the parameter heat_release_j)."""
+    cylinder = params.cylinder_params()
+    return cylinder if heat_release_j is None else cylinder.replace(heat_release_j=heat_release_j)
 
 
 def peak_pressure_pa(cylinder: CylinderPressureParams) -> float:

@@ -20,11 +20,15 @@ start transient).
 | friction_loss_j | J | skirt friction work of the period |
 | fmep_pa | Pa | friction loss / displacement (friction mean effective pressure) |
 | min_film_m | m | thinnest film of the period (raw: < 0 while in contact) |
+| max_contact_pressure_pa | Pa | highest asperity contact pressure of the period |
+| max_tilt_rad | rad | largest abs(tilt) of the period |
 
 Each model reports the KPIs it models (`MODEL_KPIS`; a model not listed there, the five motion
 KPIs): the seed model (linear, no wall, no film thickness) those five; squeeze all but friction
 (it has none): its film is c - abs(x) on the near side (a rigid, untilted skirt), its impact
-mass the lateral mass M.
+mass the lateral mass M; secondary all of them, from its own cycle block (the skirt ends' slap
+events with the impact masses of its tilting piston, skirt friction, the Reynolds film's thinnest
+point, asperity pressure, tilt; docs/secondary.md).
 
 The slap and film KPIs come from a per-period *cycle block* (`cycle_block`), a mapping with
 `slap_events` (each with `impact_velocity_m_per_s` and `kinetic_energy_j`) and any of
@@ -58,6 +62,8 @@ KPI_UNITS: dict[str, str] = {
     "friction_loss_j": "J",
     "fmep_pa": "Pa",
     "min_film_m": "m",
+    "max_contact_pressure_pa": "Pa",
+    "max_tilt_rad": "rad",
 }
 KPI_NAMES: tuple[str, ...] = tuple(KPI_UNITS)
 _MOTION = KPI_NAMES[:5]
@@ -68,6 +74,7 @@ _FRICTION = ("friction_loss_j", "fmep_pa")
 MODEL_KPIS: dict[str, tuple[str, ...]] = {
     "seed": _MOTION,
     "squeeze": (*_MOTION, *_SLAP, "min_film_m"),
+    "secondary": (*_MOTION, *_SLAP, *_FRICTION, "min_film_m", "max_contact_pressure_pa", "max_tilt_rad"),
 }
 
 
@@ -117,7 +124,16 @@ def _squeeze_cycle_block(sol: Solution) -> dict[str, Any]:
     }
 
 
-CYCLE_BLOCKS: dict[str, Callable[[Solution], Mapping[str, Any]]] = {"squeeze": _squeeze_cycle_block}
+def _secondary_cycle_block(sol: Solution) -> Mapping[str, Any]:
+    """The secondary stream's own block of the KPI window's cycle (its last: solve puts it in info)."""
+    block: Mapping[str, Any] = sol.info["cycle"]
+    return block
+
+
+CYCLE_BLOCKS: dict[str, Callable[[Solution], Mapping[str, Any]]] = {
+    "squeeze": _squeeze_cycle_block,
+    "secondary": _secondary_cycle_block,
+}
 
 
 def cycle_block(sol: Solution) -> Mapping[str, Any] | None:
@@ -135,7 +151,8 @@ def _from_block(block: Mapping[str, Any]) -> dict[str, float]:
         "impact_velocity_max_m_per_s": max(velocities, default=0.0),
         "impact_energy_max_j": max(energies, default=0.0),
     }
-    for key in ("transverse_kinetic_energy_j", "friction_loss_j", "fmep_pa", "min_film_m", "eccentricity_max_abs"):
+    keys = ("transverse_kinetic_energy_j", "friction_loss_j", "fmep_pa", "min_film_m", "eccentricity_max_abs")
+    for key in (*keys, "max_contact_pressure_pa", "max_tilt_rad"):
         if key in block:
             out[key] = float(block[key])
     return out

@@ -15,14 +15,26 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import itertools
 import math
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from piston_vib_core.core_types import ECCENTRICITY_MODELS, FILM_MODELS, SIDE_FORCE_MODELS, VISCOSITY_SHEAR_MODELS
+from piston_vib_core.core_types import (
+    CAVITATION_MODELS,
+    ECCENTRICITY_MODELS,
+    F52_MODELS,
+    FILM_FLOWS,
+    FILM_MODELS,
+    FILM_SOLVERS,
+    SIDE_FORCE_MODELS,
+    SKIRT_PROFILES,
+    VISCOSITY_SHEAR_MODELS,
+)
+from piston_vib_core.cylinder_pressure import CylinderPressureParams
 from piston_vib_core.viscosity import (
     OIL_GRADES,
     TEMPERATURE_MAX_C,
@@ -89,6 +101,8 @@ class ParamSpec:
     def allowed(self) -> str:
         if self.choices:
             return "one of " + ", ".join(self.choices)
+        if self.kind is list:
+            return PAIRS_ALLOWED + (", or null" if self.optional else "")
         if self.kind is int:
             text = "an integer"
         elif self.kind is bool:
@@ -124,6 +138,8 @@ class ParamSpec:
             if not isinstance(value, bool):
                 raise ParameterError(key, value, self.allowed())
             return value
+        if self.kind is list:
+            return check_profile_table(key, value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(key, value, self.allowed())
         if self.kind is int:
@@ -139,6 +155,40 @@ class ParamSpec:
         if self.high is not None and (value > self.high or (value == self.high and not self.high_inclusive)):
             raise ParameterError(key, value, self.allowed())
         return value
+
+
+ProfileTable = tuple[tuple[float, float], ...]
+PAIRS_ALLOWED = (
+    "a list of >= 2 [z_m, drop_m] pairs (or the same numbers flat: z0, d0, z1, d1, ...), z strictly increasing, "
+    "drop >= 0 [m]"
+)
+
+
+def check_profile_table(key: str, value: Any) -> ProfileTable:
+    """[[z_m, drop_m], ...] (or flat z0, d0, z1, d1, ..., the form a ROS double array takes) -> tuple of
+    pairs; ParameterError naming `key` if malformed (the list-of-pairs kind of ParamSpec)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ParameterError(key, value, PAIRS_ALLOWED)
+    items = list(value)
+    if items and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
+        if len(items) % 2:
+            raise ParameterError(key, value, PAIRS_ALLOWED + " (a flat list needs an even length)")
+        items = [items[i : i + 2] for i in range(0, len(items), 2)]
+    pairs: list[tuple[float, float]] = []
+    for row in items:
+        if isinstance(row, (str, bytes)) or not isinstance(row, Sequence) or len(row) != 2:
+            raise ParameterError(key, value, PAIRS_ALLOWED)
+        z, d = row
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in (z, d)):
+            raise ParameterError(key, value, PAIRS_ALLOWED)
+        pairs.append((float(z), float(d)))
+    if len(pairs) < 2:
+        raise ParameterError(key, value, PAIRS_ALLOWED)
+    if any(d < 0.0 for _, d in pairs):
+        raise ParameterError(key, value, PAIRS_ALLOWED + " (a drop is negative)")
+    if any(b[0] <= a[0] for a, b in itertools.pairwise(pairs)):
+        raise ParameterError(key, value, PAIRS_ALLOWED + " (z does not increase)")
+    return tuple(pairs)
 
 
 def _pos(unit: str, description: str, **kw: Any) -> ParamSpec:
@@ -231,7 +281,10 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     ),
     # Periodic steady state of the streaming physical models (solve(..., method="periodic")).
     "periodic_tol_ratio": _pos(
-        "", "periodic steady state: stop when x changes by at most this share of the clearance per cycle", high=1.0
+        "",
+        "periodic steady state: stop when the lateral motion changes by at most this share of the clearance from "
+        "one cycle to the next (squeeze: x; secondary: both skirt ends, e_top and e_bottom)",
+        high=1.0,
     ),
     "max_cycles": ParamSpec(
         "", "periodic steady state: most cycles to run before giving up", kind=int, low=2, high=1e5
@@ -277,6 +330,124 @@ PARAM_SPECS: dict[str, ParamSpec] = {
     ),
     "shear_thinning_exponent": _pos("", "Cross law exponent m", high=2.0),
 }
+
+# The engine excitation's cylinder (cylinder_pressure.CylinderPressureParams without the geometry, which
+# comes from the crank train above): what `solve --excitation engine`, the bench simulator and a sweep's
+# load quantities all use. Angles in deg after the firing TDC (negative before it), as the model's.
+COMBUSTION_SPECS: dict[str, ParamSpec] = {
+    "compression_ratio": ParamSpec("", "geometric compression ratio", low=1.0, low_inclusive=False, high=100.0),
+    "compression_exponent": ParamSpec("", "polytropic exponent of compression", low=1.0, low_inclusive=False, high=2.0),
+    "expansion_exponent": ParamSpec(
+        "", "polytropic exponent of the burned gas' expansion", low=1.0, low_inclusive=False, high=2.0
+    ),
+    "intake_pressure_pa": _nonneg(
+        "Pa", "cylinder pressure through intake and at intake valve closing (absolute)", high=1e8
+    ),
+    "exhaust_pressure_pa": _nonneg("Pa", "cylinder pressure through the exhaust stroke (absolute)", high=1e8),
+    "heat_release_j": _nonneg("J", "net heat release per cycle (0: motored); the load", high=1e7),
+    "intake_close_deg": ParamSpec(
+        "deg", "intake valve closing: compression starts here", low=-180.0, high=0.0, high_inclusive=False
+    ),
+    "burn_start_deg": ParamSpec("deg", "start of the Wiebe burn", low=-180.0, high=360.0),
+    "burn_duration_deg": _pos("deg", "Wiebe burn duration", high=360.0),
+    "wiebe_a": _pos("", "Wiebe efficiency factor a", high=100.0),
+    "wiebe_m": _nonneg("", "Wiebe form factor m (the exponent is m + 1)", high=20.0),
+    "exhaust_open_deg": _pos("deg", "exhaust valve opening: blowdown starts here", high=360.0),
+    "blowdown_deg": _pos("deg", "blowdown to the exhaust pressure lasts this long", high=360.0),
+}
+COMBUSTION_NAMES: tuple[str, ...] = tuple(COMBUSTION_SPECS)
+
+# The `secondary` model (docs/secondary.md, section 2): piston tilt and lateral motion on a Reynolds
+# skirt film. The other models do not read these; the model checks their geometry against the rest
+# (models/secondary/params.py) when it is built.
+SECONDARY_SPECS: dict[str, ParamSpec] = {
+    "pin_offset_m": ParamSpec("m", "pin axis from the piston axis, + towards thrust (d_p)", low=-0.1, high=0.1),
+    "cg_offset_lateral_m": ParamSpec(
+        "m", "piston CG from the piston axis, + towards thrust (X_g; xi_g = X_g - d_p)", low=-0.1, high=0.1
+    ),
+    "cg_offset_axial_m": ParamSpec("m", "piston CG above the pin axis (zeta_g)", low=-1.0, high=1.0),
+    "skirt_top_from_pin_m": _nonneg(
+        "m", "skirt top edge above the pin axis (zeta_t); the pin lies on the skirt: <= skirt_length_m", high=1.0
+    ),
+    "piston_inertia_kg_m2": _pos(
+        "kg m^2", "piston moment of inertia about its CG, axis parallel to the pin", high=10.0
+    ),
+    "skirt_profile": ParamSpec("", "axial skirt profile: barrel, table or none", kind=str, choices=SKIRT_PROFILES),
+    "skirt_barrel_crown_from_top_m": _nonneg(
+        "m", "barrel profile: distance of the largest diameter from the skirt top edge (s_c)", high=1.0
+    ),
+    "skirt_barrel_drop_top_m": _nonneg("m", "barrel profile: radial drop at the skirt top edge (d_t)", high=1e-3),
+    "skirt_barrel_drop_bottom_m": _nonneg("m", "barrel profile: radial drop at the skirt bottom edge (d_b)", high=1e-3),
+    "skirt_profile_table": ParamSpec(
+        "m",
+        "table profile: [[z_m, drop_m], ...] from the skirt top (PCHIP between the points); as a ROS parameter the "
+        "flat list z0, d0, z1, d1, ...",
+        kind=list,
+        optional=True,
+    ),
+    "skirt_ovality_m": ParamSpec("m", "diametral ovality D(thrust axis) - D(pin axis) (D_ov)", low=-1e-3, high=1e-3),
+    "skirt_arc_rad": ParamSpec(
+        "rad",
+        "half-angle of each skirt pad about the thrust and anti-thrust axes; pi/2 = full circumference",
+        low=0.0,
+        low_inclusive=False,
+        high=math.pi / 2,
+    ),
+    "oil_film_inlet_m": _pos(
+        "m", "oil layer met by the skirt's inlet edge (jfo only); null = fully flooded", high=1e-3, optional=True
+    ),
+    "cavitation_model": ParamSpec(
+        "",
+        "film cavitation: reynolds (Swift-Stieber), gumbel (half-Sommerfeld), jfo (mass conserving), none (tests)",
+        kind=str,
+        choices=CAVITATION_MODELS,
+    ),
+    "surface_roughness_m": _pos("m", "combined RMS roughness sigma = sqrt(s1^2 + s2^2)", high=1e-4),
+    "asperity_eta_beta_sigma": _pos("", "Greenwood-Tripp: summit density x summit radius x sigma", high=1.0),
+    "asperity_sigma_over_beta": _pos("", "Greenwood-Tripp: sigma / summit radius", high=1.0),
+    "composite_modulus_pa": _pos("Pa", "composite modulus E*, 1/E* = (1-nu1^2)/E1 + (1-nu2^2)/E2", high=1e13),
+    "boundary_friction_coeff": _nonneg("", "asperity (boundary) friction coefficient mu_b", high=2.0),
+    "asperity_f52": ParamSpec(
+        "", "Greenwood-Tripp F5/2: power_fit (4.4086e-5 (4 - l)^6.804) or exact", kind=str, choices=F52_MODELS
+    ),
+    "friction_reg_speed_m_s": _pos(
+        "m/s", "speed of the tanh regularisation of sign(U) in boundary friction", high=10.0
+    ),
+    "rod_lateral_inertia": ParamSpec("", "include the rod's added lateral mass I_B / L^2 at the pin", kind=bool),
+    "tilt_locked": ParamSpec("", "hold the tilt at 0 (one DOF: lateral translation only)", kind=bool),
+    "grid_circumferential": ParamSpec(
+        "", "film grid: nodes across each pad's arc (odd, >= 3)", kind=int, low=3, high=1001
+    ),
+    "grid_axial": ParamSpec("", "film grid: nodes along the skirt (>= 3)", kind=int, low=3, high=2001),
+    "slap_arrival_gap_ratio": _pos(
+        "", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0
+    ),
+    "film_solver": ParamSpec(
+        "",
+        "film forces: direct (Reynolds at every step) or table (tabulated once per geometry, cached on disk; real "
+        "time)",
+        kind=str,
+        choices=FILM_SOLVERS,
+    ),
+    # Test-only switches (verification cases); the defaults are the physical model.
+    "film_wedge": ParamSpec("", "test switch: keep the sliding (wedge) term of the Reynolds equation", kind=bool),
+    "film_flow": ParamSpec(
+        "", "test switch: both, axial_only or circumferential_only pressure flow", kind=str, choices=FILM_FLOWS
+    ),
+    "skirt_friction_in_dynamics": ParamSpec(
+        "", "test switch: skirt friction acts on the secondary motion (false: output only)", kind=bool
+    ),
+    "external_force_n": ParamSpec(
+        "N", "test load: constant lateral force at the pin, + towards thrust", low=-1e7, high=1e7
+    ),
+    "external_moment_n_m": ParamSpec(
+        "N m", "test load: constant moment about the pin, + in the tilt sense", low=-1e6, high=1e6
+    ),
+}
+SECONDARY_NAMES: tuple[str, ...] = tuple(SECONDARY_SPECS)
+assert not (set(COMBUSTION_SPECS) | set(SECONDARY_SPECS)) & set(PARAM_SPECS), "a parameter is specified twice"
+PARAM_SPECS.update(COMBUSTION_SPECS)
+PARAM_SPECS.update(SECONDARY_SPECS)
 
 
 @dataclass(frozen=True)
@@ -332,6 +503,54 @@ class PistonParams:
     viscosity_hths_pa_s: float | None = None
     shear_thinning_critical_rate_per_s: float = 1e6
     shear_thinning_exponent: float = 1.0
+    # The engine excitation's cylinder: the single-zone model's defaults (cylinder_pressure.py).
+    compression_ratio: float = 9.0
+    compression_exponent: float = 1.32
+    expansion_exponent: float = 1.26
+    intake_pressure_pa: float = 1.0e5
+    exhaust_pressure_pa: float = 1.05e5
+    heat_release_j: float = 280.0
+    intake_close_deg: float = -145.0
+    burn_start_deg: float = -17.0
+    burn_duration_deg: float = 50.0
+    wiebe_a: float = 5.0
+    wiebe_m: float = 2.0
+    exhaust_open_deg: float = 130.0
+    blowdown_deg: float = 70.0
+    # The secondary model (docs/secondary.md, section 2): the source's piston (the 127 cc engine's
+    # assumptions); presets set their own.
+    pin_offset_m: float = 0.0
+    cg_offset_lateral_m: float = 0.0
+    cg_offset_axial_m: float = 0.004
+    skirt_top_from_pin_m: float = 0.012
+    piston_inertia_kg_m2: float = 1.3e-4
+    skirt_profile: str = "barrel"
+    skirt_barrel_crown_from_top_m: float = 0.0165
+    skirt_barrel_drop_top_m: float = 20e-6
+    skirt_barrel_drop_bottom_m: float = 10e-6
+    skirt_profile_table: ProfileTable | None = None
+    skirt_ovality_m: float = 0.0
+    skirt_arc_rad: float = 0.873
+    oil_film_inlet_m: float | None = None
+    cavitation_model: str = "reynolds"
+    surface_roughness_m: float = 0.5e-6
+    asperity_eta_beta_sigma: float = 0.04
+    asperity_sigma_over_beta: float = 1e-3
+    composite_modulus_pa: float = 4.7e10
+    boundary_friction_coeff: float = 0.1
+    asperity_f52: str = "power_fit"
+    friction_reg_speed_m_s: float = 0.01
+    rod_lateral_inertia: bool = True
+    tilt_locked: bool = False
+    grid_circumferential: int = 17
+    grid_axial: int = 25
+    slap_arrival_gap_ratio: float = 0.5
+    film_solver: str = "direct"
+    film_wedge: bool = True
+    film_flow: str = "both"
+    skirt_friction_in_dynamics: bool = True
+    external_force_n: float = 0.0
+    external_moment_n_m: float = 0.0
 
     def __post_init__(self) -> None:
         given_clearance = self.clearance_m
@@ -374,6 +593,22 @@ class PistonParams:
             raise ParameterError(
                 "film_min_thickness_m", self.film_min_thickness_m, f"must be below clearance_m = {self.clearance_m:g} m"
             )
+        try:
+            self.cylinder_params()
+        except ValueError as exc:  # the cylinder model's own rules ("name=value: ...")
+            key = str(exc).split("=", 1)[0]
+            key = key if key in COMBUSTION_SPECS else "burn_start_deg"
+            raise ParameterError(key, getattr(self, key), str(exc).split(": ", 1)[-1]) from None
+
+    def cylinder_params(self) -> CylinderPressureParams:
+        """The engine excitation's cylinder: the combustion settings above on this crank train's geometry."""
+        return CylinderPressureParams(
+            bore_m=2.0 * self.piston_radius_m,
+            stroke_m=2.0 * self.crank_radius_m,
+            rod_length_m=self.rod_length_m,
+            crankcase_pressure_pa=self.crankcase_pressure_pa,
+            **{name: getattr(self, name) for name in COMBUSTION_NAMES},
+        )
 
     def thermal_clearance_m(self) -> float:
         """Running radial clearance from the cold one: c_cold + R (a_l (T_l - T_ref) - a_p (T_p - T_ref)) [m].
@@ -426,7 +661,11 @@ class PistonParams:
         return from_mapping(changes, base=self)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """Field -> value, plain YAML/JSON types (the profile table as a list of [z_m, drop_m] lists)."""
+        out = dataclasses.asdict(self)
+        if self.skirt_profile_table is not None:
+            out["skirt_profile_table"] = [list(pair) for pair in self.skirt_profile_table]
+        return out
 
 
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PistonParams))

@@ -72,12 +72,15 @@ class CrankTrainModel:
     crankcase_pressure_pa: float = 0.0
     dead_centre_window_rad: float = 0.035
     side_force_model: str = "lumped"
+    # d_p: the pin axis's distance from the cylinder axis, + towards thrust (L sin phi = rc sin theta + d_p).
+    # The secondary model sets it (its `pin_offset_m`); the others run a centred pin (0, from_params).
+    pin_offset_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.side_force_model not in SIDE_FORCE_MODELS:
             raise ValueError(f"side_force_model={self.side_force_model!r}: one of {', '.join(SIDE_FORCE_MODELS)}")
-        if not 0 < self.crank_radius_m < self.rod_length_m:
-            raise ValueError("need 0 < crank_radius_m < rod_length_m")
+        if not 0 < self.crank_radius_m + abs(self.pin_offset_m) < self.rod_length_m:
+            raise ValueError("need 0 < crank_radius_m + |pin_offset_m| < rod_length_m")
 
     @classmethod
     def from_params(cls, params: PistonParams) -> CrankTrainModel:
@@ -135,12 +138,20 @@ class Kinematics:
 def kinematics(
     model: CrankTrainModel, theta_rad: ArrayLike, omega_rad_s: ArrayLike, alpha_rad_s2: ArrayLike = 0.0
 ) -> Kinematics:
-    """Pin position, velocity, acceleration, lever and rod angular rates at each sample."""
+    """Pin position, velocity, acceleration, lever and rod angular rates at each sample.
+
+    With a pin offset d_p (L sin phi = rc sin theta + d_p) the general forms: phi' = rc w cos th /
+    (L cos phi), phi'' = [rc (alpha cos th - w^2 sin th) + L phi'^2 sin phi] / (L cos phi),
+    D = rc sin(theta + phi) / cos(phi), a = -rc (w^2 cos th + alpha sin th) - L (phi'' sin phi +
+    phi'^2 cos phi); without one, the closed forms below (the same values).
+    """
     th = np.asarray(theta_rad, dtype=float)
     w = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), th.shape)
     al = np.broadcast_to(np.asarray(alpha_rad_s2, dtype=float), th.shape)
     rc, lam = model.crank_radius_m, model.lam
     s, c = np.sin(th), np.cos(th)
+    if model.pin_offset_m != 0.0:
+        return _offset_kinematics(model, s, c, w, al)
     sp = lam * s
     cp = np.sqrt(1.0 - sp * sp)
     lever = rc * s * (cp + lam * c) / cp
@@ -154,6 +165,32 @@ def kinematics(
     return Kinematics(s, c, sp, cp, y, v, a, lever, phi_dot, phi_ddot, w, al)
 
 
+def _offset_kinematics(
+    model: CrankTrainModel, s: FloatArray, c: FloatArray, w: FloatArray, al: FloatArray
+) -> Kinematics:
+    rc, ln = model.crank_radius_m, model.rod_length_m
+    sp = (rc * s + model.pin_offset_m) / ln
+    cp = np.sqrt(1.0 - sp * sp)
+    phi_dot = rc * w * c / (ln * cp)
+    phi_ddot = (rc * (al * c - w * w * s) + ln * phi_dot * phi_dot * sp) / (ln * cp)
+    lever = rc * (s * cp + c * sp) / cp
+    y = rc * c + ln * cp
+    a = -rc * (w * w * c + al * s) - ln * (phi_ddot * sp + phi_dot * phi_dot * cp)
+    return Kinematics(s, c, sp, cp, y, -lever * w, a, lever, phi_dot, phi_ddot, w, al)
+
+
+def rod_cg_acceleration(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, FloatArray]:
+    """(x, y) acceleration of the rod's CG [m/s^2]: G = (1 - j) B + j A on the rigid rod, so
+    a_G = (1 - j) a_B + j a_A with the crank pin's a_B and the piston pin's a_A = (0, a)."""
+    rc, j = model.crank_radius_m, model.rod_mass_ratio
+    s, c = k.sin_theta, k.cos_theta
+    w2 = k.omega_rad_s * k.omega_rad_s
+    alpha = k.alpha_rad_s2
+    abx = -rc * (c * alpha - s * w2)
+    aby = -rc * (s * alpha + c * w2)
+    return (1.0 - j) * abx, (1.0 - j) * aby + j * k.a_pin_m_per_s2
+
+
 def _inertia_only(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, FloatArray]:
     """(FN0, T0) [N, N m]: side force and crank torque with no gas force."""
     rc, j, mr = model.crank_radius_m, model.rod_mass_ratio, model.rod_mass_kg
@@ -162,13 +199,9 @@ def _inertia_only(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, Fl
     if model.side_force_model == "lumped":
         fp0 = model.reciprocating_mass_kg * k.a_pin_m_per_s2
         return fp0 * tan_phi, fp0 * k.lever_m - (1.0 - j) * mr * rc * rc * alpha
-    # Rigid rod: accelerations of the crank pin B and of the CG G = (1 - j) B + j A.
+    # Rigid rod: accelerations of the CG G = (1 - j) B + j A.
     s, c = k.sin_theta, k.cos_theta
-    w2 = k.omega_rad_s * k.omega_rad_s
-    abx = -rc * (c * alpha - s * w2)
-    aby = -rc * (s * alpha + c * w2)
-    agx = (1.0 - j) * abx
-    agy = (1.0 - j) * aby + j * k.a_pin_m_per_s2
+    agx, agy = rod_cg_acceleration(model, k)
     py0 = model.piston_mass_kg * k.a_pin_m_per_s2
     ln = model.rod_length_m
     e_cross_ag = k.sin_phi * agy - k.cos_phi * agx
@@ -219,8 +252,11 @@ def forces_from_torque(
 ) -> PistonForces:
     """Forces from the crank torque the rod delivers [N m] (gas + piston and rod inertia).
 
-    Side force exact and regular everywhere; the axial pin force regularised at TDC/BDC.
+    Side force exact and regular everywhere; the axial pin force regularised at TDC/BDC. A centred
+    pin only (with an offset the dead centres move off TDC/BDC and the gain below is another).
     """
+    if model.pin_offset_m != 0.0:
+        raise ValueError("forces_from_torque: the torque inversion assumes a centred pin (pin_offset_m = 0)")
     k = kinematics(model, theta_rad, omega_rad_s, alpha_rad_s2)
     torque = np.asarray(torque_n_m, dtype=float)
     fn0, t0 = _inertia_only(model, k)

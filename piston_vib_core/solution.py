@@ -34,6 +34,7 @@ class Solution:
     model: str = "seed"
     info: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, FloatArray] = field(default_factory=dict)  # model-specific per-sample outputs
+    csv_extra: tuple[str, ...] = ()  # keys of `extra` written to the CSV after the six columns
 
     def peaks(self) -> dict[str, float]:
         def at_max(values: FloatArray) -> float:
@@ -70,9 +71,13 @@ class Solution:
         }
 
     def write_csv(self, path: str | Path) -> None:
-        """CSV with header exactly t_s,theta_rad,Fx_N,Fy_N,x_m,y_m."""
-        cols = np.column_stack([self.t_s, self.theta_rad, self.fx_n, self.fy_n, self.x_m, self.y_m])
+        """CSV whose header starts t_s,theta_rad,Fx_N,Fy_N,x_m,y_m (exactly that for seed and squeeze),
+        then the model's `csv_extra` outputs (units in their names)."""
+        cols = np.column_stack(
+            [self.t_s, self.theta_rad, self.fx_n, self.fy_n, self.x_m, self.y_m]
+            + [self.extra[name] for name in self.csv_extra]
+        )
         with open(path, "w", newline="") as fh:
             writer = csv.writer(fh)
-            writer.writerow(CSV_HEADER)
+            writer.writerow((*CSV_HEADER, *self.csv_extra))
             writer.writerows([[repr(float(v)) for v in row] for row in cols])

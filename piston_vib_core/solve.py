@@ -1,6 +1,6 @@
 """One call from parameters to a solved case: `solve(load_preset("seed_127cc"))`.
 
-Models: "seed" (the default) and "squeeze" (`solve(p, model="squeeze")`).
+Models: "seed" (the default), "squeeze" (`solve(p, model="squeeze")`) and "secondary".
 
 Methods of the seed model under the source's step excitation, all exact for it (the step's
 forces are piecewise-harmonic, `models.seed.step_forces`: the jumps at t = 0 and tau/2 and the
@@ -18,6 +18,12 @@ Methods of the squeeze model (streamed, either excitation, `time_domain`):
 - "periodic": one period repeated on one stream until the lateral motion repeats within
   params.periodic_tol_ratio of the clearance (at most params.max_cycles); the last period is
   returned and `info["periodic"]` says how many cycles it took and the final change.
+
+The secondary model (docs/secondary.md) has the same two methods under the engine excitation
+only; its periods run from -360 deg (720 deg cycles from the intake stroke's start), its periodic
+measure is the change of both skirt ends' lateral motion over the clearance, and `info["cycle"]`
+holds the block of the last period (slap events, transverse kinetic energy, friction loss, FMEP,
+min film, max contact pressure, max tilt, cycles used).
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from piston_vib_core.time_domain import engine_excitation, solve_periodic, solve
 
 FloatArray = NDArray[np.float64]
 METHODS = ("fourier", "exact", "time", "periodic")
-MODELS = ("seed", "squeeze")
+MODELS = ("seed", "squeeze", "secondary")
 EXCITATIONS = ("step", "engine")
 DEFAULT_RPM = 3000.0
 # Which methods each model has, per excitation.
@@ -46,6 +52,7 @@ MODEL_METHODS: dict[tuple[str, str], tuple[str, ...]] = {
     ("seed", "engine"): ("exact", "time"),
     ("squeeze", "step"): ("time", "periodic"),
     ("squeeze", "engine"): ("time", "periodic"),
+    ("secondary", "engine"): ("time", "periodic"),  # its tilt is driven by the gas force: no step
 }
 
 
@@ -67,10 +74,10 @@ def solve(
     method: seed: "fourier" (default) | "exact" | "time"; squeeze: "time" (default) | "periodic".
     harmonics: n for "fourier" (default params.harmonics).
     periods: span of "time" in periods of the excitation. samples_per_period: samples per period (even).
-    model: "seed" | "squeeze". excitation: "step" (the source's, default for seed) or "engine"
-    (cylinder pressure and torque at `rpm`, default for squeeze; periods are 720 deg cycles).
+    model: "seed" | "squeeze" | "secondary". excitation: "step" (the source's, default for seed) or
+    "engine" (cylinder pressure and torque at `rpm`, the others' default; periods are 720 deg cycles).
     heat_release_j: the engine excitation's load, the cylinder model's net heat release [J]
-    (None: its full-load default; `engine_load` gives it for a target peak pressure or IMEP).
+    (None: the parameter heat_release_j; `engine_load` gives it for a target peak pressure or IMEP).
     Returns a Solution with one period (fourier, exact, periodic) or `periods` periods (time).
     """
     params = params or PistonParams()
@@ -80,7 +87,9 @@ def solve(
         excitation = "step" if model == "seed" else "engine"
     if excitation not in EXCITATIONS:
         raise ValueError(f"excitation={excitation!r}: must be one of {', '.join(EXCITATIONS)}")
-    allowed = MODEL_METHODS[(model, excitation)]
+    allowed = MODEL_METHODS.get((model, excitation))
+    if allowed is None:
+        raise ValueError(f"excitation={excitation!r}: the {model} model runs under the engine excitation only")
     if method is None:
         method = allowed[0]
     if method not in METHODS:

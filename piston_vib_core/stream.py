@@ -6,7 +6,7 @@ of any size), piston forces and motion out, state kept between calls.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 from numpy.typing import ArrayLike
 
@@ -15,7 +15,7 @@ from piston_vib_core.models.seed import SeedStream
 from piston_vib_core.models.squeeze import SqueezeStream
 from piston_vib_core.params import PistonParams
 
-MODELS = ("seed", "squeeze")
+MODELS = ("seed", "squeeze", "secondary")
 __all__ = [
     "MODELS",
     "PistonStream",
@@ -23,6 +23,7 @@ __all__ = [
     "SteppablePistonStream",
     "StreamInput",
     "StreamOutput",
+    "check_model_params",
     "make_stream",
 ]
 
@@ -30,7 +31,7 @@ __all__ = [
 class PistonStream(Protocol):
     """What every model's stream offers (the ROS node and replay use only this)."""
 
-    params: PistonParams
+    params: Any  # the parameters it runs on: PistonParams, or the model's validated view of them
     model: str
 
     def process(
@@ -61,12 +62,40 @@ class SteppablePistonStream(PistonStream, Protocol):
     ) -> StepResult: ...
 
 
+def check_model_params(params: PistonParams, model: str) -> None:
+    """Raise ParameterError (naming the key) if `params` cannot make a `model` stream.
+
+    PistonParams checks every value and the rules every model shares; a model may have more
+    (the secondary's skirt geometry against the piston's, its options against each other), which
+    only bind when that model runs: this checks them without building the stream.
+    """
+    if model == "secondary":
+        from piston_vib_core.models.secondary.params import SecondaryParams
+
+        SecondaryParams.from_piston_params(params)
+    elif model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; known: {', '.join(MODELS)}")
+
+
 def make_stream(params: PistonParams, model: str = "seed", **options: object) -> PistonStream:
-    """A streaming solver of `model` ("seed" or "squeeze") for `params`."""
+    """A streaming solver of `model` ("seed", "squeeze" or "secondary") for `params`.
+
+    Options: seed: SeedStream's; secondary: `cache_dir` (where its film table is cached) and
+    `tolerance_scale` (of the integrator's tolerances); squeeze: none. A parameter set that the
+    model cannot run raises ParameterError naming the key (`check_model_params`).
+    """
     if model == "seed":
         return SeedStream(params, **options)  # type: ignore[arg-type]
     if model == "squeeze":
         if options:
             raise ValueError(f"the squeeze model takes no options, got {', '.join(sorted(options))}")
         return SqueezeStream(params)
+    if model == "secondary":
+        from piston_vib_core.models.secondary.params import SecondaryParams
+        from piston_vib_core.models.secondary.stream import SecondaryStream
+
+        unknown = sorted(set(options) - {"cache_dir", "tolerance_scale"})
+        if unknown:
+            raise ValueError(f"the secondary model takes cache_dir and tolerance_scale, got {', '.join(unknown)}")
+        return SecondaryStream(SecondaryParams.from_piston_params(params), **options)  # type: ignore[arg-type]
     raise ValueError(f"unknown model {model!r}; known: {', '.join(MODELS)}")

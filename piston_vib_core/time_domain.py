@@ -27,9 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from piston_vib_core.core_types import FloatArray, StreamOutput
+from piston_vib_core.core_types import FloatArray, StreamInput, StreamOutput
 from piston_vib_core.cyclic import CycleExcitation, Measure, lateral_change_ratio, run_to_steady_state
-from piston_vib_core.cylinder_pressure import CylinderPressureParams
 from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
 from piston_vib_core.models.seed import seed_coefficients, step_forces
 from piston_vib_core.models.squeeze import SqueezeStream
@@ -45,17 +44,29 @@ class SteadyStateWarning(UserWarning):
 
 
 def engine_excitation(
-    params: PistonParams, rpm: float, periods: int, samples_per_period: int, heat_release_j: float | None = None
+    params: PistonParams,
+    rpm: float,
+    periods: int,
+    samples_per_period: int,
+    heat_release_j: float | None = None,
+    start_deg: float = 0.0,
 ) -> dict[str, Any]:
     """t [s], theta [rad], omega [rad/s], pressure [Pa], torque [N m] of `periods` 720-deg cycles.
 
-    heat_release_j: the load, the cylinder model's net heat release [J] (None: its default full
-    load; `engine_load` solves it for a target peak pressure or IMEP)."""
+    heat_release_j: the load, the cylinder model's net heat release [J] (None: the parameter
+    heat_release_j; `engine_load` solves it for a target peak pressure or IMEP); the other
+    combustion settings are the parameters' (`PistonParams.cylinder_params`). start_deg: the
+    first sample's crank angle after firing TDC (t = 0 there)."""
     if not (math.isfinite(rpm) and 1.0 <= rpm <= 30000.0):
         raise ValueError(f"rpm={rpm!r}: must lie in [1, 30000]")
-    cylinder = None if heat_release_j is None else CylinderPressureParams(heat_release_j=heat_release_j)
+    cylinder = None if heat_release_j is None else params.cylinder_params().replace(heat_release_j=heat_release_j)
     engine = EngineExcitation(params, CrankMotion(rpm), cylinder)
     e = engine.cycle(samples_per_period, periods)
+    if start_deg != 0.0:  # the same cycle from another angle: constant speed, so a time shift
+        lead_s = math.radians(start_deg % 720.0) / engine.motion.mean_speed_rad_s
+        e = engine.at(e.t_s + lead_s)
+        e.theta_rad = e.theta_rad - math.radians(start_deg % 720.0 - start_deg)
+        e.t_s = e.t_s - lead_s
     return {
         "t_s": e.t_s,
         "theta_rad": e.theta_rad,
@@ -107,10 +118,11 @@ def _inputs(
     samples_per_period: int,
     rpm: float,
     heat_release_j: float | None = None,
+    start_deg: float = 0.0,
 ) -> tuple[dict[str, Any], float, float]:
     """(input arrays, period [s], crank angle per period [rad]) of `periods` periods."""
     if excitation == "engine":
-        exc = engine_excitation(params, rpm, periods, samples_per_period, heat_release_j)
+        exc = engine_excitation(params, rpm, periods, samples_per_period, heat_release_j, start_deg)
         return exc, exc["cycle_s"], 4.0 * math.pi
     return step_excitation_inputs(params, periods, samples_per_period), params.step_period_s, 2.0 * math.pi
 
@@ -131,12 +143,20 @@ def _solution(
         fx, fy = exc["fx_n"], exc["fy_n"]
     else:
         extra.update({"pressure_pa": exc["pressure_pa"], "torque_n_m": exc["torque_n_m"]})
+    csv_extra: tuple[str, ...] = ()
     if isinstance(stream, SqueezeStream):
         coefficients = squeeze_coefficients(stream)
         info["c0_n_s_per_m"] = coefficients["c0_n_s_per_m"]
         info["viscosity_pa_s"] = coefficients["viscosity_pa_s"]
         info["slap_events"] = [ev.to_dict() for ev in stream.events]
         info["eccentricity_max_abs"] = float(np.abs(extra["eccentricity"]).max())
+    elif model == "secondary":
+        from piston_vib_core.models.secondary.offline import SOLUTION_COLUMNS, secondary_coefficients
+
+        coefficients = secondary_coefficients(stream)  # type: ignore[arg-type]
+        info["film_solver"] = params.film_solver
+        info["film_failures"] = stream.film_failures  # type: ignore[attr-defined]
+        csv_extra = SOLUTION_COLUMNS
     else:
         coefficients = seed_coefficients(params).summary()
     return Solution(
@@ -154,7 +174,14 @@ def _solution(
         model=model,
         info=info,
         extra=extra,
+        csv_extra=csv_extra,
     )
+
+
+def _start_deg(model: str) -> float:
+    """The secondary model's offline runs start at -360 deg, so each 720 deg period is one of its cycle
+    blocks (models/secondary/periodic.py); the others at the firing TDC."""
+    return -360.0 if model == "secondary" else 0.0
 
 
 def solve_time_domain(
@@ -170,7 +197,15 @@ def solve_time_domain(
     info: dict[str, Any] = {"excitation": excitation, "periods": periods, "samples_per_period": samples_per_period}
     if excitation == "step" and model == "seed":
         raise ValueError("the seed model's step excitation is solved by solve(..., method='time')")
-    exc, _, _ = _inputs(params, excitation, periods, samples_per_period, rpm, heat_release_j)
+    if model == "secondary" and excitation != "engine":
+        raise ValueError("the secondary model runs under the engine excitation (its pressure drives the tilt)")
+    extra_period = 1 if model == "secondary" else 0  # fed only as far as the last cycle's block needs
+    exc, _, _ = _inputs(
+        params, excitation, periods + extra_period, samples_per_period, rpm, heat_release_j, _start_deg(model)
+    )
+    if extra_period:
+        following = {k: v[periods * samples_per_period :] for k, v in exc.items() if isinstance(v, np.ndarray)}
+        exc = {k: (v[: periods * samples_per_period] if isinstance(v, np.ndarray) else v) for k, v in exc.items()}
     if excitation == "engine":
         info["rpm"] = rpm
         if heat_release_j is not None:
@@ -179,6 +214,16 @@ def solve_time_domain(
         info["step_period_s"] = params.step_period_s
     stream = make_stream(params, model)
     out = stream.process(exc["t_s"], exc["theta_rad"], exc["torque_n_m"], exc["omega_rad_s"], exc.get("pressure_pa"))
+    if extra_period:
+        from piston_vib_core.models.secondary.periodic import close_cycle_block
+
+        nxt = StreamInput.from_arrays(
+            following["t_s"], following["theta_rad"], following["torque_n_m"], following["omega_rad_s"],
+            following["pressure_pa"],
+        )  # fmt: skip
+        block = dict(close_cycle_block(stream, nxt, periods - 1))  # type: ignore[arg-type]
+        block.update({"cycles_used": periods, "final_change_ratio": None, "converged": None})
+        info["cycle"] = block
     return _solution(params, model, "time", stream, exc, out, info)
 
 
@@ -196,17 +241,32 @@ def solve_periodic(
     `measure` (default: max |x_n - x_(n-1)| / clearance) is compared with
     params.periodic_tol_ratio; at most params.max_cycles cycles run.
     """
-    exc, period, angle = _inputs(params, excitation, 1, samples_per_period, rpm, heat_release_j)
+    if model == "secondary" and excitation != "engine":
+        raise ValueError("the secondary model runs under the engine excitation (its pressure drives the tilt)")
+    exc, period, angle = _inputs(params, excitation, 1, samples_per_period, rpm, heat_release_j, _start_deg(model))
     cycle = CycleExcitation.from_arrays(
         exc["t_s"], exc["theta_rad"], exc["torque_n_m"], period, angle, exc["omega_rad_s"], exc.get("pressure_pa")
     )
-    run = run_to_steady_state(
-        lambda: make_stream(params, model),
-        cycle,
-        measure or lateral_change_ratio(params.clearance_m),
-        params.periodic_tol_ratio,
-        params.max_cycles,
-    )
+    block: dict[str, Any] | None = None
+    if model == "secondary" and measure is None:
+        from piston_vib_core.models.secondary.periodic import run_secondary_to_steady_state
+
+        res = run_secondary_to_steady_state(
+            lambda: make_stream(params, model),  # type: ignore[arg-type,return-value]
+            cycle,
+            params.clearance_m,
+            params.periodic_tol_ratio,
+            params.max_cycles,
+        )
+        run, block = res.run, res.cycle
+    else:
+        run = run_to_steady_state(
+            lambda: make_stream(params, model),
+            cycle,
+            measure or lateral_change_ratio(params.clearance_m),
+            params.periodic_tol_ratio,
+            params.max_cycles,
+        )
     report = run.report
     info: dict[str, Any] = {
         "excitation": excitation,
@@ -216,6 +276,8 @@ def solve_periodic(
     info.update({"rpm": rpm} if excitation == "engine" else {"step_period_s": params.step_period_s})
     if heat_release_j is not None:
         info["heat_release_j"] = heat_release_j
+    if block is not None:
+        info["cycle"] = block
     if not report.converged:
         warnings.warn(
             SteadyStateWarning(

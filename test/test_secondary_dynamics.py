@@ -18,8 +18,8 @@ from piston_vib_core.models.secondary.dynamics import (
 )
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
+from piston_vib_core.models.squeeze import SqueezeStream
 from piston_vib_core.piston_forces import CrankTrainModel, forces_from_pressure, kinematics
-from piston_vib_core.squeeze_model import SqueezeStream
 
 
 def test_kinematics_with_pin_offset_against_finite_differences() -> None:
@@ -75,7 +75,7 @@ def test_rod_terms_in_their_limits() -> None:
 
 def test_side_force_equals_the_core_rigid_rod_side_force() -> None:
     p = lu2018_params(rod_lateral_inertia=False)
-    base = pv.from_mapping({"crank_radius_m": 0.072, "rod_length_m": 0.223, "mass_reciprocating_kg": 1.39,
+    base = pv.from_mapping({"crank_radius_m": 0.072, "rod_length_m": 0.223, "mass_lateral_kg": 1.39,
                             "rod_mass_kg": 1.7, "rod_mass_ratio": 72 / 223, "rod_inertia_cg_kg_m2": 0.017,
                             "piston_radius_m": 0.055, "side_force_model": "rigid_rod", "clearance_m": 50e-6,
                             "film_min_thickness_m": 0.54e-6})  # fmt: skip

@@ -97,7 +97,7 @@ def test_d_energy_balance_over_a_converged_cycle() -> None:
     # thin oil: the skirt meets the liner; the asperity force is conservative
     pm = moto_127cc_pressure_model().pressure_pa
     thin = periodic_steady_state_secondary(
-        moto_127cc_params(viscosity_pa_s=1e-3, grid_circumferential=9, grid_axial=13), 3000.0, pm, 1440
+        moto_127cc_params(viscosity_pa_s=1.5e-4, grid_circumferential=9, grid_axial=13), 3000.0, pm, 1440
     )
     assert thin.cycle["max_contact_pressure_pa"] > 1e6
     w = _works(thin.samples)

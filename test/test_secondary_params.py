@@ -15,12 +15,12 @@ from piston_vib_core.models.secondary.params import (
     check_profile_table,
 )
 from piston_vib_core.models.secondary.presets import (
-    LU2018_SECONDARY_VALUES,
-    MOTO_127CC_SECONDARY_VALUES,
+    LU2018_PEAK_PRESSURE_PA,
     lu2018_params,
+    lu2018_pressure_model,
     moto_127cc_params,
 )
-from piston_vib_core.params import PARAM_SPECS, ParameterError, ParamSpec
+from piston_vib_core.params import PARAM_NAMES, PARAM_SPECS, SECONDARY_NAMES, ParameterError, ParamSpec
 
 NEW_NAMES = [
     "pin_offset_m",
@@ -48,8 +48,6 @@ NEW_NAMES = [
     "tilt_locked",
     "grid_circumferential",
     "grid_axial",
-    "periodic_tol_ratio",
-    "max_cycles",
     "slap_arrival_gap_ratio",
     "film_solver",
     "film_wedge",
@@ -60,23 +58,31 @@ NEW_NAMES = [
 ]
 
 
-def test_every_new_parameter_has_a_spec_and_none_clashes_with_the_existing_ones() -> None:
-    assert set(SECONDARY_PARAM_SPECS) == set(NEW_NAMES)
-    assert not set(SECONDARY_PARAM_SPECS) & set(PARAM_SPECS)
+def test_every_new_parameter_is_canonical_with_a_spec() -> None:
+    assert set(SECONDARY_PARAM_SPECS) == set(NEW_NAMES) == set(SECONDARY_NAMES)
+    assert set(NEW_NAMES) <= set(PARAM_NAMES)  # PistonParams fields: YAML, ROS parameters, --set
+    assert all(SECONDARY_PARAM_SPECS[n] is PARAM_SPECS[n] for n in NEW_NAMES)
     assert all(isinstance(s, ParamSpec) and s.description for s in SECONDARY_PARAM_SPECS.values())
     fields = {f.name for f in dataclasses.fields(SecondaryParams)}
     assert fields == set(NEW_NAMES) | set(REUSED_FIELDS) | {"viscosity_pa_s"}
     assert set(REUSED_FIELDS) <= set(PARAM_SPECS)
+    # the defaults (the source's piston) make a valid secondary model of the default engine
+    assert SecondaryParams.from_piston_params(pv.PistonParams()).skirt_top_from_pin_m == 0.012
 
 
-def test_from_piston_params_takes_the_reused_fields_and_resolves_the_viscosity() -> None:
+def test_from_piston_params_takes_the_reused_fields_and_resolves_viscosity_and_rod_inertia() -> None:
     base = pv.load_preset("moto_127cc")
     p = SecondaryParams.from_piston_params(base, pin_offset_m=0.5e-3)
     assert p.viscosity_pa_s == pytest.approx(base.viscosity) and p.viscosity == pytest.approx(9.309e-3, rel=1e-3)
     assert p.crank_radius_m == base.crank_radius_m and p.clearance_m == 22e-6 and p.pin_offset_m == 0.5e-3
-    assert p.rod_inertia_kg_m2 == pytest.approx(0.35 * 0.15**2 / 12)  # null: a uniform bar
-    with pytest.raises(ParameterError, match="unknown secondary parameter"):
+    assert p.rod_inertia_kg_m2 == 1.89e-3  # moto_127cc states it
+    null = SecondaryParams.from_piston_params(base, rod_inertia_cg_kg_m2=None)
+    assert null.rod_inertia_kg_m2 == pytest.approx(0.35 * 0.4 * 0.6 * 0.15**2)  # null: the two-mass value
+    with pytest.raises(ParameterError, match="unknown parameter"):
         SecondaryParams.from_piston_params(base, bore_m=0.1)
+    with pytest.raises(ParameterError, match="newtonian") as info:
+        SecondaryParams.from_piston_params(base, viscosity_shear_model="cross")
+    assert info.value.key == "viscosity_shear_model"
 
 
 def test_presets_carry_the_documented_values() -> None:
@@ -84,11 +90,14 @@ def test_presets_carry_the_documented_values() -> None:
     assert lu.skirt_top_from_pin_m == 0.0373 and lu.cg_offset_axial_m == pytest.approx(0.0265)
     assert lu.rod_mass_ratio == pytest.approx(72 / 223) and lu.rod_inertia_kg_m2 == 0.017
     assert lu.composite_modulus_pa == 7.9e10 and lu.film_min_thickness_m == 0.54e-6
+    peak, at_deg = lu2018_pressure_model().peak()
+    assert peak == pytest.approx(LU2018_PEAK_PRESSURE_PA, rel=1e-4) and at_deg == pytest.approx(11.5, abs=0.1)
+    motored = pv.load_preset("lu2018", heat_release_j=0.0).cylinder_params()
+    from piston_vib_core.cylinder_pressure import CylinderPressureModel
+
+    assert CylinderPressureModel(motored).peak()[0] == pytest.approx(9.165e6, rel=1e-3)  # motored TDC
     moto = moto_127cc_params()
     assert moto.skirt_arc_rad == 0.873 and moto.composite_modulus_pa == 4.7e10
-    for values in (LU2018_SECONDARY_VALUES, MOTO_127CC_SECONDARY_VALUES):
-        for key, value in values.items():
-            assert SECONDARY_PARAM_SPECS[key].check(key, value) == value
 
 
 @pytest.mark.parametrize(

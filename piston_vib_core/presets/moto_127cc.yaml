@@ -55,3 +55,51 @@
     # Thermal clearance and shear thinning: off (clearance_m above is the running clearance, the
     # viscosity the low-shear value). See docs/models.md to switch them on.
     viscosity_shear_model: newtonian
+    # Engine excitation (solve --excitation engine, the bench simulator, a sweep's load): the
+    # single-zone cylinder model at full load with best-torque burn phasing, CR 9 (46.2 bar at
+    # 16.9 deg ATDC, IMEP 10.3 bar; cylinder_pressure.py)
+    compression_ratio: 9.0
+    compression_exponent: 1.32
+    expansion_exponent: 1.26
+    intake_pressure_pa: 1.0e5
+    exhaust_pressure_pa: 1.05e5
+    heat_release_j: 280.0
+    intake_close_deg: -145.0
+    burn_start_deg: -17.0
+    burn_duration_deg: 50.0
+    wiebe_a: 5.0
+    wiebe_m: 2.0
+    exhaust_open_deg: 130.0
+    blowdown_deg: 70.0
+    # The secondary model (docs/secondary.md): tilt and lateral motion on a Reynolds skirt film.
+    # Piston axial geometry and inertia are assumptions for a 57 mm motorcycle piston (the source
+    # gives none): pin 12 mm below the skirt top, CG 4 mm above the pin, I_p 1.3e-4 kg m^2.
+    pin_offset_m: 0.0
+    cg_offset_lateral_m: 0.0
+    cg_offset_axial_m: 0.004
+    skirt_top_from_pin_m: 0.012
+    piston_inertia_kg_m2: 1.3e-4
+    # Barrel skirt (assumed): crown 16.5 mm below the top edge, 20 um drop at the top, 10 um at the
+    # bottom; pads of +-50 deg about the thrust and anti-thrust axes, no ovality.
+    skirt_profile: barrel
+    skirt_barrel_crown_from_top_m: 0.0165
+    skirt_barrel_drop_top_m: 20.0e-6
+    skirt_barrel_drop_bottom_m: 10.0e-6
+    skirt_ovality_m: 0.0
+    skirt_arc_rad: 0.873
+    cavitation_model: reynolds   # fully flooded (oil_film_inlet_m left null)
+    # Greenwood-Tripp asperity contact: honed liner and machined skirt, 0.5 um combined RMS,
+    # Al on cast iron (E* 47 GPa); the summit parameters are the usual assumptions.
+    surface_roughness_m: 0.5e-6
+    asperity_eta_beta_sigma: 0.04
+    asperity_sigma_over_beta: 1.0e-3
+    composite_modulus_pa: 4.7e10
+    boundary_friction_coeff: 0.1
+    asperity_f52: power_fit
+    friction_reg_speed_m_s: 0.01
+    rod_lateral_inertia: true
+    tilt_locked: false
+    grid_circumferential: 17
+    grid_axial: 25
+    slap_arrival_gap_ratio: 0.5
+    film_solver: direct          # table: the real-time form (built once, cached on disk)

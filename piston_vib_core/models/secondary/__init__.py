@@ -8,11 +8,9 @@ cycle's per-sample arrays (`.samples`) and its block (`.cycle`: slap events, TKE
 from .params import SECONDARY_PARAM_SPECS, SecondaryParams, check_profile_table
 from .periodic import PeriodicResult, periodic_steady_state_secondary
 from .presets import (
-    LU2018_PISTON_VALUES,
+    LU2018_PEAK_PRESSURE_PA,
     LU2018_RPM,
-    LU2018_SECONDARY_VALUES,
     MOTO_127CC_RPM,
-    MOTO_127CC_SECONDARY_VALUES,
     lu2018_params,
     lu2018_pressure_model,
     lu2018_pressure_pa,
@@ -24,11 +22,9 @@ from .table import TableResolution, default_cache_dir
 
 __all__ = [
     "EXTRA_KEYS",
-    "LU2018_PISTON_VALUES",
+    "LU2018_PEAK_PRESSURE_PA",
     "LU2018_RPM",
-    "LU2018_SECONDARY_VALUES",
     "MOTO_127CC_RPM",
-    "MOTO_127CC_SECONDARY_VALUES",
     "SECONDARY_PARAM_SPECS",
     "PeriodicResult",
     "SecondaryParams",

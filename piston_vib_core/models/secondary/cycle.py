@@ -14,7 +14,8 @@ max K_s, friction loss W_f = integral P_f dt (viscous, boundary; trapezoid betwe
 interval counted in the cycle of its first sample), FMEP contribution W_f / V_d, mean friction power,
 min film and max contact pressure with crank angle and place, max |eps_t|, |eps_b|, |beta|. A cycle is
 reported when it has ended and no crossing begun before its end is still open; `complete` says
-whether the stream covered it from its start.
+whether the stream covered it from its start, `final_t_s` is the time of the sample that made it final
+(the next cycle's first sample, or the end of the last crossing begun before the cycle's end).
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ class _Open:
     w_visc: float = 0.0
     w_bound: float = 0.0
     end_t: float = 0.0
+    final_t: float = 0.0
     max_ks: float = 0.0
     min_film: float = math.inf
     min_film_deg: float = 0.0
@@ -114,6 +116,7 @@ class CycleTracker:
         self._prev_sign = [0.0, 0.0]
         self._prev: tuple[float, float, float, int] | None = None  # t, P visc, P bound, cycle index
         self._pending: list[dict[str, Any]] = []  # events whose cycle has not opened yet
+        self._resolved: list[tuple[float, float]] = []  # (t0, t1) of crossings ended, for final_t
 
     def update(self, c: CycleInputs) -> None:
         n = c.t_s.size
@@ -225,6 +228,7 @@ class CycleTracker:
             if not stop.size:
                 return  # still open at the chunk's end
             # ended at `last`: an event if the film on side s between the pin and this end is small
+            self._resolved.append((cur.t0, float(c.t_s[last])))
             side_index = 0 if s > 0 else 1
             film = float(c.part_min_film_m[k][side_index][last])
             if film <= self.gap and cur.best_v > 0.0:
@@ -262,10 +266,16 @@ class CycleTracker:
         keep = []
         for cyc in self._closed:
             if open_t0 >= cyc.end_t:
+                ends = [t1 for t0, t1 in self._resolved if t0 < cyc.end_t]
+                cyc.final_t = max([cyc.end_t, *ends])
                 self._done.append(self._summary(cyc))
             else:
                 keep.append(cyc)
         self._closed = keep
+        # crossings that ended before every cycle still to be finalised began can no longer matter
+        oldest = min([c.end_t for c in self._closed] + ([self._open.start_t] if self._open is not None else []),
+                     default=math.inf)  # fmt: skip
+        self._resolved = [(t0, t1) for t0, t1 in self._resolved if t1 >= oldest]
 
     def _summary(self, o: _Open) -> dict[str, Any]:
         events = sorted(o.events, key=lambda ev: ev["t_s"])
@@ -276,6 +286,7 @@ class CycleTracker:
             "complete": o.complete,
             "start_t_s": o.start_t,
             "end_t_s": o.end_t,
+            "final_t_s": o.final_t,
             "samples": o.samples,
             "slap_events": events,
             "transverse_kinetic_energy_j": float(sum(ev["kinetic_energy_j"] for ev in events)),

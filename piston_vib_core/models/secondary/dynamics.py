@@ -7,6 +7,8 @@ L sin(phi) = rc sin(th) + d_p. With omega = dth/dt and alpha = domega/dt:
     phi'' = [rc (alpha cos th - omega^2 sin th) + L phi'^2 sin phi] / (L cos phi),
     U = dy_P/dt = -rc omega sin th - L phi' sin phi,
     a_P = -rc (omega^2 cos th + alpha sin th) - L (phi'' sin phi + phi'^2 cos phi).
+The primary kinematics are the core's (`piston_forces.kinematics`, which takes the pin offset), as is
+the rod CG's acceleration (`piston_forces.rod_cg_acceleration`).
 Rod (rigid: mass m_r, inertia I_r about its CG at l_b = j L from the big end):
     Q_r = [I_r phi'' - m_r l_b (sin phi a_ry - cos phi a_rx)] / (L cos phi),
     m_rl = (I_r + m_r l_b^2) / L^2 (its added lateral mass at the pin; 0 if `rod_lateral_inertia` is false).
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ...piston_forces import CrankTrainModel, kinematics, rod_cg_acceleration
 from .params import SecondaryParams
 
 FloatArray = NDArray[np.float64]
@@ -51,26 +54,47 @@ class PrimaryKinematics:
         return np.asarray(self.sin_phi / self.cos_phi)
 
 
+def crank_train(params: SecondaryParams, pin_offset: bool = True) -> CrankTrainModel:
+    """The core's crank train of these parameters (rigid rod, the piston assembly's mass, the rod's
+    resolved inertia; with the pin offset unless `pin_offset` is false)."""
+    return CrankTrainModel(
+        crank_radius_m=params.crank_radius_m,
+        rod_length_m=params.rod_length_m,
+        piston_mass_kg=params.mass_lateral_kg,
+        rod_mass_kg=params.rod_mass_kg,
+        rod_mass_ratio=params.rod_mass_ratio,
+        rod_inertia_cg_kg_m2=params.rod_inertia_kg_m2,
+        piston_area_m2=params.piston_area_m2,
+        crankcase_pressure_pa=params.crankcase_pressure_pa,
+        dead_centre_window_rad=params.dead_centre_window_rad,
+        side_force_model="rigid_rod",
+        pin_offset_m=params.pin_offset_m if pin_offset else 0.0,
+    )
+
+
 def primary_kinematics(
-    params: SecondaryParams, theta_rad: ArrayLike, omega_rad_s: ArrayLike, alpha_rad_s2: ArrayLike = 0.0
+    params: SecondaryParams,
+    theta_rad: ArrayLike,
+    omega_rad_s: ArrayLike,
+    alpha_rad_s2: ArrayLike = 0.0,
+    crank: CrankTrainModel | None = None,
 ) -> PrimaryKinematics:
-    th = np.asarray(theta_rad, dtype=float)
-    w = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), th.shape)
-    al = np.broadcast_to(np.asarray(alpha_rad_s2, dtype=float), th.shape)
-    rc, ln = params.crank_radius_m, params.rod_length_m
-    lb = params.rod_mass_ratio * ln
-    s, c = np.sin(th), np.cos(th)
-    sp = (rc * s + params.pin_offset_m) / ln
-    cp = np.sqrt(1.0 - sp * sp)
-    y = rc * c + ln * cp
-    pd = rc * w * c / (ln * cp)
-    pdd = (rc * (al * c - w * w * s) + ln * pd * pd * sp) / (ln * cp)
-    u = -rc * w * s - ln * pd * sp
-    crank_ay = -rc * (w * w * c + al * s)
-    a = crank_ay - ln * (pdd * sp + pd * pd * cp)
-    arx = rc * (w * w * s - al * c) + lb * (pdd * cp - pd * pd * sp)
-    ary = crank_ay - lb * (pdd * sp + pd * pd * cp)
-    return PrimaryKinematics(sp, cp, y, u, a, pd, pdd, arx, ary)
+    """The core's slider-crank kinematics (`piston_forces.kinematics`, with the pin offset) and rod CG
+    acceleration (`piston_forces.rod_cg_acceleration`) at each sample."""
+    model = crank or crank_train(params)
+    k = kinematics(model, theta_rad, omega_rad_s, alpha_rad_s2)
+    arx, ary = rod_cg_acceleration(model, k)
+    return PrimaryKinematics(
+        k.sin_phi,
+        k.cos_phi,
+        k.y_pin_m,
+        k.v_pin_m_per_s,
+        k.a_pin_m_per_s2,
+        k.phi_dot_rad_s,
+        k.phi_ddot_rad_s2,
+        np.asarray(arx),
+        np.asarray(ary),
+    )
 
 
 def rod_side_force_n(params: SecondaryParams, k: PrimaryKinematics) -> FloatArray:

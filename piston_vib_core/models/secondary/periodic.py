@@ -1,12 +1,18 @@
-"""Periodic steady state of the `secondary` model at constant crank speed (docs/secondary.md, section 6).
+"""Periodic steady state of the `secondary` model: the core's cycle driver with the model's measure.
 
-Offline start: at rest, centred, at th = -180 deg (the start of compression); the stream runs the rest of
-that cycle (a 540 deg lead-in) and then whole 720 deg cycles from th = -360 deg. After each complete cycle
-n >= 2 it is compared with cycle n - 1: converged when max over th of |e_t(n) - e_t(n-1)| and
-|e_b(n) - e_b(n-1)| is below `periodic_tol_ratio` c, the cycle's FMEP and transverse kinetic energy changed
-by less than 1 % (TKE: of the larger of the two; both below 1e-12 J counts as equal), and, for jfo,
-the film fraction at the cycle's end changed by less than 0.01 at every node. A run that has not
-converged after `max_cycles` complete cycles returns its last cycle with `converged` false and a warning.
+One machinery for every model: `cyclic.run_to_steady_state` repeats one 720 deg cycle of input on
+one stream (its state, film fraction included, carried from cycle to cycle) until the change from one
+cycle to the next is at most `periodic_tol_ratio` or `max_cycles` have run. The secondary's measure
+(`skirt_end_change_ratio`) is max over the cycle's samples of |e_t(n) - e_t(n-1)| and
+|e_b(n) - e_b(n-1)|, over the clearance: the lateral motion of both skirt ends, which fixes the tilt
+too, in the unit `periodic_tol_ratio` has for the squeeze model (x over the clearance). The cycle's
+FMEP and transverse kinetic energy are reported per cycle (`history`), not tested: they follow the
+motion (a run converged to 1e-4 c moves them by less than 0.1 %).
+
+The offline cycle starts at th = -360 deg (the intake stroke's start, at rest and centred), so each
+driver cycle is one of the stream's cycle blocks (720 deg from -360 deg, `cycle.CycleTracker`). A
+block is complete once the next cycle has begun and no crossing begun in it is still open;
+`close_cycle_block` feeds the following cycle's first samples to the stream until it is.
 """
 
 from __future__ import annotations
@@ -21,13 +27,90 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ...core_types import StreamInput, StreamOutput
+from ...cyclic import CycleExcitation, Measure, SteadyStateReport, SteadyStateRun, run_to_steady_state
 from .params import SecondaryParams
 from .stream import SecondaryStream
 
 FloatArray = NDArray[np.float64]
-TKE_FLOOR_J = 1e-12
-RELATIVE_CHANGE = 0.01
-THETA_CHANGE = 0.01
+START_DEG = -360.0  # offline runs start here, at rest and centred
+_CLOSE_CHUNK = 16  # samples fed per call while closing a cycle block (any size gives the same block)
+
+
+class SecondarySteadyStateWarning(RuntimeWarning):
+    """The secondary model found no periodic steady state within max_cycles (the result is the last cycle)."""
+
+
+def skirt_end_change_ratio(clearance_m: float) -> Measure:
+    """max over the samples of |e_t(n) - e_t(n-1)| and |e_b(n) - e_b(n-1)|, over the clearance."""
+    if not clearance_m > 0:
+        raise ValueError("clearance_m must be > 0")
+
+    def measure(previous: StreamOutput, current: StreamOutput) -> float:
+        top = np.abs(current.extra["e_top_m"] - previous.extra["e_top_m"]).max()
+        bottom = np.abs(current.extra["e_bottom_m"] - previous.extra["e_bottom_m"]).max()
+        return float(max(top, bottom)) / clearance_m
+
+    measure.__doc__ = f"max |e_top_n - e_top_(n-1)|, |e_bottom_n - e_bottom_(n-1)| / {clearance_m:g} m (the clearance)"
+    return measure
+
+
+def close_cycle_block(stream: SecondaryStream, following: StreamInput, index: int) -> dict[str, Any]:
+    """The block of cycle `index` (the stream's last, just fed): the `following` samples are fed until
+    the tracker completes it (ValueError if they do not suffice)."""
+    blocks = {b["cycle"]: b for b in stream.pop_cycle_summaries()}
+    k = 0
+    while index not in blocks:
+        if k >= following.t_s.size:
+            raise ValueError(f"cycle {index} is still open after {k} more samples")
+        part = slice(k, k + _CLOSE_CHUNK)
+        stream.process(
+            following.t_s[part],
+            following.theta_rad[part],
+            following.torque_n_m[part],
+            None if following.omega_rad_s is None else following.omega_rad_s[part],
+            None if following.pressure_pa is None else following.pressure_pa[part],
+        )
+        blocks.update({b["cycle"]: b for b in stream.pop_cycle_summaries()})
+        k += _CLOSE_CHUNK
+    return blocks[index]
+
+
+@dataclass
+class SecondaryRun:
+    """A secondary steady-state run: the driver's result, the last cycle's block and every block."""
+
+    run: SteadyStateRun
+    cycle: dict[str, Any]
+    blocks: dict[int, dict[str, Any]]
+
+    @property
+    def stream(self) -> SecondaryStream:
+        return self.run.stream  # type: ignore[return-value]
+
+
+def run_secondary_to_steady_state(
+    make: Callable[[], SecondaryStream],
+    excitation: CycleExcitation,
+    clearance_m: float,
+    tolerance: float,
+    max_cycles: int,
+) -> SecondaryRun:
+    """`cyclic.run_to_steady_state` with `skirt_end_change_ratio(clearance_m)`, then the last cycle's block
+    (with `cycles_used`, `final_change_ratio`, `converged`). The excitation's first sample must be at
+    -360 deg (mod 720) for driver cycles to be cycle blocks."""
+    run = run_to_steady_state(make, excitation, skirt_end_change_ratio(clearance_m), tolerance, max_cycles)
+    stream: SecondaryStream = run.stream  # type: ignore[assignment]
+    last = run.report.cycles - 1  # the tracker numbers the first cycle 0
+    blocks = {b["cycle"]: b for b in stream.pop_cycle_summaries()}
+    if last not in blocks:
+        blocks[last] = close_cycle_block(stream, excitation.cycle(run.report.cycles), last)
+    stream.save_film_table()
+    block = dict(blocks[last])
+    block["cycles_used"] = run.report.cycles
+    block["final_change_ratio"] = run.report.change if math.isfinite(run.report.change) else None
+    block["converged"] = run.report.converged
+    return SecondaryRun(run, block, blocks)
 
 
 @dataclass
@@ -41,6 +124,7 @@ class PeriodicResult:
     history: list[dict[str, float]] = field(default_factory=list)
     warning: str | None = None
     stream: SecondaryStream | None = None
+    report: SteadyStateReport | None = None
 
 
 def _pressure_fn(
@@ -63,6 +147,22 @@ def _pressure_fn(
     return sampled
 
 
+def engine_cycle(
+    rpm: float, pressure: Callable[[FloatArray], ArrayLike] | ArrayLike, samples_per_cycle: int
+) -> CycleExcitation:
+    """One 720 deg cycle at constant `rpm` from th = -360 deg, cylinder pressure given (torque unused: 0)."""
+    if not (math.isfinite(rpm) and rpm > 0):
+        raise ValueError(f"rpm={rpm!r}: must be a finite number > 0")
+    if samples_per_cycle < 16:
+        raise ValueError("samples_per_cycle must be >= 16")
+    omega = rpm * 2.0 * math.pi / 60.0
+    th = math.radians(START_DEG) + np.arange(samples_per_cycle) * (4.0 * math.pi / samples_per_cycle)
+    t = (th - th[0]) / omega
+    p = _pressure_fn(pressure, samples_per_cycle)(np.asarray(th, np.float64))
+    n = samples_per_cycle
+    return CycleExcitation.from_arrays(t, th, np.zeros(n), 4.0 * math.pi / omega, 4.0 * math.pi, np.full(n, omega), p)
+
+
 def periodic_steady_state_secondary(
     params: SecondaryParams,
     rpm: float,
@@ -80,85 +180,52 @@ def periodic_steady_state_secondary(
     cycle's per-sample outputs (`t_s`, `theta_rad`, the StreamOutput fields and every `extra`), its
     cycle block with `cycles_used` and `final_change_ratio` (max |delta e| / c), and the change history.
     """
-    if not (math.isfinite(rpm) and rpm > 0):
-        raise ValueError(f"rpm={rpm!r}: must be a finite number > 0")
-    if samples_per_cycle < 16 or samples_per_cycle % 4:
-        raise ValueError("samples_per_cycle must be a multiple of 4, >= 16 (the lead-in starts at -180 deg)")
-    pfun = _pressure_fn(pressure, samples_per_cycle)
-    stream = SecondaryStream(params, cache_dir=cache_dir, tolerance_scale=tolerance_scale)
-    omega = rpm * 2.0 * math.pi / 60.0
-    step = 4.0 * math.pi / samples_per_cycle
-    c = params.clearance_m
-    jfo = params.cavitation_model == "jfo"
-
-    def feed(k0: int, k1: int) -> dict[str, FloatArray]:
-        """Samples k0..k1-1 of the run (k = 0 at th = -180 deg)."""
-        k = np.arange(k0, k1)
-        th = np.asarray(-math.pi + k * step, dtype=float)
-        t = (th + math.pi) / omega
-        out = stream.process(t, th, np.zeros(k.size), np.full(k.size, omega), pfun(th))
-        d: dict[str, FloatArray] = {"t_s": out.t_s, "theta_rad": th, "fx_n": out.fx_n, "fy_n": out.fy_n, "x_m": out.x_m,
-             "y_m": out.y_m, "vx_m_per_s": out.vx_m_per_s, "vy_m_per_s": out.vy_m_per_s}  # fmt: skip
-        d.update(out.extra)
-        return d
-
-    lead = 3 * samples_per_cycle // 4
-    feed(0, lead)
-    k = lead
-    prev: tuple[dict[str, FloatArray], dict[str, Any], FloatArray | None] | None = None
-    history: list[dict[str, float]] = []
-    max_cycles = params.max_cycles
-    blocks: dict[int, dict[str, Any]] = {}
-    for n in range(1, max_cycles + 1):
-        arrays = feed(k, k + samples_per_cycle)
-        k += samples_per_cycle
-        theta_end = None if not jfo else np.array(stream.film.theta, copy=True)
-        # close cycle n: feed the next cycle's samples until its block is out (chunking changes nothing)
-        while n not in blocks:
-            for blk in stream.pop_cycle_summaries():
-                blocks[blk["cycle"]] = blk
-            if n in blocks:
-                break
-            feed(k, k + 1)
-            k += 1
-        block = blocks[n]
-        if prev is not None:
-            pa, pb, pt = prev
-            de = max(float(np.abs(arrays["e_top_m"] - pa["e_top_m"]).max()),
-                     float(np.abs(arrays["e_bottom_m"] - pa["e_bottom_m"]).max())) / c  # fmt: skip
-            f0, f1 = pb["fmep_pa"], block["fmep_pa"]
-            t0, t1 = pb["transverse_kinetic_energy_j"], block["transverse_kinetic_energy_j"]
-            dfmep = abs(f1 - f0) / max(abs(f1), 1e-300)
-            big = max(t0, t1)
-            dtke = 0.0 if big < TKE_FLOOR_J else abs(t1 - t0) / big
-            dtheta = float(np.abs(theta_end - pt).max()) if (theta_end is not None and pt is not None) else 0.0
-            history.append({"cycle": n, "change_ratio": de, "fmep_change": dfmep, "tke_change": dtke,
-                            "film_fraction_change": dtheta})  # fmt: skip
-            ok = (de < params.periodic_tol_ratio and dfmep < RELATIVE_CHANGE and dtke < RELATIVE_CHANGE
-                  and dtheta < THETA_CHANGE)  # fmt: skip
-            if ok:
-                return _result(stream, arrays, block, True, n, history, None, keep_stream)
-        prev = (arrays, block, theta_end)
-    last = history[-1] if history else None
-    msg = f"secondary: no periodic steady state after {max_cycles} cycles (last change {last})"
-    warnings.warn(msg, RuntimeWarning, stacklevel=2)
-    assert prev is not None
-    return _result(stream, prev[0], prev[1], False, max_cycles, history, msg, keep_stream)
-
-
-def _result(
-    stream: SecondaryStream,
-    arrays: dict[str, FloatArray],
-    block: dict[str, Any],
-    converged: bool,
-    n: int,
-    history: list[dict[str, float]],
-    warning: str | None,
-    keep: bool,
-) -> PeriodicResult:
-    stream.save_film_table()
-    block = dict(block)
-    block["cycles_used"] = n
-    block["final_change_ratio"] = history[-1]["change_ratio"] if history else None
-    block["converged"] = converged
-    return PeriodicResult(arrays, block, converged, n, history, warning, stream if keep else None)
+    excitation = engine_cycle(rpm, pressure, samples_per_cycle)
+    res = run_secondary_to_steady_state(
+        lambda: SecondaryStream(params, cache_dir=cache_dir, tolerance_scale=tolerance_scale),
+        excitation,
+        params.clearance_m,
+        params.periodic_tol_ratio,
+        params.max_cycles,
+    )
+    out = res.run.output
+    samples: dict[str, FloatArray] = {
+        "t_s": out.t_s,
+        "theta_rad": res.run.inputs.theta_rad,
+        "fx_n": out.fx_n,
+        "fy_n": out.fy_n,
+        "x_m": out.x_m,
+        "y_m": out.y_m,
+        "vx_m_per_s": out.vx_m_per_s,
+        "vy_m_per_s": out.vy_m_per_s,
+        **out.extra,
+    }
+    report = res.run.report
+    history = []
+    for n, change in enumerate(report.changes, start=2):
+        blk = res.blocks.get(n - 1, {})
+        history.append(
+            {
+                "cycle": n,
+                "change_ratio": change,
+                "fmep_pa": blk.get("fmep_pa", math.nan),
+                "transverse_kinetic_energy_j": blk.get("transverse_kinetic_energy_j", math.nan),
+            }
+        )
+    warning = None
+    if not report.converged:
+        warning = (
+            f"secondary: no periodic steady state after {report.cycles} cycles: the last change "
+            f"{report.change:.3g} of the clearance exceeds periodic_tol_ratio {report.tolerance:.3g}"
+        )
+        warnings.warn(SecondarySteadyStateWarning(warning), stacklevel=2)
+    return PeriodicResult(
+        samples,
+        res.cycle,
+        report.converged,
+        report.cycles,
+        history,
+        warning,
+        res.stream if keep_stream else None,
+        report,
+    )

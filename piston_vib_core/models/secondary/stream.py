@@ -30,12 +30,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...piston_forces import CrankTrainModel, forces_from_torque
-from ...squeeze_model import CrankSpeed
-from ...stream import StepResult, StreamInput, StreamOutput
+from ...core_types import StepResult, StreamInput, StreamOutput
+from ...piston_forces import forces_from_torque
+from ..squeeze import CrankSpeed
 from .contact import ContactModel
 from .cycle import CycleInputs, CycleTracker
-from .dynamics import MassProperties, drive_terms, primary_kinematics, rod_lateral_mass_kg
+from .dynamics import MassProperties, crank_train, drive_terms, primary_kinematics, rod_lateral_mass_kg
 from .film import DirectFilm
 from .geometry import FilmGrid, SkirtGeometry, min_film_on_pad
 from .integrator import RECORD_FIELDS, SecondaryIntegrator
@@ -102,6 +102,28 @@ EXTRA_KEYS = (
     "film_solves",
     "integrator_steps",
 )
+# What `step()` leaves in `last_outputs` (the live node's piston/secondary row, topics.SECONDARY_FIELDS).
+STEP_OUTPUTS = (
+    "crank_angle_deg",
+    "e_top_m",
+    "e_bottom_m",
+    "tilt_rad",
+    "e_top_rate_m_per_s",
+    "e_bottom_rate_m_per_s",
+    "tilt_rate_rad_per_s",
+    "F_side_N",
+    "F_pin_N",
+    "F_film_N",
+    "M_film_N_m",
+    "F_contact_N",
+    "M_contact_N_m",
+    "p_contact_max_Pa",
+    "F_friction_N",
+    "M_friction_N_m",
+    "P_friction_W",
+    "h_min_m",
+    "K_s_J",
+)
 
 
 class SecondaryStream:
@@ -153,18 +175,8 @@ class SecondaryStream:
             cfl_length_m=cfl,
         )
         self.speed = CrankSpeed()
-        self.crank = CrankTrainModel(
-            crank_radius_m=params.crank_radius_m,
-            rod_length_m=params.rod_length_m,
-            piston_mass_kg=params.mass_lateral_kg,
-            rod_mass_kg=params.rod_mass_kg,
-            rod_mass_ratio=params.rod_mass_ratio,
-            rod_inertia_cg_kg_m2=params.rod_inertia_kg_m2,
-            piston_area_m2=params.piston_area_m2,
-            crankcase_pressure_pa=params.crankcase_pressure_pa,
-            dead_centre_window_rad=params.dead_centre_window_rad,
-            side_force_model="rigid_rod",
-        )
+        self.crank = crank_train(params, pin_offset=False)  # torque -> gas force (a centred pin's inversion)
+        self.kin_crank = crank_train(params)  # the primary kinematics, with the pin offset
         zt, zb = params.skirt_top_from_pin_m, params.skirt_bottom_from_pin_m
         self.cycles = CycleTracker(
             params.clearance_m,
@@ -173,6 +185,7 @@ class SecondaryStream:
             params.displacement_m3,
         )
         self._m_rl = rod_lateral_mass_kg(params)
+        self.last_outputs: tuple[float, ...] = ()  # STEP_OUTPUTS of the last step()
         self._y_offset = params.rod_length_m + params.crank_radius_m
         # z samples for the min-film outputs: 4 per film cell, plus the pin's z
         nz = 4 * (self.grid.nz - 1) + 1
@@ -221,7 +234,8 @@ class SecondaryStream:
         omega_rad_s: float | None = None,
         pressure_pa: float | None = None,
     ) -> StepResult:
-        """One sample (the same as `process` of one sample): (fx, fy, x, y, vx, vy)."""
+        """One sample (the same as `process` of one sample): (fx, fy, x, y, vx, vy); the sample's
+        STEP_OUTPUTS are left in `last_outputs`."""
         out = self.process(
             [t_s],
             [theta_rad],
@@ -229,6 +243,7 @@ class SecondaryStream:
             None if omega_rad_s is None else [omega_rad_s],
             None if pressure_pa is None else [pressure_pa],
         )
+        self.last_outputs = tuple(float(out.extra[name][0]) for name in STEP_OUTPUTS)
         return (
             float(out.fx_n[0]),
             float(out.fy_n[0]),
@@ -264,7 +279,7 @@ class SecondaryStream:
         else:
             gas = forces_from_torque(self.crank, theta, omega, inp.torque_n_m, alpha).gas_force_n
         pts = self._points(t, theta, omega, alpha, np.asarray(gas, dtype=float))
-        kin = primary_kinematics(p, pts["theta"], pts["omega"], pts["alpha"])
+        kin = primary_kinematics(p, pts["theta"], pts["omega"], pts["alpha"], self.kin_crank)
         drv = drive_terms(p, self.mass, kin, pts["gas"])
         start = self.integrator.last_point if self._last is not None else None
         details = getattr(self.film, "details", None)
