@@ -39,9 +39,9 @@ def node_from_params_file(tmp_path: Path) -> Iterator:
 
 def test_combustion_settings_and_crankcase_pressure_reach_the_signals(node_from_params_file) -> None:
     node = node_from_params_file(
-        "    cylinder.compression_exponent: 1.35\n"
-        "    cylinder.expansion_exponent: 1.24\n"
-        "    cylinder.intake_close_deg: -140.0\n"
+        "    compression_exponent: 1.35\n"
+        "    expansion_exponent: 1.24\n"
+        "    intake_close_deg: -140.0\n"
         "    crankcase_pressure_pa: 0.95e5\n"
     )
     cyl = node.signals.cylinder.params
@@ -53,9 +53,10 @@ def test_combustion_settings_and_crankcase_pressure_reach_the_signals(node_from_
 @pytest.mark.parametrize(
     ("name", "hint"),
     [
-        ("cylinder.polytropic_exponent", "cylinder.compression_exponent and cylinder.expansion_exponent"),
+        ("cylinder.polytropic_exponent", "the physical parameters compression_exponent and expansion_exponent"),
+        ("cylinder.heat_release_j", "replaced by the physical parameter heat_release_j"),
         ("cylinder.crankcase_pressure_pa", "the physical parameter crankcase_pressure_pa"),
-        ("cylinder.burn_start", "did you mean cylinder.burn_start_deg?"),  # the nearest setting
+        ("cylinder.burn_start", "did you mean burn_start_deg?"),  # the nearest parameter
     ],
 )
 def test_a_retired_or_misspelled_cylinder_setting_is_refused(node_from_params_file, name: str, hint: str) -> None:

@@ -34,10 +34,24 @@ def test_every_field_has_a_descriptor_with_unit_range_and_rule() -> None:
             assert d.type == ParameterType.PARAMETER_INTEGER
             (r,) = d.integer_range
             assert (r.from_value, r.to_value) == (spec.low, spec.high)
+        elif spec.kind is bool:
+            assert d.type == ParameterType.PARAMETER_BOOL
+        elif spec.kind is list:  # a flat double array; [] (null) would type as bytes: typed by the core
+            assert d.dynamic_typing and "[] = null" in d.description
         else:
             assert d.type == ParameterType.PARAMETER_STRING
         assert not d.read_only
     assert ros_params.descriptor("crank_radius_m", read_only=True).read_only
+
+
+def test_the_profile_table_is_a_flat_double_array_and_empty_is_null() -> None:
+    assert ros_params.to_ros_value("skirt_profile_table", None) == []
+    assert ros_params.to_ros_value("skirt_profile_table", ((0.0, 2e-5), (0.03, 0.0))) == [0.0, 2e-5, 0.03, 0.0]
+    assert ros_params.from_ros_value("skirt_profile_table", []) is None
+    changed = ros_params.with_changes(PistonParams(), {"skirt_profile_table": [0.0, 2e-5, 0.03, 0.0]})
+    assert changed.skirt_profile_table == ((0.0, 2e-5), (0.03, 0.0))
+    reason = ros_params.core_reason("skirt_profile_table", [0.0, 2e-5, 0.03])
+    assert reason is not None and "even length" in reason and "-1" not in reason
 
 
 def test_optional_parameters_use_minus_one_for_derived() -> None:

@@ -31,17 +31,16 @@ Step mode turns one revolution per `step_period_s` (60 / step_period_s rpm: 600 
 seed preset); `rpm` and the speed variation are not used there (a warning says so if given).
 
 Parameters (all read-only; restart the node to change them): settings.SIMULATOR lists them
-with units, ranges and defaults (`bench_simulator_node --help` prints them), plus cylinder.*
-(the combustion settings of CylinderPressureParams; geometry and crankcase pressure come from
-the physical parameters; a cylinder.* override that names no setting, such as the retired
-cylinder.polytropic_exponent, stops the node with one line naming it and what replaced it or
-the nearest setting) and every physical parameter (ros_params.py), so one preset file serves
-both nodes.
+with units, ranges and defaults (`bench_simulator_node --help` prints them), and every physical
+parameter (ros_params.py), so one preset file serves both nodes. The cylinder's combustion
+settings are physical parameters too (compression_ratio, heat_release_j, burn_start_deg, ...:
+PistonParams.cylinder_params(), what `solve --excitation engine` and a sweep's load use); the
+retired cylinder.* settings, such as cylinder.heat_release_j or cylinder.polytropic_exponent,
+stop the node with one line naming what replaced them.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from typing import Any
@@ -53,7 +52,6 @@ from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from piston_vib_core.cylinder_pressure import CylinderPressureParams
 from piston_vib_ros import topics
 from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.bench_signals import BenchSignals, CrankMotion
@@ -62,7 +60,6 @@ from piston_vib_ros.nodes.node_main import StartupError
 
 NODE_NAME = settings.SIMULATOR_NODE
 OUTPUTS = settings.SIMULATOR_OUTPUTS
-_GEOMETRY = settings.CYLINDER_FROM_PHYSICAL  # geometry and crankcase pressure: the physical parameters
 _MAX_TICK_S = 0.1  # most samples one tick publishes, in seconds of data
 _ACK_TIMEOUT_S = 2.0
 _STEP_UNUSED = ("rpm", "speed_variation", "speed_variation_order")  # step mode has its own speed
@@ -87,15 +84,8 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         v = {name: self.get_parameter(name).value for name in settings.SIMULATOR}
         self.executor_kind = v["executor"]
         try:
-            cylinder = CylinderPressureParams(
-                **{
-                    f.name: v[f"cylinder.{f.name}"]
-                    for f in dataclasses.fields(CylinderPressureParams)
-                    if f.name not in _GEOMETRY
-                }
-            )
             motion = CrankMotion(v["rpm"], v["speed_variation"], v["speed_variation_order"])
-            self.signals = BenchSignals(params, v["mode"], motion, cylinder)
+            self.signals = BenchSignals(params, v["mode"], motion)  # the cylinder: the physical parameters
         except ValueError as exc:
             raise StartupError(f"invalid parameters: {exc}") from None
         self.rate_hz = float(v["rate_hz"])

@@ -12,6 +12,11 @@ doubles whose value -1.0 (`DERIVED`) means "derived" (viscosity from oil grade a
 kx and ky from eq 4-6). -1 lies outside every optional parameter's physical range, so it is
 never a real value. A preset that wants the derived value simply leaves the key out.
 
+The list-of-pairs parameter (`skirt_profile_table`, [[z_m, drop_m], ...] in the core) is a flat
+double array z0, d0, z1, d1, ... as a ROS parameter, the empty array meaning null. rclpy would type
+an empty default as a byte array, so it is declared with dynamic typing and checked by the core
+like every other value. Booleans, integers and strings with choices are plain ROS parameters.
+
 rclpy checks a descriptor's range before any on-set callback; `CoreReasonsNode` replaces the
 text of those range rejections with the core's message, so every rejection reads the same.
 
@@ -58,6 +63,14 @@ def descriptor(name: str, read_only: bool = False) -> ParameterDescriptor:
     unit = f" [{spec.unit}]" if spec.unit else ""
     text = f"{spec.description}{unit}"
     constraints = spec.allowed()
+    if spec.kind is list:  # flat double array, [] = null (see the module docstring)
+        return ParameterDescriptor(
+            name=name,
+            description=text + "; [] = null",
+            additional_constraints=constraints,
+            read_only=read_only,
+            dynamic_typing=True,
+        )
     if spec.optional:
         text += f"; {DERIVED:g} = derived"
         constraints += f" (ROS: {DERIVED:g} selects the derived value)"
@@ -102,6 +115,8 @@ def _add_range(desc: ParameterDescriptor, spec: ParamSpec) -> None:
 def to_ros_value(name: str, value: Any) -> Any:
     """Core value -> ROS parameter value (None -> DERIVED for optional parameters)."""
     spec = PARAM_SPECS[name]
+    if spec.kind is list:
+        return [] if value is None else [float(v) for pair in value for v in pair]
     if value is None and spec.optional:
         return DERIVED
     if spec.kind is float:
@@ -112,6 +127,10 @@ def to_ros_value(name: str, value: Any) -> Any:
 def from_ros_value(name: str, value: Any) -> Any:
     """ROS parameter value -> core value (DERIVED -> None for optional parameters)."""
     spec = PARAM_SPECS[name]
+    if spec.kind is list:
+        if value is None or (not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0):
+            return None
+        return value if isinstance(value, str) else list(value)
     if spec.optional and (value is None or (isinstance(value, float) and value == DERIVED)):
         return None
     return value
@@ -179,7 +198,8 @@ def core_reason(name: str, value: Any) -> str | None:
     try:
         spec.check(name, from_ros_value(name, value))
     except ParameterError as exc:
-        return str(exc) + (f" (ROS: {DERIVED:g} selects the derived value)" if spec.optional else "")
+        derived = spec.optional and spec.kind is not list
+        return str(exc) + (f" (ROS: {DERIVED:g} selects the derived value)" if derived else "")
     return None
 
 

@@ -14,14 +14,12 @@ node) is reported in one warning line and not used.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from piston_vib_core.cylinder_pressure import CylinderPressureParams
-from piston_vib_core.params import PARAM_NAMES, PARAM_SPECS, ParameterError, ParamSpec
+from piston_vib_core.params import COMBUSTION_NAMES, PARAM_NAMES, PARAM_SPECS, ParameterError, ParamSpec
 from piston_vib_core.stream import MODELS
 from piston_vib_ros import topics
 from piston_vib_ros.nodes.bench_signals import MODES
@@ -33,13 +31,12 @@ QOS_CHOICES = ("best_effort", "reliable")
 SIMULATOR_OUTPUTS = ("joint_state", "pair", "pressure", "batch")
 # Declared by rclpy itself on every node.
 ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
-# The simulator takes these from the physical parameters (geometry, and the crankcase pressure the
-# dynamics node uses too).
-CYLINDER_FROM_PHYSICAL = frozenset({"bore_m", "stroke_m", "rod_length_m", "crankcase_pressure_pa"})
-# cylinder.* settings that no longer exist, and what replaced them (an override of one is refused).
+# cylinder.* settings that no longer exist, and what replaced them (an override of one is refused): the
+# combustion settings became physical parameters of the same names (PistonParams.cylinder_params()).
 RETIRED = {
-    "cylinder.polytropic_exponent": "cylinder.compression_exponent and cylinder.expansion_exponent",
+    "cylinder.polytropic_exponent": "the physical parameters compression_exponent and expansion_exponent",
     "cylinder.crankcase_pressure_pa": "the physical parameter crankcase_pressure_pa",
+    **{f"cylinder.{name}": f"the physical parameter {name}" for name in COMBUSTION_NAMES},
 }
 
 
@@ -193,20 +190,7 @@ def _simulator() -> dict[str, Setting]:
             30.0, "s", "how long to wait for them before giving up (exit code 1)", 0.0, 1e6, low_inclusive=False
         ),
     }
-    defaults = CylinderPressureParams()
-    for f in dataclasses.fields(CylinderPressureParams):
-        if f.name not in CYLINDER_FROM_PHYSICAL:
-            table[f"cylinder.{f.name}"] = _num(
-                getattr(defaults, f.name), _unit(f.name), f"single-zone pressure model: {f.name}"
-            )
     return table
-
-
-def _unit(name: str) -> str:
-    for suffix, unit in (("_pa", "Pa"), ("_deg", "deg"), ("_j", "J"), ("_m", "m")):
-        if name.endswith(suffix):
-            return unit
-    return ""
 
 
 SIMULATOR: dict[str, Setting] = _simulator()
@@ -268,6 +252,10 @@ DERIVED = -1.0  # ROS value of an optional physical parameter that is derived (N
 def _check_physical(name: str, value: Any) -> Any:
     """A physical parameter's ROS value (ints accepted for doubles; DERIVED for optional ones)."""
     spec = PARAM_SPECS[name]
+    if spec.kind is list:  # a flat double array, [] for null (ros_params.py)
+        if value is None or (not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0):
+            return []
+        return [float(x) for pair in spec.check(name, value) for x in pair]
     if spec.optional and isinstance(value, (int, float)) and not isinstance(value, bool) and value == DERIVED:
         return DERIVED
     checked = spec.check(name, value)
