@@ -20,6 +20,14 @@ slap_events (time, crank angle, impact speed, side), and for periodic the conver
 `periodic` (converged, cycles, change, tolerance, max_cycles, remaining_estimate, changes).
 A periodic run that did not converge still writes its files (the last cycle), says so on
 stderr and exits 3. The seed model's periodic steady state is --method exact (step or engine).
+
+--model secondary (docs/secondary.md) has the same two methods under the engine excitation: its
+periodic state repeats until both skirt ends' lateral motion repeats within periodic_tol_ratio of the
+clearance; solution.csv adds its per-sample outputs after the six columns (e_top_m, e_bottom_m,
+tilt_rad, h_min_m, F_film_N, M_film_N_m, F_contact_N, F_friction_N, P_friction_W, ...), summary.json
+its `cycle` block (slap_events, transverse_kinetic_energy_j, friction_loss_j, fmep_pa, min_film_m,
+min_film_crank_deg, max_contact_pressure_pa, max_tilt_rad, cycles_used, ...), solution.png the
+skirt ends, tilt, side force and friction over the last cycle with the slaps marked.
 """
 
 from __future__ import annotations
@@ -90,15 +98,20 @@ DEFAULT_PERIODS = 3
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_param_arguments(parser)
-    parser.add_argument("--model", choices=MODELS, default="seed", help="seed (the source's, default) or squeeze")
+    parser.add_argument(
+        "--model", choices=MODELS, default="seed", help="seed (the source's, default), squeeze or secondary"
+    )
     parser.add_argument(
         "--method",
         choices=METHODS,
         default=None,
-        help="seed: fourier (eq 35, default), exact (periodic), time; squeeze: time (default), periodic",
+        help="seed: fourier (eq 35, default), exact (periodic), time; squeeze and secondary: time (default), periodic",
     )
     parser.add_argument(
-        "--excitation", choices=EXCITATIONS, default=None, help="step (seed default) or engine (squeeze default)"
+        "--excitation",
+        choices=EXCITATIONS,
+        default=None,
+        help="step (seed default) or engine (the others' default; secondary: engine only)",
     )
     parser.add_argument(
         "--rpm", type=float, default=None, help=f"engine speed of --excitation engine (default {DEFAULT_RPM:g})"
@@ -120,7 +133,9 @@ def check_options(args: argparse.Namespace) -> tuple[str, str]:
     """(method, excitation) the options select; CommandError for a value out of bounds or an
     option that does not apply to them (it would be ignored otherwise)."""
     excitation = args.excitation or ("step" if args.model == "seed" else "engine")
-    allowed = MODEL_METHODS[(args.model, excitation)]
+    allowed = MODEL_METHODS.get((args.model, excitation))
+    if allowed is None:
+        raise CommandError(f"--excitation {excitation}: the {args.model} model runs under the engine excitation only")
     method = args.method or allowed[0]
     if method not in allowed:
         hint = " (its periodic steady state is --method exact)" if args.model == "seed" and method == "periodic" else ""
@@ -191,6 +206,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(str(exc), exit_code=1) from None
     if sol.model == "squeeze":
         _print_squeeze(sol)
+    elif sol.model == "secondary":
+        _print_secondary(sol)
     else:
         _print_seed(sol)
     if warning:
@@ -226,6 +243,38 @@ def _print_squeeze(sol: Solution) -> None:
         f"|e|max {info['eccentricity_max_abs']:.3f}); |FN|max {pk['fx_max_abs_n']:.4g} N; "
         f"slap events: {len(info['slap_events'])}"
     )
+
+
+def _print_secondary(sol: Solution) -> None:
+    c, info, b = sol.coefficients, sol.info, sol.info["cycle"]
+    if sol.method == "periodic":
+        r = info["periodic"]
+        span = f"periodic: {r['cycles']} cycles, last change {r['change']:.3g} of the clearance"
+    else:
+        span = f"{info['periods']} periods from rest"
+    print(
+        f"secondary/{sol.method} (engine {info['rpm']:g} rpm, {span}; film {info['film_solver']}): "
+        f"C0={c['c0_n_s_per_m']:.4g} N s/m (mu={c['viscosity_pa_s']:.4g} Pa s), impact masses top "
+        f"{c['impact_mass_top_kg']:.3g} kg, bottom {c['impact_mass_bottom_kg']:.3g} kg"
+    )
+    events = b["slap_events"]
+    main = max(events, key=lambda ev: ev["kinetic_energy_j"], default=None)
+    slap = (
+        f"{len(events)} slap events (largest: {main['end']} end onto {main['side']} at {main['crank_deg']:.1f} deg, "
+        f"{main['impact_velocity_m_per_s']:.3g} m/s, {main['kinetic_energy_j'] * 1e3:.3g} mJ)"
+        if main
+        else "no slap events"
+    )
+    print(
+        f"last cycle: {slap}; TKE {b['transverse_kinetic_energy_j'] * 1e3:.3g} mJ; |F_side|max "
+        f"{sol.peaks()['fx_max_abs_n']:.4g} N; friction {b['friction_loss_j']:.3g} J (FMEP {b['fmep_pa'] * 1e-3:.3g} "
+        f"kPa); min film {b['min_film_m'] * 1e6:.3g} um at {b['min_film_crank_deg']:.1f} deg; max contact pressure "
+        f"{b['max_contact_pressure_pa'] * 1e-6:.3g} MPa; max |tilt| {b['max_tilt_rad'] * 1e3:.3g} mrad"
+    )
+    failures = {reason: n for reason, n in (info.get("film_failures") or {}).items() if n}
+    if failures:
+        print("film solves that failed or did not settle (the last good film was kept): " + ", ".join(
+            f"{reason} {n}" for reason, n in sorted(failures.items())))  # fmt: skip
 
 
 def _print_seed(sol: Solution) -> None:

@@ -3,5 +3,7 @@
 - `solution`: `piston-vib solve`'s figure (forces and displacements of a solved case vs time);
 - `recording`: a recorded or replayed run (`piston-vib plot`) against time from the start of
   the run and against crank angle over the engine cycle;
+- `secondary`: the secondary model's cycle figure (skirt ends, tilt, side force, friction, slaps),
+  for `solve --model secondary` and for a recording's piston/secondary in `piston-vib plot`;
 - `style`: what they share (size, fonts, units, displacement views, dead-centre marks).
 """

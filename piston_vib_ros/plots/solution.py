@@ -20,8 +20,15 @@ from piston_vib_ros.plots import style
 
 
 def plot_solution(sol: Solution, path: Path) -> None:
-    """Write `solution_figure` to `path` (PNG, whatever the name ends with)."""
+    """Write `solution_figure` to `path` (PNG, whatever the name ends with); the secondary model's own
+    figure (plots/secondary.py) for it."""
     import matplotlib.pyplot as plt
+
+    if sol.model == "secondary":
+        from piston_vib_ros.plots.secondary import plot_secondary_solution
+
+        plot_secondary_solution(sol, path)
+        return
 
     with style.style():
         fig = solution_figure(sol)
