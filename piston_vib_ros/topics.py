@@ -28,6 +28,11 @@ VELOCITY_TOPIC = "piston/velocity"  # geometry_msgs/msg/Vector3Stamped vx, vy [m
 BATCH_OUT_TOPIC = "piston/batch"  # std_msgs/msg/Float64MultiArray, row-major N x BATCH_OUT_FIELDS
 CYCLE_TOPIC = "piston/cycle"  # std_msgs/msg/Float64MultiArray, one per completed engine cycle: row-major
 #   bins x CYCLE_FIELDS (+ the model's extra outputs), dim[1].label names them (replay/cycles.py)
+# The secondary model's (model:=secondary; docs/secondary.md):
+SECONDARY_TOPIC = "piston/secondary"  # std_msgs/msg/Float64MultiArray, row-major N x SECONDARY_FIELDS: one row
+#   per accepted sample (N rows for a crank/batch message)
+CYCLE_SUMMARY_TOPIC = "piston/cycle_summary"  # std_msgs/msg/Float64MultiArray, once per completed cycle block:
+#   the CYCLE_SUMMARY_FIELDS row, then its slap events (rows of SLAP_EVENT_FIELDS), see below
 DIAGNOSTICS_TOPIC = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray
 
 DEFAULT_JOINT_NAME = "crank"
@@ -51,6 +56,67 @@ SAMPLE_TOPICS = (FORCE_TOPIC, WRENCH_TOPIC, DISPLACEMENT_TOPIC, VELOCITY_TOPIC)
 # (stamp clock, float seconds), then the per-sample outputs resampled at that angle.
 CYCLE_FIELDS = ("crank_deg", "t_s", "Fx_N", "Fy_N", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
 CYCLE_BINS_LABEL = "bins"
+# piston/secondary: t_s is the sample's stamp as float seconds (for a batch: its t column, as piston/batch),
+# then the secondary model's per-sample outputs (SI, units in the names; e = lateral displacement of a skirt
+# end, + towards thrust; tilt + when the crown moves towards thrust; forces on the piston, + towards thrust;
+# the friction force along the bore, + away from the crank; h_min the thinnest film, < 0 in asperity contact).
+SECONDARY_FIELDS = (
+    "t_s",
+    "crank_angle_deg",
+    "e_top_m",
+    "e_bottom_m",
+    "tilt_rad",
+    "e_top_rate_m_per_s",
+    "e_bottom_rate_m_per_s",
+    "tilt_rate_rad_per_s",
+    "F_side_N",
+    "F_pin_N",
+    "F_film_N",
+    "M_film_N_m",
+    "F_contact_N",
+    "M_contact_N_m",
+    "p_contact_max_Pa",
+    "F_friction_N",
+    "M_friction_N_m",
+    "P_friction_W",
+    "h_min_m",
+    "K_s_J",
+)
+SECONDARY_LABEL = ",".join(SECONDARY_FIELDS)
+# piston/cycle_summary: data = one row of CYCLE_SUMMARY_FIELDS (dims 0 and 1: a 1 x F table, so any reader of
+# 2-dim layouts gets the block), then the cycle's slap events, E rows of SLAP_EVENT_FIELDS (dims 2 and 3,
+# labelled CYCLE_EVENTS_LABEL and SLAP_EVENT_LABEL, E may be 0). t_s: the cycle's end, stamp clock [s];
+# cycle: its index (720 deg from -360 deg of the model's cycle angle, counted from the run's start);
+# min_film_side, side: +1 thrust, -1 anti-thrust; end: +1 top, -1 bottom; complete: 1 if the run covered
+# the cycle from its start.
+CYCLE_SUMMARY_FIELDS = (
+    "t_s",
+    "cycle",
+    "duration_s",
+    "complete",
+    "slap_count",
+    "transverse_kinetic_energy_j",
+    "impact_velocity_max_m_per_s",
+    "max_kinetic_energy_j",
+    "friction_loss_j",
+    "friction_loss_viscous_j",
+    "friction_loss_boundary_j",
+    "fmep_pa",
+    "mean_friction_power_w",
+    "min_film_m",
+    "min_film_crank_deg",
+    "min_film_side",
+    "max_contact_pressure_pa",
+    "max_contact_pressure_crank_deg",
+    "max_abs_eps_top",
+    "max_abs_eps_bottom",
+    "max_tilt_rad",
+)
+CYCLE_SUMMARY_LABEL = ",".join(CYCLE_SUMMARY_FIELDS)
+CYCLE_SUMMARY_ROWS_LABEL = "cycle"
+SLAP_EVENT_FIELDS = ("crank_deg", "end", "side", "impact_velocity_m_per_s", "kinetic_energy_j")
+SLAP_EVENT_LABEL = ",".join(SLAP_EVENT_FIELDS)
+CYCLE_EVENTS_LABEL = "slap_events"
 
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_FLOAT64 = "std_msgs/msg/Float64"
@@ -75,3 +141,9 @@ OUTPUT_TOPICS = {
     BATCH_OUT_TOPIC: TYPE_FLOAT64_MULTI_ARRAY,
     CYCLE_TOPIC: TYPE_FLOAT64_MULTI_ARRAY,
 }
+# Published with model:=secondary only (recorded once they are), in addition to OUTPUT_TOPICS.
+SECONDARY_MODEL_TOPICS = {
+    SECONDARY_TOPIC: TYPE_FLOAT64_MULTI_ARRAY,
+    CYCLE_SUMMARY_TOPIC: TYPE_FLOAT64_MULTI_ARRAY,
+}
+ALL_OUTPUT_TOPICS = {**OUTPUT_TOPICS, **SECONDARY_MODEL_TOPICS}

@@ -111,7 +111,7 @@ def outputs_of(read: dict[str, list]) -> dict[str, list]:
     return {t: [m for _, m in v] for t, v in read.items() if t in outs}
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", [m for m in MODELS if m != "secondary"])  # secondary: test_secondary_ros.py
 def test_joint_state_run_equals_the_node_logic(tmp_path: Path, model: str) -> None:
     src, dst = tmp_path / "in.mcap", tmp_path / "out.mcap"
     write_joint_state_bag(src, 2000, rate_hz=5000, chunk_size=48 * 1024)

@@ -60,7 +60,7 @@ class Rows:
 
 def meaning(topic: str) -> str:
     """The contract's relative name a topic stands for ("" if none): /ns/piston/wrench -> piston/wrench."""
-    for name in (*topics.INPUT_TOPICS, *topics.OUTPUT_TOPICS):
+    for name in (*topics.INPUT_TOPICS, *topics.ALL_OUTPUT_TOPICS):
         if topic == "/" + name or topic.endswith("/" + name):
             return name
     return topics.DIAGNOSTICS_TOPIC if topic == topics.DIAGNOSTICS_TOPIC else ""

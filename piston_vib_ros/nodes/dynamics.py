@@ -14,7 +14,9 @@ the node takes single messages through `process_one`, replay whole chunks throug
 Publishes, per accepted single sample, stamped with its stamp: piston/force (Fx, Fy),
 piston/wrench, piston/displacement, piston/velocity; per batch message: piston/batch (N rows,
 t echoed); per completed engine cycle: piston/cycle (the outputs against crank angle, one row
-per bin; replay/cycles.py says how the cycle's angle is found). /diagnostics (DiagnosticArray)
+per bin; replay/cycles.py says how the cycle's angle is found). With model:=secondary also
+piston/secondary per sample (batch: per message) and piston/cycle_summary per cycle block, and the
+counters slap_events, cycle_summaries and film_failures.<reason> (secondary_topics.py). /diagnostics (DiagnosticArray)
 every `diagnostics_period_s`: one status named "<node fqn>: dynamics" (WARN while inputs are
 being dropped) whose values are the model, the last event, `dropped_total`, every counter
 (`received.<topic>`, `samples_accepted`, `samples_solved`, `published.<topic>`,
@@ -77,11 +79,13 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from piston_vib_core.params import PARAM_SPECS, ParameterError, PistonParams
+from piston_vib_core.stream import check_model_params
 from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
 from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
+from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
 from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
@@ -160,6 +164,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self._last_dropped = 0
         self._timing = CallbackTiming()
         self._recorder: Any = None
+        self._recorded_model_topics: set[str] = set()
         ros_params.declare_settings(self, settings.DYNAMICS)
         ros_params.declare_physical_parameters(self)
         if foreign:
@@ -167,6 +172,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.params: PistonParams = ros_params.params_from_node(self)
         if problem := self._cycle_settings({}).problem():  # the joint rule of the cycle settings
             raise StartupError(f"invalid parameter {problem}")
+        try:
+            check_model_params(self.params, self._p("model"))
+        except ParameterError as exc:
+            raise StartupError(f"model {self._p('model')}: {exc}") from None
         self.executor_kind = self._p("executor")
         self._messages = SampleMessages(self._p("frame_id"))
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
@@ -189,6 +198,15 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             topics.CYCLE_TOPIC: self.create_publisher(Float64MultiArray, topics.CYCLE_TOPIC, out_qos),
         }
         self._sample_pubs = [self._pubs[t] for t in SAMPLE_TOPICS]
+        # the secondary model's (published with model:=secondary only; recorded once they publish)
+        self._model_pubs = {
+            t: self.create_publisher(Float64MultiArray, t, out_qos) for t in topics.SECONDARY_MODEL_TOPICS
+        }
+        self._out_qos = out_qos
+        self._secondary = SecondaryTopics(
+            lambda: self.pipeline, self._publish_model_topic, self.counters, self.get_logger().warning
+        )
+        self._secondary.restarted()
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
 
         handlers: dict[str, Callable[[Any, int], Sample | Samples | None]] = {
@@ -238,11 +256,13 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             problem = self._cycle_settings(values).problem()
             if problem:
                 return SetParametersResult(successful=False, reason=f"invalid parameter {problem}")
+        model = values.get("model", self.pipeline.model)
         try:
             new_params = ros_params.with_changes(self.params, params)
+            check_model_params(new_params, model)  # the model's own rules (the secondary's skirt geometry)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        self._pending = (new_params, values.get("model", self.pipeline.model))
+        self._pending = (new_params, model)
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
@@ -260,6 +280,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
             self.params, model = pending
             self.pipeline.set_params(self.params, model)
+            self._secondary.restarted()
             self._cycles.reset()
             self._record_params()
             self.validity_warning = ""  # the new parameter set is judged afresh
@@ -308,11 +329,21 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self._non_finite_output(1)
             return
         self.counters["samples_solved"] += 1
+        extra: tuple[float, ...] = ()
+        if self._secondary.active:
+            row = self._secondary.row()
+            if row is None:
+                self._non_finite_output(1)
+                return
+            extra = row
         for pub, topic, msg in zip(
             self._sample_pubs, SAMPLE_TOPICS, self._messages.fill(s.stamp_ns, *out), strict=True
         ):
             self._publish(pub, topic, msg)
-        cycle = self._cycles.add_one(s.stamp_ns, s.theta_rad, out)
+        if extra:
+            self._secondary.publish_one(s.stamp_ns, extra)
+            extra = tuple(extra[i] for i in self._secondary_order)  # piston/cycle: by name, as for batches
+        cycle = self._cycles.add_one(s.stamp_ns, s.theta_rad, out + extra, self._cycle_extra_names())
         if cycle is not None:
             self._publish_cycle(cycle)
 
@@ -344,14 +375,39 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if not finite.all():  # a diverging model must not put NaN on the graph
             self._non_finite_output(int((~finite).sum()))
             return
-        self.counters["samples_solved"] += len(result)
         # Only batches come here (single samples take _solve_one): one output batch per input.
         assert samples.t_column_s is not None
+        t_column = samples.t_column_s[result.index]
+        extra = out.extra
+        if self._secondary.active:
+            columns = self._secondary.columns(t_column, out)
+            if columns is None:
+                self._non_finite_output(len(result))
+                return
+            extra = columns
+        self.counters["samples_solved"] += len(result)
         topic = topics.BATCH_OUT_TOPIC
-        self._publish(self._pubs[topic], topic, batch_message(samples.t_column_s[result.index], out))
+        self._publish(self._pubs[topic], topic, batch_message(t_column, out))
+        if self._secondary.active:
+            self._secondary.publish_batch(t_column, extra)
         outputs = [out.fx_n, out.fy_n, out.x_m, out.y_m, out.vx_m_per_s, out.vy_m_per_s]
-        for cycle in self._cycles.add(result.stamp_ns, samples.theta_rad[result.index], outputs, out.extra):
+        for cycle in self._cycles.add(result.stamp_ns, samples.theta_rad[result.index], outputs, extra):
             self._publish_cycle(cycle)
+
+    def _cycle_extra_names(self) -> tuple[str, ...]:
+        """The extra columns of piston/cycle on the single-sample path (the secondary's outputs)."""
+        return self._secondary_names if self._secondary.active else ()
+
+    _secondary_names = tuple(sorted(topics.SECONDARY_FIELDS[1:]))
+    _secondary_order = tuple(topics.SECONDARY_FIELDS[1:].index(name) for name in _secondary_names)
+
+    def _publish_model_topic(self, topic: str, msg: Any) -> None:
+        """Publish on a model-specific topic; a recording gets its channel at the first message."""
+        pub = self._model_pubs[topic]
+        if self._recorder is not None and topic not in self._recorded_model_topics:
+            self._recorder.add_channel(pub.topic_name, topics.SECONDARY_MODEL_TOPICS[topic], self._out_qos)
+            self._recorded_model_topics.add(topic)
+        self._publish(pub, topic, msg)
 
     def _publish(self, pub: Any, topic: str, msg: Any) -> None:
         pub.publish(msg)

@@ -31,6 +31,7 @@ from piston_vib_ros.topics import (
     FORCE_LAYOUT_LABEL,
     SAMPLE_TOPICS,
     SAMPLES_LABEL,
+    SECONDARY_LABEL,
 )
 
 __all__ = ["SAMPLE_TOPICS", "SampleMessages", "batch_message", "batch_table", "force_message", "parse_batch_out"]
@@ -139,6 +140,20 @@ def cycle_message(fields: tuple[str, ...], table: NDArray[np.float64]) -> Float6
     ]
     msg.data = to_float64_array(table)
     return msg
+
+
+def multi_array_message(dims: list[tuple[str, int, int]], data: NDArray[np.float64]) -> Float64MultiArray:
+    """A Float64MultiArray of these dims (label, size, stride) and data (piston/secondary, cycle_summary)."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride) for label, size, stride in dims]
+    msg.data = to_float64_array(data)
+    return msg
+
+
+def secondary_message(table: NDArray[np.float64]) -> Float64MultiArray:
+    """piston/secondary: row-major N x SECONDARY_FIELDS (replay/secondary_outputs.py has the layout)."""
+    rows, width = table.shape
+    return multi_array_message([(SAMPLES_LABEL, rows, rows * width), (SECONDARY_LABEL, width, width)], table)
 
 
 def parse_batch_out(msg: Float64MultiArray) -> dict[str, NDArray[np.float64]]:

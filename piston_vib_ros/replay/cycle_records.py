@@ -27,11 +27,17 @@ class CycleRecords:
         self._layouts: dict[tuple[tuple[str, ...], int], Layout] = {}  # building one costs ~0.3 ms
 
     def records(
-        self, stamp_ns: NDArray[np.int64], theta_rad: F64, outputs: list[F64], log_ns: NDArray[np.int64]
+        self,
+        stamp_ns: NDArray[np.int64],
+        theta_rad: F64,
+        outputs: list[F64],
+        log_ns: NDArray[np.int64],
+        extra: dict[str, F64] | None = None,
     ) -> tuple[list[bytes], list[int]]:
-        """(record bytes, log time) of every cycle these samples (in order) complete."""
+        """(record bytes, log time) of every cycle these samples (in order) complete; `extra`: the
+        model's extra columns by name (the secondary's outputs, as the node bins them)."""
         blobs, times = [], []
-        for cycle in self.binner.add(stamp_ns, theta_rad, outputs):
+        for cycle in self.binner.add(stamp_ns, theta_rad, outputs, extra):
             rows, width = cycle.table.shape
             layout = self._layouts.get((cycle.fields, rows))
             if layout is None:

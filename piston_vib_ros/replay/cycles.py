@@ -128,13 +128,20 @@ class CycleBinner:
         self._clear()
 
     # -- input ----------------------------------------------------------------------------------
-    def add_one(self, stamp_ns: int, theta_rad: float, values: tuple[float, ...] | list[float]) -> Cycle | None:
-        """One sample (outputs in OUTPUT_NAMES order): the cycle it completes, if any."""
+    def add_one(
+        self,
+        stamp_ns: int,
+        theta_rad: float,
+        values: tuple[float, ...] | list[float],
+        extra_names: tuple[str, ...] = (),
+    ) -> Cycle | None:
+        """One sample (outputs in OUTPUT_NAMES order, then the extra outputs `extra_names` in that
+        order): the cycle it completes, if any."""
         if not self.settings.enabled:
             return None
-        if self._extra_names or len(values) != self._width:
+        if self._extra_names != extra_names or len(values) != self._width:
             self._restart()
-            self._extra_names, self._width = (), len(values)
+            self._extra_names, self._width = extra_names, len(values)
             self._vals = np.empty((0, self._width))
         if self._raw is None:
             fresh = True

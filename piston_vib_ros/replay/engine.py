@@ -14,6 +14,11 @@ otherwise a chunk's inputs come first and their outputs after them. Either way c
 disjoint time spans and message indexes are sorted by log time, which is what log-time-order
 readers (rosbag2, Foxglove, rosbags) use.
 
+With the secondary model the file also gets piston/secondary (a row per accepted single sample, a
+table per batch message) and piston/cycle_summary (per completed cycle block, logged at the input
+message whose sample completed it), as the node publishes them (replay/secondary_outputs.py), and
+piston/cycle carries the model's outputs as the node's does; those chunks take the general order.
+
 Differences from the live node: the pipeline gets a chunk's samples in a few calls instead of
 one call per message (same rules; the core's results agree to ~1e-13 relative, not bit for
 bit); /diagnostics is not replayed (it is timer driven).
@@ -52,6 +57,7 @@ from piston_vib_ros.replay.cycle_records import CycleRecords
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
+from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, CycleSummaryEncoder, SecondaryEncoder
 
 # What the node's publishers offer (dynamics_node: reliable, keep_last, qos_depth default 1000);
 # a recording of a live run keeps the profiles recorded for its outputs instead.
@@ -78,6 +84,8 @@ class ReplayReport:
     namespace: str = ""
     input_topics: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    slap_events: int = 0  # secondary model
+    cycle_summaries: int = 0
 
 
 @dataclass
@@ -154,7 +162,7 @@ class ReplayEngine:
 
         def out_channel(suffix: str) -> int:
             topic = f"{ns}/{suffix}"
-            return writer.add_channel(topic, topics.OUTPUT_TOPICS[suffix], recorded.get(topic) or OUTPUT_QOS)
+            return writer.add_channel(topic, topics.ALL_OUTPUT_TOPICS[suffix], recorded.get(topic) or OUTPUT_QOS)
 
         out_ids = [out_channel(t) for t in topics.SAMPLE_TOPICS]
         self.samples_out = SampleEncoder(frame_id, out_ids)
@@ -166,15 +174,22 @@ class ReplayEngine:
         self.cycles = (
             CycleRecords(out_channel(topics.CYCLE_TOPIC), cycles, pipeline.max_gap_s) if cycles.enabled else None
         )
+        self.secondary_out: SecondaryEncoder | None = None
+        self.summary_out: CycleSummaryEncoder | None = None
+        self._fields: tuple[str, ...] = _OUT_FIELDS
+        if pipeline.model == "secondary":
+            self.secondary_out = SecondaryEncoder(out_channel(topics.SECONDARY_TOPIC))
+            self.summary_out = CycleSummaryEncoder(out_channel(topics.CYCLE_SUMMARY_TOPIC))
+            self._fields = (*_OUT_FIELDS, *OUTPUT_NAMES)
 
     # -- solving -----------------------------------------------------------------------------
     def _solve(self, block: SampleBlock) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:
         """(accepted mask over the block's samples, outputs of the accepted ones)."""
         n = len(block)
         accepted = np.zeros(n, bool)
-        outs: dict[str, list[NDArray[np.float64]]] = {k: [] for k in _OUT_FIELDS}
+        outs: dict[str, list[NDArray[np.float64]]] = {k: [] for k in self._fields}
         if n == 0:
-            return accepted, {k: np.empty(0) for k in _OUT_FIELDS}
+            return accepted, {k: np.empty(0) for k in self._fields}
         key = block.has_omega.astype(np.int8) * 2 + block.has_pressure
         cuts = np.flatnonzero(np.diff(key)) + 1
         bounds = [0, *cuts.tolist(), n]
@@ -192,9 +207,14 @@ class ReplayEngine:
                 self._per_message(block, lo, hi, accepted, outs)
                 continue
             accepted[lo + res.index] = True
-            for k in _OUT_FIELDS:
-                outs[k].append(getattr(res.output, k))
+            self._collect(res.output, outs)
         return accepted, {k: np.concatenate(v) if v else np.empty(0) for k, v in outs.items()}
+
+    def _collect(self, output: StreamOutput, outs: dict[str, list[NDArray[np.float64]]]) -> None:
+        for k in _OUT_FIELDS:
+            outs[k].append(getattr(output, k))
+        for k in self._fields[len(_OUT_FIELDS) :]:
+            outs[k].append(output.extra[k])
 
     def _process(self, block: SampleBlock, seg: slice | NDArray[np.intp]) -> PipelineResult:
         res = self.pipeline.process(
@@ -219,14 +239,12 @@ class ReplayEngine:
             if not len(res):
                 continue
             if not _finite(res.output):
-                o = res.output
-                bad = ~np.isfinite(o.fx_n + o.fy_n + o.x_m + o.y_m + o.vx_m_per_s + o.vy_m_per_s)
+                bad = ~_finite_rows(res.output)
                 self.report.dropped["output_non_finite"] += int(bad.sum())
                 self.pipeline.reset()
                 continue
             accepted[a + res.index] = True
-            for k in _OUT_FIELDS:
-                outs[k].append(getattr(res.output, k))
+            self._collect(res.output, outs)
 
     # -- one chunk -------------------------------------------------------------------------------
     def chunk(self, table: MessageTable) -> None:
@@ -248,6 +266,7 @@ class ReplayEngine:
         sizes = table.record_size
         if (
             s_msg.size == n_in
+            and self.secondary_out is None
             and np.all(kinds == KIND_JOINT_STATE)
             and np.all(sizes == sizes[0])
             and np.array_equal(s_msg, np.arange(n_in))
@@ -271,20 +290,33 @@ class ReplayEngine:
             chans.append(np.tile(self.samples_out.channel_ids, s_msg.size))
             times.append(np.repeat(log[s_msg], rec.size))
             base += rows.size
+            if self.secondary_out is not None:
+                rows = self.secondary_out.singles(stamps, log[s_msg], out)
+                parts.append(rows.reshape(-1))
+                offsets.append(base + np.arange(s_msg.size, dtype=np.int64) * rows.shape[1])
+                chans.append(np.full(s_msg.size, self.secondary_out.channel_id, np.uint16))
+                times.append(log[s_msg])
+                base += rows.size
         b_msg = block.message[acc_idx[~acc_single]]
         for m in np.unique(b_msg).tolist():
             sel = ~acc_single & (block.message[acc_idx] == m)
-            rec_bytes = self.batch_out.encode(block.t_column_s[acc_idx[sel]], _output(outs, sel), int(log[m]))
-            parts.append(np.frombuffer(rec_bytes, np.uint8))
-            offsets.append(np.array([base], np.int64))
-            chans.append(np.array([self._batch_cid], np.uint16))
-            times.append(np.array([log[m]], np.int64))
-            base += len(rec_bytes)
+            t_column = block.t_column_s[acc_idx[sel]]
+            blobs = [(self.batch_out.encode(t_column, _output(outs, sel), int(log[m])), self._batch_cid)]
+            if self.secondary_out is not None:
+                sec = self.secondary_out
+                blobs.append((sec.batch(t_column, _output(outs, sel), int(log[m])), sec.channel_id))
+            for rec_bytes, cid in blobs:
+                parts.append(np.frombuffer(rec_bytes, np.uint8))
+                offsets.append(np.array([base], np.int64))
+                chans.append(np.array([cid], np.uint16))
+                times.append(np.array([log[m]], np.int64))
+                base += len(rec_bytes)
         rep.output_messages += sum(c.size for c in chans) - n_in
         self.writer.write_records(
             np.concatenate(parts), np.concatenate(offsets), np.concatenate(chans), np.concatenate(times)
         )
         self._write_cycles(cycles)
+        self._write_summaries(block.stamp_ns[acc_idx], log[block.message[acc_idx]], int(log[-1]))
         self.writer.flush()
 
     # -- piston/cycle (replay/cycles.py) ------------------------------------------------------------
@@ -298,20 +330,41 @@ class ReplayEngine:
         if self.cycles is None or acc_idx.size == 0:
             return [], []
         columns = [outs[k] for k in _OUT_FIELDS]
+        extra = {k: outs[k] for k in self._fields[len(_OUT_FIELDS) :]} or None
         return self.cycles.records(
-            block.stamp_ns[acc_idx], block.theta_rad[acc_idx], columns, log[block.message[acc_idx]]
+            block.stamp_ns[acc_idx], block.theta_rad[acc_idx], columns, log[block.message[acc_idx]], extra
         )
 
     def _write_cycles(self, cycles: tuple[list[bytes], list[int]]) -> None:
         blobs, times = cycles
+        self._write_blobs(blobs, times, self.cycles.channel_id if self.cycles else 0)
+
+    def _write_blobs(self, blobs: list[bytes], times: list[int], channel_id: int) -> None:
         if not blobs:
             return
         sizes = np.array([len(b) for b in blobs], np.int64)
         offsets = np.concatenate(([0], np.cumsum(sizes)[:-1]))
-        chans = np.full(len(blobs), self.cycles.channel_id if self.cycles else 0, np.uint16)
+        chans = np.full(len(blobs), channel_id, np.uint16)
         data = np.frombuffer(b"".join(blobs), np.uint8)
         self.writer.write_records(data, offsets, chans, np.asarray(times, np.int64))
         self.report.output_messages += len(blobs)
+
+    def _write_summaries(self, stamps: NDArray[np.int64], log: NDArray[np.int64], last_log: int) -> None:
+        """piston/cycle_summary of the blocks completed in this chunk, each at the log time of the input
+        message of the sample that completed it (the chunk's last input if it is not among them)."""
+        if self.summary_out is None:
+            return
+        self.report.slap_events += len(self.pipeline.pop_slap_events())
+        blocks = self.pipeline.pop_cycle_blocks()
+        blobs, times = [], []
+        for blk in blocks:
+            i = int(np.searchsorted(stamps, blk["final_stamp_ns"] - 1))  # rounding of t to ns: within 1 ns
+            at = int(log[i]) if i < stamps.size and abs(int(stamps[i]) - blk["final_stamp_ns"]) <= 1 else last_log
+            blobs.append(self.summary_out.encode(blk, at))
+            times.append(at)
+        order = np.argsort(np.asarray(times, np.int64), kind="stable")
+        self._write_blobs([blobs[k] for k in order], [times[k] for k in order], self.summary_out.channel_id)
+        self.report.cycle_summaries += len(blocks)
 
     def _interleaved(self, table: MessageTable, stamps: NDArray[np.int64], out: StreamOutput, size_in: int) -> None:
         n = len(table)
@@ -353,14 +406,23 @@ class ReplayEngine:
         return self.report
 
 
+def _finite_rows(out: StreamOutput) -> NDArray[np.bool_]:
+    """The node's check (dynamics_node._solve): the outputs' sum per row, and the secondary's outputs."""
+    ok = np.isfinite(out.fx_n + out.fy_n + out.x_m + out.y_m + out.vx_m_per_s + out.vy_m_per_s)
+    for k in OUTPUT_NAMES:
+        if k in out.extra:
+            ok &= np.isfinite(out.extra[k])
+    return np.asarray(ok)
+
+
 def _finite(out: StreamOutput) -> bool:
-    """The node's check (dynamics_node._solve): one pass over the sum of the outputs."""
-    return bool(np.isfinite(out.fx_n + out.fy_n + out.x_m + out.y_m + out.vx_m_per_s + out.vy_m_per_s).all())
+    return bool(_finite_rows(out).all())
 
 
 def _output(outs: dict[str, NDArray[np.float64]], mask: NDArray[np.bool_]) -> StreamOutput:
-    cols = {k: v[mask] for k, v in outs.items()}
-    return StreamOutput(t_s=np.zeros(int(mask.sum())), **cols)  # type: ignore[arg-type]
+    cols = {k: v[mask] for k, v in outs.items() if k in _OUT_FIELDS}
+    extra = {k: v[mask] for k, v in outs.items() if k not in _OUT_FIELDS}
+    return StreamOutput(t_s=np.zeros(int(mask.sum())), **cols, extra=extra)
 
 
 def _profiles(text: str) -> list[dict] | None:

@@ -31,6 +31,7 @@ import itertools
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -73,11 +74,15 @@ class DynamicsPipeline:
         self.origin_ns: int | None = None
         self.last_stamp_ns: int | None = None
         self.model = model
+        self._blocks: list[dict[str, Any]] = []
+        self._slaps: list[dict[str, Any]] = []
         self.set_params(params, model)
 
     def set_params(self, params: PistonParams, model: str | None = None) -> None:
         """Swap parameters (and model); the state restarts from rest at the next sample."""
         stream: PistonStream = make_stream(params, model or self.model)
+        if hasattr(self, "stream"):
+            self._collect()
         self.params = params
         self.model = stream.model
         self.stream = stream
@@ -85,22 +90,53 @@ class DynamicsPipeline:
         self.reset()
 
     def snapshot(self) -> object:
-        """The whole mutable state (stream, time keeping, counters), for `restore`."""
-        state = (self.stream, self.origin_ns, self.last_stamp_ns, self.counters, self.last_events, self.validity)
+        """The whole mutable state (stream, time keeping, counters, validity, pending blocks), for `restore`."""
+        state = (self.stream, self.origin_ns, self.last_stamp_ns, self.counters, self.last_events, self.validity,
+                 self._blocks, self._slaps)  # fmt: skip
         return copy.deepcopy(state)
 
     def restore(self, snapshot: object) -> None:
         """Back to the state `snapshot()` saw (used to redo a call message by message)."""
-        state: tuple[PistonStream, int | None, int | None, Counter[str], list[str], ValidityMonitor] = copy.deepcopy(
-            snapshot
-        )  # type: ignore[assignment]
-        self.stream, self.origin_ns, self.last_stamp_ns, self.counters, self.last_events, self.validity = state
+        state: tuple[Any, ...] = copy.deepcopy(snapshot)  # type: ignore[arg-type]
+        (self.stream, self.origin_ns, self.last_stamp_ns, self.counters, self.last_events, self.validity,
+         self._blocks, self._slaps) = state  # fmt: skip
 
     def reset(self) -> None:
         self.last_events = []
+        self._collect()
         self.stream.reset()
         self.origin_ns = None
         self.last_stamp_ns = None
+
+    # -- the secondary model's cycle blocks and slap events, on the stamp clock ---------------------
+    def _collect(self) -> None:
+        """Take the stream's completed cycle blocks and slap events (the secondary model's; others have
+        none) with their times as stamps [ns]: `stamp_ns` (the block's end, the event's impact) and, for
+        a block, `final_stamp_ns` (the sample that completed it). Done before any reset, since the
+        stream's times are relative to this run's origin."""
+        blocks = getattr(self.stream, "pop_cycle_summaries", None)
+        if blocks is None or self.origin_ns is None:
+            return
+        origin = self.origin_ns
+        for blk in blocks():
+            blk["stamp_ns"] = origin + round(blk["end_t_s"] * 1e9)
+            blk["final_stamp_ns"] = origin + round(blk["final_t_s"] * 1e9)
+            self._blocks.append(blk)
+        for ev in self.stream.pop_events():  # type: ignore[attr-defined]
+            ev["stamp_ns"] = origin + round(ev["t_s"] * 1e9)
+            self._slaps.append(ev)
+
+    def pop_cycle_blocks(self) -> list[dict[str, Any]]:
+        """Cycle blocks completed since the last call (secondary model; see `_collect`)."""
+        self._collect()
+        out, self._blocks = self._blocks, []
+        return out
+
+    def pop_slap_events(self) -> list[dict[str, Any]]:
+        """Slap events found since the last call (secondary model; see `_collect`)."""
+        self._collect()
+        out, self._slaps = self._slaps, []
+        return out
 
     # -- the rules, once ------------------------------------------------------------------------
     def _verdict(self, stamp: int) -> str:
@@ -127,6 +163,7 @@ class DynamicsPipeline:
                 f"stamps jumped back {back_s:.3f} s (> max_gap_s {self.max_gap_s:g} s): new run, state restarted"
             )
             self.counters["stamp_jump_restarts"] += 1
+        self._collect()
         self.stream.reset()
         self.origin_ns = stamp
 

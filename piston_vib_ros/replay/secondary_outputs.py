@@ -1,0 +1,151 @@
+"""The secondary model's two topics as tables, MCAP records and back (no rclpy; layouts in topics.py).
+
+- piston/secondary: Float64MultiArray, dims (samples, N, N F) and (SECONDARY_LABEL, F, F), data the N x F
+  table of `secondary_table` (t_s, then the model's per-sample outputs). The node publishes one row per
+  accepted single sample and N rows per crank/batch message; replay writes the same.
+- piston/cycle_summary: Float64MultiArray, dims (cycle, 1, F) and (CYCLE_SUMMARY_LABEL, F, F) for the
+  block's row, then (slap_events, E, 5 E) and (SLAP_EVENT_LABEL, 5, 5) for its events, data the row
+  followed by the E event rows (`cycle_summary_data`). One message per completed cycle block, logged
+  (replay) at the input message whose sample completed it, as the node publishes it on that sample.
+`parse_cycle_summary` reads one back (plot, tests). The cycle view's extra columns for this model are
+`secondary_columns` (the same outputs as piston/secondary), on every path (node and replay alike).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from piston_vib_core.core_types import StreamOutput
+from piston_vib_ros import topics
+from piston_vib_ros.bag import cdr
+
+F64 = NDArray[np.float64]
+OUTPUT_NAMES = topics.SECONDARY_FIELDS[1:]  # the model's extra outputs, in order
+_SIDES = {"thrust": 1.0, "anti-thrust": -1.0}
+_ENDS = {"top": 1.0, "bottom": -1.0}
+
+
+def secondary_columns(out: StreamOutput) -> dict[str, F64]:
+    """The piston/secondary outputs of a StreamOutput of the secondary model, by name."""
+    return {name: np.asarray(out.extra[name], np.float64) for name in OUTPUT_NAMES}
+
+
+def secondary_table(t_s: F64, out: StreamOutput) -> F64:
+    """N x len(SECONDARY_FIELDS): t_s, then the outputs."""
+    return np.column_stack([np.asarray(t_s, np.float64), *(out.extra[name] for name in OUTPUT_NAMES)])
+
+
+def secondary_layout(rows: int) -> cdr.Layout:
+    width = len(topics.SECONDARY_FIELDS)
+    dims = [(topics.SAMPLES_LABEL, rows, rows * width), (topics.SECONDARY_LABEL, width, width)]
+    return cdr.multi_array_layout(dims, 0, rows * width)
+
+
+def cycle_summary_row(block: Mapping[str, Any]) -> list[float]:
+    """The CYCLE_SUMMARY_FIELDS values of a pipeline cycle block (times on the stamp clock)."""
+    events: Sequence[Mapping[str, Any]] = block["slap_events"]
+    values = {
+        "t_s": block["stamp_ns"] * 1e-9,
+        "cycle": float(block["cycle"]),
+        "duration_s": float(block["end_t_s"] - block["start_t_s"]),
+        "complete": 1.0 if block["complete"] else 0.0,
+        "slap_count": float(len(events)),
+        "impact_velocity_max_m_per_s": max((float(ev["impact_velocity_m_per_s"]) for ev in events), default=0.0),
+        "min_film_side": _SIDES[block["min_film_side"]],
+    }
+    return [float(values[name]) if name in values else float(block[name]) for name in topics.CYCLE_SUMMARY_FIELDS]
+
+
+def event_rows(block: Mapping[str, Any]) -> list[list[float]]:
+    """SLAP_EVENT_FIELDS rows of the block's events (end +1 top / -1 bottom, side +1 thrust / -1 anti)."""
+    return [
+        [
+            float(ev["crank_deg"]),
+            _ENDS[ev["end"]],
+            _SIDES[ev["side"]],
+            float(ev["impact_velocity_m_per_s"]),
+            float(ev["kinetic_energy_j"]),
+        ]
+        for ev in block["slap_events"]
+    ]
+
+
+def cycle_summary_dims(n_events: int) -> list[tuple[str, int, int]]:
+    f, e = len(topics.CYCLE_SUMMARY_FIELDS), len(topics.SLAP_EVENT_FIELDS)
+    return [
+        (topics.CYCLE_SUMMARY_ROWS_LABEL, 1, f + n_events * e),
+        (topics.CYCLE_SUMMARY_LABEL, f, f),
+        (topics.CYCLE_EVENTS_LABEL, n_events, n_events * e),
+        (topics.SLAP_EVENT_LABEL, e, e),
+    ]
+
+
+def cycle_summary_data(block: Mapping[str, Any]) -> tuple[list[tuple[str, int, int]], F64]:
+    """(dims, data) of a block's piston/cycle_summary message."""
+    rows = event_rows(block)
+    data = np.asarray(cycle_summary_row(block) + [v for row in rows for v in row], np.float64)
+    return cycle_summary_dims(len(rows)), data
+
+
+def parse_cycle_summary(
+    labels: Sequence[str], sizes: Sequence[int], data: Sequence[float], data_offset: int = 0
+) -> tuple[dict[str, float], list[dict[str, float]]]:
+    """(summary by field, events by field) of a piston/cycle_summary message (its dims' labels and sizes)."""
+    if len(labels) < 2 or labels[0] != topics.CYCLE_SUMMARY_ROWS_LABEL:
+        raise ValueError(f"not a {topics.CYCLE_SUMMARY_TOPIC} layout: dims {list(labels)}")
+    values = np.asarray(data, np.float64)[data_offset:]
+    fields = labels[1].split(",")
+    summary = dict(zip(fields, values[: len(fields)].tolist(), strict=True))
+    events: list[dict[str, float]] = []
+    if len(labels) >= 4 and labels[2] == topics.CYCLE_EVENTS_LABEL:
+        names = labels[3].split(",")
+        n = int(sizes[2])
+        table = values[len(fields) : len(fields) + n * len(names)].reshape(n, len(names))
+        events = [dict(zip(names, row.tolist(), strict=True)) for row in table]
+    return summary, events
+
+
+class SecondaryEncoder:
+    """piston/secondary records: one per single sample (1 row), or one per batch message (N rows)."""
+
+    def __init__(self, channel_id: int):
+        self.channel_id = channel_id
+        self._cache: dict[int, cdr.Layout] = {}
+
+    def _layout(self, rows: int) -> cdr.Layout:
+        if rows not in self._cache:
+            self._cache[rows] = secondary_layout(rows)
+        return self._cache[rows]
+
+    def singles(
+        self, stamp_ns: NDArray[np.int64], log_time_ns: NDArray[np.int64], out: StreamOutput
+    ) -> NDArray[np.uint8]:
+        """(N, record size) rows: one record of one row per sample, t_s the stamp in seconds."""
+        table = secondary_table(np.asarray(np.asarray(stamp_ns, np.int64) * 1e-9, np.float64), out)
+        return cdr.encode_records(self._layout(1), self.channel_id, np.asarray(log_time_ns, np.int64), {"data": table})
+
+    def batch(self, t_s: F64, out: StreamOutput, log_time_ns: int) -> bytes:
+        table = secondary_table(t_s, out)
+        values: dict[str, object] = {"data": table.reshape(1, -1)}
+        layout = self._layout(table.shape[0])
+        return cdr.encode_records(layout, self.channel_id, np.array([log_time_ns], np.int64), values).tobytes()
+
+
+class CycleSummaryEncoder:
+    """piston/cycle_summary records of pipeline cycle blocks."""
+
+    def __init__(self, channel_id: int):
+        self.channel_id = channel_id
+        self._cache: dict[int, cdr.Layout] = {}
+
+    def encode(self, block: Mapping[str, Any], log_time_ns: int) -> bytes:
+        dims, data = cycle_summary_data(block)
+        n = len(block["slap_events"])
+        if n not in self._cache:
+            self._cache[n] = cdr.multi_array_layout(dims, 0, data.size)
+        values: dict[str, object] = {"data": data.reshape(1, -1)}
+        return cdr.encode_records(self._cache[n], self.channel_id, np.array([log_time_ns], np.int64), values).tobytes()
