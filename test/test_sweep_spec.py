@@ -44,7 +44,16 @@ def spec(**changes: Any) -> Any:
         ({"vary": {"oil_grade": ["SAE30", "SAE99"]}}, "vary.oil_grade[1]='SAE99': one of"),
         ({"vary": {}}, "vary: must map at least one quantity"),
         ({"vary": {"rpm": [1000, 2000]}}, "rpm: applies to the engine excitation only"),
-        ({"model": "secondary"}, "model='secondary': not available in this build"),
+        ({"model": "tertiary"}, "model='tertiary': not available in this build"),
+        ({"model": "secondary", "excitation": "step"}, "the secondary model runs under the engine excitation only"),
+        (
+            {"model": "secondary", "excitation": "engine", "set": {"skirt_top_from_pin_m": 0.05}},
+            "the secondary model: invalid parameter skirt_top_from_pin_m=0.05",
+        ),
+        (
+            {"excitation": "engine", "set": {"heat_release_j": 200.0}, "vary": {"peak_pressure_pa": [4e6, 5e6]}},
+            "give the load one way",
+        ),
         (
             {"method": "magic"},
             "method 'magic': the seed model under the step excitation has fourier, exact, time, periodic",
@@ -149,8 +158,9 @@ def test_method_table_agrees_with_the_core() -> None:
         for method in methods:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", SteadyStateWarning)
+                p = params.replace(grid_circumferential=5, grid_axial=7) if model == "secondary" else params
                 sol = pv.solve(
-                    params, model=model, excitation=excitation, method=solve_method_for(model, excitation, method),
+                    p, model=model, excitation=excitation, method=solve_method_for(model, excitation, method),
                     samples_per_period=400, periods=1,
                 )  # fmt: skip
             assert sol.model == model and np.isfinite(sol.x_m).all()
@@ -162,6 +172,8 @@ def test_method_table_agrees_with_the_core() -> None:
 def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str) -> None:
     """Changing any of them leaves the solution unchanged, bit for bit (else refusing them is wrong)."""
     base = pv.load_preset("moto_127cc", film_model="full")
+    if model == "secondary":  # a coarse film grid: what is read does not depend on it
+        base = base.replace(grid_circumferential=5, grid_axial=7)
     method = "exact" if (model, excitation) == ("seed", "step") else "time"
     args = {"model": model, "excitation": excitation, "method": method, "samples_per_period": 400, "periods": 1}
     ref = pv.solve(base, **args)
@@ -170,7 +182,22 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "contact_stiffness_n_per_m": 1e8, "contact_damping_n_s_per_m": 10.0, "side_force_model": "lumped",
         "rod_inertia_cg_kg_m2": 1e-3, "crankcase_pressure_pa": 2e5, "dead_centre_window_rad": 0.1,
         "stiffness_ref_displacement_m": 0.1, "stiffness_angle_rad": 0.3, "stiffness_x_n_per_m": 50.0,
-        "stiffness_y_n_per_m": 70.0, "step_force_n": 9.0, "step_period_s": 0.05,
+        "stiffness_y_n_per_m": 70.0, "step_force_n": 9.0, "step_period_s": 0.05, "mass_reciprocating_kg": 0.25,
+        # the engine excitation's cylinder
+        "compression_ratio": 10.0, "compression_exponent": 1.3, "expansion_exponent": 1.3, "intake_pressure_pa": 0.9e5,
+        "exhaust_pressure_pa": 1.1e5, "heat_release_j": 250.0, "intake_close_deg": -150.0, "burn_start_deg": -20.0,
+        "burn_duration_deg": 45.0, "wiebe_a": 6.0, "wiebe_m": 1.5, "exhaust_open_deg": 120.0, "blowdown_deg": 60.0,
+        # the secondary model's
+        "pin_offset_m": 0.5e-3, "cg_offset_lateral_m": 0.2e-3, "cg_offset_axial_m": 0.002, "skirt_top_from_pin_m": 0.01,
+        "piston_inertia_kg_m2": 2e-4, "skirt_profile": "none", "skirt_barrel_crown_from_top_m": 0.012,
+        "skirt_barrel_drop_top_m": 15e-6, "skirt_barrel_drop_bottom_m": 5e-6,
+        "skirt_profile_table": [[0.0, 1e-5], [0.03, 0.0]], "skirt_ovality_m": 5e-6, "skirt_arc_rad": 1.0,
+        "oil_film_inlet_m": 5e-6, "cavitation_model": "gumbel", "surface_roughness_m": 0.3e-6,
+        "asperity_eta_beta_sigma": 0.05, "asperity_sigma_over_beta": 2e-3, "composite_modulus_pa": 5e10,
+        "boundary_friction_coeff": 0.12, "asperity_f52": "exact", "friction_reg_speed_m_s": 0.02,
+        "rod_lateral_inertia": False, "tilt_locked": True, "grid_circumferential": 9, "grid_axial": 13,
+        "slap_arrival_gap_ratio": 0.3, "film_solver": "table", "film_wedge": False, "film_flow": "axial_only",
+        "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
     }  # fmt: skip
     for name in NOT_READ[(model, excitation)]:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)

@@ -45,6 +45,8 @@ def solve_method_for(model: str, excitation: str, method: str) -> str:
     methods = SOLVE_METHODS.get((model, excitation))
     if methods is None:
         known = ", ".join(sorted({m for m, _ in SOLVE_METHODS}))
+        if model in known.split(", "):
+            raise ValueError(f"excitation {excitation!r}: the {model} model runs under the engine excitation only")
         raise ValueError(
             f"model {model!r} with the {excitation} excitation: not available in this build (models: {known})"
         )

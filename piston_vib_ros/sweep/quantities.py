@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Collection, Mapping
 from typing import Any
 
-from piston_vib_core.params import PARAM_NAMES, PARAM_SPECS, ParamSpec
+from piston_vib_core.params import COMBUSTION_NAMES, PARAM_NAMES, PARAM_SPECS, SECONDARY_NAMES, ParamSpec
 
 LOAD_QUANTITIES = ("peak_pressure_pa", "imep_pa")
 OPERATING_SPECS: dict[str, ParamSpec] = {
@@ -39,12 +39,22 @@ _SQUEEZE_ONLY = (
     "dead_centre_window_rad",
 )
 _SEED_ONLY = ("stiffness_ref_displacement_m", "stiffness_angle_rad", "stiffness_x_n_per_m", "stiffness_y_n_per_m")
+# squeeze parameters the secondary model does not read (it has its own film, contact and rigid rod)
+_SQUEEZE_FILM = (
+    "film_model",
+    "film_eccentricity_model",
+    "contact_stiffness_n_per_m",
+    "contact_damping_n_s_per_m",
+    "side_force_model",
+)
 NOT_READ: dict[tuple[str, str], tuple[str, ...]] = {
-    ("seed", "step"): _SQUEEZE_ONLY,
-    ("seed", "engine"): ("step_period_s",),
-    ("squeeze", "step"): (*_SEED_ONLY, "crankcase_pressure_pa", "dead_centre_window_rad"),
-    ("squeeze", "engine"): (*_SEED_ONLY, "step_force_n", "step_period_s"),
-}
+    ("seed", "step"): (*_SQUEEZE_ONLY, *COMBUSTION_NAMES, *SECONDARY_NAMES),
+    ("seed", "engine"): ("step_period_s", *SECONDARY_NAMES),
+    ("squeeze", "step"): (*_SEED_ONLY, "crankcase_pressure_pa", "dead_centre_window_rad", *COMBUSTION_NAMES,
+                          *SECONDARY_NAMES),
+    ("squeeze", "engine"): (*_SEED_ONLY, "step_force_n", "step_period_s", *SECONDARY_NAMES),
+    ("secondary", "engine"): (*_SEED_ONLY, "step_force_n", "step_period_s", "mass_reciprocating_kg", *_SQUEEZE_FILM),
+}  # fmt: skip
 
 # Parameters read only when another one switches their feature on: (parameters, the switch,
 # is it on for these base values, what to say). Varying or setting one while the switch is off
@@ -70,6 +80,8 @@ SWITCHED: tuple[tuple[tuple[str, ...], str, Callable[[Mapping[str, Any]], bool],
     ),
 )
 PERIODIC_ONLY = ("periodic_tol_ratio", "max_cycles")  # read by solve(method="periodic") only
+# The load given as a design quantity replaces the cylinder's heat release: not both.
+HEAT_RELEASE = "heat_release_j"
 
 
 def switched_off(name: str, base: Mapping[str, Any], varied: Collection[str]) -> str | None:

@@ -42,8 +42,10 @@ from piston_vib_core.params import (
     yaml_loader,
 )
 from piston_vib_core.solve import DEFAULT_RPM
+from piston_vib_core.stream import check_model_params
 from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings, solve_method_for
 from piston_vib_ros.sweep.quantities import (
+    HEAT_RELEASE,
     LOAD_QUANTITIES,
     NOT_READ,
     OPERATING_QUANTITIES,
@@ -302,7 +304,7 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
     set_values = {name: _checked(name, f"set.{name}", value) for name, value in raw_set.items()}
     axes = tuple(_axis(name, raw, kind) for name, raw in vary.items())
     named = [*vary, *raw_set]
-    loads = [q for q in named if q in LOAD_QUANTITIES]
+    loads = [q for q in named if q in LOAD_QUANTITIES or q == HEAT_RELEASE]
     if len(loads) > 1:
         raise SpecError(f"{loads[0]} and {loads[1]}: give the load one way")
     if excitation != "engine":
@@ -327,6 +329,10 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         ).to_dict()
     except ParameterError as exc:
         raise SpecError(f"set: {exc}") from None
+    try:  # the model's own rules (the secondary's skirt geometry), before any case runs
+        check_model_params(from_mapping(base), model)
+    except ParameterError as exc:
+        raise SpecError(f"the {model} model: {exc}") from None
     for name in named:
         why = switched_off(name, base, named)
         if why:
