@@ -422,6 +422,22 @@ SECONDARY_SPECS: dict[str, ParamSpec] = {
     "slap_arrival_gap_ratio": _pos(
         "", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0
     ),
+    "integrator_tolerance_scale": ParamSpec(
+        "",
+        "scales the integrator's absolute tolerances (1: 1e-4 c on e_p, 1e-4 c / l_s on the tilt, times omega on "
+        "the rates); > 1 for real time at a documented accuracy cost (docs/secondary.md)",
+        low=0.0,
+        low_inclusive=False,
+        high=1000.0,
+    ),
+    "integrator_max_step_deg": ParamSpec(
+        "deg",
+        "longest integrator step in crank angle (virtual points between coarser samples); 0.5 resolves the "
+        "drive, larger for real time (docs/secondary.md)",
+        low=0.0,
+        low_inclusive=False,
+        high=30.0,
+    ),
     "film_solver": ParamSpec(
         "",
         "film forces: direct (Reynolds at every step) or table (tabulated once per geometry, cached on disk; real "
@@ -545,6 +561,8 @@ class PistonParams:
     grid_circumferential: int = 17
     grid_axial: int = 25
     slap_arrival_gap_ratio: float = 0.5
+    integrator_tolerance_scale: float = 1.0
+    integrator_max_step_deg: float = 0.5
     film_solver: str = "direct"
     film_wedge: bool = True
     film_flow: str = "both"

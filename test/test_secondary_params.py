@@ -49,6 +49,8 @@ NEW_NAMES = [
     "grid_circumferential",
     "grid_axial",
     "slap_arrival_gap_ratio",
+    "integrator_tolerance_scale",
+    "integrator_max_step_deg",
     "film_solver",
     "film_wedge",
     "film_flow",

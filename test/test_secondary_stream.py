@@ -13,7 +13,7 @@ from test_secondary_common import TABLE_DIR, engine_samples
 
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
-from piston_vib_core.models.secondary.stream import EXTRA_KEYS, SecondaryStream
+from piston_vib_core.models.secondary.stream import EXTRA_KEYS, STEP_OUTPUTS, SecondaryStream
 from piston_vib_core.piston_forces import forces_from_torque, torque_from_pressure
 
 MOTO_P = moto_127cc_pressure_model().pressure_pa
@@ -65,13 +65,30 @@ def test_chunks_of_any_size_give_bit_identical_outputs(solver: str) -> None:
 
 
 def test_step_equals_one_sample_process() -> None:
-    p = moto_127cc_params()
-    e = _window(6)
+    """The plain-float path (the node's) gives what process() gives: outputs, last_outputs, blocks, events."""
+    p = moto_127cc_params(grid_circumferential=9, grid_axial=13)
+    e = engine_samples(3000.0, 730.0, 10.0, MOTO_P, start_deg=-360.0)  # 10 deg steps: virtual points
+    crank = SecondaryStream(p).crank
+    torque = torque_from_pressure(crank, e["theta"], e["omega"], e["pressure"])
     a, b = SecondaryStream(p), SecondaryStream(p)
-    for i in range(6):
-        r = a.step(float(e["t"][i]), float(e["theta"][i]), 0.0, float(e["omega"][i]), float(e["pressure"][i]))
-        o = b.process(e["t"][i : i + 1], e["theta"][i : i + 1], [0.0], e["omega"][i : i + 1], e["pressure"][i : i + 1])
-        assert r == (o.fx_n[0], o.fy_n[0], o.x_m[0], o.y_m[0], o.vx_m_per_s[0], o.vy_m_per_s[0])
+    whole = b.process(e["t"], e["theta"], torque, e["omega"])  # torque only: the gas force from it
+    for i in range(e["t"].size):
+        r = a.step(float(e["t"][i]), float(e["theta"][i]), float(torque[i]), float(e["omega"][i]))
+        o = (whole.fx_n, whole.fy_n, whole.x_m, whole.y_m, whole.vx_m_per_s, whole.vy_m_per_s)
+        assert r == tuple(float(x[i]) for x in o)
+        assert a.last_outputs == tuple(float(whole.extra[k][i]) for k in STEP_OUTPUTS)
+    blocks_a, blocks_b = a.pop_cycle_summaries(), b.pop_cycle_summaries()
+    assert len(blocks_a) == len(blocks_b) == 1
+    for key, value in blocks_b[0].items():
+        if isinstance(value, float):
+            assert blocks_a[0][key] == pytest.approx(value, rel=1e-12), key  # friction work: summation order
+        else:
+            assert blocks_a[0][key] == value, key
+    assert a.pop_events() == b.pop_events()
+    with pytest.raises(ValueError, match="NaN"):
+        a.step(float(e["t"][-1]) + 1e-3, math.nan, 0.0)
+    with pytest.raises(ValueError, match="before the previous sample"):
+        a.step(0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize(

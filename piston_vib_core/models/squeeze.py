@@ -382,6 +382,21 @@ class CrankSpeed:
         self.theta_last = 0.0
         self.omega_last = 0.0
 
+    def step(self, t: float, theta: float, omega: float | None) -> tuple[float, float]:
+        """`process` of one sample in plain floats: (omega [rad/s], alpha [rad/s^2]); commits it."""
+        first = self.t_last is None
+        h = 0.0 if first else t - self.t_last  # type: ignore[operator]
+        if omega is None:
+            d = 0.0 if first else theta - self.theta_last
+            d -= TWO_PI * round(d / TWO_PI)
+            w = d / h if h > 0.0 else (0.0 if first else self.omega_last)
+            alpha = 0.0
+        else:
+            w = omega
+            alpha = (w - self.omega_last) / h if (h > 0.0 and not first) else 0.0
+        self.t_last, self.theta_last, self.omega_last = t, theta, w
+        return w, alpha
+
     def process(self, t: FloatArray, theta: FloatArray, omega: FloatArray | None) -> tuple[FloatArray, FloatArray]:
         """(omega [rad/s], alpha [rad/s^2]) at each sample; commits the last sample."""
         n = t.size

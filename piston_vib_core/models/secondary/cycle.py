@@ -166,6 +166,103 @@ class CycleTracker:
                 target.w_bound += float(dwb[sel].sum())
         self._flush()
 
+    def update_one(
+        self,
+        t: float,
+        angle: float,
+        e_end: tuple[float, float],
+        v_end: tuple[float, float],
+        part_min_film: tuple[tuple[float, float], tuple[float, float]],
+        friction_power_viscous_w: float,
+        friction_power_boundary_w: float,
+        kinetic_energy_j: float,
+        h_min: tuple[float, float, float, float],  # h [m], side (+1 / -1), vt [rad], z [m]
+        contact_pressure_max_pa: float,
+        eps: tuple[float, float, float],  # eps_top, eps_bottom, tilt [rad]
+    ) -> None:
+        """`update` of one sample in plain floats (the stream's `step`): the same rules, the same blocks."""
+        idx = math.floor((angle + TWO_PI) / FOUR_PI)
+        pv, pb = friction_power_viscous_w, friction_power_boundary_w
+        if self._prev is None:
+            t_prev, pv_prev, pb_prev, idx_prev = t, pv, pb, idx
+        else:
+            t_prev, pv_prev, pb_prev, idx_prev = self._prev
+        dt = t - t_prev
+        dwv = 0.5 * (pv + pv_prev) * dt
+        dwb = 0.5 * (pb + pb_prev) * dt
+        self._prev = (t, pv, pb, idx)
+        for k in range(2):
+            self._crossing_one(k, t, angle, e_end[k], v_end[k], part_min_film[k], idx)
+        if self._open is None:
+            self._open = _Open(idx, t, complete=False)
+        elif self._open.index != idx:
+            self._open.end_t = t
+            self._closed.append(self._open)
+            self._open = _Open(idx, t, complete=True)
+        o = self._open
+        o.samples += 1
+        if kinetic_energy_j > o.max_ks:
+            o.max_ks = kinetic_energy_j
+        if h_min[0] < o.min_film:
+            o.min_film = h_min[0]
+            o.min_film_deg = cycle_angle_deg(angle)
+            o.min_film_side, o.min_film_vt, o.min_film_z = h_min[1], h_min[2], h_min[3]
+        if contact_pressure_max_pa > o.max_pc:
+            o.max_pc = contact_pressure_max_pa
+            o.max_pc_deg = cycle_angle_deg(angle)
+        o.max_eps_t = max(o.max_eps_t, abs(eps[0]))
+        o.max_eps_b = max(o.max_eps_b, abs(eps[1]))
+        o.max_tilt = max(o.max_tilt, abs(eps[2]))
+        target = self._find(idx_prev)
+        if target is not None:
+            target.w_visc += dwv
+            target.w_bound += dwb
+        self._flush()
+
+    def _crossing_one(
+        self, k: int, t: float, angle: float, e: float, v: float, part: tuple[float, float], idx: int
+    ) -> None:
+        sign = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
+        crossed = sign != 0.0 and sign != self._prev_sign[k]
+        if sign != 0.0:
+            self._prev_sign[k] = sign
+        cur = self._cross[k]
+        if cur is None:
+            if not crossed:
+                return
+            cur = _Crossing(sign, t, -math.inf, t, 0.0, idx)
+            self._cross[k] = cur
+        sv = cur.side * v
+        if sv > cur.best_v:
+            cur.best_v, cur.best_t, cur.best_angle = sv, t, angle
+        if sv > 0.0:
+            return  # still open
+        self._end_crossing(k, cur, t, part[0 if cur.side > 0 else 1])
+
+    def _end_crossing(self, k: int, cur: _Crossing, t_end: float, film: float) -> None:
+        """A crossing of end k ended at t_end with `film` on its side between the pin and the end."""
+        self._resolved.append((cur.t0, t_end))
+        s = cur.side
+        if film <= self.gap and cur.best_v > 0.0:
+            cyc = math.floor((cur.best_angle + TWO_PI) / FOUR_PI)
+            ev = {
+                "crank_deg": cycle_angle_deg(cur.best_angle),
+                "t_s": cur.best_t,
+                "end": ENDS[k],
+                "side": "thrust" if s > 0 else "anti-thrust",
+                "impact_velocity_m_per_s": cur.best_v,
+                "kinetic_energy_j": 0.5 * self.m_eq[k] * cur.best_v**2,
+                "film_at_arrival_m": film,
+                "cycle": cyc,
+            }
+            self._events.append(ev)
+            target = self._find(cyc)
+            if target is not None:
+                target.events.append(ev)
+            elif self._open is None or cyc > self._open.index:
+                self._pending.append(ev)
+        self._cross[k] = None
+
     def _find(self, index: int) -> _Open | None:
         if self._open is not None and self._open.index == index:
             return self._open
@@ -228,28 +325,8 @@ class CycleTracker:
             if not stop.size:
                 return  # still open at the chunk's end
             # ended at `last`: an event if the film on side s between the pin and this end is small
-            self._resolved.append((cur.t0, float(c.t_s[last])))
             side_index = 0 if s > 0 else 1
-            film = float(c.part_min_film_m[k][side_index][last])
-            if film <= self.gap and cur.best_v > 0.0:
-                cyc = math.floor((cur.best_angle + TWO_PI) / FOUR_PI)
-                ev = {
-                    "crank_deg": cycle_angle_deg(cur.best_angle),
-                    "t_s": cur.best_t,
-                    "end": ENDS[k],
-                    "side": "thrust" if s > 0 else "anti-thrust",
-                    "impact_velocity_m_per_s": cur.best_v,
-                    "kinetic_energy_j": 0.5 * self.m_eq[k] * cur.best_v**2,
-                    "film_at_arrival_m": film,
-                    "cycle": cyc,
-                }
-                self._events.append(ev)
-                target = self._find(cyc)
-                if target is not None:
-                    target.events.append(ev)
-                elif self._open is None or cyc > self._open.index:
-                    self._pending.append(ev)
-            self._cross[k] = None
+            self._end_crossing(k, cur, float(c.t_s[last]), float(c.part_min_film_m[k][side_index][last]))
             i = last + 1
 
     def _flush(self) -> None:

@@ -115,6 +115,8 @@ class SecondaryParams:
     grid_circumferential: int
     grid_axial: int
     slap_arrival_gap_ratio: float
+    integrator_tolerance_scale: float
+    integrator_max_step_deg: float
     film_solver: str
     film_wedge: bool
     film_flow: str

@@ -170,7 +170,7 @@ def periodic_steady_state_secondary(
     samples_per_cycle: int = 1440,
     *,
     cache_dir: str | Path | None = None,
-    tolerance_scale: float = 1.0,
+    tolerance_scale: float | None = None,
     keep_stream: bool = False,
 ) -> PeriodicResult:
     """Repeat 720 deg cycles at `rpm` until periodic (see the module docstring).

@@ -43,7 +43,6 @@ from .params import SecondaryParams
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
-MAX_STEP_RAD = math.radians(0.5)
 SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to the cache
 
 
@@ -131,7 +130,7 @@ class SecondaryStream:
 
     `cache_dir`: where the film table of `film_solver: table` is cached (default: the user's cache
     directory, see `table.default_cache_dir`). `tolerance_scale` scales the integrator's absolute
-    tolerances (1: docs/secondary.md section 6's values).
+    tolerances (None: the parameter integrator_tolerance_scale; 1: docs/secondary.md section 6's values).
     """
 
     model = "secondary"
@@ -141,10 +140,13 @@ class SecondaryStream:
         params: SecondaryParams,
         *,
         cache_dir: str | Path | None = None,
-        tolerance_scale: float = 1.0,
+        tolerance_scale: float | None = None,
     ):
+        if tolerance_scale is None:
+            tolerance_scale = params.integrator_tolerance_scale
         if not (math.isfinite(tolerance_scale) and tolerance_scale > 0):
             raise ValueError(f"tolerance_scale={tolerance_scale!r}: must be a finite number > 0")
+        self._max_step_rad = math.radians(params.integrator_max_step_deg)
         self.params = params
         self.geom = SkirtGeometry.from_params(params)
         self.mass = MassProperties.from_params(params)
@@ -193,6 +195,12 @@ class SecondaryStream:
         self._z_all = zs
         self._z_top = zs[zs <= zt + 1e-15]
         self._z_bottom = zs[zs >= zt - 1e-15]
+        # the same samples for step(): the film's rest shape and the weights of e_t and e_b along z
+        self._a_all = params.clearance_m + self.geom.profile.drop_m(zs)
+        self._w_b_all = zs / params.skirt_length_m
+        self._w_t_all = 1.0 - self._w_b_all
+        self._n_top = int(self._z_top.size)  # z_all[:n_top]: top edge .. pin
+        self._i_pin = int(zs.size - self._z_bottom.size)  # z_all[i_pin:]: pin .. bottom edge
         self.reset()
 
     # --- protocol ---------------------------------------------------------------------------------
@@ -234,24 +242,166 @@ class SecondaryStream:
         omega_rad_s: float | None = None,
         pressure_pa: float | None = None,
     ) -> StepResult:
-        """One sample (the same as `process` of one sample): (fx, fy, x, y, vx, vy); the sample's
-        STEP_OUTPUTS are left in `last_outputs`."""
-        out = self.process(
-            [t_s],
-            [theta_rad],
-            [torque_n_m],
-            None if omega_rad_s is None else [omega_rad_s],
-            None if pressure_pa is None else [pressure_pa],
+        """One sample in plain floats (the live node's path): (fx, fy, x, y, vx, vy); the sample's
+        STEP_OUTPUTS are left in `last_outputs`. The same rules and results as `process` of one sample
+        (to rounding), without building its arrays: the primary kinematics of the sample's (virtual)
+        points through the core's vectorised functions, the integrator as in `process`, then only the
+        outputs above and the cycle tracker's inputs, in floats."""
+        values = (t_s, theta_rad, torque_n_m)
+        if (
+            not all(math.isfinite(v) for v in values)
+            or (omega_rad_s is not None and not math.isfinite(omega_rad_s))
+            or (pressure_pa is not None and not math.isfinite(pressure_pa))
+        ):
+            raise ValueError("a sample holds NaN or Inf")
+        last = self.last_time_s
+        if last is not None and t_s < last:
+            raise ValueError(f"sample time {t_s!r} is before the previous sample {last!r}")
+        omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
+        p = self.params
+        if pressure_pa is not None:
+            gas = (pressure_pa - p.crankcase_pressure_pa) * p.piston_area_m2
+        else:
+            gas = float(forces_from_torque(self.crank, theta_rad, omega, torque_n_m, alpha).gas_force_n)
+        pts = self._points_one(t_s, theta_rad, omega, alpha, gas)
+        kin = primary_kinematics(p, pts[1], pts[2], pts[3], self.kin_crank)
+        drv = drive_terms(p, self.mass, kin, pts[4])
+        start = self.integrator.last_point if self._last is not None else None
+        n = len(pts[0])
+        recs, _ = self.integrator.run(
+            pts[0],
+            drv.force_n.tolist(),
+            drv.moment_n_m.tolist(),
+            drv.tan_phi.tolist(),
+            drv.u_m_per_s.tolist(),
+            drv.m12_kg_m.tolist(),
+            pts[2],
+            [False] * (n - 1) + [True],
+            start,
+            None,
         )
-        self.last_outputs = tuple(float(out.extra[name][0]) for name in STEP_OUTPUTS)
+        self._last = (t_s, theta_rad, omega, alpha, gas)
+        if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
+            self.film.save()
+        k = n - 1
+        drive = (
+            float(drv.tan_phi[k]),
+            float(drv.u_m_per_s[k]),
+            float(drv.gas_force_n[k]),
+            float(kin.a_pin_m_per_s2[k]),
+            float(drv.rod_side_force_n[k]),
+            float(kin.y_pin_m[k]),
+        )
+        return self._outputs_one(t_s, theta_rad, recs[0], drive)
+
+    def _points_one(
+        self, t: float, theta: float, omega: float, alpha: float, gas: float
+    ) -> tuple[list[float], list[float], list[float], list[float], list[float]]:
+        """`_points` of one sample: (t, theta, omega, alpha, gas) of its virtual points, the sample last."""
+        if self._last is None:
+            return [t], [theta], [omega], [alpha], [gas]
+        t0, th0, w0, a0, g0 = self._last
+        d_theta = theta - th0
+        d_theta -= TWO_PI * round(d_theta / TWO_PI)
+        n = max(1, math.ceil(abs(d_theta) / self._max_step_rad - 1e-9))
+        if n == 1:
+            return [t], [theta], [omega], [alpha], [gas]
+        fs = [j / n for j in range(1, n)]
         return (
-            float(out.fx_n[0]),
-            float(out.fy_n[0]),
-            float(out.x_m[0]),
-            float(out.y_m[0]),
-            float(out.vx_m_per_s[0]),
-            float(out.vy_m_per_s[0]),
+            [t0 + f * (t - t0) for f in fs] + [t],
+            [th0 + f * d_theta for f in fs] + [theta],
+            [w0 + f * (omega - w0) for f in fs] + [omega],
+            [a0 + f * (alpha - a0) for f in fs] + [alpha],
+            [g0 + f * (gas - g0) for f in fs] + [gas],
         )
+
+    def _cycle_angle_one(self, theta: float) -> float:
+        """`_cycle_angles` of one sample."""
+        if self._angle is None:
+            acc = (theta + TWO_PI) % (2.0 * TWO_PI) - TWO_PI
+        else:
+            d = theta - self._theta_last
+            d -= TWO_PI * round(d / TWO_PI)
+            acc = self._angle + d
+        self._angle = acc
+        self._theta_last = theta
+        return acc
+
+    def _min_films_one(
+        self, et: float, eb: float
+    ) -> tuple[tuple[float, float, float, float], tuple[tuple[float, float], tuple[float, float]]]:
+        """((h_min, side, vt, z), min film per (end, side) between the pin and that end) of one state."""
+        geom = self.geom
+        e = et * self._w_t_all + eb * self._w_b_all
+        dov = geom.ovality_m
+        best: tuple[float, float, float, float] | None = None
+        parts = [[0.0, 0.0], [0.0, 0.0]]
+        for s, side in enumerate((1.0, -1.0)):
+            se = side * e
+            if dov < 0.0:
+                cphi = np.clip(se / (-dov), math.cos(geom.arc_rad), 1.0)
+                h = self._a_all - se * cphi + 0.5 * dov * (1.0 - cphi * cphi)
+            else:
+                cphi = None
+                h = self._a_all - se
+            kmin = int(np.argmin(h))
+            hk = float(h[kmin])
+            if best is None or hk < best[0]:
+                phi = math.acos(min(1.0, max(-1.0, float(cphi[kmin])))) if cphi is not None else 0.0
+                best = (hk, side, phi if side > 0 else math.pi + phi, float(self._z_all[kmin]))
+            parts[0][s] = float(h[: self._n_top].min())
+            parts[1][s] = float(h[self._i_pin :].min())
+        assert best is not None
+        return best, ((parts[0][0], parts[0][1]), (parts[1][0], parts[1][1]))
+
+    def _outputs_one(self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...]) -> StepResult:
+        p = self.params
+        zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
+        c = p.clearance_m
+        e, b, ve, vb, ae, ab = r[0], r[1], r[2], r[3], r[4], r[5]
+        et, eb = e + zt * b, e + zb * b
+        vt, vbt = ve + zt * vb, ve + zb * vb
+        tp, u, fg, a_pin, qr, y_pin = drive
+        ffv, ffb = r[_R["f_fric_visc"]], r[_R["f_fric_bound"]]
+        ff = ffv + ffb
+        mf = r[_R["m_fric_visc"]] + r[_R["m_fric_bound"]]
+        mp, xg = self.mass.m_p, self.mass.xi_g
+        ff_dyn = ff if p.skirt_friction_in_dynamics else 0.0
+        f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff_dyn) - qr - self._m_rl * ae
+        f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
+        m11, m21, m22 = self.mass.m11, self.mass.m21, self.mass.m22
+        ks = 0.5 * (m11 * ve * ve + 2.0 * m21 * ve * vb + m22 * vb * vb)
+        h_min, parts = self._min_films_one(et, eb)
+        pc_max = 0.0
+        if r[_R["load_contact"]] > 0.0:
+            res = self.contact.evaluate(et, eb)
+            if res is not None:
+                pc_max = res.max_pressure_pa
+        angle = self._cycle_angle_one(theta)
+        pf_v, pf_b = -ffv * u, -ffb * u
+        self.cycles.update_one(t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b))
+        self.last_outputs = (
+            (math.degrees(angle) + 360.0) % 720.0 - 360.0,
+            et,
+            eb,
+            b,
+            vt,
+            vbt,
+            vb,
+            f_side,
+            f_pin,
+            r[_R["f_film"]],
+            r[_R["m_film"]],
+            r[_R["f_contact"]],
+            r[_R["m_contact"]],
+            pc_max,
+            ff,
+            mf,
+            pf_v + pf_b,
+            h_min[0],
+            ks,
+        )
+        return (f_side, f_pin, e, y_pin - self._y_offset, ve, u)
 
     def process(
         self,
@@ -305,7 +455,7 @@ class SecondaryStream:
     def _points(
         self, t: FloatArray, theta: FloatArray, omega: FloatArray, alpha: FloatArray, gas: FloatArray
     ) -> dict[str, Any]:
-        """The samples with virtual points inserted where an interval exceeds MAX_STEP_RAD."""
+        """The samples with virtual points inserted where an interval exceeds integrator_max_step_deg."""
         n = t.size
         if self._last is None:
             prev = np.array([t[0], theta[0], omega[0], alpha[0], gas[0]])
@@ -317,7 +467,7 @@ class SecondaryStream:
         prevs = np.vstack([prev[None, :], cols[:-1]])
         d_theta = theta - prevs[:, 1]
         d_theta -= TWO_PI * np.round(d_theta / TWO_PI)
-        nsub = np.maximum(1, np.ceil(np.abs(d_theta) / MAX_STEP_RAD - 1e-9)).astype(np.int64)
+        nsub = np.maximum(1, np.ceil(np.abs(d_theta) / self._max_step_rad - 1e-9)).astype(np.int64)
         if first_alone:
             nsub[0] = 1
         if np.all(nsub == 1):
