@@ -106,14 +106,24 @@ def _max_rel(got: np.ndarray, want: np.ndarray) -> float:
     return float((np.abs(got - want) / scale).max())
 
 
+# the secondary on a coarse film grid (the FMU's path, not the film, is under test), its profile as a table:
+# a list parameter, fixed in the FMU at build time
+SECONDARY_SET = {"grid_circumferential": 5, "grid_axial": 7, "skirt_profile": "table",
+                 "skirt_profile_table": [[0.0, 2e-5], [0.0165, 0.0], [0.03, 1e-5]]}  # fmt: skip
+
+
 @pytest.mark.parametrize(
-    ("preset", "model", "pressure"), [("seed_127cc", "seed", False), ("moto_127cc", "squeeze", True)]
+    ("preset", "model", "pressure"),
+    [("seed_127cc", "seed", False), ("moto_127cc", "squeeze", True), ("moto_127cc", "secondary", True)],
 )
 def test_fmu_on_a_target_without_piston_vib_equals_the_core(
     target_python: Path, tmp_path: Path, preset: str, model: str, pressure: bool
 ) -> None:
     fmu = tmp_path / "piston_vib.fmu"
     args = ["fmu", "-o", str(fmu), "--preset", preset, "--model", model]
+    changes = SECONDARY_SET if model == "secondary" else {}
+    for key, value in changes.items():
+        args += ["--set", f"{key}={json.dumps(value)}"]
     proc = run_cli(*args, *(["--use-pressure-input"] if pressure else []))
     assert proc.returncode == 0, proc.stderr
     with zipfile.ZipFile(fmu) as z:
@@ -121,7 +131,7 @@ def test_fmu_on_a_target_without_piston_vib_equals_the_core(
         description = z.read("modelDescription.xml").decode()
     assert "resources/piston_vib_core/stream.py" in names and "binaries/linux64/PistonVib.so" in names
     assert not any("piston_vib_ros" in n for n in names)
-    params = load_preset(preset)
+    params = load_preset(preset, **changes)
     assert 'name="clearance_m"' in description and f'start="{params.clearance_m!r}"' in description
 
     rec = _inputs(pressure)

@@ -12,13 +12,16 @@ matched to the inputs by stamp) or from piston/batch. `--preset/--params` name t
 the run: its clearance is drawn on x. The drawing is piston_vib_ros.plots' (recording.py,
 cycles.py). DIR (default: the file's folder) is created if missing; a folder that cannot be
 written is one line of error (exit 1); the PNGs appear together, each under its name only once
-complete (commands/outputs.py).
+complete (commands/outputs.py). With the secondary model's topics it also
+writes DIR/<name>_secondary.png (its last complete cycle: skirt ends, tilt, side force,
+friction, slaps; plots/secondary.py).
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -132,6 +135,25 @@ def _crank_angles(bag: BagReader, namespace: str) -> tuple[NDArray[np.int64], ND
     return np.concatenate(stamps), np.concatenate(thetas), np.concatenate(pressures)
 
 
+def _secondary_cycle(bag: BagReader, namespace: str, name: str) -> Any:
+    """The secondary model's figure data (plots/secondary.py) if the file has piston/secondary, else None."""
+    import json
+
+    from piston_vib_ros.plots.secondary import read_secondary_topics, recording_cycle
+    from piston_vib_ros.replay.run_params import PARAMS_METADATA
+
+    columns, summaries = read_secondary_topics(bag, namespace)
+    if not columns:
+        return None
+    try:
+        clearance = float(json.loads(bag.metadata.get(PARAMS_METADATA, {}).get("clearance_m", "null")))
+    except (TypeError, ValueError):
+        print(f"{topics.SECONDARY_TOPIC}: the file records no clearance_m ({PARAMS_METADATA}): no secondary figure")
+        return None
+    return recording_cycle(columns, summaries, clearance, name)
+
+
+
 def run(args: argparse.Namespace) -> int:
     clearance = _clearance(args)  # a bad --preset/--params fails before the file is read
     ns = None if args.namespace is None else "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
@@ -173,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
             cycle_fields, cycles = _recorded_cycles(
                 bag, _topic_ids(bag, topics.CYCLE_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY, space)
             )
+            secondary = _secondary_cycle(bag, space, args.file.name)
     except BagError as exc:
         raise CommandError(str(exc)) from None
 
@@ -226,6 +249,11 @@ def run(args: argparse.Namespace) -> int:
                 )
             else:
                 notes.append("no complete engine cycle in the file: no cycle plot")
+            if secondary is not None:
+                from piston_vib_ros.plots.secondary import draw_secondary_cycle
+
+                written.append(out_dir / f"{stem}_secondary.png")
+                draw_secondary_cycle(secondary, outputs.path(written[-1].name))
     except OutputError as exc:
         raise CommandError(str(exc), exit_code=EXIT_FAILURE) from None
     print("wrote " + ", ".join(str(p) for p in written))

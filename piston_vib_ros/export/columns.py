@@ -1,8 +1,10 @@
 """Messages as table rows: the column names, units and values an export writes per topic.
 
 Names come from the graph's contract (piston_vib_ros/topics.py): the Float64MultiArray layouts
-name their own fields (`piston/force`: Fx_N, Fy_N; `piston/batch`, `crank/batch`: the rows'
-fields), JointState's crank joint becomes theta_rad, omega_rad_s, torque_n_m (the batch input's
+name their own fields (`piston/force`: Fx_N, Fy_N; `piston/batch`, `crank/batch`,
+`piston/secondary`: the rows' fields; `piston/cycle_summary`: its block's row, the slap events
+after it are left out, their count and largest impact are columns of the row), JointState's
+crank joint becomes theta_rad, omega_rad_s, torque_n_m (the batch input's
 names), Vector3Stamped and WrenchStamped get the names their topic means (`piston/displacement`
 x_m, y_m, z_m; `piston/velocity` vx_m_per_s, ...; `piston/wrench` Fx_N ... Tz_N_m). Units follow
 from the names' suffixes (export/units.py). Any other type is flattened: every numeric field
@@ -124,8 +126,10 @@ def _multi_array(g: Group, log: NDArray[np.int64], ctx: TopicTable) -> Converted
     offset = int(g.info.get("data_offset", 0))  # type: ignore[call-overload]
     data = _matrix(g.values, "data", n)[:, offset:]
     labels = [str(d[0]) for d in dims]
-    fields = labels[-1].split(",") if labels else []
-    if len(dims) == 2 and len(fields) == int(dims[1][1]) and int(dims[0][1]) * len(fields) <= data.shape[1]:
+    # a table in the first two dims (rows, fields); more dims after it (piston/cycle_summary's events) are
+    # a second table the row layout does not cover
+    fields = labels[1 if len(labels) >= 2 else 0].split(",") if labels else []
+    if len(dims) >= 2 and len(fields) == int(dims[1][1]) and int(dims[0][1]) * len(fields) <= data.shape[1]:
         rows, width = int(dims[0][1]), len(fields)
     elif len(dims) == 1 and len(fields) == int(dims[0][1]) and len(fields) <= data.shape[1]:
         rows, width = 1, len(fields)

@@ -13,7 +13,8 @@ Variables:
 - parameters (fixed: set before initialisation, validated then): `model`, every physical
   parameter under its canonical name with the preset's value as start value (optional ones
   -1 for "derived", as on the ROS graph), `use_omega_input` (false: speed derived from the
-  angle) and `use_pressure_input` (true: the pressure input drives the side force).
+  angle) and `use_pressure_input` (true: the pressure input drives the side force). A list-valued
+  parameter (the secondary model's skirt_profile_table) has no FMI type: it is fixed at build time.
 Time: every doStep(t, h) is one sample of the core at time t + h with the inputs as set for
 the step (held over it, the co-simulation convention); the outputs are the core's at t + h.
 The state starts from rest at the first step.
@@ -54,10 +55,14 @@ class PistonVib(Fmi2Slave):
         self.model = str(config["model"])
         self.register_variable(String("model", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
         self._param_names = []
+        self._fixed: dict[str, Any] = {}  # list-valued parameters: no FMI type holds them, fixed at build
         for name, value in config["params"].items():
             spec = PARAM_SPECS[name]
             var: Any
             start: Any
+            if spec.kind is list:
+                self._fixed[name] = value
+                continue
             if spec.choices:
                 var, start = String, str(value)
             elif spec.kind is bool:
@@ -87,7 +92,7 @@ class PistonVib(Fmi2Slave):
         self._stream: Any = None
 
     def exit_initialization_mode(self) -> None:
-        values = {}
+        values = dict(self._fixed)
         for name in self._param_names:
             value = getattr(self, name)
             values[name] = None if PARAM_SPECS[name].optional and value == DERIVED else value

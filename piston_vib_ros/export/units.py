@@ -16,6 +16,9 @@ import math
 
 # suffix -> unit; longest suffixes first so "_m_per_s" wins over "_s"
 _LABEL_SUFFIXES = (
+    ("_rad_per_s2", "rad/s^2"),
+    ("_m_per_s2", "m/s^2"),
+    ("_rad_per_s", "rad/s"),
     ("_m_per_s", "m/s"),
     ("_rad_s", "rad/s"),
     ("_n_m", "N m"),
@@ -24,6 +27,10 @@ _LABEL_SUFFIXES = (
     ("_Pa", "Pa"),
     ("_deg", "deg"),
     ("_rad", "rad"),
+    ("_W", "W"),
+    ("_w", "W"),
+    ("_J", "J"),
+    ("_j", "J"),
     ("_N", "N"),
     ("_m", "m"),
     ("_s", "s"),

@@ -452,7 +452,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.get_logger().error(text)
 
     def close(self) -> None:
-        """Finalise the recording (called by main on any shutdown)."""
+        """Finalise the recording and keep the film table's new nodes (called by main on any shutdown)."""
+        save_table = getattr(self.pipeline.stream, "save_film_table", None)
+        if save_table is not None:
+            save_table()
         recorder, self._recorder = self._recorder, None
         if recorder is not None:
             recorder.close()

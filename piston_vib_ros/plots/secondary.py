@@ -131,3 +131,89 @@ def solution_cycle(sol: Any) -> SecondaryCycle:
 
 def plot_secondary_solution(sol: Any, path: Path) -> None:
     draw_secondary_cycle(solution_cycle(sol), path)
+
+
+# -- a recording's piston/secondary and piston/cycle_summary ------------------------------------------
+def read_secondary_topics(bag: Any, namespace: str) -> tuple[dict[str, F64], list[tuple[dict[str, float], list]]]:
+    """(piston/secondary columns by field, in stamp order; [(summary, events)] of piston/cycle_summary)
+    under `namespace` of an open BagReader ({} and [] when the file has none)."""
+    from piston_vib_ros import topics
+    from piston_vib_ros.bag import cdr
+    from piston_vib_ros.replay.secondary_outputs import parse_cycle_summary
+
+    def ids(suffix: str) -> list[int]:
+        return [
+            cid
+            for cid, info in bag.channels.items()
+            if info.type_name == topics.TYPE_FLOAT64_MULTI_ARRAY and info.topic == f"{namespace}/{suffix}"
+        ]
+
+    rows: list[F64] = []
+    for table in bag.tables(ids(topics.SECONDARY_TOPIC)):
+        res = cdr.decode_many(topics.TYPE_FLOAT64_MULTI_ARRAY, table.buf, table.data_offset, table.data_size)
+        for group in res.groups:
+            dims: list[Any] = list(group.layout.info.get("dims", []))  # type: ignore[call-overload]
+            if len(dims) != 2 or str(dims[1][0]) != topics.SECONDARY_LABEL:
+                continue
+            data = np.asarray(group.values["data"], np.float64)
+            rows.append(data.reshape(-1, len(topics.SECONDARY_FIELDS)))
+    columns: dict[str, F64] = {}
+    if rows:
+        table_all = np.concatenate(rows)
+        table_all = table_all[np.argsort(table_all[:, 0], kind="stable")]
+        columns = {name: table_all[:, k].copy() for k, name in enumerate(topics.SECONDARY_FIELDS)}
+    summaries = []
+    for table in bag.tables(ids(topics.CYCLE_SUMMARY_TOPIC)):
+        for i in range(len(table)):
+            data = table.buf[table.data_offset[i] : table.data_offset[i] + table.data_size[i]].data
+            try:
+                layout = cdr.parse_layout(topics.TYPE_FLOAT64_MULTI_ARRAY, data)
+                dims = list(layout.info.get("dims", []))  # type: ignore[call-overload]
+                offset, _, count = layout.values.get("data", (0, "<f8", 0))
+                values = np.frombuffer(data, "<f8", count=count, offset=offset).tolist()
+                summaries.append(parse_cycle_summary([str(d[0]) for d in dims], [int(d[1]) for d in dims], values))
+            except (cdr.CdrError, ValueError):
+                continue
+    summaries.sort(key=lambda s: s[0].get("t_s", 0.0))
+    return columns, summaries
+
+
+def recording_cycle(
+    columns: dict[str, F64], summaries: list[tuple[dict[str, float], list]], clearance_m: float, name: str
+) -> SecondaryCycle | None:
+    """The figure's data of a recording: its last complete cycle block (from its summary), else its last
+    720 deg; None if the file has fewer samples than that."""
+    if not columns or columns["t_s"].size < 4:
+        return None
+    t = columns["t_s"]
+    complete = [(s, ev) for s, ev in summaries if s.get("complete") == 1.0]
+    events: list = []
+    if complete:
+        summary, raw = complete[-1]
+        end, start = summary["t_s"], summary["t_s"] - summary["duration_s"]
+        sel = (t >= start - 1e-9) & (t < end - 1e-9)
+        ends = {1.0: "top", -1.0: "bottom"}
+        events = [{"crank_deg": e["crank_deg"], "end": ends[e["end"]], "impact_velocity_m_per_s":
+                   e["impact_velocity_m_per_s"]} for e in raw]  # fmt: skip
+        note = (
+            f"cycle {int(summary['cycle'])} (the last complete one of {len(summaries)}): slaps {len(events)}, "
+            f"TKE {summary['transverse_kinetic_energy_j'] * 1e3:.3g} mJ, FMEP {summary['fmep_pa'] * 1e-3:.3g} kPa, "
+            f"min film {summary['min_film_m'] * 1e6:.3g} um at {summary['min_film_crank_deg']:.0f} deg"
+        )
+    else:
+        angle = np.unwrap(np.radians(columns["crank_angle_deg"]), period=4 * np.pi)
+        sel = angle >= angle[-1] - 4 * np.pi
+        note = "no complete cycle block in the file: its last 720 deg"
+    if int(sel.sum()) < 4:
+        return None
+    return SecondaryCycle(
+        columns["crank_angle_deg"][sel],
+        columns["e_top_m"][sel] / clearance_m,
+        columns["e_bottom_m"][sel] / clearance_m,
+        columns["tilt_rad"][sel],
+        columns["F_side_N"][sel],
+        columns["F_friction_N"][sel],
+        events,
+        f"{name}: secondary motion over one cycle (clearance {clearance_m * 1e6:.3g} um)",
+        note,
+    )

@@ -92,7 +92,7 @@ def cycle_summary_data(block: Mapping[str, Any]) -> tuple[list[tuple[str, int, i
 
 
 def parse_cycle_summary(
-    labels: Sequence[str], sizes: Sequence[int], data: Sequence[float], data_offset: int = 0
+    labels: Sequence[str], sizes: Sequence[int], data: Sequence[float] | F64, data_offset: int = 0
 ) -> tuple[dict[str, float], list[dict[str, float]]]:
     """(summary by field, events by field) of a piston/cycle_summary message (its dims' labels and sizes)."""
     if len(labels) < 2 or labels[0] != topics.CYCLE_SUMMARY_ROWS_LABEL:

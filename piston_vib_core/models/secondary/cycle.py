@@ -14,8 +14,9 @@ max K_s, friction loss W_f = integral P_f dt (viscous, boundary; trapezoid betwe
 interval counted in the cycle of its first sample), FMEP contribution W_f / V_d, mean friction power,
 min film and max contact pressure with crank angle and place, max |eps_t|, |eps_b|, |beta|. A cycle is
 reported when it has ended and no crossing begun before its end is still open; `complete` says
-whether the stream covered it from its start, `final_t_s` is the time of the sample that made it final
-(the next cycle's first sample, or the end of the last crossing begun before the cycle's end).
+whether the stream covered it from its start (its first sample at -360 deg, or an earlier one),
+`final_t_s` is the time of the sample that made it final (the next cycle's first sample, or the
+end of the last crossing begun before the cycle's end).
 """
 
 from __future__ import annotations
@@ -54,6 +55,11 @@ class CycleInputs:
     eps_top: FloatArray
     eps_bottom: FloatArray
     tilt_rad: FloatArray
+
+
+def _at_cycle_start(angle_rad: float, index: int) -> bool:
+    """Whether a stream's first sample is at the start of its cycle (-360 deg): the cycle is seen whole."""
+    return abs(angle_rad - (index * FOUR_PI - TWO_PI)) <= 1e-9
 
 
 def cycle_angle_deg(angle_rad: float) -> float:
@@ -151,7 +157,7 @@ class CycleTracker:
         for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
             ci = int(idx[a])
             if self._open is None:
-                self._open = _Open(ci, float(t[a]), complete=False)
+                self._open = _Open(ci, float(t[a]), complete=_at_cycle_start(float(c.cycle_angle_rad[a]), ci))
             elif self._open.index != ci:
                 self._open.end_t = float(t[a])
                 self._closed.append(self._open)
@@ -194,7 +200,7 @@ class CycleTracker:
         for k in range(2):
             self._crossing_one(k, t, angle, e_end[k], v_end[k], part_min_film[k], idx)
         if self._open is None:
-            self._open = _Open(idx, t, complete=False)
+            self._open = _Open(idx, t, complete=_at_cycle_start(angle, idx))
         elif self._open.index != idx:
             self._open.end_t = t
             self._closed.append(self._open)
