@@ -20,6 +20,7 @@ BENCH = Path(__file__).resolve().parent
 ORDER = (
     "core_throughput.py",
     "squeeze_throughput.py",
+    "secondary_throughput.py",
     "replay_throughput.py",
     "export_throughput.py",
     "sweep_throughput.py",

@@ -5,8 +5,9 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
 720 deg cycle, 27.8 us), from rest at -180 deg. Measured:
 - samples/s of `SecondaryStream.process` on whole arrays, `film_solver: direct` and `table` (the table's
   lazy node fill on first use timed apart: a warm-up cycle first, in a cache directory of its own);
-- the table in chunks of 100 samples, and one sample per `step()` call at 0.5 deg and at the live node's
-  1 kHz (18 deg per sample at 3000 rpm: 36 integrator steps per sample);
+- the table in chunks of 100 samples, and one sample per `step()` call (the plain-float path the live node
+  takes) at 0.5 deg and at the live node's 1 kHz (18 deg per sample at 3000 rpm), at the accurate defaults
+  and in the real-time form (table, integrator_tolerance_scale 10, integrator_max_step_deg 2);
 - table against direct on the same cycle: max and RMS of e_t - e_b differences over the clearance;
 - baseline: the `squeeze` model's stream on the same samples;
 - where the table's time goes (cProfile, top entries), unless --quick.
@@ -17,6 +18,7 @@ machine other jobs can take most of the wall time (the squeeze baseline in the s
     .venv/bin/python bench/secondary_throughput.py [--quick]
 
 Ends with: RESULT table_ksps=... direct_ksps=... table_chunk100_ksps=... step_table_us=... step_1khz_table_us=...
+step_1khz_realtime_us=... realtime_ksps=...
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from piston_vib_core.models.secondary.stream import SecondaryStream
 from piston_vib_core.models.squeeze import SqueezeStream
 
 RPM = 3000.0
+REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 10.0, "integrator_max_step_deg": 2.0}
 
 
 def samples(degrees: float, step_deg: float) -> dict[str, np.ndarray]:
@@ -112,18 +115,23 @@ def main() -> None:
 
         step_table = per_call(stepper(SecondaryStream(p_table, cache_dir=cache), s), min(n, 200))
         step_direct = per_call(stepper(SecondaryStream(p_direct), s), min(n, 60))
-        # the live node: 1 kHz at 3000 rpm is 18 deg per sample
-        live = samples(720.0 * min(cycles, 1.0), 18.0)
-        sl = SecondaryStream(p_table, cache_dir=cache)
-        run(sl, live)  # fill what 18 deg steps need
-        sl.save_film_table()
-        sl = SecondaryStream(p_table, cache_dir=cache)
-        start = time.perf_counter()
-        for i in range(live["t"].size):
-            sl.step(
-                float(live["t"][i]), float(live["theta"][i]), 0.0, float(live["omega"][i]), float(live["pressure"][i])
-            )
-        step_live = (time.perf_counter() - start) / live["t"].size
+        # the live node: 1 kHz at 3000 rpm is 18 deg per sample; the accurate defaults and the real-time form
+        live = samples(720.0 * (1.0 if args.quick else 3.0), 18.0)
+        p_rt = moto_127cc_params(**REALTIME)
+
+        def live_step(p: object) -> tuple[float, float]:
+            """(CPU s per 18 deg sample through step(), integrator steps per sample), after a filling pass."""
+            sl = SecondaryStream(p, cache_dir=cache)  # type: ignore[arg-type]
+            run(sl, live)  # fill what 18 deg steps need
+            sl.save_film_table()
+            sl = SecondaryStream(p, cache_dir=cache)  # type: ignore[arg-type]
+            cost = per_call(stepper(sl, live), live["t"].size)
+            return cost, sl.integrator.stats.steps / live["t"].size
+
+        step_live, steps_live = live_step(p_table)
+        step_rt, steps_rt = live_step(p_rt)
+        run(SecondaryStream(p_rt, cache_dir=cache), s)  # fill for the whole-array rate below
+        t_rt, _ = timed(lambda: run(SecondaryStream(p_rt, cache_dir=cache), s))
         c = p_table.clearance_m
         ex_t, ex_d = out_t.extra, out_d.extra  # type: ignore[attr-defined]
         d = np.concatenate([ex_t[k] - ex_d[k] for k in ("e_top_m", "e_bottom_m")])
@@ -138,7 +146,9 @@ def main() -> None:
         print(f"  table,  chunks of 100: {m / t_chunk / 1e3:8.2f} k samples/s")
         us_t, us_d = step_table * 1e6, step_direct * 1e6
         print(f"  step(), 0.5 deg     : table {us_t:8.1f} us/sample, direct {us_d:8.0f} us/sample")
-        print(f"  step(), 1 kHz live  : table {step_live * 1e6:8.1f} us/sample (18 deg, 36 steps per sample)")
+        print(f"  step(), 1 kHz live  : table {step_live * 1e6:8.1f} us/sample (18 deg, {steps_live:.0f} steps/sample)")
+        print(f"  real-time form      : step() at 1 kHz {step_rt * 1e6:8.1f} us/sample ({steps_rt:.0f} steps/sample), "
+              f"whole array {n / t_rt / 1e3:.2f} k samples/s")  # fmt: skip
         print(f"  baseline squeeze    : {n / t_sq / 1e3:8.2f} k samples/s")
         rms = np.sqrt(np.mean(d * d)) / c
         print(f"  table vs direct     : e_t, e_b max {np.abs(d).max() / c:.4f} c, RMS {rms:.4f} c")
@@ -158,7 +168,8 @@ def main() -> None:
             f"RESULT table_ksps={n / t_table / 1e3:.2f} direct_ksps={n / t_direct / 1e3:.3f} "
             f"table_chunk100_ksps={m / t_chunk / 1e3:.2f} step_table_us={step_table * 1e6:.1f} "
             f"step_direct_us={step_direct * 1e6:.0f} step_1khz_table_us={step_live * 1e6:.0f} "
-            f"squeeze_ksps={n / t_sq / 1e3:.1f} table_vs_direct_max_c={np.abs(d).max() / c:.4f}"
+            f"squeeze_ksps={n / t_sq / 1e3:.1f} table_vs_direct_max_c={np.abs(d).max() / c:.4f} "
+            f"step_1khz_realtime_us={step_rt * 1e6:.0f} realtime_ksps={n / t_rt / 1e3:.2f}"
         )
     finally:
         shutil.rmtree(cache, ignore_errors=True)

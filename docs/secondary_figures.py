@@ -37,19 +37,19 @@ def lu(cache: str, **kw: Any) -> PeriodicResult:
     return periodic_steady_state_secondary(lu2018_params(**kw), LU2018_RPM, lu2018_pressure_pa, 1440, cache_dir=cache)
 
 
-def summary(res: PeriodicResult) -> dict[str, Any]:
+def summary(res: PeriodicResult, c: float = 50e-6) -> dict[str, Any]:
     cy, s = res.cycle, res.samples
     main = max(cy["slap_events"], key=lambda ev: ev["kinetic_energy_j"]) if cy["slap_events"] else None
     deg = s["crank_angle_deg"]
     return {
         "cycles_used": res.cycles_used,
         "final_change_ratio": cy["final_change_ratio"],
-        "e_top_tdc_c": float(s["e_top_m"][np.argmin(np.abs(deg))] / 50e-6),
+        "e_top_tdc_c": float(s["e_top_m"][np.argmin(np.abs(deg))] / c),
         "tilt_tdc_mrad": float(s["tilt_rad"][np.argmin(np.abs(deg))] * 1e3),
         "tilt_30_mrad": float(s["tilt_rad"][np.argmin(np.abs(deg - 30))] * 1e3),
         "max_tilt_mrad": float(np.abs(s["tilt_rad"]).max() * 1e3),
         "max_tilt_deg": float(deg[np.argmax(np.abs(s["tilt_rad"]))]),
-        "e_bottom_bdc_c": float(s["e_bottom_m"][np.argmin(np.abs(deg - 180))] / 50e-6),
+        "e_bottom_bdc_c": float(s["e_bottom_m"][np.argmin(np.abs(deg - 180))] / c),
         "main_slap": main,
         "events": [
             (round(e["crank_deg"], 1), e["end"], e["side"], round(e["impact_velocity_m_per_s"], 4))
@@ -101,31 +101,43 @@ def cycle_figure(runs: dict[str, PeriodicResult]) -> None:
     plt.close(fig)
 
 
-def table_figure(pairs: dict[str, tuple[PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
-    fig, ax = plt.subplots(len(pairs), 1, figsize=(9, 7), sharex=True)
+REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 10.0, "integrator_max_step_deg": 2.0}
+
+
+def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
+    """Per preset: direct, table and the real-time form (table, tolerances x 10, 2 deg steps)."""
+    fig, ax = plt.subplots(len(runs), 1, figsize=(9, 7), sharex=True)
     out = {}
-    for a, (label, (d, t)) in zip(ax, pairs.items(), strict=True):
-        s, u = d.samples, t.samples
+    for a, (label, (d, t, rt)) in zip(ax, runs.items(), strict=True):
+        s = d.samples
         c = 50e-6 if label == "lu2018" else 22e-6
         deg = s["crank_angle_deg"]
         o = np.argsort(deg)
         for key, name in (("e_top_m", "e_t"), ("e_bottom_m", "e_b")):
             a.plot(deg[o], s[key][o] / c, "-", label=f"{name}/c direct")
-            a.plot(deg[o], u[key][o] / c, "--", label=f"{name}/c table")
-        rms = {k: float(np.sqrt(np.mean((s[k] - u[k]) ** 2)) / c) for k in ("e_top_m", "e_bottom_m")}
+            a.plot(deg[o], t.samples[key][o] / c, "--", label=f"{name}/c table")
+            a.plot(deg[o], rt.samples[key][o] / c, ":", label=f"{name}/c real-time form")
 
         def pk(cy: dict[str, Any]) -> float:
             return max([e["impact_velocity_m_per_s"] for e in cy["slap_events"]] or [0.0])
 
-        out[label] = {
-            "rms_c": rms,
-            "v_imp": (pk(d.cycle), pk(t.cycle)),
-            "fmep": (d.cycle["fmep_pa"], t.cycle["fmep_pa"]),
-            "tke": (d.cycle["transverse_kinetic_energy_j"], t.cycle["transverse_kinetic_energy_j"]),
-            "min_film": (d.cycle["min_film_m"], t.cycle["min_film_m"]),
-        }
+        out[label] = {}
+        for form, r in (("table", t), ("realtime", rt)):
+            u = r.samples
+            rms = {k: float(np.sqrt(np.mean((s[k] - u[k]) ** 2)) / c) for k in ("e_top_m", "e_bottom_m")}
+            out[label][form] = {
+                "rms_c": rms,
+                "max_c": {k: float(np.abs(s[k] - u[k]).max() / c) for k in ("e_top_m", "e_bottom_m")},
+                "v_imp": (pk(d.cycle), pk(r.cycle)),
+                "fmep": (d.cycle["fmep_pa"], r.cycle["fmep_pa"]),
+                "tke": (d.cycle["transverse_kinetic_energy_j"], r.cycle["transverse_kinetic_energy_j"]),
+                "min_film": (d.cycle["min_film_m"], r.cycle["min_film_m"]),
+                "cycles": (d.cycles_used, r.cycles_used),
+                "steps_per_sample": (float(s["integrator_steps"].mean()), float(u["integrator_steps"].mean())),
+            }
+        worst = max(out[label]["table"]["rms_c"].values())
         a.set_ylabel("eccentricity / c")
-        a.set_title(f"{label}: film table against the direct solver (RMS {max(rms.values()):.4f} c)")
+        a.set_title(f"{label}: film table and its real-time form against the direct solver (table RMS {worst:.4f} c)")
         a.grid(alpha=0.3)
         a.legend(fontsize=7, ncol=2)
     ax[-1].set_xlabel("crank angle [deg after firing TDC]")
@@ -175,11 +187,12 @@ def main() -> None:
     cycle_figure({"reynolds": rey, "gumbel": gum})
     numbers: dict[str, Any] = {"lu2018_reynolds": summary(rey), "lu2018_gumbel": summary(gum)}
     numbers["lu2018_crossings"] = {k: crossings(rey.samples, k) for k in ("e_top_m", "e_bottom_m", "tilt_rad")}
-    rey_t = lu(cache, film_solver="table")
+    rey_t, rey_rt = lu(cache, film_solver="table"), lu(cache, **REALTIME)
     pm = moto_127cc_pressure_model().pressure_pa
-    moto = [periodic_steady_state_secondary(moto_127cc_params(film_solver=f), 3000.0, pm, 1440, cache_dir=cache)
-            for f in ("direct", "table")]  # fmt: skip
-    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t), "moto_127cc": (moto[0], moto[1])})
+    moto = [periodic_steady_state_secondary(moto_127cc_params(**kw), 3000.0, pm, 1440, cache_dir=cache)
+            for kw in ({}, {"film_solver": "table"}, REALTIME)]  # fmt: skip
+    numbers["moto_127cc"] = summary(moto[0], 22e-6)
+    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t, rey_rt), "moto_127cc": tuple(moto)})  # type: ignore[dict-item]
     m6 = {cav: periodic_steady_state_secondary(moto_127cc_params(cavitation_model=cav), 6000.0, pm, 1440)
           for cav in ("gumbel", "reynolds")}  # fmt: skip
     numbers["moto_6000rpm"] = {

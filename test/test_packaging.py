@@ -138,6 +138,7 @@ def _third_party_imports(*folders: str) -> set[str]:
         "mcap_util",
         "sweep_util",
         "_ros_harness",
+        "test_secondary_common",
         "_bench_source",
         "_echo_node",
     }
