@@ -267,3 +267,45 @@ def test_a_tiny_secondary_sweep(tmp_path: Path, subprocess_env: dict[str, str]) 
     row = rows[1]
     for name in ("fmep_pa", "min_film_m", "side_force_max_abs_n"):
         assert float(row[header.index(name)]) == pytest.approx(ref.kpis()[name], rel=1e-12), name
+
+
+def test_node_counts_failed_film_solves_reports_each_reason_once_and_publishes_no_nan(
+    ros_context: object, ros_namespace: str, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
+    from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
+
+    real = ReynoldsSolver.solve
+    calls = {"n": 0}
+
+    def flaky(self: ReynoldsSolver, *a: object, **k: object) -> object:
+        calls["n"] += 1
+        if calls["n"] % 5 == 0:
+            raise np.linalg.LinAlgError("injected")
+        return real(self, *a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ReynoldsSolver, "solve", flaky)
+    h = Harness(ros_context, ros_namespace, model="secondary", **overrides())
+    h.probe.create_subscription(Float64MultiArray, topics.SECONDARY_TOPIC, h._store(topics.SECONDARY_TOPIC), 1000)
+    try:
+        s = samples()
+        pub = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
+        msg = JointState()
+        msg.name = ["crank"]
+        n = 60
+        for k in range(n):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(s["stamp_ns"][k]), 1_000_000_000)
+            msg.position, msg.velocity = [float(s["theta"][k])], [float(s["omega"][k])]
+            msg.effort = [float(s["torque"][k])]
+            pub.publish(msg)
+            h.executor.spin_once(timeout_sec=0)
+        assert h.spin_until(lambda: len(h.outputs[topics.SECONDARY_TOPIC]) >= n, 30.0)
+        failed = h.node.pipeline.stream.film_failures["linalg_error"]  # type: ignore[attr-defined]
+        assert failed > 0 and failed == calls["n"] // 5
+        assert h.diag_at_least({"film_failures.linalg_error": failed, "samples_solved": n}), h.diagnostics
+        assert int(h.diagnostics["film_failures.linalg_error"]) == failed and "output_non_finite" not in h.diagnostics
+        for m in h.outputs[topics.SECONDARY_TOPIC]:
+            assert np.isfinite(np.asarray(m.data)).all()
+        err = capfd.readouterr().err
+        assert err.count("[film_linalg_error]") == 1, err  # reported once per reason
+    finally:
+        h.close()
