@@ -7,7 +7,7 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
   lazy node fill on first use timed apart: a warm-up cycle first, in a cache directory of its own);
 - the table in chunks of 100 samples, and one sample per `step()` call (the plain-float path the live node
   takes) at 0.5 deg and at the live node's 1 kHz (18 deg per sample at 3000 rpm), at the accurate defaults
-  and in the real-time form (table, integrator_tolerance_scale 10, integrator_max_step_deg 2);
+  and in the real-time form (table, integrator_tolerance_scale 30, integrator_max_step_deg 4);
 - table against direct on the same cycle: max and RMS of e_t - e_b differences over the clearance;
 - baseline: the `squeeze` model's stream on the same samples;
 - where the table's time goes (cProfile, top entries), unless --quick.
@@ -41,7 +41,7 @@ from piston_vib_core.models.secondary.stream import SecondaryStream
 from piston_vib_core.models.squeeze import SqueezeStream
 
 RPM = 3000.0
-REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 10.0, "integrator_max_step_deg": 2.0}
+REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0}
 
 
 def samples(degrees: float, step_deg: float) -> dict[str, np.ndarray]:

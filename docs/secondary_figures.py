@@ -101,11 +101,11 @@ def cycle_figure(runs: dict[str, PeriodicResult]) -> None:
     plt.close(fig)
 
 
-REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 10.0, "integrator_max_step_deg": 2.0}
+REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0}
 
 
 def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
-    """Per preset: direct, table and the real-time form (table, tolerances x 10, 2 deg steps)."""
+    """Per preset: direct, table and the real-time form (table, tolerances x 30, 4 deg steps)."""
     fig, ax = plt.subplots(len(runs), 1, figsize=(9, 7), sharex=True)
     out = {}
     for a, (label, (d, t, rt)) in zip(ax, runs.items(), strict=True):

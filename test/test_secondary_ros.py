@@ -213,7 +213,7 @@ def test_cli_solve_secondary_periodic_writes_its_columns_block_and_figure(
     res = subprocess.run([str(exe), *args, *sets, "--out", str(tmp_path)], capture_output=True, text=True,
                          env=subprocess_env, timeout=300, check=False)  # fmt: skip
     assert res.returncode == 0, res.stderr
-    assert "secondary/periodic" in res.stdout and "slap events" in res.stdout
+    assert "secondary/periodic" in res.stdout and "slap event" in res.stdout
     with open(tmp_path / "solution.csv") as fh:
         rows = list(csv.reader(fh))
     header = rows[0]

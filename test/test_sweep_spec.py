@@ -196,7 +196,7 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "asperity_eta_beta_sigma": 0.05, "asperity_sigma_over_beta": 2e-3, "composite_modulus_pa": 5e10,
         "boundary_friction_coeff": 0.12, "asperity_f52": "exact", "friction_reg_speed_m_s": 0.02,
         "rod_lateral_inertia": False, "tilt_locked": True, "grid_circumferential": 9, "grid_axial": 13,
-        "slap_arrival_gap_ratio": 0.3, "integrator_tolerance_scale": 10.0, "integrator_max_step_deg": 2.0,
+        "slap_arrival_gap_ratio": 0.3, "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0,
         "film_solver": "table", "film_wedge": False, "film_flow": "axial_only",
         "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
     }  # fmt: skip

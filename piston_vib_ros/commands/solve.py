@@ -260,7 +260,8 @@ def _print_secondary(sol: Solution) -> None:
     events = b["slap_events"]
     main = max(events, key=lambda ev: ev["kinetic_energy_j"], default=None)
     slap = (
-        f"{len(events)} slap events (largest: {main['end']} end onto {main['side']} at {main['crank_deg']:.1f} deg, "
+        f"{len(events)} slap event{'' if len(events) == 1 else 's'} "
+        f"(largest: {main['end']} end onto {main['side']} at {main['crank_deg']:.1f} deg, "
         f"{main['impact_velocity_m_per_s']:.3g} m/s, {main['kinetic_energy_j'] * 1e3:.3g} mJ)"
         if main
         else "no slap events"
