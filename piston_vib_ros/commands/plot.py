@@ -153,7 +153,6 @@ def _secondary_cycle(bag: BagReader, namespace: str, name: str) -> Any:
     return recording_cycle(columns, summaries, clearance, name)
 
 
-
 def run(args: argparse.Namespace) -> int:
     clearance = _clearance(args)  # a bad --preset/--params fails before the file is read
     ns = None if args.namespace is None else "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
