@@ -104,10 +104,12 @@ def test_misspelled_keys_in_files_name_the_nearest_parameter(tmp_path: Path) -> 
         read_param_file(ros, "piston_dynamics")
     with pytest.raises(UnknownParameterError, match="did you mean clearance_m"):
         from_mapping({"clearence_m": 1e-4})
-    with pytest.raises(
-        UnknownParameterError, match="zzzz=1: known: clearance_cold_m, clearance_m, "
-    ):  # nothing close: the list
+    with pytest.raises(UnknownParameterError, match="zzzz=1: known: ") as info:  # nothing close: the list
         from_mapping({"zzzz": 1})
+    known = str(info.value).split("known: ", 1)[1].split(", ")
+    assert known == sorted(known) and {"clearance_m", "clearance_cold_m", "compression_ratio", "skirt_length_m"} <= set(
+        known
+    )
 
 
 def test_ros_sections_apply_as_rcl_applies_them(tmp_path: Path) -> None:
