@@ -95,6 +95,9 @@ def test_messages_name_what_is_wrong(tmp_path: Path, subprocess_env: dict[str, s
         ("--method", "exact", "--harmonics", "20"): "--harmonics applies to --method fourier only (this is exact)",
         ("--rpm", "6000"): "--rpm applies to --excitation engine only",
         ("--samples", "100000000"): "--samples 100000000 x 1 period(s) = 100,000,000 samples: at most 2,000,000",
+        ("--set", "film_solver=table"): "--set film_solver: not used by the seed model under the step excitation",
+        ("--model", "squeeze", "--set", "max_cycles=5"): "--set max_cycles: not used by the squeeze model under the "
+        "engine excitation (time)",
     }
     for args, text in cases.items():
         res = run("solve", *args, "--out", str(tmp_path / "o"), env=subprocess_env)

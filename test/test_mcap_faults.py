@@ -167,6 +167,10 @@ def test_bad_parameters_and_same_file(tmp_path: Path, recording: Path) -> None:
     assert_one_line_error(proc, "clearance_m")
     assert proc.returncode == 2
     assert_one_line_error(run_cli("replay", str(recording), "-o", str(recording)), "must not be the input")
+    # a parameter replay never reads (the file's inputs are the excitation) is refused, not ignored
+    proc = run_cli("replay", str(recording), "-o", str(tmp_path / "o.mcap"), "--set", "heat_release_j=300")
+    assert_one_line_error(proc, "--set heat_release_j: not used by replay with the seed model")
+    assert proc.returncode == 2
     assert_no_output(tmp_path / "o.mcap")
 
 

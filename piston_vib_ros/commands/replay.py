@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+from piston_vib_core.params import COMBUSTION_NAMES
 from piston_vib_core.stream import MODELS
 from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
@@ -29,7 +30,7 @@ from piston_vib_ros.commands.replay_options import (
     cycle_settings,
     measurement_input,
 )
-from piston_vib_ros.commands.solve import add_param_arguments, params_from_args
+from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
 
 HELP = "recompute a recorded run with new parameters into a new MCAP file"
 
@@ -81,7 +82,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from piston_vib_ros.replay.engine import ReplayError, replay_file  # loads rclpy's message modules: only when needed
+    from piston_vib_ros.sweep.quantities import not_read
 
+    # the recorded inputs are the excitation: the engine's operating point and cylinder model are not read
+    ignored = not_read(args.model, "engine", "replay") | set(COMBUSTION_NAMES)
+    check_overrides(args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)")
     params = params_from_args(args)
     if not args.max_gap_s > 0:
         raise CommandError(f"--max-gap-s must be > 0, got {args.max_gap_s}")

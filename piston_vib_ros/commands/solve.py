@@ -36,6 +36,7 @@ import argparse
 import json
 import sys
 import warnings
+from collections.abc import Collection
 from pathlib import Path
 
 from piston_vib_core.params import (
@@ -172,8 +173,22 @@ def check_options(args: argparse.Namespace) -> tuple[str, str]:
     return method, excitation
 
 
+def check_overrides(overrides: list[str], ignored: Collection[str], where: str) -> None:
+    """A --set of a parameter the run never reads (`ignored`) is an error naming it and `where`
+    (it would change nothing). Presets and --params files keep every parameter of every model:
+    only --set is checked."""
+    for text in overrides:
+        name = text.partition("=")[0].strip()
+        if name in ignored:
+            raise CommandError(f"--set {name}: not used by {where}")
+
+
 def run(args: argparse.Namespace) -> int:
+    from piston_vib_ros.sweep.quantities import not_read
+
     method, excitation = check_options(args)
+    where = f"the {args.model} model under the {excitation} excitation ({method})"
+    check_overrides(args.overrides, not_read(args.model, excitation, method), where)
     params = params_from_args(args)
     harmonics = args.harmonics if args.harmonics is not None else params.harmonics
     if method == "fourier" and harmonics * args.samples > MAX_FOURIER_TERMS:

@@ -80,6 +80,18 @@ SWITCHED: tuple[tuple[tuple[str, ...], str, Callable[[Mapping[str, Any]], bool],
     ),
 )
 PERIODIC_ONLY = ("periodic_tol_ratio", "max_cycles")  # read by solve(method="periodic") only
+
+
+def not_read(model: str, excitation: str, method: str) -> set[str]:
+    """The parameters a solve of `model` under `excitation` by `method` never reads."""
+    ignored = set(NOT_READ.get((model, excitation), ()))
+    if method != "fourier":
+        ignored.add("harmonics")
+    if method != "periodic":
+        ignored.update(PERIODIC_ONLY)
+    return ignored
+
+
 # The load given as a design quantity replaces the cylinder's heat release: not both.
 HEAT_RELEASE = "heat_release_j"
 

@@ -47,11 +47,10 @@ from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings,
 from piston_vib_ros.sweep.quantities import (
     HEAT_RELEASE,
     LOAD_QUANTITIES,
-    NOT_READ,
     OPERATING_QUANTITIES,
-    PERIODIC_ONLY,
     QUANTITIES,
     check_value,
+    not_read,
     spec_of,
     switched_off,
 )
@@ -311,11 +310,7 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         op = [q for q in named if q in OPERATING_QUANTITIES]
         if op:
             raise SpecError(f"{op[0]}: applies to the engine excitation only (this spec's is {excitation})")
-    ignored = set(NOT_READ.get((model, excitation), ()))
-    if solve_method != "fourier":
-        ignored.add("harmonics")
-    if solve_method != "periodic":
-        ignored.update(PERIODIC_ONLY)
+    ignored = not_read(model, excitation, solve_method)
     for name in named:
         if name in ignored:
             raise SpecError(f"{name}: not used by the {model} model under the {excitation} excitation ({solve_method})")
