@@ -136,18 +136,15 @@ class SecondaryIntegrator:
         self.film.reset()
 
     # --- forces at one state ----------------------------------------------------------------------
-    def forces(self, e: float, b: float, ve: float, vb: float, u: float, tp: float, stage: int) -> tuple[float, ...]:
-        """Generalized forces (F, M) and their parts; stage 1 adds the Jacobians (see `_stage_matrix`)."""
+    def forces(self, e: float, b: float, ve: float, vb: float, u: float, tp: float) -> tuple[float, ...]:
+        """Stage 1's generalized forces (F, M), their Jacobians (the stage matrices' Cv and Kq in (e_p, beta)
+        coordinates) and parts (the record's); stage 2 needs only (F, M), computed inline in `run`."""
         zt, zb = self.zt, self.zb
         et = e + zt * b
         eb = e + zb * b
-        vt = ve + zt * vb
-        vbb = ve + zb * vb
-        if stage == 1:
-            fh, mh, jft, jfb, jmt, jmb, ffv, mfv, jfu, jmu, kft, kfb, kmt, kmb = self.film.stage1(et, eb, vt, vbb, u)
-        else:
-            fh, mh, ffv, mfv = self.film.stage2(et, eb, vt, vbb, u)
-            jft = jfb = jmt = jmb = jfu = jmu = kft = kfb = kmt = kmb = 0.0
+        fh, mh, jft, jfb, jmt, jmb, ffv, mfv, jfu, jmu, kft, kfb, kmt, kmb = self.film.stage1(
+            et, eb, ve + zt * vb, ve + zb * vb, u
+        )
         fc = mc = lc = lcc = ffb = mfb = 0.0
         ct = self.contact
         if ct is not None and ct.possible(et, eb):
@@ -165,30 +162,8 @@ class SecondaryIntegrator:
         f = fh + fc + self.f_ext - tp * (ffv + ffb) * fr
         m = mh + mc + self.m_ext + (mfv + mfb) * fr
         # Jacobians in (e_p, beta) coordinates: d/de_p = d/de_t + d/de_b, d/dbeta = zt d/de_t + zb d/de_b.
-        return (
-            f,
-            m,
-            jft + jfb,
-            zt * jft + zb * jfb,
-            jmt + jmb,
-            zt * jmt + zb * jmb,
-            kft + kfb,
-            zt * kft + zb * kfb,
-            kmt + kmb,
-            zt * kmt + zb * kmb,
-            fh,
-            mh,
-            ffv,
-            mfv,
-            fc,
-            mc,
-            lc,
-            lcc,
-            ffb,
-            mfb,
-            jfu,
-            jmu,
-        )
+        return (f, m, jft + jfb, zt * jft + zb * jfb, jmt + jmb, zt * jmt + zb * jmb, kft + kfb, zt * kft + zb * kfb,
+                kmt + kmb, zt * kmt + zb * kmb, fh, mh, ffv, mfv, fc, mc, lc, lcc, ffb, mfb, jfu, jmu)  # fmt: skip
 
     # --- one interval -----------------------------------------------------------------------------
     def run(
@@ -206,7 +181,12 @@ class SecondaryIntegrator:
     ) -> tuple[list[tuple[float, ...]], list[object]]:
         """Integrate through the points t[0..n-1], the previous point being `start`
         (t, fd, md, tp, u, m12, omega) or None at the stream's first sample. Returns one record
-        (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given."""
+        (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given.
+
+        One plain-float loop: the stage solves, the accelerations and stage 2's forces are written out
+        inline (a Python call costs about as much as the arithmetic it would hold), the same arithmetic as
+        `_accel` and `_stage_solve` term by term; the 2x2 determinant is shared by an attempt's three solves.
+        """
         recs: list[tuple[float, ...]] = []
         dets: list[object] = []
         mass = self.mass
@@ -216,11 +196,24 @@ class SecondaryIntegrator:
         e, b, ve, vb = self.e, self.b, self.ve, self.vb
         stats = self.stats
         film = self.film
+        stage2 = film.stage2
+        accept = film.accept
+        forces = self.forces
+        ct = self.contact
+        zt, zb = self.zt, self.zb
+        f_ext, m_ext, fr_on = self.f_ext, self.m_ext, self.fric_on
+        mu_b, u_reg, radius, pin_offset = self.mu_b, self.u_reg, self.radius, self.pin_offset
+        ate, atb = self.atol_e, self.atol_b
+        cfl = self.cfl_length
+        isfinite = math.isfinite
+        sqrt = math.sqrt
+        h_sug = self.h_suggest
+        cache1 = self.stage1_cache
         k0 = 0
         if start is None:
             # First sample: the state at rest, centred; evaluate there.
-            f1 = self.forces(e, b, ve, vb, u[0], tp[0], 1)
-            self.stage1_cache = f1
+            f1 = forces(e, b, ve, vb, u[0], tp[0])
+            cache1 = f1
             ae, ab = self._accel(f1[0] + fd[0], f1[1] + md[0], m12[0], locked)
             if record[0]:
                 recs.append(self._record(e, b, ve, vb, ae, ab, f1, 0, 0))
@@ -239,13 +232,13 @@ class SecondaryIntegrator:
                 dtp = (tp[k] - tpl) / hh
                 du = (u[k] - ul) / hh
                 dm12 = (m12[k] - m12l) / hh
+                uk = u[k]
                 w = abs(wl) if abs(wl) > abs(omega[k]) else abs(omega[k])
                 if w < OMEGA_FLOOR_RAD_S:
                     w = OMEGA_FLOOR_RAD_S
-                ate, atb = self.atol_e, self.atol_b
                 atve, atvb = ate * w, atb * w
                 s = 0.0  # time since tl
-                h = self.h_suggest if self.h_suggest > 0.0 else hh
+                h = h_sug if h_sug > 0.0 else hh
                 while s < hh:
                     rem = hh - s
                     truncated = False
@@ -255,20 +248,23 @@ class SecondaryIntegrator:
                     elif h > 0.5 * rem:
                         h = 0.5 * rem
                         truncated = True
-                    if self.cfl_length is not None:
-                        umax = abs(ul + du * s) if abs(ul + du * s) > abs(u[k]) else abs(u[k])
-                        if umax > 0.0 and h * 0.5 * umax > 0.5 * self.cfl_length:
-                            h = self.cfl_length / umax
+                    if cfl is not None:
+                        umax = abs(ul + du * s) if abs(ul + du * s) > abs(uk) else abs(uk)
+                        if umax > 0.0 and h * 0.5 * umax > 0.5 * cfl:
+                            h = cfl / umax
                             truncated = False
                     # stage 1 at (tl + s, y)
-                    cached = self.stage1_cache
-                    f1 = cached if cached is not None else self.forces(e, b, ve, vb, ul + du * s, tpl + dtp * s, 1)
-                    self.stage1_cache = f1
+                    f1 = cache1 if cache1 is not None else forces(e, b, ve, vb, ul + du * s, tpl + dtp * s)
+                    cache1 = f1
+                    cv11, cv12, cv21, cv22, kq11, kq12, kq21, kq22 = f1[2:10]
                     m12s = m12l + dm12 * s
                     fx1 = f1[0] + fdl + dfd * s
                     mx1 = f1[1] + mdl + dmd * s
-                    ae1, ab1 = self._accel(fx1, mx1, m12s, locked)
                     det_m = m11 * m22 - m12s * m21
+                    if locked:
+                        ae1, ab1 = fx1 / m11, 0.0
+                    else:
+                        ae1, ab1 = (m22 * fx1 - m12s * mx1) / det_m, (m11 * mx1 - m21 * fx1) / det_m
                     # explicit time derivative of the forces, as accelerations: M^-1 (dfd + dF/dU U', ...).
                     # The film's part (the wedge force follows U(t)) matters: without it the stiff
                     # velocity's error estimate would be first order in h.
@@ -282,44 +278,82 @@ class SecondaryIntegrator:
                     while True:
                         gh = g * h
                         g2h2 = gh * gh
-                        # S = M - gh Cv - g^2 h^2 Kq (Cv = f1[2:6], Kq = f1[6:10])
-                        s11 = m11 - gh * f1[2] - g2h2 * f1[6]
-                        s12 = m12s - gh * f1[3] - g2h2 * f1[7]
-                        s21 = m21 - gh * f1[4] - g2h2 * f1[8]
-                        s22 = m22 - gh * f1[5] - g2h2 * f1[9]
+                        # S = M - gh Cv - g^2 h^2 Kq; (I - gh J) k = r with J = [[0, I], [M^-1 Kq, M^-1 Cv]]:
+                        # S k_v = M r_v + gh Kq r_q, k_q = r_q + gh k_v (three solves with this S)
+                        s11 = m11 - gh * cv11 - g2h2 * kq11
+                        s12 = m12s - gh * cv12 - g2h2 * kq12
+                        s21 = m21 - gh * cv21 - g2h2 * kq21
+                        s22 = m22 - gh * cv22 - g2h2 * kq22
+                        det = s11 * s22 - s12 * s21
                         # stage 1: r_q = v, r_v = a + gh a_t
                         rqe, rqb = ve, vb
                         rve, rvb = ae1 + gh * aet, ab1 + gh * abt
-                        k1qe, k1qb, k1ve, k1vb = self._stage_solve(
-                            s11, s12, s21, s22, m11, m12s, m21, m22, f1, gh, rqe, rqb, rve, rvb, locked
-                        )
-                        # stage 2 at (tl + s + h, y + h k1)
+                        if locked:
+                            k1ve = (m11 * rve + gh * kq11 * rqe) / s11
+                            k1qe, k1qb, k1vb = rqe + gh * k1ve, 0.0, 0.0
+                        else:
+                            r1 = m11 * rve + m12s * rvb + gh * (kq11 * rqe + kq12 * rqb)
+                            r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
+                            k1ve = (s22 * r1 - s12 * r2) / det
+                            k1vb = (s11 * r2 - s21 * r1) / det
+                            k1qe, k1qb = rqe + gh * k1ve, rqb + gh * k1vb
+                        # stage 2 at (tl + s + h, y + h k1): the forces as `forces` has them, F and M only
                         e2 = e + h * k1qe
-                        b2 = b + h * k1qb
+                        be2 = b + h * k1qb
                         ve2 = ve + h * k1ve
                         vb2 = vb + h * k1vb
                         sh = s + h
-                        f2 = self.forces(e2, b2, ve2, vb2, ul + du * sh, tpl + dtp * sh, 2)
-                        ae2, ab2 = self._accel(f2[0] + fdl + dfd * sh, f2[1] + mdl + dmd * sh, m12l + dm12 * sh, locked)
+                        u2 = ul + du * sh
+                        tp2 = tpl + dtp * sh
+                        et2 = e2 + zt * be2
+                        eb2 = e2 + zb * be2
+                        fh, mh, ffv, mfv = stage2(et2, eb2, ve2 + zt * vb2, ve2 + zb * vb2, u2)
+                        fc = mc = ffb = mfb = 0.0
+                        if ct is not None and ct.possible(et2, eb2):
+                            res = ct.evaluate(et2, eb2)
+                            if res is not None:
+                                fc, mc = res.force_n, res.moment_n_m
+                                ffb, cfb = boundary_friction(mu_b, u_reg, u2, res.load_n, res.load_cos_n)
+                                mfb = friction_moment_n_m(radius, pin_offset, ffb, cfb)
+                        fx2 = fh + fc + f_ext - tp2 * (ffv + ffb) * fr_on + fdl + dfd * sh
+                        mx2 = mh + mc + m_ext + (mfv + mfb) * fr_on + mdl + dmd * sh
+                        if locked:
+                            ae2, ab2 = fx2 / m11, 0.0
+                        else:
+                            m12h = m12l + dm12 * sh
+                            det2 = m11 * m22 - m12h * m21
+                            ae2, ab2 = (m22 * fx2 - m12h * mx2) / det2, (m11 * mx2 - m21 * fx2) / det2
                         rqe, rqb = ve2 - 2.0 * k1qe, vb2 - 2.0 * k1qb
                         rve, rvb = ae2 - 2.0 * k1ve - gh * aet, ab2 - 2.0 * k1vb - gh * abt
-                        k2qe, k2qb, k2ve, k2vb = self._stage_solve(
-                            s11, s12, s21, s22, m11, m12s, m21, m22, f1, gh, rqe, rqb, rve, rvb, locked
-                        )
+                        if locked:
+                            k2ve = (m11 * rve + gh * kq11 * rqe) / s11
+                            k2qe, k2qb, k2vb = rqe + gh * k2ve, 0.0, 0.0
+                        else:
+                            r1 = m11 * rve + m12s * rvb + gh * (kq11 * rqe + kq12 * rqb)
+                            r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
+                            k2ve = (s22 * r1 - s12 * r2) / det
+                            k2vb = (s11 * r2 - s21 * r1) / det
+                            k2qe, k2qb = rqe + gh * k2ve, rqb + gh * k2vb
                         # error estimate h (k1 + k2) / 2, filtered through (I - gh J)^-1 (see the docstring)
                         hh2 = 0.5 * h
-                        dqe, dqb, dve, dvb = self._stage_solve(
-                            s11, s12, s21, s22, m11, m12s, m21, m22, f1, gh,
-                            hh2 * (k1qe + k2qe), hh2 * (k1qb + k2qb),
-                            hh2 * (k1ve + k2ve),
-                            hh2 * (k1vb + k2vb), locked,
-                        )  # fmt: skip
-                        err = abs(dqe) / ate
-                        x = abs(dve) / atve
-                        if x > err:
-                            err = x
-                        if not locked:
-                            x = abs(dqb) / atb
+                        rqe, rqb = hh2 * (k1qe + k2qe), hh2 * (k1qb + k2qb)
+                        rve, rvb = hh2 * (k1ve + k2ve), hh2 * (k1vb + k2vb)
+                        if locked:
+                            dve = (m11 * rve + gh * kq11 * rqe) / s11
+                            err = abs(rqe + gh * dve) / ate
+                            x = abs(dve) / atve
+                            if x > err:
+                                err = x
+                        else:
+                            r1 = m11 * rve + m12s * rvb + gh * (kq11 * rqe + kq12 * rqb)
+                            r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
+                            dve = (s22 * r1 - s12 * r2) / det
+                            dvb = (s11 * r2 - s21 * r1) / det
+                            err = abs(rqe + gh * dve) / ate
+                            x = abs(dve) / atve
+                            if x > err:
+                                err = x
+                            x = abs(rqb + gh * dvb) / atb
                             if x > err:
                                 err = x
                             x = abs(dvb) / atvb
@@ -327,7 +361,7 @@ class SecondaryIntegrator:
                                 err = x
                         if not (err <= 1e300):  # NaN or overflow: retry much smaller
                             err = 1e300
-                        fac = 0.9 / math.sqrt(err) if err > 1e-12 else 4.0
+                        fac = 0.9 / sqrt(err) if err > 1e-12 else 4.0
                         if fac > 4.0:
                             fac = 4.0
                         elif fac < 0.2:
@@ -345,29 +379,29 @@ class SecondaryIntegrator:
                     bn = b + h * (1.5 * k1qb + 0.5 * k2qb)
                     ven = ve + h * (1.5 * k1ve + 0.5 * k2ve)
                     vbn = vb + h * (1.5 * k1vb + 0.5 * k2vb)
-                    if not (math.isfinite(en) and math.isfinite(bn) and math.isfinite(ven) and math.isfinite(vbn)):
+                    if not (isfinite(en) and isfinite(bn) and isfinite(ven) and isfinite(vbn)):
                         stats.recoveries += 1
                         en, bn, ven, vbn = e, b, 0.0, 0.0
-                    film.accept(h)
+                    accept(h)
                     e, b, ve, vb = en, bn, ven, vbn
                     if locked:
                         b = vb = 0.0
-                    self.stage1_cache = None
+                    cache1 = None
                     steps += 1
                     s += h
                     h_next = h * fac
-                    if truncated and h_next < self.h_suggest:
-                        h_next = self.h_suggest
-                    self.h_suggest = h_next
+                    if truncated and h_next < h_sug:
+                        h_next = h_sug
+                    h_sug = h_next
                     h = h_next
                     if steps > MAX_STEPS_PER_INTERVAL:
                         break
             tl, fdl, mdl, tpl, ul, m12l, wl = tk, fd[k], md[k], tp[k], u[k], m12[k], omega[k]
             self.e, self.b, self.ve, self.vb = e, b, ve, vb
+            self.h_suggest = h_sug
             if record[k]:
-                cached = self.stage1_cache
-                f1 = cached if cached is not None else self.forces(e, b, ve, vb, ul, tpl, 1)
-                self.stage1_cache = f1
+                f1 = cache1 if cache1 is not None else forces(e, b, ve, vb, ul, tpl)
+                cache1 = f1
                 ae, ab = self._accel(f1[0] + fdl, f1[1] + mdl, m12l, locked)
                 recs.append(self._record(e, b, ve, vb, ae, ab, f1, steps, rejected))
                 if details is not None:
@@ -375,9 +409,12 @@ class SecondaryIntegrator:
                 stats.steps += steps
                 stats.rejected += rejected
                 steps = rejected = 0
+            self.stage1_cache = cache1
         stats.steps += steps
         stats.rejected += rejected
         self.e, self.b, self.ve, self.vb = e, b, ve, vb
+        self.h_suggest = h_sug
+        self.stage1_cache = cache1
         self.last_point = (tl, fdl, mdl, tpl, ul, m12l, wl)
         return recs, dets
 
@@ -387,35 +424,6 @@ class SecondaryIntegrator:
             return fx / mass.m11, 0.0
         det = mass.m11 * mass.m22 - m12 * mass.m21
         return (mass.m22 * fx - m12 * mx) / det, (mass.m11 * mx - mass.m21 * fx) / det
-
-    @staticmethod
-    def _stage_solve(
-        s11: float,
-        s12: float,
-        s21: float,
-        s22: float,
-        m11: float,
-        m12: float,
-        m21: float,
-        m22: float,
-        f1: tuple[float, ...],
-        gh: float,
-        rqe: float,
-        rqb: float,
-        rve: float,
-        rvb: float,
-        locked: bool,
-    ) -> tuple[float, float, float, float]:
-        """(I - gh J) k = r with J = [[0, I], [M^-1 Kq, M^-1 Cv]]: S k_v = M r_v + gh Kq r_q, k_q = r_q + gh k_v."""
-        if locked:
-            kv = (m11 * rve + gh * f1[6] * rqe) / s11
-            return rqe + gh * kv, 0.0, kv, 0.0
-        b1 = m11 * rve + m12 * rvb + gh * (f1[6] * rqe + f1[7] * rqb)
-        b2 = m21 * rve + m22 * rvb + gh * (f1[8] * rqe + f1[9] * rqb)
-        det = s11 * s22 - s12 * s21
-        kve = (s22 * b1 - s12 * b2) / det
-        kvb = (s11 * b2 - s21 * b1) / det
-        return rqe + gh * kve, rqb + gh * kvb, kve, kvb
 
     @staticmethod
     def _record(
