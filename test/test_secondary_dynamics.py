@@ -11,15 +11,17 @@ from test_secondary_common import engine_samples, geometry_g
 import piston_vib_core as pv
 from piston_vib_core.models.secondary.dynamics import (
     MassProperties,
+    crank_train,
     drive_terms,
     primary_kinematics,
     rod_lateral_mass_kg,
     rod_side_force_n,
 )
+from piston_vib_core.models.secondary.point_drive import PointDrive
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
 from piston_vib_core.models.squeeze import SqueezeStream
-from piston_vib_core.piston_forces import CrankTrainModel, forces_from_pressure, kinematics
+from piston_vib_core.piston_forces import CrankTrainModel, forces_from_pressure, forces_from_torque, kinematics
 
 
 def test_kinematics_with_pin_offset_against_finite_differences() -> None:
@@ -54,6 +56,33 @@ def test_without_offset_the_core_kinematics() -> None:
     np.testing.assert_allclose(k.y_pin_m, core.y_pin_m, rtol=1e-14)
     np.testing.assert_allclose(k.u_m_per_s, core.v_pin_m_per_s, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(k.a_pin_m_per_s2, core.a_pin_m_per_s2, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize("pin_offset_m", [0.0, 1.5e-3, -0.8e-3])
+def test_point_drive_gives_the_vectorised_drive_terms_bit_for_bit(pin_offset_m: float) -> None:
+    """step()'s plain-float drive (point_drive) against primary_kinematics + drive_terms + forces_from_torque."""
+    p = moto_127cc_params(pin_offset_m=pin_offset_m)
+    rng = np.random.default_rng(7)
+    n = 4000
+    th = rng.uniform(-4 * math.pi, 4 * math.pi, n)
+    th[:8] = [0.0, math.pi, -math.pi, 0.5 * math.pi, 1e-12, -1e-9, 2 * math.pi, 3.0]  # dead centres and near them
+    w = rng.uniform(-50.0, 900.0, n)
+    al = rng.uniform(-2e4, 2e4, n)
+    gas = rng.uniform(-2e3, 4e4, n)
+    torque = rng.uniform(-80.0, 150.0, n)
+    mass = MassProperties.from_params(p)
+    kin_crank, torque_crank = crank_train(p), crank_train(p, pin_offset=False)
+    kin = primary_kinematics(p, th, w, al, kin_crank)
+    drv = drive_terms(p, mass, kin, gas)
+    fg = forces_from_torque(torque_crank, th, w, torque, al).gas_force_n
+    pd = PointDrive(p, mass, kin_crank, torque_crank)
+    sn, cs = np.sin(th).tolist(), np.cos(th).tolist()
+    got = np.array([pd.drive(sn[i], cs[i], float(w[i]), float(al[i]), float(gas[i])) for i in range(n)])
+    want = np.column_stack([drv.force_n, drv.moment_n_m, drv.tan_phi, drv.u_m_per_s, drv.m12_kg_m,
+                            kin.a_pin_m_per_s2, drv.rod_side_force_n, kin.y_pin_m])  # fmt: skip
+    np.testing.assert_array_equal(got, want)
+    got_fg = [pd.gas_from_torque(sn[i], cs[i], float(w[i]), float(al[i]), float(torque[i])) for i in range(n)]
+    np.testing.assert_array_equal(np.array(got_fg), fg)
 
 
 def test_rod_terms_in_their_limits() -> None:

@@ -40,6 +40,7 @@ from .film import DirectFilm
 from .geometry import FilmGrid, SkirtGeometry, min_film_on_pad
 from .integrator import RECORD_FIELDS, SecondaryIntegrator
 from .params import SecondaryParams
+from .point_drive import PointDrive
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
@@ -187,6 +188,7 @@ class SecondaryStream:
             params.displacement_m3,
         )
         self._m_rl = rod_lateral_mass_kg(params)
+        self._point_drive = PointDrive(params, self.mass, self.kin_crank, self.crank)
         self.last_outputs: tuple[float, ...] = ()  # STEP_OUTPUTS of the last step()
         self._y_offset = params.rod_length_m + params.crank_radius_m
         # z samples for the min-film outputs: 4 per film cell, plus the pin's z
@@ -244,9 +246,9 @@ class SecondaryStream:
     ) -> StepResult:
         """One sample in plain floats (the live node's path): (fx, fy, x, y, vx, vy); the sample's
         STEP_OUTPUTS are left in `last_outputs`. The same rules and results as `process` of one sample
-        (to rounding), without building its arrays: the primary kinematics of the sample's (virtual)
-        points through the core's vectorised functions, the integrator as in `process`, then only the
-        outputs above and the cycle tracker's inputs, in floats."""
+        (the same bits), without building its arrays: the primary kinematics and drive terms of the
+        sample's (virtual) points by `point_drive.PointDrive` (the vectorised functions' arithmetic in floats),
+        the integrator as in `process`, then only the outputs above and the cycle tracker's inputs, in floats."""
         values = (t_s, theta_rad, torque_n_m)
         if (
             not all(math.isfinite(v) for v in values)
@@ -259,60 +261,48 @@ class SecondaryStream:
             raise ValueError(f"sample time {t_s!r} is before the previous sample {last!r}")
         omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
         p = self.params
+        ts, ths, ws, als, fs = self._points_one(t_s, theta_rad, omega, alpha)
+        # sin and cos through numpy, as `process` has them; the rest in floats (`point_drive`)
+        th = np.array(ths)
+        sn, cs = np.sin(th).tolist(), np.cos(th).tolist()
+        pd = self._point_drive
         if pressure_pa is not None:
             gas = (pressure_pa - p.crankcase_pressure_pa) * p.piston_area_m2
         else:
-            gas = float(forces_from_torque(self.crank, theta_rad, omega, torque_n_m, alpha).gas_force_n)
-        pts = self._points_one(t_s, theta_rad, omega, alpha, gas)
-        kin = primary_kinematics(p, pts[1], pts[2], pts[3], self.kin_crank)
-        drv = drive_terms(p, self.mass, kin, pts[4])
-        start = self.integrator.last_point if self._last is not None else None
-        n = len(pts[0])
-        recs, _ = self.integrator.run(
-            pts[0],
-            drv.force_n.tolist(),
-            drv.moment_n_m.tolist(),
-            drv.tan_phi.tolist(),
-            drv.u_m_per_s.tolist(),
-            drv.m12_kg_m.tolist(),
-            pts[2],
-            [False] * (n - 1) + [True],
-            start,
-            None,
+            gas = pd.gas_from_torque(sn[-1], cs[-1], omega, alpha, torque_n_m)
+        gases = [gas] if self._last is None else [self._last[4] + f * (gas - self._last[4]) for f in fs] + [gas]
+        fd, md, tp, u, m12, a_pin, qr, y_pin = map(
+            list, zip(*[pd.drive(sn[i], cs[i], ws[i], als[i], gases[i]) for i in range(len(ts))], strict=True)
         )
+        start = self.integrator.last_point if self._last is not None else None
+        n = len(ts)
+        recs, _ = self.integrator.run(ts, fd, md, tp, u, m12, ws, [False] * (n - 1) + [True], start, None)
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         k = n - 1
-        drive = (
-            float(drv.tan_phi[k]),
-            float(drv.u_m_per_s[k]),
-            float(drv.gas_force_n[k]),
-            float(kin.a_pin_m_per_s2[k]),
-            float(drv.rod_side_force_n[k]),
-            float(kin.y_pin_m[k]),
-        )
-        return self._outputs_one(t_s, theta_rad, recs[0], drive)
+        return self._outputs_one(t_s, theta_rad, recs[0], (tp[k], u[k], gas, a_pin[k], qr[k], y_pin[k]))
 
     def _points_one(
-        self, t: float, theta: float, omega: float, alpha: float, gas: float
+        self, t: float, theta: float, omega: float, alpha: float
     ) -> tuple[list[float], list[float], list[float], list[float], list[float]]:
-        """`_points` of one sample: (t, theta, omega, alpha, gas) of its virtual points, the sample last."""
+        """`_points` of one sample: (t, theta, omega, alpha) of its virtual points, the sample last, and the
+        virtual points' fractions of the interval (the gas force is interpolated with them)."""
         if self._last is None:
-            return [t], [theta], [omega], [alpha], [gas]
-        t0, th0, w0, a0, g0 = self._last
+            return [t], [theta], [omega], [alpha], []
+        t0, th0, w0, a0, _ = self._last
         d_theta = theta - th0
         d_theta -= TWO_PI * round(d_theta / TWO_PI)
         n = max(1, math.ceil(abs(d_theta) / self._max_step_rad - 1e-9))
         if n == 1:
-            return [t], [theta], [omega], [alpha], [gas]
+            return [t], [theta], [omega], [alpha], []
         fs = [j / n for j in range(1, n)]
         return (
             [t0 + f * (t - t0) for f in fs] + [t],
             [th0 + f * d_theta for f in fs] + [theta],
             [w0 + f * (omega - w0) for f in fs] + [omega],
             [a0 + f * (alpha - a0) for f in fs] + [alpha],
-            [g0 + f * (gas - g0) for f in fs] + [gas],
+            fs,
         )
 
     def _cycle_angle_one(self, theta: float) -> float:
