@@ -200,6 +200,7 @@ class SecondaryIntegrator:
         accept = film.accept
         forces = self.forces
         ct = self.contact
+        ct_c, ct_ovf, ct_hcut = (ct.geom.clearance_m, ct.ov_floor, ct.h_cut) if ct is not None else (0.0, 0.0, 0.0)
         zt, zb = self.zt, self.zb
         f_ext, m_ext, fr_on = self.f_ext, self.m_ext, self.fric_on
         mu_b, u_reg, radius, pin_offset = self.mu_b, self.u_reg, self.radius, self.pin_offset
@@ -309,7 +310,9 @@ class SecondaryIntegrator:
                         eb2 = e2 + zb * be2
                         fh, mh, ffv, mfv = stage2(et2, eb2, ve2 + zt * vb2, ve2 + zb * vb2, u2)
                         fc = mc = ffb = mfb = 0.0
-                        if ct is not None and ct.possible(et2, eb2):
+                        # ct.possible(et2, eb2), inline
+                        mm = abs(et2) if abs(et2) > abs(eb2) else abs(eb2)
+                        if ct is not None and ct_c - mm + ct_ovf < ct_hcut:
                             res = ct.evaluate(et2, eb2)
                             if res is not None:
                                 fc, mc = res.force_n, res.moment_n_m
