@@ -91,6 +91,19 @@ def test_step_equals_one_sample_process() -> None:
         a.step(0.0, 0.0, 0.0)
 
 
+def test_step_equals_process_with_an_oval_skirt() -> None:
+    """The min-film outputs of step() (both pads in one array) against process() where the ovality moves the
+    minimum off the pad's centre line (negative) and where it does not (positive)."""
+    e = engine_samples(3000.0, 370.0, 10.0, MOTO_P, start_deg=-20.0)
+    for ovality_m in (-3e-5, 2e-5):
+        p = moto_127cc_params(grid_circumferential=9, grid_axial=13, skirt_ovality_m=ovality_m)
+        a, b = SecondaryStream(p), SecondaryStream(p)
+        whole = b.process(e["t"], e["theta"], np.zeros(e["t"].size), e["omega"], e["pressure"])
+        for i in range(e["t"].size):
+            a.step(float(e["t"][i]), float(e["theta"][i]), 0.0, float(e["omega"][i]), float(e["pressure"][i]))
+            assert a.last_outputs == tuple(float(whole.extra[k][i]) for k in STEP_OUTPUTS), (ovality_m, i)
+
+
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [

@@ -201,6 +201,7 @@ class SecondaryStream:
         self._a_all = params.clearance_m + self.geom.profile.drop_m(zs)
         self._w_b_all = zs / params.skirt_length_m
         self._w_t_all = 1.0 - self._w_b_all
+        self._sides = np.array([[1.0], [-1.0]])
         self._n_top = int(self._z_top.size)  # z_all[:n_top]: top edge .. pin
         self._i_pin = int(zs.size - self._z_bottom.size)  # z_all[i_pin:]: pin .. bottom edge
         self.reset()
@@ -320,29 +321,25 @@ class SecondaryStream:
     def _min_films_one(
         self, et: float, eb: float
     ) -> tuple[tuple[float, float, float, float], tuple[tuple[float, float], tuple[float, float]]]:
-        """((h_min, side, vt, z), min film per (end, side) between the pin and that end) of one state."""
+        """((h_min, side, vt, z), min film per (end, side) between the pin and that end) of one state:
+        `min_film_on_pad`'s arithmetic, both sides in one (2, n_z) array."""
         geom = self.geom
-        e = et * self._w_t_all + eb * self._w_b_all
+        se = self._sides * (et * self._w_t_all + eb * self._w_b_all)  # rows: thrust (+e), anti-thrust (-e)
         dov = geom.ovality_m
-        best: tuple[float, float, float, float] | None = None
-        parts = [[0.0, 0.0], [0.0, 0.0]]
-        for s, side in enumerate((1.0, -1.0)):
-            se = side * e
-            if dov < 0.0:
-                cphi = np.clip(se / (-dov), math.cos(geom.arc_rad), 1.0)
-                h = self._a_all - se * cphi + 0.5 * dov * (1.0 - cphi * cphi)
-            else:
-                cphi = None
-                h = self._a_all - se
-            kmin = int(np.argmin(h))
-            hk = float(h[kmin])
-            if best is None or hk < best[0]:
-                phi = math.acos(min(1.0, max(-1.0, float(cphi[kmin])))) if cphi is not None else 0.0
-                best = (hk, side, phi if side > 0 else math.pi + phi, float(self._z_all[kmin]))
-            parts[0][s] = float(h[: self._n_top].min())
-            parts[1][s] = float(h[self._i_pin :].min())
-        assert best is not None
-        return best, ((parts[0][0], parts[0][1]), (parts[1][0], parts[1][1]))
+        cphi = None
+        if dov < 0.0:
+            cphi = np.clip(se / (-dov), math.cos(geom.arc_rad), 1.0)
+            h = self._a_all - se * cphi + 0.5 * dov * (1.0 - cphi * cphi)
+        else:
+            h = self._a_all - se
+        k_t, k_a = h.argmin(axis=1).tolist()
+        h_t, h_a = float(h[0, k_t]), float(h[1, k_a])
+        side, k, hk = (0, k_t, h_t) if h_t <= h_a else (1, k_a, h_a)
+        phi = math.acos(min(1.0, max(-1.0, float(cphi[side, k])))) if cphi is not None else 0.0
+        best = (hk, 1.0 - 2.0 * side, phi if side == 0 else math.pi + phi, float(self._z_all[k]))
+        top_t, top_a = h[:, : self._n_top].min(axis=1).tolist()
+        bottom_t, bottom_a = h[:, self._i_pin :].min(axis=1).tolist()
+        return best, ((top_t, top_a), (bottom_t, bottom_a))
 
     def _outputs_one(self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...]) -> StepResult:
         p = self.params
