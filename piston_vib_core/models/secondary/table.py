@@ -457,8 +457,11 @@ class TableFilm:
     Same interface as `film.DirectFilm` (stage1 with Jacobians, stage2, accept, reset, failures), and
     `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. Nodes an interpolation
     needs for the first time are computed then (about 0.1-1 ms each) and saved with `save()`.
-    A lookup costs about 3 us (stage 1, with the Jacobians) on this project's 2-core machine: its constants
-    are one tuple unpacked per call, and the simplex order comes from six comparisons (`SIMPLEX_ORDERS`).
+    A lookup costs about 3 us (4 us for stage 1, with the Jacobians; 5.2 and 4.2 us before) on this project's
+    2-core machine, all of it interpreter time: its constants are one tuple unpacked per call, counts used in
+    float arithmetic are floats (the interpreter's fast float-float operations), and the simplex order comes
+    from six comparisons (`SIMPLEX_ORDERS`). Packing (F, M) pairs as complex numbers was slower (complex
+    arithmetic is not among the fast operations of CPython 3.11).
     """
 
     def __init__(
@@ -490,6 +493,10 @@ class TableFilm:
             r.n_psi,
             r.n_face,
             0.5 * r.n_face,
+            float(nrb),  # the counts as floats too: float-float operations are the interpreter's fast ones
+            float(r.n_u),
+            float(r.n_psi),
+            r.n_psi / math.pi,
             t.strides,
             t.face_stride,
             t.couette[..., :2].reshape(-1).tolist(),
@@ -528,8 +535,8 @@ class TableFilm:
     def _eval(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> tuple[float, ...]:
         """Stage 1 (jac): (F_h, M_h, their velocity Jacobian (4), F_f, M_f viscous, d(F_h, M_h)/dU,
         their position Jacobian (4)); else (F_h, M_h, F_f, M_f)."""
-        (c, rbl, nrb, one_d, lr, rho_max, u_max, nu_per_umax, scale_u, nu, npsi, nf, half, st, face_stride,
-         cou, cou_su, mu, radius, dp, values, compute) = self._k  # fmt: skip
+        (c, rbl, nrb, one_d, lr, rho_max, u_max, nu_per_umax, scale_u, nu, npsi, nf, half, nrb_f, nu_f, npsi_f,
+         npsi_per_pi, st, face_stride, cou, cou_su, mu, radius, dp, values, compute) = self._k  # fmt: skip
         et = e_t / c
         eb = e_b / c
         psi = math.atan2(eb, et)
@@ -540,7 +547,7 @@ class TableFilm:
             psi = math.atan2(eb, et)
         r = math.sqrt(et * et + eb * eb)
         # boundary radius r_b(psi), linear in the fine table
-        xr = psi * nrb / math.pi
+        xr = psi * nrb_f / math.pi
         ir = int(xr)
         if ir >= nrb:
             ir = nrb - 1
@@ -552,10 +559,10 @@ class TableFilm:
         if rho >= rho_max:
             rho = rho_max
             radial_live = False
-        xu = math.log1p(-rho / one_d) / lr * nu / u_max
-        if xu > nu:
-            xu = float(nu)
-        xp = psi * npsi / math.pi
+        xu = math.log1p(-rho / one_d) / lr * nu_f / u_max
+        if xu > nu_f:
+            xu = nu_f
+        xp = psi * npsi_f / math.pi
         # direction on the gnomonic cube map of v_s = (v_t, v_b, U c / l_s)
         w3 = u * scale_u
         ax, ay, az = abs(v_t), abs(v_b), abs(w3)
@@ -668,15 +675,14 @@ class TableFilm:
         if r > 1e-9:
             r2 = r * r
             dpsi_t, dpsi_b = -eb / r2, et / r2
-            cp = npsi / math.pi
             gfu, gmu = g0[0] * m, g1[0] * m
-            gfp, gmp = g0[1] * m * cp, g1[1] * m * cp
+            gfp, gmp = g0[1] * m * npsi_per_pi, g1[1] * m * npsi_per_pi
             pft = gfp * dpsi_t
             pfb = gfp * dpsi_b
             pmt = gmp * dpsi_t
             pmb = gmp * dpsi_b
             if radial_live:
-                drb_dpsi = drb * nrb / math.pi
+                drb_dpsi = drb * nrb_f / math.pi
                 drho_t = (et / r) / rb - rho * drb_dpsi / rb * dpsi_t
                 drho_b = (eb / r) / rb - rho * drb_dpsi / rb * dpsi_b
                 dxu = nu_per_umax * (-1.0 / ((one_d - rho) * lr))
