@@ -14,12 +14,11 @@ channel, units, names, topic, type), plus `run` and `parameters`. See docs/expor
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 
 from piston_vib_ros import topics
 from piston_vib_ros.commands import EXIT_FAILURE, EXIT_USAGE, CommandError
+from piston_vib_ros.commands.progress import Progress
 
 HELP = "MCAP recording to MDF4 (.mf4), CSV or MATLAB (.mat), as benches read them"
 FORMATS = ("mf4", "csv", "mat")
@@ -33,27 +32,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--joint-name", default=topics.DEFAULT_JOINT_NAME, help="JointState joint of the crank")
     parser.add_argument("--recover", action="store_true", help="export the complete chunks of a truncated IN")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
-
-
-class _Progress:
-    """A one-line progress bar on stderr, only when stderr is a terminal."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and sys.stderr.isatty()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if not self.enabled or (now - self.last < 0.1 and done < total):
-            return
-        self.last = now
-        frac = min(1.0, done / max(total, 1))
-        sys.stderr.write(f"\rexport [{'#' * int(frac * 30):<30}] {frac * 100:5.1f}%")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 def _format(args: argparse.Namespace) -> str:
@@ -79,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.output} is a file: csv export writes a folder")
     if fmt != "csv" and args.output.is_dir():
         raise CommandError(f"{args.output} is a folder: {fmt} export writes a file")
-    progress = _Progress(not args.quiet)
+    progress = Progress("export", not args.quiet)
     try:
         report = export_file(
             args.input,

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from piston_vib_ros import topics
 from piston_vib_ros.bag import BagError, BagReader, cdr, open_bag
+from piston_vib_ros.bag.arrays import float64_arrays
 from piston_vib_ros.commands import EXIT_FAILURE, CommandError
 from piston_vib_ros.commands.outputs import OutputError, OutputSet
 from piston_vib_ros.commands.replay_options import add_cycle_arguments, cycle_settings
@@ -74,17 +75,10 @@ def _decode(bag: BagReader, ids: dict[int, str], type_name: str, fields: tuple[s
 def _batch(bag: BagReader, ids: dict[int, str]) -> dict[str, NDArray]:
     names = ("t_s", "fx", "fy", "x", "y")
     rows: list[NDArray] = []
-    for table in bag.tables(ids):
-        for i in range(len(table)):
-            data = table.buf[table.data_offset[i] : table.data_offset[i] + table.data_size[i]].data
-            try:
-                layout = cdr.parse_layout(topics.TYPE_FLOAT64_MULTI_ARRAY, data)
-            except cdr.CdrError:
-                continue
-            offset, _, count = layout.values.get("data", (0, "<f8", 0))
-            fields = len(topics.BATCH_OUT_FIELDS)
-            if count and count % fields == 0:
-                rows.append(np.frombuffer(data, "<f8", count=count, offset=offset).reshape(-1, fields)[:, :5])
+    fields = len(topics.BATCH_OUT_FIELDS)
+    for _, values in float64_arrays(bag, ids):
+        if values.size and values.size % fields == 0:
+            rows.append(values.reshape(-1, fields)[:, :5])
     table_all = np.concatenate(rows) if rows else np.empty((0, 5))
     out = {n: table_all[:, k].copy() for k, n in enumerate(names)}
     out["stamp_ns"] = np.rint(out["t_s"] * 1e9).astype(np.int64)
@@ -95,22 +89,14 @@ def _recorded_cycles(bag: BagReader, ids: dict[int, str]) -> tuple[tuple[str, ..
     """piston/cycle messages: (fields of the first, [bins x fields table per cycle of those fields])."""
     fields: tuple[str, ...] = ()
     tables: list[NDArray] = []
-    for table in bag.tables(ids):
-        for i in range(len(table)):
-            data = table.buf[table.data_offset[i] : table.data_offset[i] + table.data_size[i]].data
-            try:
-                layout = cdr.parse_layout(topics.TYPE_FLOAT64_MULTI_ARRAY, data)
-            except cdr.CdrError:
-                continue
-            dims = layout.info.get("dims", [])
-            offset, _, count = layout.values.get("data", (0, "<f8", 0))
-            if len(dims) != 2 or not count:  # type: ignore[arg-type]
-                continue
-            names = tuple(str(dims[1][0]).split(","))  # type: ignore[index]
-            fields = fields or names
-            if names != fields or count != dims[0][1] * len(names):  # type: ignore[index]
-                continue
-            tables.append(np.frombuffer(data, "<f8", count=count, offset=offset).reshape(-1, len(names)))
+    for dims, values in float64_arrays(bag, ids):
+        if len(dims) != 2 or not values.size:
+            continue
+        names = tuple(str(dims[1][0]).split(","))
+        fields = fields or names
+        if names != fields or values.size != dims[0][1] * len(names):
+            continue
+        tables.append(values.reshape(-1, len(names)))
     return fields, tables
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from piston_vib_core.params import COMBUSTION_NAMES
@@ -24,6 +23,7 @@ from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
 from piston_vib_ros.bag import BagError
 from piston_vib_ros.commands import EXIT_FAILURE, EXIT_USAGE, CommandError
+from piston_vib_ros.commands.progress import Progress
 from piston_vib_ros.commands.replay_options import (
     add_cycle_arguments,
     add_measurement_arguments,
@@ -51,30 +51,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
 
-class _Progress:
-    """A one-line progress bar on stderr, only when stderr is a terminal."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and sys.stderr.isatty()
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if not self.enabled or (now - self.last < 0.1 and done < total):
-            return
-        self.last = now
-        frac = min(1.0, done / total)
-        bar = "#" * int(frac * 30)
-        rate = done / max(now - self.t0, 1e-9) / 1e6
-        sys.stderr.write(f"\rreplay [{bar:<30}] {frac * 100:5.1f}%  {rate:6.1f} MB/s")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-
-
 def run(args: argparse.Namespace) -> int:
     with measurement_input(args):  # --input FILE: args.input is a temporary crank recording of it
         return _run(args)
@@ -98,7 +74,7 @@ def _run(args: argparse.Namespace) -> int:
         args.output.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CommandError(f"cannot write {args.output}: {exc.strerror}", exit_code=EXIT_FAILURE) from None
-    progress = _Progress(not args.quiet)
+    progress = Progress("replay", not args.quiet, "MB/s")
     try:
         report = replay_file(
             args.input,

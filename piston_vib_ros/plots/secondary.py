@@ -139,6 +139,7 @@ def read_secondary_topics(bag: Any, namespace: str) -> tuple[dict[str, F64], lis
     under `namespace` of an open BagReader ({} and [] when the file has none)."""
     from piston_vib_ros import topics
     from piston_vib_ros.bag import cdr
+    from piston_vib_ros.bag.arrays import float64_arrays
     from piston_vib_ros.replay.secondary_outputs import parse_cycle_summary
 
     def ids(suffix: str) -> list[int]:
@@ -163,17 +164,11 @@ def read_secondary_topics(bag: Any, namespace: str) -> tuple[dict[str, F64], lis
         table_all = table_all[np.argsort(table_all[:, 0], kind="stable")]
         columns = {name: table_all[:, k].copy() for k, name in enumerate(topics.SECONDARY_FIELDS)}
     summaries = []
-    for table in bag.tables(ids(topics.CYCLE_SUMMARY_TOPIC)):
-        for i in range(len(table)):
-            data = table.buf[table.data_offset[i] : table.data_offset[i] + table.data_size[i]].data
-            try:
-                layout = cdr.parse_layout(topics.TYPE_FLOAT64_MULTI_ARRAY, data)
-                dims = list(layout.info.get("dims", []))  # type: ignore[call-overload]
-                offset, _, count = layout.values.get("data", (0, "<f8", 0))
-                values = np.frombuffer(data, "<f8", count=count, offset=offset).tolist()
-                summaries.append(parse_cycle_summary([str(d[0]) for d in dims], [int(d[1]) for d in dims], values))
-            except (cdr.CdrError, ValueError):
-                continue
+    for dims, values in float64_arrays(bag, ids(topics.CYCLE_SUMMARY_TOPIC)):
+        try:
+            summaries.append(parse_cycle_summary([str(d[0]) for d in dims], [int(d[1]) for d in dims], values.tolist()))
+        except ValueError:
+            continue
     summaries.sort(key=lambda s: s[0].get("t_s", 0.0))
     return columns, summaries
 
