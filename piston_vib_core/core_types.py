@@ -51,6 +51,12 @@ class StreamOutput:
     def __len__(self) -> int:
         return int(self.t_s.size)
 
+    @classmethod
+    def empty(cls, extra_keys: tuple[str, ...] = ()) -> StreamOutput:
+        """The outputs of no samples (with the model's extra outputs, empty too)."""
+        e = np.empty(0)
+        return cls(e, e, e, e, e, e, e, {k: e for k in extra_keys})
+
 
 @dataclass
 class StreamInput:
@@ -90,3 +96,12 @@ class StreamInput:
                 raise ValueError(f"{name} holds NaN or Inf at index {int(np.flatnonzero(~np.isfinite(arr))[0])}")
             out[name] = arr
         return cls(**out)
+
+    def check_time_order(self, last_s: float | None) -> None:
+        """ValueError if the samples start before `last_s` (the stream's previous sample, None when
+        fresh) or go backwards within the batch; equal times are allowed."""
+        t = self.t_s
+        if last_s is not None and t.size and t[0] < last_s:
+            raise ValueError(f"sample time {t[0]!r} is before the previous sample {last_s!r}")
+        if t.size > 1 and np.any(np.diff(t) < 0):
+            raise ValueError("sample times go backwards within the batch")

@@ -40,6 +40,12 @@ def test_registered_behind_the_common_interface() -> None:
     np.testing.assert_array_equal(out.fx_n, out.extra["side_force_n"])
     with pytest.raises(ValueError, match="no options"):
         make_stream(MOTO, "squeeze", hold="zoh")
+    # times before the last sample, or backwards within a batch, are refused and change nothing
+    with pytest.raises(ValueError, match="before the previous sample"):
+        stream.process([5e-5], [0.01], [1.0])
+    with pytest.raises(ValueError, match="backwards within the batch"):
+        stream.process([2e-4, 1.5e-4], [0.05, 0.04], [1.0, 1.0])
+    assert stream.last_time_s == 1e-4 and len(stream.process([], [], [])) == 0
 
 
 @pytest.mark.parametrize(

@@ -492,13 +492,8 @@ class SqueezeStream:
         inp = StreamInput.from_arrays(t_s, theta_rad, torque_n_m, omega_rad_s, pressure_pa)
         t = inp.t_s
         if t.size == 0:
-            e = np.empty(0)
-            return StreamOutput(e, e, e, e, e, e, e, {k: e for k in EXTRA_KEYS})
-        last = self.lateral.t_last
-        if last is not None and t[0] < last:
-            raise ValueError(f"sample time {t[0]!r} is before the previous sample {last!r}")
-        if t.size > 1 and np.any(np.diff(t) < 0):
-            raise ValueError("sample times go backwards within the batch")
+            return StreamOutput.empty(EXTRA_KEYS)
+        inp.check_time_order(self.lateral.t_last)
         omega, alpha = self.speed.process(t, inp.theta_rad, inp.omega_rad_s)
         frc = self.forces(inp.theta_rad, omega, alpha, inp.torque_n_m, inp.pressure_pa)
         fn = frc.side_force_n

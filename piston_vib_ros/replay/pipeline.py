@@ -57,11 +57,6 @@ class PipelineResult:
         return int(self.stamp_ns.size)
 
 
-def _empty_output() -> StreamOutput:
-    e = np.empty(0)
-    return StreamOutput(e, e, e, e, e, e, e)
-
-
 class DynamicsPipeline:
     """Validated, time-keeping front end of a core model stream."""
 
@@ -271,7 +266,7 @@ class DynamicsPipeline:
             self.counters[reason] += n
         events: list[str] = []
         if idx.size == 0:
-            return PipelineResult(stamps[:0], _empty_output(), dict(dropped), events, idx)
+            return PipelineResult(stamps[:0], StreamOutput.empty(), dict(dropped), events, idx)
         kept_stamps = stamps[idx]
         kept = {k: v[idx] for k, v in arrays.items()}
         bounds = [k for k, _ in starts] + [idx.size]

@@ -401,13 +401,8 @@ class SecondaryStream:
         inp = StreamInput.from_arrays(t_s, theta_rad, torque_n_m, omega_rad_s, pressure_pa)
         t = inp.t_s
         if t.size == 0:
-            e = np.empty(0)
-            return StreamOutput(e, e, e, e, e, e, e, {k: e for k in EXTRA_KEYS})
-        last = self.last_time_s
-        if last is not None and t[0] < last:
-            raise ValueError(f"sample time {t[0]!r} is before the previous sample {last!r}")
-        if t.size > 1 and np.any(np.diff(t) < 0):
-            raise ValueError("sample times go backwards within the batch")
+            return StreamOutput.empty(EXTRA_KEYS)
+        inp.check_time_order(self.last_time_s)
         theta = inp.theta_rad
         omega, alpha = self.speed.process(t, theta, inp.omega_rad_s)
         p = self.params
