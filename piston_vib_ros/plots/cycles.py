@@ -82,10 +82,7 @@ def cycles_figure(
                 for tick, mark in zip(top.get_xticklabels(), marks, strict=True):
                     tick.set_color(style.FIRING_COLOR if mark[2] else "0.3")
             ax.set_ylabel(label)
-            if view is not None:
-                style.draw_view_extras(ax, view, title)
-            else:
-                ax.set_title(title, loc="left", fontsize=11)
+            style.draw_view_extras(ax, view, title)
         for ax in axes[1]:
             ax.set_xlabel(
                 "crank angle in the cycle [deg]" + (" (0: the firing TDC at cycle_offset_deg 0)" if span == 720 else "")

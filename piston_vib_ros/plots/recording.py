@@ -105,10 +105,7 @@ def time_figure(run: RecordedRun, clearance_m: float | None = None) -> Figure:
             tt, yy = envelope(t, shown)
             ax.plot(tt, yy, color=color, lw=0.9)
             ax.set_ylabel(label)
-            if view is not None:
-                style.draw_view_extras(ax, view, title)
-            else:
-                ax.set_title(title, loc="left", fontsize=11)
+            style.draw_view_extras(ax, view, title)
         for ax in axes[1]:
             ax.set_xlabel("time from the start of the run [s]")
         fig.suptitle(f"{run.name}: {run.stamp_ns.size} samples over {t[-1]:.3f} s, run started {run.start_text()}")
@@ -212,10 +209,7 @@ def cycle_figure(
             ax.autoscale_view()
             style.mark_dead_centres(ax, cycle_deg, label=ax in axes[0])
             ax.set_ylabel(label)
-            if view is not None:
-                style.draw_view_extras(ax, view, title)
-            else:
-                ax.set_title(title, loc="left", fontsize=11)
+            style.draw_view_extras(ax, view, title)
         for ax in axes[1]:
             ax.set_xlabel("crank angle from the firing TDC [deg]" if cycle_deg == 720 else "crank angle from TDC [deg]")
         bar = fig.colorbar(lines, ax=axes, shrink=0.9, pad=0.01)

@@ -108,8 +108,12 @@ def displacement_view(name: str, values_m: ArrayLike, clearance_m: float | None 
     return view
 
 
-def draw_view_extras(ax: Axes, view: DisplacementView, title: str) -> None:
-    """The clearance lines of a displacement axis, and its title with the mean/swing note."""
+def draw_view_extras(ax: Axes, view: DisplacementView | None, title: str) -> None:
+    """A panel's title; on a displacement axis (`view` given) with the mean/swing note, and the
+    clearance lines."""
+    if view is None:
+        ax.set_title(title, loc="left", fontsize=11)
+        return
     ax.set_title(f"{title}\n{view.note}", loc="left", fontsize=11)
     for value, label in view.lines:
         ax.axhline(value, color="0.25", lw=1.0, ls="--")
