@@ -3,7 +3,7 @@
 <package format="3">
   <name>piston_vib_ros</name>
   <version>0.1.0</version>
-  <description>Piston primary (reciprocating) and secondary (lateral) dynamics with an oil-film damper, for engine test benches: rclpy nodes, a numpy/scipy core solver, MCAP recording and replay.</description>
+  <description>Piston primary (reciprocating) and secondary (lateral) dynamics with an oil-film damper, for engine test benches: rclpy nodes, a numpy/scipy core solver (numba-compiled hot loops), MCAP recording and replay.</description>
   <maintainer email="piston-vib@example.com">piston_vib developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -17,6 +17,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mcap</exec_depend>

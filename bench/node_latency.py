@@ -14,11 +14,12 @@ licence to lose.
         [--model seed|squeeze|secondary] [--set KEY=VALUE ...]
 
 --model secondary runs the node with model:=secondary on the moto_127cc preset (the source's torque of
-10 + 5 sin(theta) N m at 3000 rpm: 18 deg per sample at 1 kHz) in its real-time form: film_solver table,
-integrator_tolerance_scale 30, integrator_max_step_deg 4 (their accuracy: docs/secondary.md); --set
-KEY=VALUE changes any of it. The film table is built before the timed runs (one offline pass over the
-same input into the cache the node reads, as a deployment builds it once per geometry), and the node
-also publishes piston/secondary and piston/cycle_summary.
+10 + 5 sin(theta) N m at 3000 rpm: 18 deg per sample at 1 kHz) with film_solver table at the default
+tolerances and steps (those of `solve`); --set KEY=VALUE changes any of it. The film table is built
+before the timed runs (one offline pass over the same input into the cache the node reads, as a
+deployment builds it once per geometry), and the node also publishes piston/secondary and
+piston/cycle_summary. --seconds sets each run's length (default 4; 10 gives the 10 000 samples at 1 kHz
+of the secondary target).
 
 Ends with: RESULT drops_1khz=... p50_ms_1khz=... p99_ms_1khz=... ratio_vs_echo=... batched_samples_per_s=...
 """
@@ -79,7 +80,7 @@ def environment() -> dict[str, str]:
 
 
 NODE_ARGS: list[str] = []  # --model / --set: extra ROS arguments of the node under test
-SECONDARY_REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0}
+SECONDARY_NODE = {"film_solver": "table"}  # the tabulated film; tolerances and steps: the defaults
 
 
 def start_under_test(kind: str, ns: str, executor: str, env: dict[str, str]) -> subprocess.Popen[str]:
@@ -162,12 +163,12 @@ def measure(
 
 
 def configure_node(model: str, overrides: list[str]) -> None:
-    """NODE_ARGS for --model / --set; for secondary, its real-time settings and the film table built first."""
+    """NODE_ARGS for --model / --set; for secondary, the tabulated film, its table built first."""
     if model == "seed" and not overrides:
         return
     from piston_vib_core.params import load_preset, parse_override, preset_path
 
-    values: dict[str, object] = dict(SECONDARY_REALTIME) if model == "secondary" else {}
+    values: dict[str, object] = dict(SECONDARY_NODE) if model == "secondary" else {}
     values.update(dict(parse_override(text) for text in overrides))
     preset = "moto_127cc" if model != "seed" else "seed_127cc"
     NODE_ARGS.extend(["--params-file", str(preset_path(preset)), "-p", f"model:={model}"])
@@ -203,12 +204,13 @@ def main() -> None:
     ap.add_argument("--executor", default="events", choices=("events", "single_threaded"))
     ap.add_argument("--model", default="seed", choices=("seed", "squeeze", "secondary"))
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--seconds", type=float, default=None, help="length of each run (default 4, --quick 0.5)")
     args = ap.parse_args()
     configure_node(args.model, args.overrides)
     env = environment()
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     rates = [500.0, 1000.0] if args.quick else [500.0, 1000.0, 2000.0, 5000.0]
-    seconds = 0.5 if args.quick else 4.0
+    seconds = args.seconds if args.seconds is not None else (0.5 if args.quick else 4.0)
     rclpy.init()
     sink = rclpy.create_node("bench_sink")
     try:

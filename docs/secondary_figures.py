@@ -101,14 +101,11 @@ def cycle_figure(runs: dict[str, PeriodicResult]) -> None:
     plt.close(fig)
 
 
-REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0}
-
-
-def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
-    """Per preset: direct, table and the real-time form (table, tolerances x 30, 4 deg steps)."""
+def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
+    """Per preset: the direct film and the table, at the same (default) tolerances."""
     fig, ax = plt.subplots(len(runs), 1, figsize=(9, 7), sharex=True)
     out = {}
-    for a, (label, (d, t, rt)) in zip(ax, runs.items(), strict=True):
+    for a, (label, (d, t)) in zip(ax, runs.items(), strict=True):
         s = d.samples
         c = 50e-6 if label == "lu2018" else 22e-6
         deg = s["crank_angle_deg"]
@@ -116,13 +113,12 @@ def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult, PeriodicR
         for key, name in (("e_top_m", "e_t"), ("e_bottom_m", "e_b")):
             a.plot(deg[o], s[key][o] / c, "-", label=f"{name}/c direct")
             a.plot(deg[o], t.samples[key][o] / c, "--", label=f"{name}/c table")
-            a.plot(deg[o], rt.samples[key][o] / c, ":", label=f"{name}/c real-time form")
 
         def pk(cy: dict[str, Any]) -> float:
             return max([e["impact_velocity_m_per_s"] for e in cy["slap_events"]] or [0.0])
 
         out[label] = {}
-        for form, r in (("table", t), ("realtime", rt)):
+        for form, r in (("table", t),):
             u = r.samples
             rms = {k: float(np.sqrt(np.mean((s[k] - u[k]) ** 2)) / c) for k in ("e_top_m", "e_bottom_m")}
             out[label][form] = {
@@ -137,7 +133,7 @@ def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult, PeriodicR
             }
         worst = max(out[label]["table"]["rms_c"].values())
         a.set_ylabel("eccentricity / c")
-        a.set_title(f"{label}: film table and its real-time form against the direct solver (table RMS {worst:.4f} c)")
+        a.set_title(f"{label}: film table against the direct solver (RMS {worst:.4f} c)")
         a.grid(alpha=0.3)
         a.legend(fontsize=7, ncol=2)
     ax[-1].set_xlabel("crank angle [deg after firing TDC]")
@@ -187,12 +183,12 @@ def main() -> None:
     cycle_figure({"reynolds": rey, "gumbel": gum})
     numbers: dict[str, Any] = {"lu2018_reynolds": summary(rey), "lu2018_gumbel": summary(gum)}
     numbers["lu2018_crossings"] = {k: crossings(rey.samples, k) for k in ("e_top_m", "e_bottom_m", "tilt_rad")}
-    rey_t, rey_rt = lu(cache, film_solver="table"), lu(cache, **REALTIME)
+    rey_t = lu(cache, film_solver="table")
     pm = moto_127cc_pressure_model().pressure_pa
     moto = [periodic_steady_state_secondary(moto_127cc_params(**kw), 3000.0, pm, 1440, cache_dir=cache)
-            for kw in ({}, {"film_solver": "table"}, REALTIME)]  # fmt: skip
+            for kw in ({}, {"film_solver": "table"})]  # fmt: skip
     numbers["moto_127cc"] = summary(moto[0], 22e-6)
-    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t, rey_rt), "moto_127cc": tuple(moto)})  # type: ignore[dict-item]
+    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t), "moto_127cc": (moto[0], moto[1])})  # type: ignore[dict-item]
     m6 = {cav: periodic_steady_state_secondary(moto_127cc_params(cavitation_model=cav), 6000.0, pm, 1440)
           for cav in ("gumbel", "reynolds")}  # fmt: skip
     numbers["moto_6000rpm"] = {

@@ -425,7 +425,7 @@ SECONDARY_SPECS: dict[str, ParamSpec] = {
     "integrator_tolerance_scale": ParamSpec(
         "",
         "scales the integrator's absolute tolerances (1: 1e-4 c on e_p, 1e-4 c / l_s on the tilt, times omega on "
-        "the rates); > 1 for real time at a documented accuracy cost (docs/secondary.md)",
+        "the rates); the same for solve and the live node; other values for convergence studies",
         low=0.0,
         low_inclusive=False,
         high=1000.0,
@@ -433,15 +433,15 @@ SECONDARY_SPECS: dict[str, ParamSpec] = {
     "integrator_max_step_deg": ParamSpec(
         "deg",
         "longest integrator step in crank angle (virtual points between coarser samples); 0.5 resolves the "
-        "drive, larger for real time (docs/secondary.md)",
+        "drive; the same for solve and the live node",
         low=0.0,
         low_inclusive=False,
         high=30.0,
     ),
     "film_solver": ParamSpec(
         "",
-        "film forces: direct (Reynolds at every step) or table (tabulated once per geometry, cached on disk; real "
-        "time)",
+        "film forces: direct (Reynolds at every step) or table (tabulated once per geometry, cached on disk; the "
+        "faster)",
         kind=str,
         choices=FILM_SOLVERS,
     ),

@@ -102,4 +102,4 @@
     grid_circumferential: 17
     grid_axial: 25
     slap_arrival_gap_ratio: 0.5
-    film_solver: direct          # table: the real-time form (built once, cached on disk)
+    film_solver: direct          # table: the tabulated film (built once, cached on disk)

@@ -14,7 +14,9 @@ d(F_c, M_c)/d(e_t, e_b) for the integrator.
 The contact footprint can be narrower than a film cell (p_c vanishes within about 4 sigma / |beta| of a
 skirt edge), so p_c is integrated with h evaluated analytically at 4 x 4 Gauss-Legendre points per cell
 of its own grid (the film grid's arc cells, and at least 32 cells along the skirt). Only the z rows
-where the film can be below 4 sigma are evaluated.
+where the film can be below 4 sigma are evaluated. The integration is one compiled kernel
+(`contact_touch` finds the touching points and, for `power_fit`, their pressures; `contact_sums` integrates);
+`exact`'s pressures come from scipy between the two.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import gamma, pbdv
 
+from ..._jit import kernel
 from .geometry import FilmGrid, SkirtGeometry
 from .params import SecondaryParams
 
@@ -35,6 +38,9 @@ POWER_FIT_COEFF = 4.4086e-5
 POWER_FIT_EXPONENT = 6.804
 GAUSS_POINTS = 4
 MIN_AXIAL_CELLS = 32
+F52_CODES = {"power_fit": 0, "exact": 1}
+# the kernel's result vector: F_c, M_c, stiffness (4), load, load x cos, thrust load, anti load, max p_c
+N_CONTACT_OUT = 11
 
 
 def greenwood_tripp_constant(eta_beta_sigma: float, sigma_over_beta: float) -> float:
@@ -130,6 +136,10 @@ class ContactModel:
         self.w_t = 1.0 - self.w_b
         self.zeta = geom.top_from_pin_m - self.z
         self.ov_floor = min(0.0, 0.5 * geom.ovality_m)  # lowest the ovality term gets on the arc
+        # what the kernels read, in their argument order; buf: their scratch (5 rows, one column per point)
+        self.arrays = (self.base_z, self.w_t, self.w_b, self.zeta, self.cos, self.ov, self.w,
+                       np.ascontiguousarray(self.thrust[0]), self.ov_floor)  # fmt: skip
+        self._buf = np.empty((5, self.w.size))
 
     def possible(self, e_t: float, e_b: float) -> bool:
         """Cheap bound: can the film anywhere be below 4 sigma? (c - max|e| + the lowest ovality term)."""
@@ -147,35 +157,113 @@ class ContactModel:
 
     def evaluate(self, e_t: float, e_b: float) -> ContactResult | None:
         """Contact at skirt-end eccentricities (e_t, e_b) [m]; None when the film is >= 4 sigma everywhere."""
-        e = e_t * self.w_t + e_b * self.w_b
-        lowest = self.base_z - np.abs(e) + self.ov_floor
-        rows = np.flatnonzero(lowest < self.h_cut)
-        if rows.size == 0:
+        out = np.empty(N_CONTACT_OUT)
+        found = self.evaluate_into(e_t, e_b, out)
+        if not found:
             return None
-        er = e[rows][:, None]
-        h = self.base_z[rows][:, None] - er * self.cos[None, :] + self.ov[None, :]
-        touch = h < self.h_cut
-        if not touch.any():
-            return None
-        w = self.w[rows]
-        pc = np.where(touch, self.pressure_pa(np.minimum(h, self.h_cut)), 0.0)
-        slope = np.where(touch, self.pressure_slope_pa_per_m(np.minimum(h, self.h_cut)), 0.0)
-        wc = w * self.cos[None, :]
-        zeta = self.zeta[rows][:, None]
-        f = -float(np.sum(wc * pc))
-        m = -float(np.sum(wc * pc * zeta))
+        k = (float(out[2]), float(out[3]), float(out[4]), float(out[5]))
+        return ContactResult(float(out[0]), float(out[1]), k, *(float(x) for x in out[6:]))
+
+    def evaluate_into(self, e_t: float, e_b: float, out: FloatArray) -> bool:
+        """`evaluate` into the kernel's result vector (N_CONTACT_OUT); False when there is no contact."""
+        a = self.arrays
+        n = contact_touch(e_t, e_b, *a, self.h_cut, self.k_e, self.sigma, F52_CODES[self.model], self._buf)
+        if n == 0:
+            return False
+        if self.model != "power_fit":
+            h = self._buf[2, :n]
+            self._buf[3, :n] = self.pressure_pa(h)
+            self._buf[4, :n] = self.pressure_slope_pa_per_m(h)
+        contact_sums(n, *a, self._buf, out)
+        return True
+
+
+@kernel
+def f52_power_fit_scalar(lam: float) -> tuple[float, float]:
+    """(F52, dF52/dlambda) of the power fit at one lambda (`f52_power_fit` and its derivative)."""
+    x = LAMBDA_CUT - lam
+    if x <= 0.0:
+        return 0.0, 0.0
+    return POWER_FIT_COEFF * x**POWER_FIT_EXPONENT, -POWER_FIT_EXPONENT * POWER_FIT_COEFF * x ** (
+        POWER_FIT_EXPONENT - 1.0
+    )
+
+
+@kernel
+def contact_touch(
+    e_t: float,
+    e_b: float,
+    base_z: FloatArray,
+    w_t: FloatArray,
+    w_b: FloatArray,
+    zeta: FloatArray,
+    cos: FloatArray,
+    ov: FloatArray,
+    w: FloatArray,
+    thrust: FloatArray,
+    ov_floor: float,
+    h_cut: float,
+    k_e: float,
+    sigma: float,
+    model: int,
+    buf: FloatArray,
+) -> int:
+    """The points where the film is below 4 sigma: buf rows (z row, arc point, h, p_c, dp_c/dh) of the
+    first n columns; p_c and its slope filled for the power fit (model 0), left to the caller otherwise."""
+    n = 0
+    for i in range(base_z.size):
+        e = e_t * w_t[i] + e_b * w_b[i]
+        if base_z[i] - abs(e) + ov_floor >= h_cut:
+            continue
+        for j in range(cos.size):
+            h = base_z[i] - e * cos[j] + ov[j]
+            if h < h_cut:
+                buf[0, n] = i
+                buf[1, n] = j
+                buf[2, n] = h
+                if model == 0:
+                    f, d = f52_power_fit_scalar(h / sigma)
+                    buf[3, n] = k_e * f
+                    buf[4, n] = k_e * d / sigma
+                n += 1
+    return n
+
+
+@kernel
+def contact_sums(
+    n: int,
+    base_z: FloatArray,
+    w_t: FloatArray,
+    w_b: FloatArray,
+    zeta: FloatArray,
+    cos: FloatArray,
+    ov: FloatArray,
+    w: FloatArray,
+    thrust: FloatArray,
+    ov_floor: float,
+    buf: FloatArray,
+    out: FloatArray,
+) -> None:
+    """F_c, M_c, the stiffness d(F_c, M_c)/d(e_t, e_b), the loads and max p_c of the n touching points."""
+    for q in range(N_CONTACT_OUT):
+        out[q] = 0.0
+    for q in range(n):
+        i, j = int(buf[0, q]), int(buf[1, q])
+        pc, slope = buf[3, q], buf[4, q]
+        wq, cq = w[i, j], cos[j]
+        wc = wq * cq
+        out[0] -= wc * pc
+        out[1] -= wc * pc * zeta[i]
         # dh/de_t = -w_t cos, so dF/de_t = sum w slope w_t cos^2 (slope < 0: a restoring stiffness).
-        s2 = w * slope * self.cos[None, :] ** 2
-        wt, wb = self.w_t[rows][:, None], self.w_b[rows][:, None]
-        k = (
-            float(np.sum(s2 * wt)),
-            float(np.sum(s2 * wb)),
-            float(np.sum(s2 * wt * zeta)),
-            float(np.sum(s2 * wb * zeta)),
-        )
-        wp = w * pc
-        load = float(wp.sum())
-        thrust = float(np.sum(wp * self.thrust))
-        return ContactResult(
-            f, m, k, load, float(np.sum(wp * self.cos[None, :])), thrust, load - thrust, float(pc.max())
-        )
+        s2 = wq * slope * cq * cq
+        out[2] += s2 * w_t[i]
+        out[3] += s2 * w_b[i]
+        out[4] += s2 * w_t[i] * zeta[i]
+        out[5] += s2 * w_b[i] * zeta[i]
+        wp = wq * pc
+        out[6] += wp
+        out[7] += wp * cq
+        out[8] += wp * thrust[j]
+        if pc > out[10]:
+            out[10] = pc
+    out[9] = out[6] - out[8]

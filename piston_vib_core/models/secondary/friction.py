@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ..._jit import kernel
 from .geometry import FilmGrid
 from .reynolds import FilmSolution
 
@@ -35,6 +36,7 @@ def viscous_friction(grid: FilmGrid, sol: FilmSolution, viscosity_pa_s: float, u
     return f, c
 
 
+@kernel
 def boundary_friction(
     mu_b: float, reg_speed_m_s: float, u_m_s: float, load_n: float, load_cos_n: float
 ) -> tuple[float, float]:
@@ -43,6 +45,7 @@ def boundary_friction(
     return k * load_n, k * load_cos_n
 
 
+@kernel
 def friction_moment_n_m(radius_m: float, pin_offset_m: float, f_n: float, c_n: float) -> float:
     """M_f = -R C_f + d_p F_f [N m]."""
     return -radius_m * c_n + pin_offset_m * f_n

@@ -1,4 +1,4 @@
-"""Time integration of the secondary motion: adaptive two-stage Rosenbrock-W (ROS2) in plain floats.
+"""Time integration of the secondary motion: adaptive two-stage Rosenbrock-W (ROS2), one compiled kernel.
 
 State y = (e_p, beta, e_p', beta'); e_p'' and beta'' from the 2x2 mass matrix (`dynamics`). Why this
 scheme (docs/secondary.md, section 6): the film makes the system very stiff (m / C0 is about a
@@ -20,6 +20,16 @@ atol = s (1e-4 c, 1e-4 c / l_s, 1e-4 c w, 1e-4 c w / l_s), w = max(|omega|, 100 
 `tolerance_scale`; step factor 0.9 err^-1/2 in [0.2, 4]. Steps end on every (virtual) sample; the forcing
 is linear between samples (first-order hold, its slope in the stage right-hand sides).
 
+The step loop is one kernel (`_jit.kernel`: compiled with numba, interpreted without it) on array state:
+`run_points` integrates through the points with the table film, the contact and the friction all inside it
+(`table_kernel.table_eval`, `contact.contact_touch` / `contact_sums`, `friction`). What it cannot compute
+itself it asks Python for and is called again: a table node not computed yet, the direct film's solves
+(`film.DirectFilm`), `exact` contact pressures, jfo's film-fraction update after an accepted step, the film
+details at a recorded point. The state it keeps between calls (ys, ist, c1) is the state at the start of
+the try in progress (a step's first try, or its retry with a smaller step), so a call that stops to ask
+repeats that try with the answer in hand: the same arithmetic and the same sequence of film calls as one
+uninterrupted run.
+
 Skirt friction enters the forces (tan phi F_f and M_f) as evaluated at each stage. jfo's film fraction
 advances once per accepted step (explicit, from the stage-1 solution; the step is limited to a Couette
 CFL number of 0.5).
@@ -29,12 +39,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
-from .contact import ContactModel
+import numpy as np
+from numpy.typing import NDArray
+
+from ..._jit import kernel
+from .contact import F52_CODES, N_CONTACT_OUT, ContactModel, contact_sums, contact_touch
 from .dynamics import MassProperties
 from .friction import boundary_friction, friction_moment_n_m
+from .table_kernel import table_eval
 
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 OMEGA_FLOOR_RAD_S = 100.0
 MIN_STEP_S = 1e-12
@@ -77,6 +94,24 @@ RECORD_FIELDS = (
     "steps",
     "rejected",
 )
+N_FORCES = 22  # `_forces`' vector: F, M, Cv (4), Kq (4), then the record's parts (10), dF/dU, dM/dU
+
+# kc, the kernel's constants, by position. Contact mode: 0 none, 1 in the kernel (power fit), 2 asked of
+# Python (exact); film mode: 0 the table in the kernel, 1 asked of Python (direct).
+(C_M11, C_M21, C_M22, C_LOCKED, C_ZT, C_ZB, C_FEXT, C_MEXT, C_FRIC, C_MUB, C_UREG, C_RADIUS, C_PIN, C_ATE,
+ C_ATB, C_CFL, C_CONTACT, C_FILM, C_CT_C, C_OVF, C_HCUT, C_KE, C_SIGMA, C_F52) = range(24)  # fmt: skip
+N_C = 24
+# ys, the carried float state: the state, the suggested step, time into the interval, the step to try, the
+# last accepted step
+Y_E, Y_B, Y_VE, Y_VB, Y_HSUG, Y_S, Y_H, Y_HACC = range(8)
+# ist, the carried int state: point, phase (0 interval start, 1 stepping, 2 record), stage-1 forces cached,
+# steps and rejections since the last record, records written, forced steps, recoveries, the node asked for,
+# steps and rejections recorded, ask after each accepted step, ask after each record, in a retry of a step
+(I_K, I_PHASE, I_C1, I_STEPS, I_REJ, I_NREC, I_FORCED, I_RECOV, I_NODE, I_TSTEPS, I_TREJ, I_WANT_ACCEPT,
+ I_WANT_DETAILS, I_RETRY) = range(14)  # fmt: skip
+# what `run_points` returns: done, or what it needs before it is called again
+ASK_DONE, ASK_NODE, ASK_FILM1, ASK_FILM2, ASK_CONTACT, ASK_ACCEPTED, ASK_RECORDED = range(7)
+SLOT_FILM1, SLOT_FILM2, SLOT_CONTACT = range(3)
 
 
 @dataclass
@@ -85,6 +120,372 @@ class IntegratorStats:
     rejected: int = 0
     forced: int = 0  # steps accepted at the minimum step size
     recoveries: int = 0  # non-finite states replaced by a safe one
+
+
+@kernel
+def _same(a: float, b: float) -> bool:
+    return a == b or (a != a and b != b)
+
+
+@kernel
+def _asked(slot: int, x: FloatArray, n: int, slot_in: FloatArray, slot_ok: IntArray) -> bool:
+    """True when the slot holds Python's answer for inputs x[:n]; else the inputs are written to it."""
+    if slot_ok[slot] != 0:
+        same = True
+        for i in range(n):
+            if not _same(slot_in[slot, i], x[i]):
+                same = False
+        if same:
+            return True
+    for i in range(n):
+        slot_in[slot, i] = x[i]
+    slot_ok[slot] = 0
+    return False
+
+
+@kernel
+def _forces(
+    e: float,
+    b: float,
+    ve: float,
+    vb: float,
+    u: float,
+    tp: float,
+    jac: bool,
+    kc: FloatArray,
+    tab: tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray],
+    ct: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    cbuf: FloatArray,
+    slot_in: FloatArray,
+    slot_out: FloatArray,
+    slot_ok: IntArray,
+    ist: IntArray,
+    out: FloatArray,
+) -> int:
+    """The generalized forces (F, M) at one state, with jac their Jacobians (the stage matrices' Cv and Kq in
+    (e_p, beta) coordinates), and the record's parts, into out (N_FORCES); returns 0, or what to ask for."""
+    zt, zb = kc[C_ZT], kc[C_ZB]
+    et = e + zt * b
+    eb = e + zb * b
+    vt = ve + zt * vb
+    vbb = ve + zb * vb
+    fo = np.zeros(14)
+    if kc[C_FILM] == 0.0:
+        tkc, rbl, cou, index, values = tab
+        miss = table_eval(et, eb, vt, vbb, u, jac, tkc, rbl, cou, index, values, fo)
+        if miss >= 0:
+            ist[I_NODE] = miss
+            return ASK_NODE
+    else:
+        slot = SLOT_FILM1 if jac else SLOT_FILM2
+        x = np.array([et, eb, vt, vbb, u])
+        if not _asked(slot, x, 5, slot_in, slot_ok):
+            return ASK_FILM1 if jac else ASK_FILM2
+        for i in range(14):
+            fo[i] = slot_out[slot, i]
+    if jac:
+        fh, mh, jft, jfb, jmt, jmb, ffv, mfv = fo[0], fo[1], fo[2], fo[3], fo[4], fo[5], fo[6], fo[7]
+        jfu, jmu, kft, kfb, kmt, kmb = fo[8], fo[9], fo[10], fo[11], fo[12], fo[13]
+    else:
+        fh, mh, ffv, mfv = fo[0], fo[1], fo[2], fo[3]
+        jft = jfb = jmt = jmb = jfu = jmu = kft = kfb = kmt = kmb = 0.0
+    fc = mc = lc = lcc = ffb = mfb = 0.0
+    mode = kc[C_CONTACT]
+    if mode != 0.0:
+        mm = abs(et) if abs(et) > abs(eb) else abs(eb)
+        if kc[C_CT_C] - mm + kc[C_OVF] < kc[C_HCUT]:  # contact possible (`ContactModel.possible`)
+            co = np.zeros(N_CONTACT_OUT)
+            found = False
+            if mode == 1.0:
+                base_z, w_t, w_b, zeta, cosv, ov, w, thrust = ct
+                n = contact_touch(et, eb, base_z, w_t, w_b, zeta, cosv, ov, w, thrust, kc[C_OVF], kc[C_HCUT],
+                                  kc[C_KE], kc[C_SIGMA], int(kc[C_F52]), cbuf)  # fmt: skip
+                if n > 0:
+                    contact_sums(n, base_z, w_t, w_b, zeta, cosv, ov, w, thrust, kc[C_OVF], cbuf, co)
+                    found = True
+            else:
+                x = np.array([et, eb])
+                if not _asked(SLOT_CONTACT, x, 2, slot_in, slot_ok):
+                    return ASK_CONTACT
+                found = slot_ok[SLOT_CONTACT] == 1
+                for i in range(N_CONTACT_OUT):
+                    co[i] = slot_out[SLOT_CONTACT, i]
+            if found:
+                fc, mc = co[0], co[1]
+                kft += co[2]
+                kfb += co[3]
+                kmt += co[4]
+                kmb += co[5]
+                lc, lcc = co[6], co[7]
+                ffb, cfb = boundary_friction(kc[C_MUB], kc[C_UREG], u, lc, lcc)
+                mfb = friction_moment_n_m(kc[C_RADIUS], kc[C_PIN], ffb, cfb)
+    if kc[C_FILM] != 0.0:  # the answers are used: the next ask of the same inputs is a new call
+        slot_ok[SLOT_FILM1 if jac else SLOT_FILM2] = 0
+    if mode == 2.0:
+        slot_ok[SLOT_CONTACT] = 0
+    fr = kc[C_FRIC]
+    out[0] = fh + fc + kc[C_FEXT] - tp * (ffv + ffb) * fr
+    out[1] = mh + mc + kc[C_MEXT] + (mfv + mfb) * fr
+    # Jacobians in (e_p, beta) coordinates: d/de_p = d/de_t + d/de_b, d/dbeta = zt d/de_t + zb d/de_b.
+    out[2], out[3], out[4], out[5] = jft + jfb, zt * jft + zb * jfb, jmt + jmb, zt * jmt + zb * jmb
+    out[6], out[7], out[8], out[9] = kft + kfb, zt * kft + zb * kfb, kmt + kmb, zt * kmt + zb * kmb
+    out[10], out[11], out[12], out[13], out[14], out[15] = fh, mh, ffv, mfv, fc, mc
+    out[16], out[17], out[18], out[19], out[20], out[21] = lc, lcc, ffb, mfb, jfu, jmu
+    return 0
+
+
+@kernel
+def _accel(fx: float, mx: float, m11: float, m12: float, m21: float, m22: float, locked: bool) -> tuple[float, float]:
+    """(e_p'', beta'') = M^-1 (F, M); the tilt held at 0 when locked."""
+    if locked:
+        return fx / m11, 0.0
+    det = m11 * m22 - m12 * m21
+    return (m22 * fx - m12 * mx) / det, (m11 * mx - m21 * fx) / det
+
+
+@kernel
+def _stage_solve(
+    s11: float,
+    s12: float,
+    s21: float,
+    s22: float,
+    det: float,
+    m11: float,
+    m12: float,
+    m21: float,
+    m22: float,
+    gh: float,
+    kq11: float,
+    kq12: float,
+    kq21: float,
+    kq22: float,
+    rqe: float,
+    rqb: float,
+    rve: float,
+    rvb: float,
+    locked: bool,
+) -> tuple[float, float, float, float]:
+    """(I - gh J) k = r with J = [[0, I], [M^-1 Kq, M^-1 Cv]]: S k_v = M r_v + gh Kq r_q, k_q = r_q + gh k_v,
+    S = M - gh Cv - g^2 h^2 Kq (det its determinant). Returns (k_qe, k_qb, k_ve, k_vb)."""
+    if locked:
+        kve = (m11 * rve + gh * kq11 * rqe) / s11
+        return rqe + gh * kve, 0.0, kve, 0.0
+    r1 = m11 * rve + m12 * rvb + gh * (kq11 * rqe + kq12 * rqb)
+    r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
+    kve = (s22 * r1 - s12 * r2) / det
+    kvb = (s11 * r2 - s21 * r1) / det
+    return rqe + gh * kve, rqb + gh * kvb, kve, kvb
+
+
+@kernel
+def run_points(
+    t: FloatArray,
+    fd: FloatArray,
+    md: FloatArray,
+    tp: FloatArray,
+    u: FloatArray,
+    m12: FloatArray,
+    om: FloatArray,
+    rec: NDArray[np.bool_],
+    kc: FloatArray,
+    tab: tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray],
+    ct: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    cbuf: FloatArray,
+    ys: FloatArray,
+    ist: IntArray,
+    c1: FloatArray,
+    slot_in: FloatArray,
+    slot_out: FloatArray,
+    slot_ok: IntArray,
+    recs: FloatArray,
+) -> int:
+    """Integrate through the points t[1..n-1] from the state at t[0] (the forcing linear between points),
+    recording (`RECORD_FIELDS`) into recs at the points with rec set (t[0] too, at a stream's first sample).
+    Returns ASK_DONE, or what it needs before it is called again (see the module docstring)."""
+    n = t.size
+    m11, m21, m22 = kc[C_M11], kc[C_M21], kc[C_M22]
+    locked = kc[C_LOCKED] != 0.0
+    g = GAMMA
+    ate, atb = kc[C_ATE], kc[C_ATB]
+    cfl = kc[C_CFL]
+    f = np.empty(N_FORCES)
+    while ist[I_K] < n:
+        k = ist[I_K]
+        if ist[I_PHASE] == 0:
+            ist[I_PHASE] = 2
+            if k > 0 and t[k] - t[k - 1] > 0.0:
+                ys[Y_S] = 0.0
+                ys[Y_H] = ys[Y_HSUG] if ys[Y_HSUG] > 0.0 else t[k] - t[k - 1]
+                ist[I_PHASE] = 1
+        if ist[I_PHASE] == 1:
+            tl = t[k - 1]
+            hh = t[k] - tl
+            fdl, mdl, tpl, ul, m12l = fd[k - 1], md[k - 1], tp[k - 1], u[k - 1], m12[k - 1]
+            dfd = (fd[k] - fdl) / hh
+            dmd = (md[k] - mdl) / hh
+            dtp = (tp[k] - tpl) / hh
+            du = (u[k] - ul) / hh
+            dm12 = (m12[k] - m12l) / hh
+            uk = u[k]
+            w = abs(om[k - 1]) if abs(om[k - 1]) > abs(om[k]) else abs(om[k])
+            if w < OMEGA_FLOOR_RAD_S:
+                w = OMEGA_FLOOR_RAD_S
+            atve, atvb = ate * w, atb * w
+            # the checkpoint: the state at the start of the step in progress
+            e, b, ve, vb = ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB]
+            h_sug, s, h = ys[Y_HSUG], ys[Y_S], ys[Y_H]
+            steps, rejected = ist[I_STEPS], ist[I_REJ]
+            while s < hh:
+                rem = hh - s
+                truncated = False
+                if ist[I_RETRY] != 0:  # resumed in a retry of this step: its h as it was
+                    pass
+                elif h >= rem * (1.0 - 1e-9):
+                    h = rem
+                    truncated = True
+                elif h > 0.5 * rem:
+                    h = 0.5 * rem
+                    truncated = True
+                if cfl > 0.0 and ist[I_RETRY] == 0:
+                    umax = abs(ul + du * s) if abs(ul + du * s) > abs(uk) else abs(uk)
+                    if umax > 0.0 and h * 0.5 * umax > 0.5 * cfl:
+                        h = cfl / umax
+                        truncated = False
+                # stage 1 at (tl + s, y)
+                if ist[I_C1] == 0:
+                    ask = _forces(e, b, ve, vb, ul + du * s, tpl + dtp * s, True, kc, tab, ct, cbuf,
+                                  slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
+                    if ask != 0:
+                        return ask
+                    ist[I_C1] = 1
+                cv11, cv12, cv21, cv22, kq11, kq12, kq21, kq22 = c1[2], c1[3], c1[4], c1[5], c1[6], c1[7], c1[8], c1[9]
+                m12s = m12l + dm12 * s
+                ae1, ab1 = _accel(c1[0] + fdl + dfd * s, c1[1] + mdl + dmd * s, m11, m12s, m21, m22, locked)
+                # explicit time derivative of the forces, as accelerations: M^-1 (dfd + dF/dU U', ...).
+                # The film's part (the wedge force follows U(t)) matters: without it the stiff
+                # velocity's error estimate would be first order in h.
+                aet, abt = _accel(dfd + c1[20] * du, dmd + c1[21] * du, m11, m12s, m21, m22, locked)
+                forced = 0
+                while True:
+                    gh = g * h
+                    g2h2 = gh * gh
+                    s11 = m11 - gh * cv11 - g2h2 * kq11
+                    s12 = m12s - gh * cv12 - g2h2 * kq12
+                    s21 = m21 - gh * cv21 - g2h2 * kq21
+                    s22 = m22 - gh * cv22 - g2h2 * kq22
+                    det = s11 * s22 - s12 * s21
+                    # stage 1: r_q = v, r_v = a + gh a_t
+                    k1qe, k1qb, k1ve, k1vb = _stage_solve(s11, s12, s21, s22, det, m11, m12s, m21, m22, gh, kq11,
+                                                          kq12, kq21, kq22, ve, vb, ae1 + gh * aet, ab1 + gh * abt,
+                                                          locked)  # fmt: skip
+                    # stage 2 at (tl + s + h, y + h k1)
+                    e2 = e + h * k1qe
+                    be2 = b + h * k1qb
+                    ve2 = ve + h * k1ve
+                    vb2 = vb + h * k1vb
+                    sh = s + h
+                    ask = _forces(e2, be2, ve2, vb2, ul + du * sh, tpl + dtp * sh, False, kc, tab, ct, cbuf,
+                                  slot_in, slot_out, slot_ok, ist, f)  # fmt: skip
+                    if ask != 0:
+                        return ask
+                    ae2, ab2 = _accel(f[0] + fdl + dfd * sh, f[1] + mdl + dmd * sh, m11, m12l + dm12 * sh, m21,
+                                      m22, locked)  # fmt: skip
+                    k2qe, k2qb, k2ve, k2vb = _stage_solve(s11, s12, s21, s22, det, m11, m12s, m21, m22, gh, kq11,
+                                                          kq12, kq21, kq22, ve2 - 2.0 * k1qe, vb2 - 2.0 * k1qb,
+                                                          ae2 - 2.0 * k1ve - gh * aet, ab2 - 2.0 * k1vb - gh * abt,
+                                                          locked)  # fmt: skip
+                    # error estimate h (k1 + k2) / 2, filtered through (I - gh J)^-1 (see the docstring)
+                    hh2 = 0.5 * h
+                    dqe, dqb, dve, dvb = _stage_solve(s11, s12, s21, s22, det, m11, m12s, m21, m22, gh, kq11, kq12,
+                                                      kq21, kq22, hh2 * (k1qe + k2qe), hh2 * (k1qb + k2qb),
+                                                      hh2 * (k1ve + k2ve), hh2 * (k1vb + k2vb), locked)  # fmt: skip
+                    err = abs(dqe) / ate
+                    x = abs(dve) / atve
+                    if x > err:
+                        err = x
+                    if not locked:
+                        x = abs(dqb) / atb
+                        if x > err:
+                            err = x
+                        x = abs(dvb) / atvb
+                        if x > err:
+                            err = x
+                    if not (err <= 1e300):  # NaN or overflow: retry much smaller
+                        err = 1e300
+                    fac = 0.9 / math.sqrt(err) if err > 1e-12 else 4.0
+                    if fac > 4.0:
+                        fac = 4.0
+                    elif fac < 0.2:
+                        fac = 0.2
+                    if err <= 1.0 or h <= MIN_STEP_S:
+                        if err > 1.0:
+                            forced = 1
+                        break
+                    rejected += 1
+                    h *= fac
+                    truncated = False
+                    if h < MIN_STEP_S:
+                        h = MIN_STEP_S
+                    # the checkpoint moves to this retry (an ask in it resumes here, not at the first try)
+                    ys[Y_H] = h
+                    ist[I_REJ] = rejected
+                    ist[I_RETRY] = 1
+                en = e + h * (1.5 * k1qe + 0.5 * k2qe)
+                bn = b + h * (1.5 * k1qb + 0.5 * k2qb)
+                ven = ve + h * (1.5 * k1ve + 0.5 * k2ve)
+                vbn = vb + h * (1.5 * k1vb + 0.5 * k2vb)
+                if not (math.isfinite(en) and math.isfinite(bn) and math.isfinite(ven) and math.isfinite(vbn)):
+                    ist[I_RECOV] += 1
+                    en, bn, ven, vbn = e, b, 0.0, 0.0
+                ist[I_FORCED] += forced
+                ys[Y_HACC] = h
+                e, b, ve, vb = en, bn, ven, vbn
+                if locked:
+                    b = vb = 0.0
+                ist[I_C1] = 0
+                steps += 1
+                s += h
+                h_next = h * fac
+                if truncated and h_next < h_sug:
+                    h_next = h_sug
+                h_sug = h_next
+                h = h_next
+                # commit: the new checkpoint
+                ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB] = e, b, ve, vb
+                ys[Y_HSUG], ys[Y_S], ys[Y_H] = h_sug, s, h
+                ist[I_STEPS], ist[I_REJ] = steps, rejected
+                ist[I_RETRY] = 0
+                if steps > MAX_STEPS_PER_INTERVAL:
+                    ist[I_PHASE] = 2
+                if ist[I_WANT_ACCEPT] != 0:
+                    return ASK_ACCEPTED
+                if steps > MAX_STEPS_PER_INTERVAL:
+                    break
+            ist[I_PHASE] = 2
+        # the point reached: record it
+        if rec[k]:
+            if ist[I_C1] == 0:
+                ask = _forces(ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB], u[k], tp[k], True, kc, tab, ct, cbuf, slot_in,
+                              slot_out, slot_ok, ist, c1)  # fmt: skip
+                if ask != 0:
+                    return ask
+                ist[I_C1] = 1
+            ae, ab = _accel(c1[0] + fd[k], c1[1] + md[k], m11, m12[k], m21, m22, locked)
+            j = ist[I_NREC]
+            recs[j, 0], recs[j, 1], recs[j, 2], recs[j, 3] = ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB]
+            recs[j, 4], recs[j, 5] = ae, ab
+            for q in range(10):
+                recs[j, 6 + q] = c1[10 + q]
+            recs[j, 16], recs[j, 17] = float(ist[I_STEPS]), float(ist[I_REJ])
+            ist[I_NREC] = j + 1
+            ist[I_TSTEPS] += ist[I_STEPS]
+            ist[I_TREJ] += ist[I_REJ]
+            ist[I_STEPS] = ist[I_REJ] = 0
+        ist[I_K] = k + 1
+        ist[I_PHASE] = 0
+        if rec[k] and ist[I_WANT_DETAILS] != 0:
+            return ASK_RECORDED
+    return ASK_DONE
 
 
 class SecondaryIntegrator:
@@ -112,325 +513,107 @@ class SecondaryIntegrator:
         self.film = film
         self.contact = contact
         self.mass = mass
-        self.zt = top_from_pin_m
-        self.zb = top_from_pin_m - skirt_length_m
-        self.radius = radius_m
-        self.pin_offset = pin_offset_m
-        self.mu_b = boundary_friction_coeff
-        self.u_reg = friction_reg_speed_m_s
-        self.fric_on = 1.0 if friction_in_dynamics else 0.0
-        self.f_ext = external_force_n
-        self.m_ext = external_moment_n_m
-        self.atol_e = 1e-4 * clearance_m * tolerance_scale
-        self.atol_b = self.atol_e / skirt_length_m
-        self.clearance = clearance_m
-        self.cfl_length = cfl_length_m
+        kc = np.zeros(N_C)
+        kc[C_M11], kc[C_M21], kc[C_M22] = mass.m11, mass.m21, mass.m22
+        kc[C_LOCKED] = 1.0 if mass.tilt_locked else 0.0
+        kc[C_ZT], kc[C_ZB] = top_from_pin_m, top_from_pin_m - skirt_length_m
+        kc[C_FEXT], kc[C_MEXT] = external_force_n, external_moment_n_m
+        kc[C_FRIC] = 1.0 if friction_in_dynamics else 0.0
+        kc[C_MUB], kc[C_UREG] = boundary_friction_coeff, friction_reg_speed_m_s
+        kc[C_RADIUS], kc[C_PIN] = radius_m, pin_offset_m
+        kc[C_ATE] = 1e-4 * clearance_m * tolerance_scale
+        kc[C_ATB] = kc[C_ATE] / skirt_length_m
+        kc[C_CFL] = cfl_length_m if cfl_length_m is not None else 0.0
+        self._tab_of: Any = getattr(film, "kernel_table", None)  # the table film's arrays, or None (direct)
+        kc[C_FILM] = 0.0 if self._tab_of is not None else 1.0
+        if contact is not None:
+            kc[C_CONTACT] = 1.0 if contact.model == "power_fit" else 2.0
+            kc[C_CT_C], kc[C_OVF], kc[C_HCUT] = contact.geom.clearance_m, contact.ov_floor, contact.h_cut
+            kc[C_KE], kc[C_SIGMA], kc[C_F52] = contact.k_e, contact.sigma, float(F52_CODES[contact.model])
+            self._ct: tuple[Any, ...] = contact.arrays[:8]
+            self._cbuf = contact._buf
+        else:
+            self._ct = (*(np.zeros(1) for _ in range(6)), np.zeros((1, 1)), np.zeros(1))
+            self._cbuf = np.zeros((5, 1))
+        self._kc = kc
+        self._no_tab: Any = (np.zeros(1), np.zeros(2), np.zeros(4), np.zeros(1, dtype=np.int64), np.zeros((1, 1, 4)))
         self.stats = IntegratorStats()
         self.reset()
 
     def reset(self) -> None:
-        self.e = self.b = self.ve = self.vb = 0.0
-        self.h_suggest = 0.0
-        self.stage1_cache: tuple[float, ...] | None = None
+        self._ys = np.zeros(8)
+        self._ist = np.zeros(14, dtype=np.int64)
+        self._c1 = np.zeros(N_FORCES)
+        self._slot_in = np.zeros((3, 5))
+        self._slot_out = np.zeros((3, 14))
+        self._slot_ok = np.zeros(3, dtype=np.int64)
         self.stats = IntegratorStats()
-        self.film.reset()
+        self.film.reset()  # jfo's film fraction advances after each accepted step: ask for that
+        self._ist[I_WANT_ACCEPT] = 1 if getattr(self.film, "theta", None) is not None else 0
 
-    # --- forces at one state ----------------------------------------------------------------------
-    def forces(self, e: float, b: float, ve: float, vb: float, u: float, tp: float) -> tuple[float, ...]:
-        """Stage 1's generalized forces (F, M), their Jacobians (the stage matrices' Cv and Kq in (e_p, beta)
-        coordinates) and parts (the record's); stage 2 needs only (F, M), computed inline in `run`."""
-        zt, zb = self.zt, self.zb
-        et = e + zt * b
-        eb = e + zb * b
-        fh, mh, jft, jfb, jmt, jmb, ffv, mfv, jfu, jmu, kft, kfb, kmt, kmb = self.film.stage1(
-            et, eb, ve + zt * vb, ve + zb * vb, u
-        )
-        fc = mc = lc = lcc = ffb = mfb = 0.0
-        ct = self.contact
-        if ct is not None and ct.possible(et, eb):
-            res = ct.evaluate(et, eb)
-            if res is not None:
-                fc, mc = res.force_n, res.moment_n_m
-                kft += res.stiffness[0]
-                kfb += res.stiffness[1]
-                kmt += res.stiffness[2]
-                kmb += res.stiffness[3]
-                lc, lcc = res.load_n, res.load_cos_n
-                ffb, cfb = boundary_friction(self.mu_b, self.u_reg, u, lc, lcc)
-                mfb = friction_moment_n_m(self.radius, self.pin_offset, ffb, cfb)
-        fr = self.fric_on
-        f = fh + fc + self.f_ext - tp * (ffv + ffb) * fr
-        m = mh + mc + self.m_ext + (mfv + mfb) * fr
-        # Jacobians in (e_p, beta) coordinates: d/de_p = d/de_t + d/de_b, d/dbeta = zt d/de_t + zb d/de_b.
-        return (f, m, jft + jfb, zt * jft + zb * jfb, jmt + jmb, zt * jmt + zb * jmb, kft + kfb, zt * kft + zb * kfb,
-                kmt + kmb, zt * kmt + zb * kmb, fh, mh, ffv, mfv, fc, mc, lc, lcc, ffb, mfb, jfu, jmu)  # fmt: skip
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """(e_p [m], beta [rad], e_p' [m/s], beta' [rad/s]) now."""
+        ys = self._ys
+        return float(ys[Y_E]), float(ys[Y_B]), float(ys[Y_VE]), float(ys[Y_VB])
 
-    # --- one interval -----------------------------------------------------------------------------
     def run(
         self,
-        t: list[float],
-        fd: list[float],
-        md: list[float],
-        tp: list[float],
-        u: list[float],
-        m12: list[float],
-        omega: list[float],
-        record: list[bool],
-        start: tuple[float, float, float, float, float, float, float] | None,
-        details: object = None,
-    ) -> tuple[list[tuple[float, ...]], list[object]]:
+        t: Any,
+        fd: Any,
+        md: Any,
+        tp: Any,
+        u: Any,
+        m12: Any,
+        omega: Any,
+        record: Any,
+        start: tuple[float, ...] | None,
+        details: Any = None,
+    ) -> tuple[FloatArray, list[object]]:
         """Integrate through the points t[0..n-1], the previous point being `start`
-        (t, fd, md, tp, u, m12, omega) or None at the stream's first sample. Returns one record
-        (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given.
-
-        One plain-float loop: the stage solves, the accelerations and stage 2's forces are written out
-        inline (a Python call costs about as much as the arithmetic it would hold), the same arithmetic as
-        `_accel` and `_stage_solve` term by term; the 2x2 determinant is shared by an attempt's three solves.
-        """
-        recs: list[tuple[float, ...]] = []
+        (t, fd, md, tp, u, m12, omega) or None at the stream's first sample. Returns one record row
+        (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given."""
+        cols = [np.asarray(x, dtype=float) for x in (t, fd, md, tp, u, m12, omega)]
+        rec = np.asarray(record, dtype=bool)
+        if start is not None:
+            cols = [np.concatenate(([s0], c)) for s0, c in zip(start, cols, strict=True)]
+            rec = np.concatenate(([False], rec))
+        recs = np.empty((int(rec.sum()), len(RECORD_FIELDS)))
         dets: list[object] = []
-        mass = self.mass
-        m11, m21, m22 = mass.m11, mass.m21, mass.m22
-        locked = mass.tilt_locked
-        g = GAMMA
-        e, b, ve, vb = self.e, self.b, self.ve, self.vb
-        stats = self.stats
-        film = self.film
-        stage2 = film.stage2
-        accept = film.accept
-        forces = self.forces
-        ct = self.contact
-        ct_c, ct_ovf, ct_hcut = (ct.geom.clearance_m, ct.ov_floor, ct.h_cut) if ct is not None else (0.0, 0.0, 0.0)
-        zt, zb = self.zt, self.zb
-        f_ext, m_ext, fr_on = self.f_ext, self.m_ext, self.fric_on
-        mu_b, u_reg, radius, pin_offset = self.mu_b, self.u_reg, self.radius, self.pin_offset
-        ate, atb = self.atol_e, self.atol_b
-        cfl = self.cfl_length
-        isfinite = math.isfinite
-        sqrt = math.sqrt
-        h_sug = self.h_suggest
-        cache1 = self.stage1_cache
-        k0 = 0
-        if start is None:
-            # First sample: the state at rest, centred; evaluate there.
-            f1 = forces(e, b, ve, vb, u[0], tp[0])
-            cache1 = f1
-            ae, ab = self._accel(f1[0] + fd[0], f1[1] + md[0], m12[0], locked)
-            if record[0]:
-                recs.append(self._record(e, b, ve, vb, ae, ab, f1, 0, 0))
-                if details is not None:
-                    dets.append(details())  # type: ignore[operator]
-            start = (t[0], fd[0], md[0], tp[0], u[0], m12[0], omega[0])
-            k0 = 1
-        tl, fdl, mdl, tpl, ul, m12l, wl = start
-        steps = rejected = 0  # since the last recorded point (virtual points in between)
-        for k in range(k0, len(t)):
-            tk = t[k]
-            hh = tk - tl
-            if hh > 0.0:
-                dfd = (fd[k] - fdl) / hh
-                dmd = (md[k] - mdl) / hh
-                dtp = (tp[k] - tpl) / hh
-                du = (u[k] - ul) / hh
-                dm12 = (m12[k] - m12l) / hh
-                uk = u[k]
-                w = abs(wl) if abs(wl) > abs(omega[k]) else abs(omega[k])
-                if w < OMEGA_FLOOR_RAD_S:
-                    w = OMEGA_FLOOR_RAD_S
-                atve, atvb = ate * w, atb * w
-                s = 0.0  # time since tl
-                h = h_sug if h_sug > 0.0 else hh
-                while s < hh:
-                    rem = hh - s
-                    truncated = False
-                    if h >= rem * (1.0 - 1e-9):
-                        h = rem
-                        truncated = True
-                    elif h > 0.5 * rem:
-                        h = 0.5 * rem
-                        truncated = True
-                    if cfl is not None:
-                        umax = abs(ul + du * s) if abs(ul + du * s) > abs(uk) else abs(uk)
-                        if umax > 0.0 and h * 0.5 * umax > 0.5 * cfl:
-                            h = cfl / umax
-                            truncated = False
-                    # stage 1 at (tl + s, y)
-                    f1 = cache1 if cache1 is not None else forces(e, b, ve, vb, ul + du * s, tpl + dtp * s)
-                    cache1 = f1
-                    cv11, cv12, cv21, cv22, kq11, kq12, kq21, kq22 = f1[2:10]
-                    m12s = m12l + dm12 * s
-                    fx1 = f1[0] + fdl + dfd * s
-                    mx1 = f1[1] + mdl + dmd * s
-                    det_m = m11 * m22 - m12s * m21
-                    if locked:
-                        ae1, ab1 = fx1 / m11, 0.0
-                    else:
-                        ae1, ab1 = (m22 * fx1 - m12s * mx1) / det_m, (m11 * mx1 - m21 * fx1) / det_m
-                    # explicit time derivative of the forces, as accelerations: M^-1 (dfd + dF/dU U', ...).
-                    # The film's part (the wedge force follows U(t)) matters: without it the stiff
-                    # velocity's error estimate would be first order in h.
-                    ftt = dfd + f1[20] * du
-                    mtt = dmd + f1[21] * du
-                    if locked:
-                        aet, abt = ftt / m11, 0.0
-                    else:
-                        aet = (m22 * ftt - m12s * mtt) / det_m
-                        abt = (m11 * mtt - m21 * ftt) / det_m
-                    while True:
-                        gh = g * h
-                        g2h2 = gh * gh
-                        # S = M - gh Cv - g^2 h^2 Kq; (I - gh J) k = r with J = [[0, I], [M^-1 Kq, M^-1 Cv]]:
-                        # S k_v = M r_v + gh Kq r_q, k_q = r_q + gh k_v (three solves with this S)
-                        s11 = m11 - gh * cv11 - g2h2 * kq11
-                        s12 = m12s - gh * cv12 - g2h2 * kq12
-                        s21 = m21 - gh * cv21 - g2h2 * kq21
-                        s22 = m22 - gh * cv22 - g2h2 * kq22
-                        det = s11 * s22 - s12 * s21
-                        # stage 1: r_q = v, r_v = a + gh a_t
-                        rqe, rqb = ve, vb
-                        rve, rvb = ae1 + gh * aet, ab1 + gh * abt
-                        if locked:
-                            k1ve = (m11 * rve + gh * kq11 * rqe) / s11
-                            k1qe, k1qb, k1vb = rqe + gh * k1ve, 0.0, 0.0
-                        else:
-                            r1 = m11 * rve + m12s * rvb + gh * (kq11 * rqe + kq12 * rqb)
-                            r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
-                            k1ve = (s22 * r1 - s12 * r2) / det
-                            k1vb = (s11 * r2 - s21 * r1) / det
-                            k1qe, k1qb = rqe + gh * k1ve, rqb + gh * k1vb
-                        # stage 2 at (tl + s + h, y + h k1): the forces as `forces` has them, F and M only
-                        e2 = e + h * k1qe
-                        be2 = b + h * k1qb
-                        ve2 = ve + h * k1ve
-                        vb2 = vb + h * k1vb
-                        sh = s + h
-                        u2 = ul + du * sh
-                        tp2 = tpl + dtp * sh
-                        et2 = e2 + zt * be2
-                        eb2 = e2 + zb * be2
-                        fh, mh, ffv, mfv = stage2(et2, eb2, ve2 + zt * vb2, ve2 + zb * vb2, u2)
-                        fc = mc = ffb = mfb = 0.0
-                        # ct.possible(et2, eb2), inline
-                        mm = abs(et2) if abs(et2) > abs(eb2) else abs(eb2)
-                        if ct is not None and ct_c - mm + ct_ovf < ct_hcut:
-                            res = ct.evaluate(et2, eb2)
-                            if res is not None:
-                                fc, mc = res.force_n, res.moment_n_m
-                                ffb, cfb = boundary_friction(mu_b, u_reg, u2, res.load_n, res.load_cos_n)
-                                mfb = friction_moment_n_m(radius, pin_offset, ffb, cfb)
-                        fx2 = fh + fc + f_ext - tp2 * (ffv + ffb) * fr_on + fdl + dfd * sh
-                        mx2 = mh + mc + m_ext + (mfv + mfb) * fr_on + mdl + dmd * sh
-                        if locked:
-                            ae2, ab2 = fx2 / m11, 0.0
-                        else:
-                            m12h = m12l + dm12 * sh
-                            det2 = m11 * m22 - m12h * m21
-                            ae2, ab2 = (m22 * fx2 - m12h * mx2) / det2, (m11 * mx2 - m21 * fx2) / det2
-                        rqe, rqb = ve2 - 2.0 * k1qe, vb2 - 2.0 * k1qb
-                        rve, rvb = ae2 - 2.0 * k1ve - gh * aet, ab2 - 2.0 * k1vb - gh * abt
-                        if locked:
-                            k2ve = (m11 * rve + gh * kq11 * rqe) / s11
-                            k2qe, k2qb, k2vb = rqe + gh * k2ve, 0.0, 0.0
-                        else:
-                            r1 = m11 * rve + m12s * rvb + gh * (kq11 * rqe + kq12 * rqb)
-                            r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
-                            k2ve = (s22 * r1 - s12 * r2) / det
-                            k2vb = (s11 * r2 - s21 * r1) / det
-                            k2qe, k2qb = rqe + gh * k2ve, rqb + gh * k2vb
-                        # error estimate h (k1 + k2) / 2, filtered through (I - gh J)^-1 (see the docstring)
-                        hh2 = 0.5 * h
-                        rqe, rqb = hh2 * (k1qe + k2qe), hh2 * (k1qb + k2qb)
-                        rve, rvb = hh2 * (k1ve + k2ve), hh2 * (k1vb + k2vb)
-                        if locked:
-                            dve = (m11 * rve + gh * kq11 * rqe) / s11
-                            err = abs(rqe + gh * dve) / ate
-                            x = abs(dve) / atve
-                            if x > err:
-                                err = x
-                        else:
-                            r1 = m11 * rve + m12s * rvb + gh * (kq11 * rqe + kq12 * rqb)
-                            r2 = m21 * rve + m22 * rvb + gh * (kq21 * rqe + kq22 * rqb)
-                            dve = (s22 * r1 - s12 * r2) / det
-                            dvb = (s11 * r2 - s21 * r1) / det
-                            err = abs(rqe + gh * dve) / ate
-                            x = abs(dve) / atve
-                            if x > err:
-                                err = x
-                            x = abs(rqb + gh * dvb) / atb
-                            if x > err:
-                                err = x
-                            x = abs(dvb) / atvb
-                            if x > err:
-                                err = x
-                        if not (err <= 1e300):  # NaN or overflow: retry much smaller
-                            err = 1e300
-                        fac = 0.9 / sqrt(err) if err > 1e-12 else 4.0
-                        if fac > 4.0:
-                            fac = 4.0
-                        elif fac < 0.2:
-                            fac = 0.2
-                        if err <= 1.0 or h <= MIN_STEP_S:
-                            if err > 1.0:
-                                stats.forced += 1
-                            break
-                        rejected += 1
-                        h *= fac
-                        truncated = False
-                        if h < MIN_STEP_S:
-                            h = MIN_STEP_S
-                    en = e + h * (1.5 * k1qe + 0.5 * k2qe)
-                    bn = b + h * (1.5 * k1qb + 0.5 * k2qb)
-                    ven = ve + h * (1.5 * k1ve + 0.5 * k2ve)
-                    vbn = vb + h * (1.5 * k1vb + 0.5 * k2vb)
-                    if not (isfinite(en) and isfinite(bn) and isfinite(ven) and isfinite(vbn)):
-                        stats.recoveries += 1
-                        en, bn, ven, vbn = e, b, 0.0, 0.0
-                    accept(h)
-                    e, b, ve, vb = en, bn, ven, vbn
-                    if locked:
-                        b = vb = 0.0
-                    cache1 = None
-                    steps += 1
-                    s += h
-                    h_next = h * fac
-                    if truncated and h_next < h_sug:
-                        h_next = h_sug
-                    h_sug = h_next
-                    h = h_next
-                    if steps > MAX_STEPS_PER_INTERVAL:
-                        break
-            tl, fdl, mdl, tpl, ul, m12l, wl = tk, fd[k], md[k], tp[k], u[k], m12[k], omega[k]
-            self.e, self.b, self.ve, self.vb = e, b, ve, vb
-            self.h_suggest = h_sug
-            if record[k]:
-                f1 = cache1 if cache1 is not None else forces(e, b, ve, vb, ul, tpl)
-                cache1 = f1
-                ae, ab = self._accel(f1[0] + fdl, f1[1] + mdl, m12l, locked)
-                recs.append(self._record(e, b, ve, vb, ae, ab, f1, steps, rejected))
-                if details is not None:
-                    dets.append(details())  # type: ignore[operator]
-                stats.steps += steps
-                stats.rejected += rejected
-                steps = rejected = 0
-            self.stage1_cache = cache1
-        stats.steps += steps
-        stats.rejected += rejected
-        self.e, self.b, self.ve, self.vb = e, b, ve, vb
-        self.h_suggest = h_sug
-        self.stage1_cache = cache1
-        self.last_point = (tl, fdl, mdl, tpl, ul, m12l, wl)
+        ist, ys = self._ist, self._ys
+        ist[I_K] = ist[I_PHASE] = ist[I_NREC] = 0
+        ist[I_WANT_DETAILS] = 1 if details is not None else 0
+        film, contact = self.film, self.contact
+        slot_in, slot_out, slot_ok = self._slot_in, self._slot_out, self._slot_ok
+        while True:
+            tab = self._tab_of() if self._tab_of is not None else self._no_tab
+            tt, fd_, md_, tp_, u_, m12_, om_ = cols
+            ask = run_points(tt, fd_, md_, tp_, u_, m12_, om_, rec, self._kc, tab, self._ct, self._cbuf, ys, ist,
+                             self._c1, slot_in, slot_out, slot_ok, recs)  # fmt: skip
+            if ask == ASK_DONE:
+                break
+            if ask == ASK_NODE:
+                film.fill(int(ist[I_NODE]))  # type: ignore[attr-defined]
+            elif ask == ASK_FILM1:
+                slot_out[SLOT_FILM1, :] = film.stage1(*slot_in[SLOT_FILM1].tolist())
+                slot_ok[SLOT_FILM1] = 1
+            elif ask == ASK_FILM2:
+                slot_out[SLOT_FILM2, :4] = film.stage2(*slot_in[SLOT_FILM2].tolist())
+                slot_ok[SLOT_FILM2] = 1
+            elif ask == ASK_CONTACT:
+                assert contact is not None
+                found = contact.evaluate_into(float(slot_in[SLOT_CONTACT, 0]), float(slot_in[SLOT_CONTACT, 1]),
+                                              slot_out[SLOT_CONTACT, :N_CONTACT_OUT])  # fmt: skip
+                slot_ok[SLOT_CONTACT] = 1 if found else 2
+            elif ask == ASK_ACCEPTED:
+                film.accept(float(ys[Y_HACC]))
+            elif ask == ASK_RECORDED:
+                dets.append(details())
+        ist[I_TSTEPS] += ist[I_STEPS]
+        ist[I_TREJ] += ist[I_REJ]
+        ist[I_STEPS] = ist[I_REJ] = 0
+        st = self.stats
+        st.steps, st.rejected = int(ist[I_TSTEPS]), int(ist[I_TREJ])
+        st.forced, st.recoveries = int(ist[I_FORCED]), int(ist[I_RECOV])
+        self.last_point = tuple(float(c[-1]) for c in cols)
         return recs, dets
-
-    def _accel(self, fx: float, mx: float, m12: float, locked: bool) -> tuple[float, float]:
-        mass = self.mass
-        if locked:
-            return fx / mass.m11, 0.0
-        det = mass.m11 * mass.m22 - m12 * mass.m21
-        return (mass.m22 * fx - m12 * mx) / det, (mass.m11 * mx - mass.m21 * fx) / det
-
-    @staticmethod
-    def _record(
-        e: float, b: float, ve: float, vb: float, ae: float, ab: float, f1: tuple[float, ...], steps: int, rej: int
-    ) -> tuple[float, ...]:
-        return (e, b, ve, vb, ae, ab, f1[10], f1[11], f1[12], f1[13], f1[14], f1[15], f1[16], f1[17], f1[18], f1[19],
-                float(steps), float(rej))  # fmt: skip

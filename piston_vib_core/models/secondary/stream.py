@@ -12,7 +12,7 @@ docs/secondary.md describes the model; here only how a chunk is handled:
 3. Intervals longer than 0.5 deg of crank angle get virtual points (theta, omega, alpha and gas force
    linear in time between the samples), so no step exceeds 0.5 deg; the primary kinematics and the drive
    terms are computed at all points, vectorised.
-4. `SecondaryIntegrator` advances the state through the points (plain-float loop) and records the state
+4. `SecondaryIntegrator` advances the state through the points (its compiled kernel) and records the state
    and the forces at the input samples.
 5. Outputs are assembled vectorised; slap events and cycle blocks accumulate in a `CycleTracker`
    (`pop_events()`, `pop_cycle_summaries()`).
@@ -282,7 +282,7 @@ class SecondaryStream:
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         k = n - 1
-        return self._outputs_one(t_s, theta_rad, recs[0], (tp[k], u[k], gas, a_pin[k], qr[k], y_pin[k]))
+        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), (tp[k], u[k], gas, a_pin[k], qr[k], y_pin[k]))
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float

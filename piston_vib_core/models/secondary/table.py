@@ -13,8 +13,9 @@ v_s = (e_t', e_b', U c / l_s) the velocity scaled so its parts are alike. The ta
 - directions on the gnomonic cube map of v_s (6 faces, (a, b) uniform in [-1, 1]): on a face X^ is
   exactly piecewise linear in (a, b) (the solution is piecewise linear in v), so linear interpolation
   errs only where the cavitation boundary sweeps the skirt;
-- 4-D simplex (Kuhn) interpolation, 5 nodes per lookup; the interpolant's gradient gives the velocity
-  Jacobian (Euler's identity on the face) and the position Jacobian for the integrator.
+- 4-D simplex (Kuhn) interpolation, 5 nodes per lookup (`table_kernel.table_eval`, compiled); the
+  interpolant's gradient gives the velocity Jacobian (Euler's identity on the face) and the position
+  Jacobian for the integrator.
 Couette shear needs no pressure solve: integral(1/h_f dA) and integral(cos vt / h_f dA) are tabulated over
 (u, psi) in full (2-D, bilinear); contact is computed directly (`contact`). A state beyond the table
 (rho > 1 + d/2: film below -h_floor/2 at the wall, deep in asperity contact) is evaluated at its edge.
@@ -32,7 +33,6 @@ file holds at that moment (atomic rename), so concurrent runs only add nodes.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 import os
@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import table_kernel as tk
 from .geometry import FilmGrid
 from .params import SecondaryParams
 from .reynolds import ReynoldsSolver
@@ -118,7 +119,6 @@ class TableCoordinates:
             d = np.abs(math.cos(ps) * (1.0 - wb) + math.sin(ps) * wb)
             rb[i] = float(np.min(np.where(d > 1e-12, a / np.maximum(d, 1e-300), np.inf)))
         self.rb = rb
-        self.rb_list = rb.tolist()
         self.d = params.film_min_thickness_m / c
         self.log_ratio = math.log(self.d / (1.0 + self.d))  # u = ln(1 - rho/(1+d)) / log_ratio
         self.rho_max = 1.0 + 0.5 * self.d
@@ -429,39 +429,13 @@ class FilmTable:
         }
 
 
-def _simplex_orders() -> tuple[tuple[int, int, int, int], ...]:
-    """The Kuhn walk's dimension order for each outcome of the six comparisons in `_order_key`.
-
-    The order is that of the (fraction, dimension) pairs sorted descending (ties: the higher dimension
-    first), found from six float comparisons instead of a sort (about 0.15 us less per lookup).
-    """
-    orders = [(0, 1, 2, 3)] * 64
-    for perm in itertools.permutations(range(4)):
-        f = [0.0] * 4
-        for rank, dim in enumerate(perm):
-            f[dim] = 1.0 - 0.1 * rank
-        orders[_order_key(f[0], f[1], f[2], f[3])] = perm  # type: ignore[assignment]
-    return tuple(orders)
-
-
-def _order_key(q0: float, q1: float, q2: float, q3: float) -> int:
-    return (q0 > q1) | (q0 > q2) << 1 | (q0 > q3) << 2 | (q1 > q2) << 3 | (q1 > q3) << 4 | (q2 > q3) << 5
-
-
-SIMPLEX_ORDERS = _simplex_orders()
-
-
 class TableFilm:
-    """`film_solver: table`: the integrator's film evaluator from the table (plain-float lookups).
+    """`film_solver: table`: the integrator's film evaluator from the table (`table_kernel.table_eval`).
 
     Same interface as `film.DirectFilm` (stage1 with Jacobians, stage2, accept, reset, failures), and
-    `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. Nodes an interpolation
-    needs for the first time are computed then (about 0.1-1 ms each) and saved with `save()`.
-    A lookup costs about 3 us (4 us for stage 1, with the Jacobians; 5.2 and 4.2 us before) on this project's
-    2-core machine, all of it interpreter time: its constants are one tuple unpacked per call, counts used in
-    float arithmetic are floats (the interpreter's fast float-float operations), and the simplex order comes
-    from six comparisons (`SIMPLEX_ORDERS`). Packing (F, M) pairs as complex numbers was slower (complex
-    arithmetic is not among the fast operations of CPython 3.11).
+    `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. The integrator's kernel
+    reads the arrays of `kernel_table()` itself; a node it needs for the first time is computed by `fill`
+    (about 0.1-1 ms each, the direct solver's equations) and saved with `save()`.
     """
 
     def __init__(
@@ -476,37 +450,24 @@ class TableFilm:
         t = self.table
         co = t.coords
         r = self.res
-        nrb = TableCoordinates.N_RB
-        # Everything a lookup reads, in one tuple (see `_eval`); the same values as the table's, so the
-        # arithmetic below is that of the vectorised `FilmTable.lookup` to rounding.
-        self._k = (
-            params.clearance_m,
-            co.rb_list,
-            nrb,
-            1.0 + co.d,
-            co.log_ratio,
-            co.rho_max,
-            co.u_max,
-            r.n_u / co.u_max,
-            params.clearance_m / params.skirt_length_m,
-            r.n_u,
-            r.n_psi,
-            r.n_face,
-            0.5 * r.n_face,
-            float(nrb),  # the counts as floats too: float-float operations are the interpreter's fast ones
-            float(r.n_u),
-            float(r.n_psi),
-            r.n_psi / math.pi,
-            t.strides,
-            t.face_stride,
-            t.couette[..., :2].reshape(-1).tolist(),
-            (r.n_psi + 1) * 2,
-            params.viscosity,
-            params.piston_radius_m,
-            params.pin_offset_m,
-            t.store.values,
-            t.store.compute,
-        )
+        # the lookup's constants (table_kernel.K_*): the same values as the vectorised `FilmTable.lookup`'s
+        kc = np.zeros(tk.N_K)
+        kc[tk.K_C], kc[tk.K_NRB] = params.clearance_m, TableCoordinates.N_RB
+        kc[tk.K_ONE_D], kc[tk.K_LR] = 1.0 + co.d, co.log_ratio
+        kc[tk.K_RHO_MAX], kc[tk.K_U_MAX], kc[tk.K_NU_PER_UMAX] = co.rho_max, co.u_max, r.n_u / co.u_max
+        kc[tk.K_SCALE_U] = params.clearance_m / params.skirt_length_m
+        kc[tk.K_NU], kc[tk.K_NPSI], kc[tk.K_NF], kc[tk.K_HALF] = r.n_u, r.n_psi, r.n_face, 0.5 * r.n_face
+        kc[tk.K_ST0], kc[tk.K_ST1], kc[tk.K_ST2], kc[tk.K_ST3] = t.strides
+        kc[tk.K_FACE_STRIDE], kc[tk.K_COU_SU] = t.face_stride, (r.n_psi + 1) * 2
+        kc[tk.K_MU], kc[tk.K_RADIUS], kc[tk.K_PIN] = params.viscosity, params.piston_radius_m, params.pin_offset_m
+        kc[tk.K_NPSI_PER_PI] = r.n_psi / math.pi
+        self._kc = kc
+        self._rb = np.ascontiguousarray(co.rb)
+        self._cou = np.ascontiguousarray(t.couette[..., :2].reshape(-1))
+        self.blocks = tk.NodeBlocks(t.n_nodes, t.face_stride)
+        for node, vals in t.store.values.items():
+            self.blocks.put(node, vals)
+        self._out = np.empty(14)
         self.failures: dict[str, int] = {}
 
     @property
@@ -524,177 +485,29 @@ class TableFilm:
     def accept(self, h_s: float) -> None:
         return None
 
+    def kernel_table(self) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], FloatArray]:
+        """What `table_eval` reads after its (u, v) arguments: constants, r_b, Couette integrals, node blocks."""
+        return self._kc, self._rb, self._cou, self.blocks.index, self.blocks.values
+
+    def fill(self, node: int) -> None:
+        """Compute a node the kernel asked for (or take it from the store) and put it in the blocks."""
+        self.blocks.put(node, self.table.store.get(node))
+
+    def _eval(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> tuple[float, ...]:
+        out = self._out
+        while (miss := tk.table_eval(e_t, e_b, v_t, v_b, u, jac, *self.kernel_table(), out)) >= 0:
+            self.fill(miss)
+        return tuple(out[: 14 if jac else 4].tolist())
+
     def stage1(
         self, e_t: float, e_b: float, v_t: float, v_b: float, u: float
     ) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float, float, float]:
+        """(F_h, M_h, their velocity Jacobian (4), F_f, M_f viscous, d(F_h, M_h)/dU, their position Jacobian (4))."""
         return self._eval(e_t, e_b, v_t, v_b, u, True)  # type: ignore[return-value]
 
     def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]:
+        """(F_h, M_h, F_f, M_f viscous)."""
         return self._eval(e_t, e_b, v_t, v_b, u, False)  # type: ignore[return-value]
-
-    def _eval(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> tuple[float, ...]:
-        """Stage 1 (jac): (F_h, M_h, their velocity Jacobian (4), F_f, M_f viscous, d(F_h, M_h)/dU,
-        their position Jacobian (4)); else (F_h, M_h, F_f, M_f)."""
-        (c, rbl, nrb, one_d, lr, rho_max, u_max, nu_per_umax, scale_u, nu, npsi, nf, half, nrb_f, nu_f, npsi_f,
-         npsi_per_pi, st, face_stride, cou, cou_su, mu, radius, dp, values, compute) = self._k  # fmt: skip
-        et = e_t / c
-        eb = e_b / c
-        psi = math.atan2(eb, et)
-        s = 1.0
-        if psi < 0.0:
-            s = -1.0
-            et, eb, v_t, v_b = -et, -eb, -v_t, -v_b
-            psi = math.atan2(eb, et)
-        r = math.sqrt(et * et + eb * eb)
-        # boundary radius r_b(psi), linear in the fine table
-        xr = psi * nrb_f / math.pi
-        ir = int(xr)
-        if ir >= nrb:
-            ir = nrb - 1
-        rb0 = rbl[ir]
-        drb = rbl[ir + 1] - rb0
-        rb = rb0 + (xr - ir) * drb
-        rho = r / rb
-        radial_live = True
-        if rho >= rho_max:
-            rho = rho_max
-            radial_live = False
-        xu = math.log1p(-rho / one_d) / lr * nu_f / u_max
-        if xu > nu_f:
-            xu = nu_f
-        xp = psi * npsi_f / math.pi
-        # direction on the gnomonic cube map of v_s = (v_t, v_b, U c / l_s)
-        w3 = u * scale_u
-        ax, ay, az = abs(v_t), abs(v_b), abs(w3)
-        if ax >= ay and ax >= az:
-            m, k, a, b = ax, 0, v_b, w3
-            face = 0 if v_t >= 0.0 else 1
-        elif ay >= az:
-            m, k, a, b = ay, 1, v_t, w3
-            face = 2 if v_b >= 0.0 else 3
-        else:
-            m, k, a, b = az, 2, v_t, v_b
-            face = 4 if w3 >= 0.0 else 5
-        if m > 0.0:
-            a /= m
-            b /= m
-        xa = (a + 1.0) * half
-        xb = (b + 1.0) * half
-        # base cell, fractions and the simplex (Kuhn) walk's order
-        iu = int(xu)
-        if iu >= nu:
-            iu = nu - 1
-        ip = int(xp)
-        if ip >= npsi:
-            ip = npsi - 1
-        ia = int(xa)
-        if ia >= nf:
-            ia = nf - 1
-        ib = int(xb)
-        if ib >= nf:
-            ib = nf - 1
-        qu = xu - iu
-        qp = xp - ip
-        qa = xa - ia
-        qb = xb - ib
-        fr = (qu, qp, qa, qb)
-        order = SIMPLEX_ORDERS[
-            (qu > qp) | (qu > qa) << 1 | (qu > qb) << 2 | (qp > qa) << 3 | (qp > qb) << 4 | (qa > qb) << 5
-        ]
-        node = iu * st[0] + ip * st[1] + face * face_stride + ia * st[2] + ib * st[3]
-        f0, f1, f2, f3, _, _ = values.get(node) or compute(node)
-        wprev = 1.0
-        acc0 = acc1 = acc2 = acc3 = 0.0
-        if jac:
-            g0 = [0.0, 0.0, 0.0, 0.0]  # d F^/d x_dim
-            g1 = [0.0, 0.0, 0.0, 0.0]  # d M^/d x_dim
-            for dim in order:
-                frac = fr[dim]
-                wj = wprev - frac
-                acc0 += wj * f0
-                acc1 += wj * f1
-                acc2 += wj * f2
-                acc3 += wj * f3
-                wprev = frac
-                node += st[dim]
-                n0, n1, f2, f3, _, _ = values.get(node) or compute(node)
-                g0[dim] = n0 - f0
-                g1[dim] = n1 - f1
-                f0 = n0
-                f1 = n1
-        else:
-            for dim in order:
-                frac = fr[dim]
-                wj = wprev - frac
-                acc0 += wj * f0
-                acc1 += wj * f1
-                acc2 += wj * f2
-                acc3 += wj * f3
-                wprev = frac
-                node += st[dim]
-                f0, f1, f2, f3, _, _ = values.get(node) or compute(node)
-        acc0 += wprev * f0
-        acc1 += wprev * f1
-        acc2 += wprev * f2
-        acc3 += wprev * f3
-        # Couette integrals, bilinear in (u, psi)
-        j0 = iu * cou_su + ip * 2
-        j1 = j0 + cou_su
-        i1 = (1.0 - qu) * ((1.0 - qp) * cou[j0] + qp * cou[j0 + 2]) + qu * ((1.0 - qp) * cou[j1] + qp * cou[j1 + 2])
-        i2 = (1.0 - qu) * ((1.0 - qp) * cou[j0 + 1] + qp * cou[j0 + 3]) + qu * (
-            (1.0 - qp) * cou[j1 + 1] + qp * cou[j1 + 3]
-        )
-        mu_u = mu * u
-        fh = s * m * acc0
-        mh = s * m * acc1
-        ff = m * acc2 - mu_u * i1
-        cf = s * (m * acc3 - mu_u * i2)
-        mf = -radius * cf + dp * ff
-        if not jac:
-            return (fh, mh, ff, mf)
-        # velocity Jacobian of F = m F^(a, b) on the face (Euler's identity for the main axis)
-        fa, fb = g0[2] * half, g0[3] * half
-        ma, mb = g1[2] * half, g1[3] * half
-        fk = acc0 - a * fa - b * fb
-        mk = acc1 - a * ma - b * mb
-        sgn = 1.0 if face % 2 == 0 else -1.0
-        if k == 0:
-            dft, dfb, dfw = sgn * fk, fa, fb
-            dmt, dmb, dmw = sgn * mk, ma, mb
-        elif k == 1:
-            dft, dfb, dfw = fa, sgn * fk, fb
-            dmt, dmb, dmw = ma, sgn * mk, mb
-        else:
-            dft, dfb, dfw = fa, fb, sgn * fk
-            dmt, dmb, dmw = ma, mb, sgn * mk
-        # mirror: F = s F'(v'), v'_t,b = s v_t,b -> dF/dv_t,b unchanged, dF/dU times s
-        dfu = s * dfw * scale_u
-        dmu = s * dmw * scale_u
-        # position Jacobian through (u, psi)
-        pft = pfb = pmt = pmb = 0.0
-        if r > 1e-9:
-            r2 = r * r
-            dpsi_t, dpsi_b = -eb / r2, et / r2
-            gfu, gmu = g0[0] * m, g1[0] * m
-            gfp, gmp = g0[1] * m * npsi_per_pi, g1[1] * m * npsi_per_pi
-            pft = gfp * dpsi_t
-            pfb = gfp * dpsi_b
-            pmt = gmp * dpsi_t
-            pmb = gmp * dpsi_b
-            if radial_live:
-                drb_dpsi = drb * nrb_f / math.pi
-                drho_t = (et / r) / rb - rho * drb_dpsi / rb * dpsi_t
-                drho_b = (eb / r) / rb - rho * drb_dpsi / rb * dpsi_b
-                dxu = nu_per_umax * (-1.0 / ((one_d - rho) * lr))
-                pft += gfu * dxu * drho_t
-                pfb += gfu * dxu * drho_b
-                pmt += gmu * dxu * drho_t
-                pmb += gmu * dxu * drho_b
-            pft /= c
-            pfb /= c
-            pmt /= c
-            pmb /= c
-        return (fh, mh, dft, dfb, dmt, dmb, ff, mf, dfu, dmu, pft, pfb, pmt, pmb)
 
     def pad_loads_and_floor(
         self, e_t: FloatArray, e_b: FloatArray, v_t: FloatArray, v_b: FloatArray, u: FloatArray

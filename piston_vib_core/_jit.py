@@ -1,0 +1,119 @@
+"""The one decorator for the core's compiled kernels: `kernel`.
+
+With numba installed, `kernel(fn)` is `numba.njit(fn, cache=True)`: compiled lazily at its first call
+(importing the package or `--help` compiles nothing), the machine code cached under a writable user
+directory, `$XDG_CACHE_HOME/piston_vib/numba-<numba version>` (default `~/.cache/...`), so a read-only
+install tree (a root-owned `colcon build` prefix) still caches and compilation happens once per installed
+version. A compilation prints one line on stderr with its duration. Without numba, or with the
+environment variable PISTON_VIB_NO_JIT=1, `kernel(fn)` is `fn` itself, interpreted (the same results,
+slower): the first interpreted call says so once on stderr, never silently slow. Either way the plain
+function stays reachable as `.py_func` (the test suite runs both and compares them).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+NO_JIT_ENV = "PISTON_VIB_NO_JIT"
+
+
+def cache_dir() -> Path | None:
+    """Where numba's cache goes: $XDG_CACHE_HOME/piston_vib/numba-<version> (None without numba)."""
+    try:
+        ver = metadata.version("numba")
+    except metadata.PackageNotFoundError:
+        return None
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "piston_vib" / f"numba-{ver}"
+
+
+def _load_numba() -> Any:
+    if os.environ.get(NO_JIT_ENV, "") not in ("", "0"):
+        return None
+    folder = cache_dir()
+    if folder is None:
+        return None
+    # numba reads NUMBA_CACHE_DIR when it is imported; a caller's own setting wins.
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(folder))
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba
+
+
+_numba = _load_numba()
+COMPILED = _numba is not None
+_said_interpreted = False
+
+
+def _say_interpreted() -> None:
+    global _said_interpreted
+    if not _said_interpreted:
+        _said_interpreted = True
+        why = f"{NO_JIT_ENV} is set" if os.environ.get(NO_JIT_ENV, "") not in ("", "0") else "numba is not installed"
+        print(
+            f"piston_vib: {why}: the secondary model's kernels run interpreted (same results, slower)", file=sys.stderr
+        )
+
+
+class _CompileReport:
+    """One stderr line per compilation (the outermost kernel's), with its duration."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.start = 0.0
+        self.name = ""
+
+    def on_start(self, name: str) -> None:
+        if self.depth == 0:
+            self.start = time.perf_counter()
+            self.name = name
+        self.depth += 1
+
+    def on_end(self) -> None:
+        self.depth -= 1
+        if self.depth == 0:
+            took = time.perf_counter() - self.start
+            print(
+                f"piston_vib: compiled the kernel {self.name} and its callees in {took:.1f} s "
+                f"(cached in {os.environ.get('NUMBA_CACHE_DIR')}: once per installed version)",
+                file=sys.stderr,
+            )
+
+
+_REPORT = _CompileReport()
+if _numba is not None:
+    from numba.core import event as _event
+
+    class _Listener(_event.Listener):
+        def on_start(self, event: Any) -> None:
+            _REPORT.on_start(str(getattr(event.data.get("dispatcher"), "__qualname__", "?")))
+
+        def on_end(self, event: Any) -> None:
+            _REPORT.on_end()
+
+    # numba:compile is triggered only for a real compilation, not for a load from the cache.
+    _event.register("numba:compile", _Listener())
+
+
+def kernel(fn: F) -> F:
+    """Compile `fn` with numba (cached, lazily) where numba imports; else `fn`, said once on stderr."""
+    if _numba is not None:
+        return _numba.njit(cache=True, nogil=True)(fn)
+
+    def interpreted(*args: Any) -> Any:
+        _say_interpreted()
+        return fn(*args)
+
+    interpreted.py_func = fn  # type: ignore[attr-defined]
+    interpreted.__name__ = fn.__name__
+    interpreted.__doc__ = fn.__doc__
+    return interpreted  # type: ignore[return-value]

@@ -1,0 +1,273 @@
+"""The film table's lookup as a compiled kernel (`_jit.kernel`), and the node blocks it reads.
+
+`table_eval` is the lookup of `table.TableFilm` (docs/secondary.md section 6.4): the boundary radius, the
+(u, psi) coordinates, the gnomonic cube map of the velocity, the 4-D simplex (Kuhn) interpolation with its
+gradient (the Jacobians), the Couette integrals. It reads the node values from `NodeBlocks`: one block per
+(state, cube face) of (n_face + 1)^2 nodes x 4 outputs, NaN where a node is not yet computed, allocated
+when the first node of that block is. A lookup that meets a missing node returns its index (and writes
+nothing else); Python computes it with the direct solver's equations (`table.NodeStore.get`), puts it in
+the blocks and repeats the lookup, so the table is filled lazily as before and its values are the same.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..._jit import kernel
+
+FloatArray = NDArray[np.float64]
+N_KERNEL_OUT = 4  # the node outputs a lookup interpolates: F_h^, M_h^, Poiseuille F_f^ and C_f^
+# kc, the lookup's constants (`TableFilm._constants`), by position
+(K_C, K_NRB, K_ONE_D, K_LR, K_RHO_MAX, K_U_MAX, K_NU_PER_UMAX, K_SCALE_U, K_NU, K_NPSI, K_NF, K_HALF,
+ K_ST0, K_ST1, K_ST2, K_ST3, K_FACE_STRIDE, K_COU_SU, K_MU, K_RADIUS, K_PIN, K_NPSI_PER_PI) = range(22)  # fmt: skip
+N_K = 22
+
+
+class NodeBlocks:
+    """The table's node values in the dense blocks the kernel reads (see the module docstring)."""
+
+    def __init__(self, n_nodes: int, face_stride: int):
+        self.face_stride = face_stride
+        self.index = np.full(n_nodes // face_stride, -1, dtype=np.int64)  # block of (state, face), or -1
+        self.values = np.full((16, face_stride, N_KERNEL_OUT), np.nan)
+        self.used = 0
+
+    def put(self, node: int, vals: tuple[float, ...]) -> None:
+        key, j = divmod(node, self.face_stride)
+        blk = int(self.index[key])
+        if blk < 0:
+            if self.used == self.values.shape[0]:
+                grown = np.full((2 * self.used, self.face_stride, N_KERNEL_OUT), np.nan)
+                grown[: self.used] = self.values
+                self.values = grown
+            blk = self.used
+            self.used += 1
+            self.index[key] = blk
+        self.values[blk, j, :] = vals[:N_KERNEL_OUT]
+
+
+@kernel
+def _node(index: NDArray[np.int64], values: FloatArray, node: int, fs: int, out: FloatArray) -> bool:
+    """The node's four outputs into out; False when it is not computed yet."""
+    blk = index[node // fs]
+    if blk < 0:
+        return False
+    j = node % fs
+    v0 = values[blk, j, 0]
+    if v0 != v0:  # NaN: not computed
+        return False
+    out[0] = v0
+    out[1] = values[blk, j, 1]
+    out[2] = values[blk, j, 2]
+    out[3] = values[blk, j, 3]
+    return True
+
+
+@kernel
+def _order(qu: float, qp: float, qa: float, qb: float, order: NDArray[np.int64]) -> None:
+    """The Kuhn walk's dimension order: the fractions sorted descending, ties to the higher dimension."""
+    q = (qu, qp, qa, qb)
+    for i in range(4):
+        order[i] = i
+    for i in range(1, 4):  # insertion sort, stable in reverse dimension order
+        j = i
+        while j > 0:
+            a, b = order[j - 1], order[j]
+            qa_, qb_ = q[a], q[b]
+            if qb_ > qa_ or (qb_ == qa_ and b > a):
+                order[j - 1], order[j] = b, a
+                j -= 1
+            else:
+                break
+
+
+@kernel
+def table_eval(
+    e_t: float,
+    e_b: float,
+    v_t: float,
+    v_b: float,
+    u: float,
+    jac: bool,
+    kc: FloatArray,
+    rbl: FloatArray,
+    cou: FloatArray,
+    index: NDArray[np.int64],
+    values: FloatArray,
+    out: FloatArray,
+) -> int:
+    """The table's film at one state into out: with jac, (F_h, M_h, their velocity Jacobian (4), F_f, M_f
+    viscous, d(F_h, M_h)/dU, their position Jacobian (4)); else (F_h, M_h, F_f, M_f). Returns -1, or the
+    index of a node not yet computed (out then holds nothing)."""
+    c = kc[K_C]
+    nrb = int(kc[K_NRB])
+    nrb_f = kc[K_NRB]
+    one_d, lr, rho_max, u_max = kc[K_ONE_D], kc[K_LR], kc[K_RHO_MAX], kc[K_U_MAX]
+    nu_per_umax, scale_u = kc[K_NU_PER_UMAX], kc[K_SCALE_U]
+    nu, npsi, nf = int(kc[K_NU]), int(kc[K_NPSI]), int(kc[K_NF])
+    nu_f, npsi_f = kc[K_NU], kc[K_NPSI]
+    half = kc[K_HALF]
+    st0, st1, st2, st3 = int(kc[K_ST0]), int(kc[K_ST1]), int(kc[K_ST2]), int(kc[K_ST3])
+    face_stride, cou_su = int(kc[K_FACE_STRIDE]), int(kc[K_COU_SU])
+    mu, radius, dp, npsi_per_pi = kc[K_MU], kc[K_RADIUS], kc[K_PIN], kc[K_NPSI_PER_PI]
+    fs = face_stride
+    et = e_t / c
+    eb = e_b / c
+    psi = math.atan2(eb, et)
+    s = 1.0
+    if psi < 0.0:
+        s = -1.0
+        et, eb, v_t, v_b = -et, -eb, -v_t, -v_b
+        psi = math.atan2(eb, et)
+    r = math.sqrt(et * et + eb * eb)
+    # boundary radius r_b(psi), linear in the fine table
+    xr = psi * nrb_f / math.pi
+    ir = int(xr)
+    if ir >= nrb:
+        ir = nrb - 1
+    rb0 = rbl[ir]
+    drb = rbl[ir + 1] - rb0
+    rb = rb0 + (xr - ir) * drb
+    rho = r / rb
+    radial_live = True
+    if rho >= rho_max:
+        rho = rho_max
+        radial_live = False
+    xu = math.log1p(-rho / one_d) / lr * nu_f / u_max
+    if xu > nu_f:
+        xu = nu_f
+    xp = psi * npsi_f / math.pi
+    # direction on the gnomonic cube map of v_s = (v_t, v_b, U c / l_s)
+    w3 = u * scale_u
+    ax, ay, az = abs(v_t), abs(v_b), abs(w3)
+    if ax >= ay and ax >= az:
+        m, k, a, b = ax, 0, v_b, w3
+        face = 0 if v_t >= 0.0 else 1
+    elif ay >= az:
+        m, k, a, b = ay, 1, v_t, w3
+        face = 2 if v_b >= 0.0 else 3
+    else:
+        m, k, a, b = az, 2, v_t, v_b
+        face = 4 if w3 >= 0.0 else 5
+    if m > 0.0:
+        a /= m
+        b /= m
+    xa = (a + 1.0) * half
+    xb = (b + 1.0) * half
+    # base cell, fractions and the simplex (Kuhn) walk's order
+    iu = int(xu)
+    if iu >= nu:
+        iu = nu - 1
+    ip = int(xp)
+    if ip >= npsi:
+        ip = npsi - 1
+    ia = int(xa)
+    if ia >= nf:
+        ia = nf - 1
+    ib = int(xb)
+    if ib >= nf:
+        ib = nf - 1
+    qu = xu - iu
+    qp = xp - ip
+    qa = xa - ia
+    qb = xb - ib
+    fr = (qu, qp, qa, qb)
+    st = (st0, st1, st2, st3)
+    order = np.empty(4, dtype=np.int64)
+    _order(qu, qp, qa, qb, order)
+    nv = np.empty(N_KERNEL_OUT)
+    node = iu * st0 + ip * st1 + face * face_stride + ia * st2 + ib * st3
+    # every node of the simplex first: a missing one is reported before any arithmetic
+    walk = node
+    if not _node(index, values, walk, fs, nv):
+        return walk
+    for i in range(4):
+        walk += st[order[i]]
+        if not _node(index, values, walk, fs, nv):
+            return walk
+    _node(index, values, node, fs, nv)
+    f0, f1, f2, f3 = nv[0], nv[1], nv[2], nv[3]
+    wprev = 1.0
+    acc0 = acc1 = acc2 = acc3 = 0.0
+    g0 = np.zeros(4)  # d F^/d x_dim
+    g1 = np.zeros(4)  # d M^/d x_dim
+    for i in range(4):
+        dim = order[i]
+        frac = fr[dim]
+        wj = wprev - frac
+        acc0 += wj * f0
+        acc1 += wj * f1
+        acc2 += wj * f2
+        acc3 += wj * f3
+        wprev = frac
+        node += st[dim]
+        _node(index, values, node, fs, nv)
+        g0[dim] = nv[0] - f0
+        g1[dim] = nv[1] - f1
+        f0, f1, f2, f3 = nv[0], nv[1], nv[2], nv[3]
+    acc0 += wprev * f0
+    acc1 += wprev * f1
+    acc2 += wprev * f2
+    acc3 += wprev * f3
+    # Couette integrals, bilinear in (u, psi)
+    j0 = iu * cou_su + ip * 2
+    j1 = j0 + cou_su
+    i1 = (1.0 - qu) * ((1.0 - qp) * cou[j0] + qp * cou[j0 + 2]) + qu * ((1.0 - qp) * cou[j1] + qp * cou[j1 + 2])
+    i2 = (1.0 - qu) * ((1.0 - qp) * cou[j0 + 1] + qp * cou[j0 + 3]) + qu * ((1.0 - qp) * cou[j1 + 1] + qp * cou[j1 + 3])
+    mu_u = mu * u
+    fh = s * m * acc0
+    mh = s * m * acc1
+    ff = m * acc2 - mu_u * i1
+    cf = s * (m * acc3 - mu_u * i2)
+    mf = -radius * cf + dp * ff
+    if not jac:
+        out[0], out[1], out[2], out[3] = fh, mh, ff, mf
+        return -1
+    # velocity Jacobian of F = m F^(a, b) on the face (Euler's identity for the main axis)
+    fa, fb = g0[2] * half, g0[3] * half
+    ma, mb = g1[2] * half, g1[3] * half
+    fk = acc0 - a * fa - b * fb
+    mk = acc1 - a * ma - b * mb
+    sgn = 1.0 if face % 2 == 0 else -1.0
+    if k == 0:
+        dft, dfb, dfw = sgn * fk, fa, fb
+        dmt, dmb, dmw = sgn * mk, ma, mb
+    elif k == 1:
+        dft, dfb, dfw = fa, sgn * fk, fb
+        dmt, dmb, dmw = ma, sgn * mk, mb
+    else:
+        dft, dfb, dfw = fa, fb, sgn * fk
+        dmt, dmb, dmw = ma, mb, sgn * mk
+    # mirror: F = s F'(v'), v'_t,b = s v_t,b -> dF/dv_t,b unchanged, dF/dU times s
+    dfu = s * dfw * scale_u
+    dmu = s * dmw * scale_u
+    # position Jacobian through (u, psi)
+    pft = pfb = pmt = pmb = 0.0
+    if r > 1e-9:
+        r2 = r * r
+        dpsi_t, dpsi_b = -eb / r2, et / r2
+        gfu, gmu = g0[0] * m, g1[0] * m
+        gfp, gmp = g0[1] * m * npsi_per_pi, g1[1] * m * npsi_per_pi
+        pft = gfp * dpsi_t
+        pfb = gfp * dpsi_b
+        pmt = gmp * dpsi_t
+        pmb = gmp * dpsi_b
+        if radial_live:
+            drb_dpsi = drb * nrb_f / math.pi
+            drho_t = (et / r) / rb - rho * drb_dpsi / rb * dpsi_t
+            drho_b = (eb / r) / rb - rho * drb_dpsi / rb * dpsi_b
+            dxu = nu_per_umax * (-1.0 / ((one_d - rho) * lr))
+            pft += gfu * dxu * drho_t
+            pfb += gfu * dxu * drho_b
+            pmt += gmu * dxu * drho_t
+            pmb += gmu * dxu * drho_b
+        pft /= c
+        pfb /= c
+        pmt /= c
+        pmb /= c
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6] = fh, mh, dft, dfb, dmt, dmb, ff
+    out[7], out[8], out[9], out[10], out[11], out[12], out[13] = mf, dfu, dmu, pft, pfb, pmt, pmb
+    return -1
