@@ -248,7 +248,7 @@ class SecondaryStream:
         """One sample in plain floats (the live node's path): (fx, fy, x, y, vx, vy); the sample's
         STEP_OUTPUTS are left in `last_outputs`. The same rules and results as `process` of one sample
         (the same bits), without building its arrays: the primary kinematics and drive terms of the
-        sample's (virtual) points by `point_drive.PointDrive` (the vectorised functions' arithmetic in floats),
+        sample's (virtual) points by `point_drive.PointDrive` (the vectorised functions' arithmetic per point),
         the integrator as in `process`, then only the outputs above and the cycle tracker's inputs, in floats."""
         values = (t_s, theta_rad, torque_n_m)
         if (
@@ -263,26 +263,28 @@ class SecondaryStream:
         omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
         p = self.params
         ts, ths, ws, als, fs = self._points_one(t_s, theta_rad, omega, alpha)
-        # sin and cos through numpy, as `process` has them; the rest in floats (`point_drive`)
+        # sin and cos through numpy, as `process` has them; the rest point by point (`point_drive`)
         th = np.array(ths)
-        sn, cs = np.sin(th).tolist(), np.cos(th).tolist()
+        sn, cs = np.sin(th), np.cos(th)
         pd = self._point_drive
         if pressure_pa is not None:
             gas = (pressure_pa - p.crankcase_pressure_pa) * p.piston_area_m2
         else:
-            gas = pd.gas_from_torque(sn[-1], cs[-1], omega, alpha, torque_n_m)
+            gas = pd.gas_from_torque(float(sn[-1]), float(cs[-1]), omega, alpha, torque_n_m)
         gases = [gas] if self._last is None else [self._last[4] + f * (gas - self._last[4]) for f in fs] + [gas]
-        fd, md, tp, u, m12, a_pin, qr, y_pin = map(
-            list, zip(*[pd.drive(sn[i], cs[i], ws[i], als[i], gases[i]) for i in range(len(ts))], strict=True)
-        )
+        wsa = np.array(ws)
+        fd, md, tp, u, m12, a_pin, qr, y_pin = pd.drive_all(sn, cs, wsa, np.array(als), np.array(gases))
         start = self.integrator.last_point if self._last is not None else None
         n = len(ts)
-        recs, _ = self.integrator.run(ts, fd, md, tp, u, m12, ws, [False] * (n - 1) + [True], start, None)
+        rec = np.zeros(n, dtype=bool)
+        rec[-1] = True
+        recs, _ = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, None)
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         k = n - 1
-        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), (tp[k], u[k], gas, a_pin[k], qr[k], y_pin[k]))
+        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))
+        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive)
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
