@@ -20,6 +20,10 @@ KEY=VALUE changes any of it. The film table is built before the timed runs (one 
 same input into the cache the node reads, as a deployment builds it once per geometry), and the node
 also publishes piston/secondary and piston/cycle_summary.
 
+--markers: only the 1 kHz single-sample run, alternately with piston/markers off (marker_rate_hz:=0) and
+on (the default 30 Hz, the sink subscribed to them, so they are serialised and sent), twice each, in the
+same minute: what the markers cost the dynamics path. Ends with RESULT markers_p50_ms_off=... _on=...
+
 Ends with: RESULT drops_1khz=... p50_ms_1khz=... p99_ms_1khz=... ratio_vs_echo=... batched_samples_per_s=...
 """
 
@@ -82,20 +86,32 @@ NODE_ARGS: list[str] = []  # --model / --set: extra ROS arguments of the node un
 SECONDARY_REALTIME = {"film_solver": "table", "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0}
 
 
-def start_under_test(kind: str, ns: str, executor: str, env: dict[str, str]) -> subprocess.Popen[str]:
+def start_under_test(
+    kind: str, ns: str, executor: str, env: dict[str, str], extra: tuple[str, ...] = ()
+) -> subprocess.Popen[str]:
     if kind == "node":
         cmd = [str(NODE_EXE), "--ros-args", "-r", f"__ns:={ns}", "-p", f"executor:={executor}", "-p", "qos:=reliable"]
-        cmd += NODE_ARGS
+        cmd += [*NODE_ARGS, *extra]
     else:
         cmd = [sys.executable, str(BENCH / "_echo_node.py"), ns, executor]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def measure(
-    node: rclpy.node.Node, kind: str, rate_hz: float, seconds: float, executor: str, env: dict[str, str], batch: int = 0
+    node: rclpy.node.Node,
+    kind: str,
+    rate_hz: float,
+    seconds: float,
+    executor: str,
+    env: dict[str, str],
+    batch: int = 0,
+    markers: bool | None = None,
 ) -> RunResult:
-    ns = f"/bench_{kind}_{int(rate_hz)}_{batch}_{os.getpid()}"
-    proc = start_under_test(kind, ns, executor, env)
+    """One run; `markers` True/False: the node with piston/markers on (and subscribed) or off, None: as set."""
+    tag = "" if markers is None else ("_markers" if markers else "_nomarkers")
+    ns = f"/bench_{kind}_{int(rate_hz)}_{batch}{tag}_{os.getpid()}_{time.monotonic_ns() % 100000}"
+    extra = () if markers is None else ("-p", f"marker_rate_hz:={30.0 if markers else 0.0}")
+    proc = start_under_test(kind, ns, executor, env, extra)
     topic = f"{ns}/piston/batch" if batch else f"{ns}/piston/displacement"
     lat: list[float] = []
     got = {"msgs": 0, "samples": 0}
@@ -119,6 +135,11 @@ def measure(
     sub = node.create_subscription(
         Float64MultiArray if batch else Vector3Stamped, topic, on_batch if batch else on_disp, qos
     )
+    marker_sub = None
+    if markers:
+        from visualization_msgs.msg import MarkerArray
+
+        marker_sub = node.create_subscription(MarkerArray, f"{ns}/piston/markers", lambda _: None, qos)
     executor_ = SingleThreadedExecutor()
     executor_.add_node(node)
     try:
@@ -153,6 +174,8 @@ def measure(
     finally:
         executor_.remove_node(node)
         node.destroy_subscription(sub)
+        if marker_sub is not None:
+            node.destroy_subscription(marker_sub)
         proc.terminate()  # SIGTERM: our node's clean shutdown path
         try:
             proc.wait(timeout=15)
@@ -197,11 +220,31 @@ def warm_film_table(params: object) -> None:
         stream.save_film_table()  # type: ignore[attr-defined]
 
 
+def marker_runs(sink: rclpy.node.Node, seconds: float, executor: str, env: dict[str, str]) -> None:
+    """1 kHz single samples, markers off / on / off / on: latency percentiles of each and pooled."""
+    runs: dict[bool, list[RunResult]] = {False: [], True: []}
+    for on in (False, True, False, True):
+        r = measure(sink, "node", 1000.0, seconds, executor, env, markers=on)
+        r.label = "markers" if on else "no markers"
+        runs[on].append(r)
+        print(r.line())
+    pooled = {on: np.concatenate([r.latency_ms for r in rs]) for on, rs in runs.items()}
+    drops = {on: sum(r.drops for r in rs) for on, rs in runs.items()}
+    cpu = {on: float(np.mean([r.cpu_pct for r in rs])) for on, rs in runs.items()}
+    p = {(on, q): float(np.percentile(pooled[on], q)) for on in pooled for q in (50, 99)}
+    print(
+        f"RESULT markers_p50_ms_off={p[False, 50]:.3f} markers_p50_ms_on={p[True, 50]:.3f} "
+        f"markers_p99_ms_off={p[False, 99]:.3f} markers_p99_ms_on={p[True, 99]:.3f} "
+        f"drops_off={drops[False]} drops_on={drops[True]} cpu_pct_off={cpu[False]:.1f} cpu_pct_on={cpu[True]:.1f}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs: checks the script works, not the numbers")
     ap.add_argument("--executor", default="events", choices=("events", "single_threaded"))
     ap.add_argument("--model", default="seed", choices=("seed", "squeeze", "secondary"))
+    ap.add_argument("--markers", action="store_true", help="1 kHz with piston/markers off and on, twice each")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
     configure_node(args.model, args.overrides)
@@ -215,6 +258,9 @@ def main() -> None:
         print(
             f"executor {args.executor}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, {seconds} s per run, model {args.model}"
         )
+        if args.markers:
+            marker_runs(sink, seconds, args.executor, env)
+            return
         ours = {r: measure(sink, "node", r, seconds, args.executor, env) for r in rates}
         for r in rates:
             print(ours[r].line())

@@ -34,9 +34,12 @@ SECONDARY_TOPIC = "piston/secondary"  # std_msgs/msg/Float64MultiArray, row-majo
 CYCLE_SUMMARY_TOPIC = "piston/cycle_summary"  # std_msgs/msg/Float64MultiArray, once per completed cycle block:
 #   the CYCLE_SUMMARY_FIELDS row, then its slap events (rows of SLAP_EVENT_FIELDS), see below
 DIAGNOSTICS_TOPIC = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray
+# For the viewers (RViz2, Foxglove; docs/views.md), rate-limited (marker_rate_hz), in the frame marker_frame_id:
+MARKERS_TOPIC = "piston/markers"  # visualization_msgs/msg/MarkerArray: bore, skirt, pin, rod, crank, text, slaps
 
 DEFAULT_JOINT_NAME = "crank"
 DEFAULT_FRAME_ID = "cylinder"
+DEFAULT_MARKER_FRAME_ID = "engine"
 
 # Float64MultiArray layouts: dim[0] = samples (size N, stride N*F), dim[1] = fields (size F,
 # stride F); dim[1].label lists the fields in order, comma separated.
@@ -125,6 +128,7 @@ TYPE_FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
 TYPE_VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 TYPE_WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 TYPE_DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+TYPE_MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 
 INPUT_TOPICS = {
     JOINT_STATE_TOPIC: TYPE_JOINT_STATE,
@@ -147,3 +151,6 @@ SECONDARY_MODEL_TOPICS = {
     CYCLE_SUMMARY_TOPIC: TYPE_FLOAT64_MULTI_ARRAY,
 }
 ALL_OUTPUT_TOPICS = {**OUTPUT_TOPICS, **SECONDARY_MODEL_TOPICS}
+# The viewers' topic (published while marker_rate_hz > 0, recorded and replayed like the outputs; not in
+# ALL_OUTPUT_TOPICS, whose topics carry numbers that export and plot read).
+MARKER_TOPICS = {MARKERS_TOPIC: TYPE_MARKER_ARRAY}

@@ -238,7 +238,8 @@ def test_every_input_kind_and_rejection_equals_the_node_logic(tmp_path: Path) ->
         got["/bench/piston/displacement"]
     ) == len(ref["/piston/displacement"])
     ref = {"/bench" + t: v for t, v in ref.items()}
-    outs = {t: [m for _, m in v] for t, v in got.items() if "piston/" in t}
+    # the model's outputs; piston/markers (drawn from them) are test_markers.py's
+    outs = {t: [m for _, m in v] for t, v in got.items() if "piston/" in t and not t.endswith(topics.MARKERS_TOPIC)}
     assert sorted(outs) == sorted(ref)
     for topic in ref:
         assert_messages_close(outs[topic], ref[topic])
@@ -271,7 +272,8 @@ def test_zstd_output_and_plot(tmp_path: Path) -> None:
     assert run_cli("replay", str(src), "-o", str(dst), "--compression", "zstd", "--quiet").returncode == 0
     with open_bag(dst) as bag:
         assert bag.compressions() == ["zstd"]
-    assert assert_valid_mcap(dst) == 6000 * 5 + 29  # 1.2 s at 3000 rpm: 29 complete piston/cycle messages
+    # 1.2 s at 3000 rpm: 29 complete piston/cycle messages; 36 piston/markers (30 Hz, the default)
+    assert assert_valid_mcap(dst) == 6000 * 5 + 29 + 36
     proc = run_cli("plot", str(dst), "-o", str(tmp_path / "plots"))
     assert proc.returncode == 0, proc.stderr
     for name in ("out_time.png", "out_crank_angle.png"):
@@ -294,7 +296,8 @@ def test_several_namespaces_need_a_choice(tmp_path: Path, namespace: str | None)
     proc = run_cli(*args)
     assert proc.returncode == 2 and "'/a', '/b'" in proc.stderr
     assert run_cli("replay", str(src), "-o", str(tmp_path / "o.mcap"), "--namespace", "b", "--quiet").returncode == 0
-    assert set(read_rosbags(tmp_path / "o.mcap")) == {"/b/crank/joint_state", *("/b/" + t for t in SAMPLE_TOPICS)}
+    namespaced = {"/b/crank/joint_state", *("/b/" + t for t in (*SAMPLE_TOPICS, topics.MARKERS_TOPIC))}
+    assert set(read_rosbags(tmp_path / "o.mcap")) == namespaced
 
 
 @pytest.mark.parametrize("where", ["read_only_folder", "under_read_only_folder", "under_a_file"])

@@ -4,7 +4,8 @@ Reads the crank inputs of IN (crank/joint_state, crank/angle + crank/torque, cra
 cylinder/pressure: whichever the file has, under one namespace), pushes them through the same
 pipeline as the live dynamics node with the given parameters, and writes OUT with the inputs
 as recorded and the node's outputs (piston/force, piston/wrench, piston/displacement,
-piston/velocity; piston/batch for batched input), each output logged at its input's log time.
+piston/velocity; piston/batch for batched input; piston/markers for the viewers, rate-limited as the
+node's, see --marker-*), each output logged at its input's log time.
 OUT appears only when complete: it is written as OUT.part and renamed at the end; on any
 failure, Ctrl-C or SIGTERM nothing is left behind. A run in which no sample was solved (e.g.
 a --joint-name the file does not have) is an error (exit 1) and writes nothing. Missing
@@ -17,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from piston_vib_core.params import COMBUSTION_NAMES
+from piston_vib_core.params import COMBUSTION_NAMES, ParameterError
 from piston_vib_core.stream import MODELS
 from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
@@ -31,7 +32,9 @@ from piston_vib_ros.commands.replay_options import (
     measurement_input,
 )
 from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
+from piston_vib_ros.nodes.settings import DYNAMICS
 
+MARKER_OPTIONS = ("marker_rate_hz", "marker_magnification", "marker_frame_id")  # the node's settings
 HELP = "recompute a recorded run with new parameters into a new MCAP file"
 
 
@@ -45,6 +48,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--namespace", default=None, help="namespace of the inputs if the file has several")
     parser.add_argument("--joint-name", default=None, help=f"JointState joint (default {topics.DEFAULT_JOINT_NAME})")
     parser.add_argument("--frame-id", default=topics.DEFAULT_FRAME_ID, help="frame_id of the stamped outputs")
+    for name in MARKER_OPTIONS:
+        setting = DYNAMICS[name]
+        default = f"{setting.default:g}" if setting.kind is float else setting.default
+        help_text = f"{setting.spec.description} (default {default})"
+        parser.add_argument("--" + name.replace("_", "-"), type=setting.kind, default=setting.default, help=help_text)
     parser.add_argument("--max-gap-s", type=float, default=0.5, help="gap that restarts the state [s] (default 0.5)")
     parser.add_argument("--compression", choices=("none", "zstd"), default="none", help="chunk compression of OUT")
     parser.add_argument("--recover", action="store_true", help="replay the complete chunks of a truncated IN")
@@ -64,6 +72,13 @@ def _run(args: argparse.Namespace) -> int:
     ignored = not_read(args.model, "engine", "replay") | set(COMBUSTION_NAMES)
     check_overrides(args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)")
     params = params_from_args(args)
+    from piston_vib_ros.markers.output import MarkerSettings
+
+    try:
+        values = [DYNAMICS[name].check(name, getattr(args, name)) for name in MARKER_OPTIONS]
+    except ParameterError as exc:
+        raise CommandError(f"--{exc.key.replace('_', '-')} {exc.value!r}: must be {exc.allowed}") from None
+    markers = MarkerSettings(*values)
     if not args.max_gap_s > 0:
         raise CommandError(f"--max-gap-s must be > 0, got {args.max_gap_s}")
     if args.output.resolve() == args.input.resolve():
@@ -89,6 +104,7 @@ def _run(args: argparse.Namespace) -> int:
             recover=args.recover,
             progress=progress,
             cycles=cycle_settings(args),
+            markers=markers,
         )
     except BagError as exc:
         raise CommandError(str(exc), exit_code=EXIT_USAGE) from None
@@ -105,7 +121,9 @@ def _run(args: argparse.Namespace) -> int:
         print(
             f"replayed {report.input_messages} input messages ({', '.join(report.input_topics)}) in "
             f"{report.seconds:.2f} s ({rate:,.0f} msg/s): {report.accepted} of {report.samples} samples solved, "
-            f"{report.output_messages} output messages -> {args.output}"
+            f"{report.output_messages} output messages"
+            + (f" and {report.marker_messages} piston/markers" if report.marker_messages else "")
+            + f" -> {args.output}"
         )
         if report.dropped:
             print("dropped: " + ", ".join(f"{k} {v}" for k, v in sorted(report.dropped.items())))

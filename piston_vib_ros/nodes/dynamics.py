@@ -16,7 +16,10 @@ piston/wrench, piston/displacement, piston/velocity; per batch message: piston/b
 t echoed); per completed engine cycle: piston/cycle (the outputs against crank angle, one row
 per bin; replay/cycles.py says how the cycle's angle is found). With model:=secondary also
 piston/secondary per sample (batch: per message) and piston/cycle_summary per cycle block, and the
-counters slap_events, cycle_summaries and film_failures.<reason> (secondary_topics.py). /diagnostics (DiagnosticArray)
+counters slap_events, cycle_summaries and film_failures.<reason> (secondary_topics.py). For the viewers,
+piston/markers (MarkerArray, markers/: the piston drawn in frame `marker_frame_id`) at most
+`marker_rate_hz` times per second of stamp time, built after the sample's outputs are out, and a
+short-lived marker per slap event. /diagnostics (DiagnosticArray)
 every `diagnostics_period_s`: one status named "<node fqn>: dynamics" (WARN while inputs are
 being dropped) whose values are the model, the last event, `dropped_total`, every counter
 (`received.<topic>`, `samples_accepted`, `samples_solved`, `published.<topic>`,
@@ -50,6 +53,9 @@ prints them): every physical parameter (ros_params.py), plus
   cycle_deg, cycle_resolution_deg, cycle_offset_deg
                   piston/cycle: engine cycle (720), crank-angle bin (0.5; 0 = off) and the cycle
                   angle at input angle 0 (replay/cycles.py) (runtime)
+  marker_rate_hz, marker_magnification, marker_frame_id
+                  piston/markers: rate limit (30 Hz; 0 = off), lateral magnification (0: the
+                  clearance drawn as a tenth of the bore), frame (engine) (read-only)
   force_layout, batch_in_layout, batch_out_layout, cycle_layout: the array layouts (informative:
                   an override is refused)
 A runtime change of a physical parameter or the model is validated with the core (rejected
@@ -77,11 +83,13 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Float64MultiArray
+from visualization_msgs.msg import MarkerArray
 
 from piston_vib_core.params import PARAM_SPECS, ParameterError, PistonParams
 from piston_vib_core.stream import check_model_params
 from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
+from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
 from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
@@ -204,8 +212,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         }
         self._out_qos = out_qos
         self._secondary = SecondaryTopics(
-            lambda: self.pipeline, self._publish_model_topic, self.counters, self.get_logger().warning
+            lambda: self.pipeline,
+            self._publish_model_topic,
+            self.counters,
+            self.get_logger().warning,
+            on_slaps=self._publish_slaps,
         )
+        self._markers = self._marker_output()
+        self._marker_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC, out_qos)
         self._secondary.restarted()
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
 
@@ -280,6 +294,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
             self.params, model = pending
             self.pipeline.set_params(self.params, model)
+            self._markers = self._marker_output()
             self._secondary.restarted()
             self._cycles.reset()
             self._record_params()
@@ -342,6 +357,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self._publish(pub, topic, msg)
         if extra:
             self._secondary.publish_one(s.stamp_ns, extra)
+        if self._markers.enabled and self._markers.due(s.stamp_ns):  # after the outputs: off their path
+            e_top, e_bottom = (extra[self._e_top], extra[self._e_bottom]) if extra else (out[2], out[2])
+            self._publish_markers(self._markers.sample_message(s.stamp_ns, s.theta_rad, out[2], e_top, e_bottom))
+        if extra:
             extra = tuple(extra[i] for i in self._secondary_order)  # piston/cycle: by name, as for batches
         cycle = self._cycles.add_one(s.stamp_ns, s.theta_rad, out + extra, self._cycle_extra_names())
         if cycle is not None:
@@ -390,6 +409,16 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self._publish(self._pubs[topic], topic, batch_message(t_column, out))
         if self._secondary.active:
             self._secondary.publish_batch(t_column, extra)
+        if self._markers.enabled:
+            secondary = self._secondary.active
+            for _, raw in self._markers.due_messages(
+                result.stamp_ns,
+                samples.theta_rad[result.index],
+                out.x_m,
+                extra["e_top_m"] if secondary else None,
+                extra["e_bottom_m"] if secondary else None,
+            ):
+                self._publish_markers(raw)
         outputs = [out.fx_n, out.fy_n, out.x_m, out.y_m, out.vx_m_per_s, out.vy_m_per_s]
         for cycle in self._cycles.add(result.stamp_ns, samples.theta_rad[result.index], outputs, extra):
             self._publish_cycle(cycle)
@@ -399,7 +428,29 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         return self._secondary_names if self._secondary.active else ()
 
     _secondary_names = tuple(sorted(topics.SECONDARY_FIELDS[1:]))
+    _e_top = topics.SECONDARY_FIELDS[1:].index("e_top_m")
+    _e_bottom = topics.SECONDARY_FIELDS[1:].index("e_bottom_m")
     _secondary_order = tuple(topics.SECONDARY_FIELDS[1:].index(name) for name in _secondary_names)
+
+    # ---- piston/markers ----------------------------------------------------------------------
+
+    def _marker_output(self) -> MarkerOutput:
+        marker_settings = MarkerSettings(
+            float(self._p("marker_rate_hz")), float(self._p("marker_magnification")), self._p("marker_frame_id")
+        )
+        return MarkerOutput(self.params, self.pipeline.model, marker_settings)
+
+    def _publish_markers(self, raw: bytes) -> None:
+        """A MarkerArray, serialised by markers/cdr.py, published and recorded as it is."""
+        self._marker_pub.publish(raw)
+        self.counters[f"published.{topics.MARKERS_TOPIC}"] += 1
+        if self._recorder is not None:
+            self._recorder.write(self._marker_pub.topic_name, raw, self._now_ns())
+
+    def _publish_slaps(self, events: list[dict[str, Any]]) -> None:
+        raw = self._markers.slap_message(events)
+        if raw is not None:
+            self._publish_markers(raw)
 
     def _publish_model_topic(self, topic: str, msg: Any) -> None:
         """Publish on a model-specific topic; a recording gets its channel at the first message."""
@@ -438,6 +489,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             recorder.add_channel(sub.topic_name, topics.INPUT_TOPICS[topic], in_qos)
         for topic, pub in self._pubs.items():
             recorder.add_channel(pub.topic_name, topics.OUTPUT_TOPICS[topic], out_qos)
+        if self._markers.enabled:
+            recorder.add_channel(self._marker_pub.topic_name, topics.TYPE_MARKER_ARRAY, out_qos)
         self._recorder = recorder
         self._record_params()
 

@@ -41,8 +41,10 @@ class SecondaryTopics:
         publish: Callable[[str, Any], None],
         counters: Counter[str],
         log: Callable[[str], None],
+        on_slaps: Callable[[list[dict[str, Any]]], None] | None = None,
     ):
         self._pipeline = pipeline
+        self._on_slaps = on_slaps  # gets each sample's new slap events (piston/markers)
         self._publish = publish
         self.counters = counters
         self._log = log
@@ -88,7 +90,10 @@ class SecondaryTopics:
 
     def _housekeeping(self) -> None:
         pipeline = self._pipeline()
-        self.counters["slap_events"] += len(pipeline.pop_slap_events())
+        slaps = pipeline.pop_slap_events()
+        self.counters["slap_events"] += len(slaps)
+        if slaps and self._on_slaps is not None:
+            self._on_slaps(slaps)
         for block in pipeline.pop_cycle_blocks():
             dims, data = cycle_summary_data(block)
             self._publish(topics.CYCLE_SUMMARY_TOPIC, multi_array_message(dims, data))

@@ -138,6 +138,13 @@ DYNAMICS: dict[str, Setting] = {
     "cycle_offset_deg": _num(
         0.0, "deg", "cycle angle at input angle 0 (0 or 360 for an angle wrapped to one revolution)", read_only=False
     ),
+    "marker_rate_hz": _num(
+        30.0, "Hz", "piston/markers per second of stamp time, whatever the input rate (0: off)", 0.0, 1000.0
+    ),
+    "marker_magnification": _num(
+        0.0, "", "lateral magnification of piston/markers (0: the clearance drawn as a tenth of the bore)", 0.0, 1e9
+    ),
+    "marker_frame_id": _text(topics.DEFAULT_MARKER_FRAME_ID, "header.frame_id of piston/markers", nonempty=True),
     "force_layout": _text(topics.FORCE_LAYOUT_LABEL, "order of piston/force data", fixed=True),
     "batch_in_layout": _text(
         ",".join(topics.BATCH_IN_FIELDS) + "[,pressure_pa]", "fields of crank/batch rows", fixed=True

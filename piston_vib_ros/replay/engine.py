@@ -18,6 +18,9 @@ With the secondary model the file also gets piston/secondary (a row per accepted
 table per batch message) and piston/cycle_summary (per completed cycle block, logged at the input
 message whose sample completed it), as the node publishes them (replay/secondary_outputs.py), and
 piston/cycle carries the model's outputs as the node's does; those chunks take the general order.
+piston/markers (markers/output.py, the node's rate limit on the stamps) is logged at the input message of
+the sample it shows, a slap's marker at the input of the first sample at or after the impact; its
+messages are counted apart (`marker_messages`), not in `output_messages`.
 
 Differences from the live node: the pipeline gets a chunk's samples in a few calls instead of
 one call per message (same rules; the core's results agree to ~1e-13 relative, not bit for
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import struct
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -44,6 +48,7 @@ from piston_vib_ros.bag import BagReader, BulkWriter, part_path
 from piston_vib_ros.bag.cdr import gather_rows
 from piston_vib_ros.bag.qos import parse_profiles
 from piston_vib_ros.bag.records import MessageTable
+from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
 from piston_vib_ros.replay.bulk_inputs import (
     KIND_BATCH,
     KIND_JOINT_STATE,
@@ -86,6 +91,7 @@ class ReplayReport:
     seconds: float = 0.0
     slap_events: int = 0  # secondary model
     cycle_summaries: int = 0
+    marker_messages: int = 0  # piston/markers (not in output_messages)
 
 
 @dataclass
@@ -145,6 +151,7 @@ class ReplayEngine:
         joint_name: str = topics.DEFAULT_JOINT_NAME,
         frame_id: str = topics.DEFAULT_FRAME_ID,
         cycles: CycleSettings | None = None,
+        markers: MarkerSettings | None = None,
     ):
         self.reader, self.writer, self.pipeline, self.inputs = reader, writer, pipeline, inputs
         self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s)
@@ -181,6 +188,13 @@ class ReplayEngine:
             self.secondary_out = SecondaryEncoder(out_channel(topics.SECONDARY_TOPIC))
             self.summary_out = CycleSummaryEncoder(out_channel(topics.CYCLE_SUMMARY_TOPIC))
             self._fields = (*_OUT_FIELDS, *OUTPUT_NAMES)
+        markers = MarkerSettings() if markers is None else markers
+        self.markers: MarkerOutput | None = None
+        self._marker_cid = 0
+        if markers.rate_hz > 0:
+            self.markers = MarkerOutput(pipeline.params, pipeline.model, markers)
+            topic = f"{ns}/{topics.MARKERS_TOPIC}"
+            self._marker_cid = writer.add_channel(topic, topics.TYPE_MARKER_ARRAY, recorded.get(topic) or OUTPUT_QOS)
 
     # -- solving -----------------------------------------------------------------------------
     def _solve(self, block: SampleBlock) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:
@@ -273,6 +287,7 @@ class ReplayEngine:
         ):
             self._interleaved(table, stamps, out, int(sizes[0]))
             self._write_cycles(cycles)
+            self._write_markers(block, acc_idx, outs, log)
             return
         # general case: the chunk's input records, then their outputs
         in_data, in_offsets = _input_records(table, self._in_map)
@@ -316,6 +331,7 @@ class ReplayEngine:
             np.concatenate(parts), np.concatenate(offsets), np.concatenate(chans), np.concatenate(times)
         )
         self._write_cycles(cycles)
+        self._write_markers(block, acc_idx, outs, log)
         self._write_summaries(block.stamp_ns[acc_idx], log[block.message[acc_idx]], int(log[-1]))
         self.writer.flush()
 
@@ -339,6 +355,39 @@ class ReplayEngine:
         blobs, times = cycles
         self._write_blobs(blobs, times, self.cycles.channel_id if self.cycles else 0)
 
+    # -- piston/markers (markers/output.py) --------------------------------------------------------
+    def _write_markers(
+        self,
+        block: SampleBlock,
+        acc_idx: NDArray[np.intp],
+        outs: dict[str, NDArray[np.float64]],
+        log: NDArray[np.int64],
+    ) -> None:
+        if self.markers is None or acc_idx.size == 0:
+            return
+        secondary = self.secondary_out is not None
+        due = self.markers.due_messages(
+            block.stamp_ns[acc_idx],
+            block.theta_rad[acc_idx],
+            outs["x_m"],
+            outs["e_top_m"] if secondary else None,
+            outs["e_bottom_m"] if secondary else None,
+        )
+        in_log = log[block.message[acc_idx]]
+        self._write_marker_blobs([raw for _, raw in due], [int(in_log[i]) for i, _ in due])
+
+    def _write_marker_blobs(self, messages: list[bytes], times: list[int]) -> None:
+        """MarkerArray CDR `messages` as MCAP Message records at `times` (publish time = log time)."""
+        if messages:
+            cid = self._marker_cid
+            blobs = [
+                struct.pack("<BQHIQQ", 0x05, 22 + len(m), cid, 0, t, t) + m
+                for m, t in zip(messages, times, strict=True)
+            ]
+            self._write_blobs(blobs, times, cid)
+            self.report.output_messages -= len(blobs)  # counted apart
+            self.report.marker_messages += len(blobs)
+
     def _write_blobs(self, blobs: list[bytes], times: list[int], channel_id: int) -> None:
         if not blobs:
             return
@@ -354,7 +403,14 @@ class ReplayEngine:
         message of the sample that completed it (the chunk's last input if it is not among them)."""
         if self.summary_out is None:
             return
-        self.report.slap_events += len(self.pipeline.pop_slap_events())
+        slaps = self.pipeline.pop_slap_events()
+        self.report.slap_events += len(slaps)
+        if self.markers is not None and slaps:
+            for ev in slaps:
+                i = int(np.searchsorted(stamps, ev["stamp_ns"]))
+                raw = self.markers.slap_message([ev])
+                if raw is not None:
+                    self._write_marker_blobs([raw], [int(log[i]) if i < stamps.size else last_log])
         blocks = self.pipeline.pop_cycle_blocks()
         blobs, times = [], []
         for blk in blocks:
@@ -466,6 +522,7 @@ def replay_file(
     recover: bool = False,
     progress: Callable[[int, int], None] | None = None,
     cycles: CycleSettings | None = None,
+    markers: MarkerSettings | None = None,
 ) -> ReplayReport:
     """Replay `in_path` into `out_path` (complete, or not there at all: raises on any failure).
 
@@ -488,7 +545,7 @@ def replay_file(
                     f"--joint-name applies to {topics.JOINT_STATE_TOPIC} inputs, and this file has none", exit_code=2
                 )
             writer.add_metadata(PARAMS_METADATA, params_metadata(params, pipeline.model, "piston-vib replay"))
-            report = ReplayEngine(reader, writer, pipeline, inputs, joint_name, frame_id, cycles).run(progress)
+            report = ReplayEngine(reader, writer, pipeline, inputs, joint_name, frame_id, cycles, markers).run(progress)
             if report.accepted == 0:
                 reasons = ", ".join(f"{k} {v}" for k, v in sorted(report.dropped.items())) or "no samples"
                 hint = (
