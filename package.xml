@@ -12,6 +12,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -33,6 +34,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
+  <!-- imported only by piston-vib report -->
+  <exec_depend>python3-plotly</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>

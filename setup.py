@@ -20,7 +20,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
-        ("share/" + package_name + "/views", glob("views/*.json") + glob("views/*.xml")),
+        ("share/" + package_name + "/views", glob("views/*.json") + glob("views/*.xml") + glob("views/*.rviz")),
     ],
     package_data={"piston_vib_core": ["presets/*.yaml", "py.typed"]},
     include_package_data=True,

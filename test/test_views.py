@@ -113,12 +113,17 @@ def test_foxglove_layout_parses_and_names_only_published_topics_and_fields() -> 
                 assert resolve(PUBLISHED[topic], fields) in ("double", "float"), path  # a number to plot
             if cfg["xAxisVal"] == "currentCustom":
                 assert cfg["xAxisPath"]["value"] == f"{output}.crank_deg[:]"  # the cycle against crank angle
+        elif kind == "3D":  # the piston drawn by piston/markers, in their frame
+            assert cfg["followTf"] == topics.DEFAULT_MARKER_FRAME_ID
+            assert set(cfg["topics"]) == {f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}"}
+            assert all(layer["frameId"] == topics.DEFAULT_MARKER_FRAME_ID for layer in cfg["layers"].values())
+            plotted.append(f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}")
         else:
             assert kind in ("DiagnosticSummary", "DiagnosticStatusPanel"), pid
             assert cfg["topicToRender"] == topics.DIAGNOSTICS_TOPIC
             if kind == "DiagnosticStatusPanel":
                 assert cfg["selectedName"] == STATUS_NAME and cfg["selectedHardwareId"] == HARDWARE_ID
-    for needed in (topics.WRENCH_TOPIC, topics.DISPLACEMENT_TOPIC):
+    for needed in (topics.WRENCH_TOPIC, topics.DISPLACEMENT_TOPIC, topics.MARKERS_TOPIC):
         assert f"{DEMO_NAMESPACE}/{needed}" in plotted
     assert output in plotted
 
@@ -175,3 +180,20 @@ def test_the_checks_catch_a_wrong_name(diagnostics_keys: set[str]) -> None:
         _plotjuggler_series(f"/diagnostics/{HARDWARE_ID}/{STATUS_NAME}/samples_sloved", diagnostics_keys)
     assert resolve(topics.TYPE_FLOAT64_MULTI_ARRAY, ["data[0]"]) == "double"
     assert np.isfinite(1.0)
+
+
+def test_rviz_config_shows_the_markers_in_their_frame() -> None:
+    """RViz2's config (YAML): a MarkerArray display of the demo's piston/markers, reliable as the node
+    publishes them, and the fixed frame their default frame, so no TF is needed."""
+    import yaml
+
+    from piston_vib_ros.nodes.settings import DYNAMICS
+
+    config = yaml.safe_load((VIEWS / "piston_vib.rviz").read_text())
+    manager = config["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == DYNAMICS["marker_frame_id"].default
+    (display,) = [d for d in manager["Displays"] if d["Class"] == "rviz_default_plugins/MarkerArray"]
+    assert display["Enabled"] is True
+    assert display["Topic"]["Value"] == f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}"
+    assert display["Topic"]["Reliability Policy"] == "Reliable"
+    assert manager["Views"]["Current"]["Class"] == "rviz_default_plugins/Orbit"

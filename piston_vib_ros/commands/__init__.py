@@ -29,6 +29,7 @@ COMMANDS: dict[str, str] = {
     "demo": "piston_vib_ros.commands.demo",
     "record": "piston_vib_ros.commands.record",
     "replay": "piston_vib_ros.commands.replay",
+    "report": "piston_vib_ros.commands.report",
     "play": "piston_vib_ros.commands.play",
     "plot": "piston_vib_ros.commands.plot",
     "info": "piston_vib_ros.commands.info",
