@@ -14,7 +14,7 @@ ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 1 )))
 export ROS_DOMAIN_ID
 export MPLBACKEND := Agg
 
-.PHONY: setup colcon-venv demo test lint typecheck unit bench clean
+.PHONY: setup colcon-venv browser demo test lint typecheck unit bench clean
 
 setup: $(STAMP)
 
@@ -35,6 +35,13 @@ $(COLCON_STAMP): requirements/colcon.txt
 	$(COLCON_VENV)/bin/python -m pip install --quiet -r requirements/colcon.txt
 	touch $(COLCON_STAMP)
 
+# Headless Chromium for test/test_report_browser.py (Debian's package); skipped there when it cannot be had.
+browser:
+	@if command -v chromium >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null || echo "chromium: apt-get install failed, the browser test will be skipped"; \
+	else echo "chromium: not installed and not root, the browser test will be skipped"; fi
+
 demo: setup
 	$(PY) -m piston_vib_ros demo --out demo_out
 
@@ -47,7 +54,7 @@ typecheck: setup
 	@# Jazzy on Ubuntu 24.04 runs Python 3.12: the sources must at least compile there.
 	@py312=$$(ls /root/.pyenv/versions/3.12*/bin/python3.12 2>/dev/null | head -1); py312=$${py312:-$$(command -v python3.12)}; if [ -n "$$py312" ] && $$py312 -V >/dev/null 2>&1; then $$py312 -m compileall -q -f piston_vib_core piston_vib_ros launch bench test > /dev/null && echo "python3.12: sources compile"; fi
 
-unit: setup colcon-venv
+unit: setup colcon-venv browser
 	@# the core's doctests (its docstring examples) run with the suite, in the same pytest run
 	$(PY) -m pytest -q test --doctest-modules piston_vib_core
 

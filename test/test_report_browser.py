@@ -1,0 +1,66 @@
+"""The report in a real browser: headless Chromium (Debian's `chromium`, `make browser` installs it) opens the
+page from disk with no network, runs its scripts within a virtual time budget and dumps the DOM it rendered;
+the test fails on any console message, counts the figures plotly drew, finds a value of summary.json on the
+page and saves a screenshot. Skipped, saying why, where chromium cannot be had."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from mcap_util import run_cli
+
+from piston_vib_ros.report.content import fmt
+from piston_vib_ros.report.units import engineering
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="chromium is not installed (`make browser` installs Debian's package as root)"
+)
+SCREENSHOT = os.environ.get("PISTON_VIB_REPORT_SCREENSHOT")  # where to keep the screenshot (docs/figures)
+
+
+def chromium(*args: str, profile: Path) -> subprocess.CompletedProcess[str]:
+    cmd = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-extensions",
+           f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0", "--virtual-time-budget=20000",
+           "--proxy-server=127.0.0.1:9", "--window-size=1280,2200", *args]  # fmt: skip
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=180, check=False)
+
+
+def console_messages(stderr: str) -> list[str]:
+    return [ln for ln in stderr.splitlines() if ":CONSOLE" in ln]
+
+
+def test_report_renders_in_chromium(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    proc = run_cli("solve", "--preset", "moto_127cc", "--model", "squeeze", "--method", "periodic",
+                   "--samples", "1440", "--out", str(run))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    page = tmp_path / "report.html"
+    assert run_cli("report", str(run), "-o", str(page), "--preset", "moto_127cc").returncode == 0
+    url = page.resolve().as_uri()
+    dom = chromium("--dump-dom", url, profile=tmp_path / "profile")
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert console_messages(dom.stderr) == [], console_messages(dom.stderr)
+    html = dom.stdout
+    drawn = re.findall(
+        r'<div class="figure" data-figure="\d+"><div>\s*<div id="figure-\d+" class="plotly-graph-div js-plotly-plot"',
+        html,
+    )
+    assert len(drawn) == 4, "plotly drew fewer figures than the page holds"
+    assert html.count('class="main-svg"') >= 2 * 4  # each drawn figure: its plot and its overlay svg
+    assert ">Forces<" in html and "crank angle [deg CA]" in html  # titles and axes drawn as SVG text
+    summary = json.loads((run / "summary.json").read_text())
+    unit, factor = engineering("side_force_max_abs_n")
+    assert f"<td>{fmt(summary['kpis']['side_force_max_abs_n'] * factor)}</td><td>{unit}</td>" in html
+    shot = tmp_path / "report.png"
+    res = chromium(f"--screenshot={shot}", url, profile=tmp_path / "profile2")
+    assert res.returncode == 0 and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 30_000
+    assert console_messages(res.stderr) == [], console_messages(res.stderr)
+    if SCREENSHOT:
+        shutil.copyfile(shot, SCREENSHOT)
