@@ -1,1 +1,1 @@
-"""`piston-vib report`: a run as one self-contained HTML page (content.py, runs.py: what it shows; page.py: the HTML)."""
+"""`piston-vib report`: a run as one self-contained HTML page (runs.py: what it shows; page.py: the HTML)."""
