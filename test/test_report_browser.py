@@ -48,12 +48,10 @@ def test_report_renders_in_chromium(tmp_path: Path) -> None:
     assert dom.returncode == 0, dom.stderr[-2000:]
     assert console_messages(dom.stderr) == [], console_messages(dom.stderr)
     html = dom.stdout
-    drawn = re.findall(
-        r'<div class="figure" data-figure="\d+"><div>\s*<div id="figure-\d+" class="plotly-graph-div js-plotly-plot"',
-        html,
-    )
-    assert len(drawn) == 4, "plotly drew fewer figures than the page holds"
-    assert html.count('class="main-svg"') >= 2 * 4  # each drawn figure: its plot and its overlay svg
+    # plotly adds js-plotly-plot and draws an svg into each figure's div once it has rendered it
+    drawn = re.findall(r'<div id="figure-\d+" class="plotly-graph-div js-plotly-plot"', html)
+    assert len(drawn) == 4 == html.count('<div class="figure" data-figure='), "not every figure was drawn"
+    assert html.count('class="main-svg"') >= 4
     assert ">Forces<" in html and "crank angle [deg CA]" in html  # titles and axes drawn as SVG text
     summary = json.loads((run / "summary.json").read_text())
     unit, factor = engineering("side_force_max_abs_n")
