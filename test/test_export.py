@@ -99,6 +99,8 @@ def expected_tables(path: Path) -> dict[str, tuple[np.ndarray, dict[str, np.ndar
     out = {}
     for topic, msgs in _decoded(path).items():
         rel = topic.rsplit("/", 2)[-2] + "/" + topic.rsplit("/", 1)[-1] if topic.count("/") > 1 else topic
+        if rel == topics.MARKERS_TOPIC:  # the viewers' drawing: not exported unless named (docs/export.md)
+            continue
         cols: dict[str, list[float]] = {}
         units: dict[str, str] = {}
         times: list[int] = []
@@ -203,6 +205,7 @@ def test_live_recording_exports_to_mdf4_csv_and_mat_value_by_value(live_recordin
         assert proc.returncode == 0, proc.stderr
         assert "parameters: 2 record(s)" in proc.stdout
         assert "no messages, not exported:" in proc.stdout and topics.ANGLE_TOPIC in proc.stdout
+        assert "drawings for the viewers, not exported" in proc.stdout and topics.MARKERS_TOPIC in proc.stdout
     assert {t.rsplit("/", 2)[-2] + "/" + t.rsplit("/", 1)[-1] for t in want} == {
         topics.JOINT_STATE_TOPIC,
         topics.PRESSURE_TOPIC,

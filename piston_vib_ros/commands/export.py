@@ -89,4 +89,6 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{t.topic}: fields absent from its first messages not exported: {', '.join(t.dropped_fields)}")
         if report.empty_topics:
             print(f"no messages, not exported: {', '.join(report.empty_topics)}")
+        if report.drawings:
+            print(f"drawings for the viewers, not exported (name them with --topics): {', '.join(report.drawings)}")
     return 0

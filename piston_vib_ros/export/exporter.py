@@ -41,6 +41,7 @@ class ExportReport:
     written: list[Path] = field(default_factory=list)
     topics: list[TopicReport] = field(default_factory=list)
     empty_topics: list[str] = field(default_factory=list)
+    drawings: list[str] = field(default_factory=list)  # piston/markers: left out unless named
     params_records: int = 0
     seconds: float = 0.0
 
@@ -77,6 +78,9 @@ def export_file(
     report = ExportReport()
     with Recording(in_path, recover=recover) as rec:
         selected = _select(rec, topics)
+        if not topics:  # the viewers' drawing (MarkerArray) is no data for a bench tool: only when named
+            report.drawings = [t for t in selected if rec.topics[t].type_name == contract.TYPE_MARKER_ARRAY]
+            selected = [t for t in selected if t not in report.drawings]
         report.empty_topics = [t for t in selected if rec.topics[t].message_count == 0]
         selected = [t for t in selected if t not in report.empty_topics]
         if not selected:
