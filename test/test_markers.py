@@ -31,6 +31,39 @@ from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.engine import replay_file
 
 SECONDARY = {"grid_circumferential": 9, "grid_axial": 13}
+T0_NS = 1_797_000_000 * 1_000_000_000
+
+
+def crank(n: int, rate_hz: float = 1000.0, start_ns: int = T0_NS) -> dict[str, np.ndarray]:
+    """n crank samples at rate_hz, 25 rev/s, the angle wrapped as an encoder gives it."""
+    stamps = start_ns + np.rint(np.arange(n) * (1e9 / rate_hz)).astype(np.int64)
+    t = (stamps - stamps[0]) * 1e-9
+    theta = 2 * math.pi * 25 * t
+    return {"stamp_ns": stamps, "theta": np.mod(theta, 2 * math.pi), "omega": np.full(n, 2 * math.pi * 25),
+            "torque": 8 + 30 * np.sin(theta) ** 2}  # fmt: skip
+
+
+def joint_state(stamp: int, theta: float, torque: float, omega: float) -> object:
+    from sensor_msgs.msg import JointState
+
+    msg = JointState(name=["crank"], position=[theta], effort=[torque], velocity=[omega])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
+    return msg
+
+
+def fired_cycles(step_deg: float = 2.0, rpm: float = 3000.0) -> dict[str, np.ndarray]:
+    """Two fired cycles of the secondary preset at `step_deg` per sample: torque from the cylinder pressure."""
+    from piston_vib_core.cylinder_pressure import CylinderPressureModel
+    from piston_vib_core.piston_forces import CrankTrainModel, torque_from_pressure
+
+    p = load_preset("moto_127cc", **SECONDARY)
+    n = round(2 * 720 / step_deg)
+    omega = rpm * 2 * math.pi / 60
+    theta = math.radians(-360.0) + np.radians(step_deg) * np.arange(n)
+    stamp = T0_NS + np.rint((theta - theta[0]) / omega * 1e9).astype(np.int64)
+    pressure = CylinderPressureModel(p.cylinder_params()).pressure_pa(theta)
+    torque = torque_from_pressure(CrankTrainModel.from_params(p), theta, omega, pressure)
+    return {"stamp_ns": stamp, "theta": theta, "omega": np.full(n, omega), "torque": torque}
 
 
 def by_ns(markers: list) -> dict[str, object]:
@@ -212,26 +245,20 @@ def test_secondary_replay_markers_follow_eccentricities_tilt_and_slaps(tmp_path:
     """The secondary model on a fired cycle: each marker's skirt ends against piston/secondary's e_top and
     e_bottom at the same stamp times the magnification, the drawn tilt against tilt_rad, slap markers."""
     from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-    from test_secondary_ros import N, params, samples
 
     from piston_vib_ros.bag import BagWriter
-    from piston_vib_ros.nodes.messages import stamp_msg
 
-    s = samples()
+    s = fired_cycles()
+    n = s["stamp_ns"].size
     src, dst = tmp_path / "in.mcap", tmp_path / "out.mcap"
     with BagWriter(src) as w:
         cid = w.add_channel("/" + topics.JOINT_STATE_TOPIC, topics.TYPE_JOINT_STATE)
-        for k in range(N):
-            msg = JointState()
-            msg.header.stamp = stamp_msg(int(s["stamp_ns"][k]))
-            msg.name = ["crank"]
-            msg.position, msg.velocity = [float(s["theta"][k])], [float(s["omega"][k])]
-            msg.effort = [float(s["torque"][k])]
+        for k in range(n):
+            msg = joint_state(s["stamp_ns"][k], float(s["theta"][k]), float(s["torque"][k]), float(s["omega"][k]))
             w.write(cid, serialize_message(msg), int(s["stamp_ns"][k]))
     settings = MarkerSettings(rate_hz=1000.0, magnification=300.0)  # 2 deg at 3000 rpm: every 9th sample
-    report = replay_file(src, dst, params(), "secondary", markers=settings, cycles=CycleSettings(resolution_deg=0.0))
-    p = params()
+    p = load_preset("moto_127cc", **SECONDARY)
+    report = replay_file(src, dst, p, "secondary", markers=settings, cycles=CycleSettings(resolution_deg=0.0))
     for reader in (read_rosbags, read_mcap_ros2):
         got = reader(dst)
         rows = np.array([list(m["data"]) for _, m in got["/" + topics.SECONDARY_TOPIC]])
@@ -240,7 +267,7 @@ def test_secondary_replay_markers_follow_eccentricities_tilt_and_slaps(tmp_path:
         arrays = [a for _, a in got["/" + topics.MARKERS_TOPIC]]
         shown = [a for a in arrays if any(mk["ns"].endswith("skirt_thrust") for mk in a["markers"])]
         slaps = [mk for a in arrays for mk in a["markers"] if mk["ns"].endswith("/slap")]
-        assert report.accepted == N and len(shown) == MarkerThrottle(1000.0).due_rows(s["stamp_ns"]).size == 80
+        assert report.accepted == n and len(shown) == MarkerThrottle(1000.0).due_rows(s["stamp_ns"]).size == 80
         assert len(slaps) == report.slap_events
         for a in shown:
             named = {mk["ns"].split("/", 1)[1]: mk for mk in a["markers"]}
@@ -277,7 +304,6 @@ def test_node_publishes_and_records_rate_limited_markers(
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    from test_dynamics_node import crank, joint_state
 
     live = tmp_path / "live.mcap"
     h = Harness(ros_context, ros_namespace, record_path=str(live))
@@ -324,7 +350,6 @@ def test_node_publishes_and_records_rate_limited_markers(
 def test_node_markers_off(ros_context: object, ros_namespace: str) -> None:
     from _ros_harness import Harness
     from sensor_msgs.msg import JointState
-    from test_dynamics_node import crank, joint_state
 
     h = Harness(ros_context, ros_namespace, marker_rate_hz=0.0)
     try:

@@ -118,6 +118,7 @@ _ROSDEP = {
     "tqdm": "python3-tqdm",
     "dask": "python3-dask",
     "distributed": "python3-distributed",
+    "plotly": "python3-plotly",
 }
 
 
