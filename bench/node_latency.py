@@ -220,8 +220,46 @@ def warm_film_table(params: object) -> None:
         stream.save_film_table()  # type: ignore[attr-defined]
 
 
+def marker_build_cost() -> tuple[float, float]:
+    """In this process, the same minute: (us per piston/markers message built, us per sample of the node's
+    solve path: pipeline.process_one of the seed model and its four messages serialised), medians of 5."""
+    from rclpy.serialization import serialize_message
+
+    from piston_vib_core.params import load_preset
+    from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
+    from piston_vib_ros.nodes.messages import SampleMessages
+    from piston_vib_ros.replay.pipeline import DynamicsPipeline
+
+    params = load_preset("seed_127cc")
+    markers = MarkerOutput(params, "seed", MarkerSettings())
+    pipe, msgs = DynamicsPipeline(params, "seed"), SampleMessages("cylinder")
+    n = 2000
+    build, solve = [], []
+    for rep in range(5):
+        t0 = time.perf_counter()
+        for k in range(n):
+            markers.sample_message(k, 0.001 * k, 1e-6, 1e-6, 1e-6)
+        build.append((time.perf_counter() - t0) / n * 1e6)
+        t0 = time.perf_counter()
+        for k in range(n):
+            stamp = 1_000_000 * (k + 1 + rep * n)
+            out = pipe.process_one(stamp, 0.157 * (k % 40), 10.0, 157.0)
+            assert not isinstance(out, str)
+            for m in msgs.fill(stamp, *out):
+                serialize_message(m)
+        solve.append((time.perf_counter() - t0) / n * 1e6)
+    return float(np.median(build)), float(np.median(solve))
+
+
 def marker_runs(sink: rclpy.node.Node, seconds: float, executor: str, env: dict[str, str]) -> None:
-    """1 kHz single samples, markers off / on / off / on: latency percentiles of each and pooled."""
+    """1 kHz single samples, markers off / on / off / on: latency percentiles of each and pooled; and the
+    cost of building one marker message against the node's per-sample path, in this process."""
+    build_us, solve_us = marker_build_cost()
+    print(
+        f"in process: a piston/markers message {build_us:.0f} us to build, 30 per second = "
+        f"{build_us * 30 / 1e4:.2f} % of a core; the node's per-sample path {solve_us:.0f} us, at 1 kHz "
+        f"{solve_us * 1000 / 1e4:.1f} % of a core"
+    )
     runs: dict[bool, list[RunResult]] = {False: [], True: []}
     for on in (False, True, False, True):
         r = measure(sink, "node", 1000.0, seconds, executor, env, markers=on)
@@ -235,7 +273,8 @@ def marker_runs(sink: rclpy.node.Node, seconds: float, executor: str, env: dict[
     print(
         f"RESULT markers_p50_ms_off={p[False, 50]:.3f} markers_p50_ms_on={p[True, 50]:.3f} "
         f"markers_p99_ms_off={p[False, 99]:.3f} markers_p99_ms_on={p[True, 99]:.3f} "
-        f"drops_off={drops[False]} drops_on={drops[True]} cpu_pct_off={cpu[False]:.1f} cpu_pct_on={cpu[True]:.1f}"
+        f"drops_off={drops[False]} drops_on={drops[True]} cpu_pct_off={cpu[False]:.1f} cpu_pct_on={cpu[True]:.1f} "
+        f"marker_build_us={build_us:.0f} sample_path_us={solve_us:.0f}"
     )
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 
+import numpy as np
+
 from piston_vib_ros.bag.cdr import ENCAPSULATION
 from piston_vib_ros.markers.scene import Marker
 
@@ -19,60 +21,78 @@ MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
 
-class _Writer:
-    def __init__(self) -> None:
-        self.buf = bytearray(ENCAPSULATION)
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_IDS = struct.Struct("<iii")
+_POSE_SCALE = struct.Struct("<10d")  # pose position, orientation, scale
+_COLOR_LIFETIME = struct.Struct("<4fiI")  # color, lifetime sec, nanosec
+_EMPTY_TAIL: dict[int, bytes] = {}  # texture .. mesh_use_embedded_materials of an untextured marker, by offset % 8
 
-    def align(self, n: int) -> None:
-        pad = (-(len(self.buf) - 4)) % n
-        self.buf += b"\x00" * pad
 
-    def pack(self, fmt: str, *values: object, align: int) -> None:
-        self.align(align)
-        self.buf += struct.pack("<" + fmt, *values)
+def _pad(buf: bytearray, n: int) -> None:
+    pad = (-(len(buf) - 4)) % n
+    if pad:
+        buf += bytes(pad)
 
-    def u32(self, value: int) -> None:
-        self.pack("I", value, align=4)
 
-    def string(self, text: str) -> None:
-        data = text.encode()
-        self.u32(len(data) + 1)
-        self.buf += data + b"\x00"
+def _string(buf: bytearray, data: bytes) -> None:
+    _pad(buf, 4)
+    buf += _U32.pack(len(data) + 1)
+    buf += data
+    buf += b"\x00"
 
-    def stamp(self, stamp_ns: int, frame_id: str) -> None:
-        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        self.pack("iI", sec, nanosec, align=4)
-        self.string(frame_id)
+
+def _tail(buf: bytearray, text: bytes) -> None:
+    """texture_resource, texture (CompressedImage), uv_coordinates, text, mesh_resource, mesh_file, mesh_use_..."""
+    key = len(buf) % 8
+    head = _EMPTY_TAIL.get(key)
+    if head is None:  # the fields before `text` only depend on the alignment: built once per offset
+        probe = bytearray(bytes(key + 4))  # 4: the encapsulation header the alignment counts from
+        start = len(probe)
+        _string(probe, b"")  # texture_resource
+        _pad(probe, 4)
+        probe += _STAMP.pack(0, 0)  # texture.header.stamp
+        _string(probe, b"")  # texture.header.frame_id
+        _string(probe, b"")  # texture.format
+        _pad(probe, 4)
+        probe += _U32.pack(0)  # texture.data
+        probe += _U32.pack(0)  # uv_coordinates
+        head = _EMPTY_TAIL[key] = bytes(probe[start:])
+    buf += head
+    _string(buf, text)
+    _string(buf, b"")  # mesh_resource
+    _string(buf, b"")  # mesh_file.filename
+    _pad(buf, 4)
+    buf += _U32.pack(0)  # mesh_file.data
+    buf += b"\x00"  # mesh_use_embedded_materials
 
 
 def encode_marker_array(markers: Sequence[Marker], stamp_ns: int, frame_id: str) -> bytes:
     """The CDR serialisation of a MarkerArray of `markers`, each stamped `stamp_ns` (or its own) in `frame_id`."""
-    w = _Writer()
-    w.u32(len(markers))
+    buf = bytearray(ENCAPSULATION)
+    buf += _U32.pack(len(markers))
+    frame = frame_id.encode()
     for m in markers:
-        w.stamp(stamp_ns if m.stamp_ns is None else m.stamp_ns, frame_id)
-        w.string(m.ns)
-        w.pack("iii", m.id, m.type, 0, align=4)  # action ADD
-        w.pack("7d", *m.position, *_IDENTITY, align=8)
-        w.pack("3d", *m.scale, align=8)
-        w.pack("4f", *m.color, align=4)
-        sec, nanosec = divmod(m.lifetime_ns, 1_000_000_000)
-        w.pack("iI", sec, nanosec, align=4)
-        w.buf += b"\x00"  # frame_locked
-        w.u32(len(m.points))
+        sec, nanosec = divmod(int(stamp_ns if m.stamp_ns is None else m.stamp_ns), 1_000_000_000)
+        _pad(buf, 4)
+        buf += _STAMP.pack(sec, nanosec)
+        _string(buf, frame)
+        _string(buf, m.ns.encode())
+        _pad(buf, 4)
+        buf += _IDS.pack(m.id, m.type, 0)  # action ADD
+        _pad(buf, 8)
+        buf += _POSE_SCALE.pack(*m.position, *_IDENTITY, *m.scale)
+        life_sec, life_nsec = divmod(m.lifetime_ns, 1_000_000_000)
+        buf += _COLOR_LIFETIME.pack(*m.color, life_sec, life_nsec)  # aligned: after 8-byte doubles
+        buf += b"\x00"  # frame_locked
+        _pad(buf, 4)
+        buf += _U32.pack(len(m.points))
         if m.points:
-            w.pack(f"{3 * len(m.points)}d", *(v for p in m.points for v in p), align=8)
-        w.u32(len(m.colors))
+            _pad(buf, 8)
+            buf += np.asarray(m.points, "<f8").tobytes()
+        _pad(buf, 4)
+        buf += _U32.pack(len(m.colors))
         if m.colors:
-            w.pack(f"{4 * len(m.colors)}f", *(v for c in m.colors for v in c), align=4)
-        w.string("")  # texture_resource
-        w.stamp(0, "")  # texture: CompressedImage header, format, data
-        w.string("")
-        w.u32(0)
-        w.u32(0)  # uv_coordinates
-        w.string(m.text)
-        w.string("")  # mesh_resource
-        w.string("")  # mesh_file: filename, data
-        w.u32(0)
-        w.buf += b"\x00"  # mesh_use_embedded_materials
-    return bytes(w.buf)
+            buf += np.asarray(m.colors, "<f4").tobytes()
+        _tail(buf, m.text.encode())
+    return bytes(buf)

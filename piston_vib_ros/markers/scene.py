@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 
-from piston_vib_core.kinematics import pin_position_m
 from piston_vib_core.params import PistonParams
 
 # visualization_msgs/Marker type and action constants (the message's own values)
@@ -136,7 +135,9 @@ class PistonScene:
         return f"cylinder{self.cylinder}/{part}"
 
     def pin_z_m(self, theta_rad: float) -> float:
-        return float(pin_position_m(theta_rad, self.params.crank_radius_m, self.params.rod_length_m))
+        """The pin's height above the crank axis (kinematics.pin_position_m of one angle, in floats)."""
+        rc, rod = self.params.crank_radius_m, self.params.rod_length_m
+        return rc * math.cos(theta_rad) + math.sqrt(rod * rod - (rc * math.sin(theta_rad)) ** 2)
 
     def skirt_x_m(self, e_m: float) -> float:
         """Drawn lateral position of the piston axis for a true displacement `e_m`."""
