@@ -21,6 +21,10 @@ deployment builds it once per geometry), and the node also publishes piston/seco
 piston/cycle_summary. --seconds sets each run's length (default 4; 10 gives the 10 000 samples at 1 kHz
 of the secondary target).
 
+--markers: only the 1 kHz single-sample run, alternately with piston/markers off (marker_rate_hz:=0) and
+on (the default 30 Hz, the sink subscribed to them, so they are serialised and sent), twice each, in the
+same minute: what the markers cost the dynamics path. Ends with RESULT markers_p50_ms_off=... _on=...
+
 Ends with: RESULT drops_1khz=... p50_ms_1khz=... p99_ms_1khz=... ratio_vs_echo=... batched_samples_per_s=...
 """
 
@@ -83,20 +87,32 @@ NODE_ARGS: list[str] = []  # --model / --set: extra ROS arguments of the node un
 SECONDARY_NODE = {"film_solver": "table"}  # the tabulated film; tolerances and steps: the defaults
 
 
-def start_under_test(kind: str, ns: str, executor: str, env: dict[str, str]) -> subprocess.Popen[str]:
+def start_under_test(
+    kind: str, ns: str, executor: str, env: dict[str, str], extra: tuple[str, ...] = ()
+) -> subprocess.Popen[str]:
     if kind == "node":
         cmd = [str(NODE_EXE), "--ros-args", "-r", f"__ns:={ns}", "-p", f"executor:={executor}", "-p", "qos:=reliable"]
-        cmd += NODE_ARGS
+        cmd += [*NODE_ARGS, *extra]
     else:
         cmd = [sys.executable, str(BENCH / "_echo_node.py"), ns, executor]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def measure(
-    node: rclpy.node.Node, kind: str, rate_hz: float, seconds: float, executor: str, env: dict[str, str], batch: int = 0
+    node: rclpy.node.Node,
+    kind: str,
+    rate_hz: float,
+    seconds: float,
+    executor: str,
+    env: dict[str, str],
+    batch: int = 0,
+    markers: bool | None = None,
 ) -> RunResult:
-    ns = f"/bench_{kind}_{int(rate_hz)}_{batch}_{os.getpid()}"
-    proc = start_under_test(kind, ns, executor, env)
+    """One run; `markers` True/False: the node with piston/markers on (and subscribed) or off, None: as set."""
+    tag = "" if markers is None else ("_markers" if markers else "_nomarkers")
+    ns = f"/bench_{kind}_{int(rate_hz)}_{batch}{tag}_{os.getpid()}_{time.monotonic_ns() % 100000}"
+    extra = () if markers is None else ("-p", f"marker_rate_hz:={30.0 if markers else 0.0}")
+    proc = start_under_test(kind, ns, executor, env, extra)
     topic = f"{ns}/piston/batch" if batch else f"{ns}/piston/displacement"
     lat: list[float] = []
     got = {"msgs": 0, "samples": 0}
@@ -120,6 +136,11 @@ def measure(
     sub = node.create_subscription(
         Float64MultiArray if batch else Vector3Stamped, topic, on_batch if batch else on_disp, qos
     )
+    marker_sub = None
+    if markers:
+        from visualization_msgs.msg import MarkerArray
+
+        marker_sub = node.create_subscription(MarkerArray, f"{ns}/piston/markers", lambda _: None, qos)
     executor_ = SingleThreadedExecutor()
     executor_.add_node(node)
     try:
@@ -154,6 +175,8 @@ def measure(
     finally:
         executor_.remove_node(node)
         node.destroy_subscription(sub)
+        if marker_sub is not None:
+            node.destroy_subscription(marker_sub)
         proc.terminate()  # SIGTERM: our node's clean shutdown path
         try:
             proc.wait(timeout=15)
@@ -198,11 +221,70 @@ def warm_film_table(params: object) -> None:
         stream.save_film_table()  # type: ignore[attr-defined]
 
 
+def marker_build_cost() -> tuple[float, float]:
+    """In this process, the same minute: (us per piston/markers message built, us per sample of the node's
+    solve path: pipeline.process_one of the seed model and its four messages serialised), medians of 5."""
+    from rclpy.serialization import serialize_message
+
+    from piston_vib_core.params import load_preset
+    from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
+    from piston_vib_ros.nodes.messages import SampleMessages
+    from piston_vib_ros.replay.pipeline import DynamicsPipeline
+
+    params = load_preset("seed_127cc")
+    markers = MarkerOutput(params, "seed", MarkerSettings())
+    pipe, msgs = DynamicsPipeline(params, "seed"), SampleMessages("cylinder")
+    n = 2000
+    build, solve = [], []
+    for rep in range(5):
+        t0 = time.perf_counter()
+        for k in range(n):
+            markers.sample_message(k, 0.001 * k, 1e-6, 1e-6, 1e-6)
+        build.append((time.perf_counter() - t0) / n * 1e6)
+        t0 = time.perf_counter()
+        for k in range(n):
+            stamp = 1_000_000 * (k + 1 + rep * n)
+            out = pipe.process_one(stamp, 0.157 * (k % 40), 10.0, 157.0)
+            assert not isinstance(out, str)
+            for m in msgs.fill(stamp, *out):
+                serialize_message(m)
+        solve.append((time.perf_counter() - t0) / n * 1e6)
+    return float(np.median(build)), float(np.median(solve))
+
+
+def marker_runs(sink: rclpy.node.Node, seconds: float, executor: str, env: dict[str, str]) -> None:
+    """1 kHz single samples, markers off / on / off / on: latency percentiles of each and pooled; and the
+    cost of building one marker message against the node's per-sample path, in this process."""
+    build_us, solve_us = marker_build_cost()
+    print(
+        f"in process: a piston/markers message {build_us:.0f} us to build, 30 per second = "
+        f"{build_us * 30 / 1e4:.2f} % of a core; the node's per-sample path {solve_us:.0f} us, at 1 kHz "
+        f"{solve_us * 1000 / 1e4:.1f} % of a core"
+    )
+    runs: dict[bool, list[RunResult]] = {False: [], True: []}
+    for on in (False, True, False, True):
+        r = measure(sink, "node", 1000.0, seconds, executor, env, markers=on)
+        r.label = "markers" if on else "no markers"
+        runs[on].append(r)
+        print(r.line())
+    pooled = {on: np.concatenate([r.latency_ms for r in rs]) for on, rs in runs.items()}
+    drops = {on: sum(r.drops for r in rs) for on, rs in runs.items()}
+    cpu = {on: float(np.mean([r.cpu_pct for r in rs])) for on, rs in runs.items()}
+    p = {(on, q): float(np.percentile(pooled[on], q)) for on in pooled for q in (50, 99)}
+    print(
+        f"RESULT markers_p50_ms_off={p[False, 50]:.3f} markers_p50_ms_on={p[True, 50]:.3f} "
+        f"markers_p99_ms_off={p[False, 99]:.3f} markers_p99_ms_on={p[True, 99]:.3f} "
+        f"drops_off={drops[False]} drops_on={drops[True]} cpu_pct_off={cpu[False]:.1f} cpu_pct_on={cpu[True]:.1f} "
+        f"marker_build_us={build_us:.0f} sample_path_us={solve_us:.0f}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs: checks the script works, not the numbers")
     ap.add_argument("--executor", default="events", choices=("events", "single_threaded"))
     ap.add_argument("--model", default="seed", choices=("seed", "squeeze", "secondary"))
+    ap.add_argument("--markers", action="store_true", help="1 kHz with piston/markers off and on, twice each")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--seconds", type=float, default=None, help="length of each run (default 4, --quick 0.5)")
     args = ap.parse_args()
@@ -217,6 +299,9 @@ def main() -> None:
         print(
             f"executor {args.executor}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, {seconds} s per run, model {args.model}"
         )
+        if args.markers:
+            marker_runs(sink, seconds, args.executor, env)
+            return
         ours = {r: measure(sink, "node", r, seconds, args.executor, env) for r in rates}
         for r in rates:
             print(ours[r].line())

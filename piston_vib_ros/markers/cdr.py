@@ -1,0 +1,98 @@
+"""visualization_msgs/msg/MarkerArray as CDR bytes, without rclpy (the node publishes them, replay records them).
+
+XCDR1 little endian as rclpy writes it (bag/cdr.py has the rules): a 4-byte encapsulation header, then
+every field aligned to its own size counted from the end of that header. The Jazzy Marker: header, ns,
+id, type, action, pose, scale, color, lifetime, frame_locked, points, colors, texture_resource, texture
+(sensor_msgs/CompressedImage), uv_coordinates, text, mesh_resource, mesh_file (visualization_msgs/MeshFile),
+mesh_use_embedded_materials. test_markers.py reads these bytes back with rclpy and with rosbags.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+
+from piston_vib_ros.bag.cdr import ENCAPSULATION
+from piston_vib_ros.markers.scene import Marker
+
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_IDS = struct.Struct("<iii")
+_POSE_SCALE = struct.Struct("<10d")  # pose position, orientation, scale
+_COLOR_LIFETIME = struct.Struct("<4fiI")  # color, lifetime sec, nanosec
+_EMPTY_TAIL: dict[int, bytes] = {}  # texture .. mesh_use_embedded_materials of an untextured marker, by offset % 8
+
+
+def _pad(buf: bytearray, n: int) -> None:
+    pad = (-(len(buf) - 4)) % n
+    if pad:
+        buf += bytes(pad)
+
+
+def _string(buf: bytearray, data: bytes) -> None:
+    _pad(buf, 4)
+    buf += _U32.pack(len(data) + 1)
+    buf += data
+    buf += b"\x00"
+
+
+def _tail(buf: bytearray, text: bytes) -> None:
+    """texture_resource, texture (CompressedImage), uv_coordinates, text, mesh_resource, mesh_file, mesh_use_..."""
+    key = len(buf) % 8
+    head = _EMPTY_TAIL.get(key)
+    if head is None:  # the fields before `text` only depend on the alignment: built once per offset
+        probe = bytearray(bytes(key + 4))  # 4: the encapsulation header the alignment counts from
+        start = len(probe)
+        _string(probe, b"")  # texture_resource
+        _pad(probe, 4)
+        probe += _STAMP.pack(0, 0)  # texture.header.stamp
+        _string(probe, b"")  # texture.header.frame_id
+        _string(probe, b"")  # texture.format
+        _pad(probe, 4)
+        probe += _U32.pack(0)  # texture.data
+        probe += _U32.pack(0)  # uv_coordinates
+        head = _EMPTY_TAIL[key] = bytes(probe[start:])
+    buf += head
+    _string(buf, text)
+    _string(buf, b"")  # mesh_resource
+    _string(buf, b"")  # mesh_file.filename
+    _pad(buf, 4)
+    buf += _U32.pack(0)  # mesh_file.data
+    buf += b"\x00"  # mesh_use_embedded_materials
+
+
+def encode_marker_array(markers: Sequence[Marker], stamp_ns: int, frame_id: str) -> bytes:
+    """The CDR serialisation of a MarkerArray of `markers`, each stamped `stamp_ns` (or its own) in `frame_id`."""
+    buf = bytearray(ENCAPSULATION)
+    buf += _U32.pack(len(markers))
+    frame = frame_id.encode()
+    for m in markers:
+        sec, nanosec = divmod(int(stamp_ns if m.stamp_ns is None else m.stamp_ns), 1_000_000_000)
+        _pad(buf, 4)
+        buf += _STAMP.pack(sec, nanosec)
+        _string(buf, frame)
+        _string(buf, m.ns.encode())
+        _pad(buf, 4)
+        buf += _IDS.pack(m.id, m.type, 0)  # action ADD
+        _pad(buf, 8)
+        buf += _POSE_SCALE.pack(*m.position, *_IDENTITY, *m.scale)
+        life_sec, life_nsec = divmod(m.lifetime_ns, 1_000_000_000)
+        buf += _COLOR_LIFETIME.pack(*m.color, life_sec, life_nsec)  # aligned: after 8-byte doubles
+        buf += b"\x00"  # frame_locked
+        _pad(buf, 4)
+        buf += _U32.pack(len(m.points))
+        if m.points:
+            _pad(buf, 8)
+            buf += np.asarray(m.points, "<f8").tobytes()
+        _pad(buf, 4)
+        buf += _U32.pack(len(m.colors))
+        if m.colors:
+            buf += np.asarray(m.colors, "<f4").tobytes()
+        _tail(buf, m.text.encode())
+    return bytes(buf)
