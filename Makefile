@@ -39,7 +39,7 @@ $(COLCON_STAMP): requirements/colcon.txt
 browser:
 	@if command -v chromium >/dev/null 2>&1; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
-		DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null || echo "chromium: apt-get install failed, the browser test will be skipped"; \
+		{ DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null 2>&1 || { apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null; }; } || echo "chromium: apt-get install failed, the browser test will be skipped"; \
 	else echo "chromium: not installed and not root, the browser test will be skipped"; fi
 
 demo: setup
