@@ -4,7 +4,8 @@ A stream takes, per sample, time t [s], crank angle theta [rad] (wrapped to [0, 
 unwrapped), crank speed omega [rad/s] (optional: derived from theta when absent), crank torque
 T [N m] and optional cylinder pressure p [Pa]; it returns Fx, Fy [N], x, y [m] and the
 velocities. State carries across calls, so a stream can be fed one sample at a time or in
-arrays of any size with the same result. Inputs are checked: non-finite values, unequal
+arrays of any size with the same result. Inputs are checked: non-finite values, values beyond
+what an engine gives (INPUT_LIMITS), unequal
 lengths and times going backwards raise ValueError before any state changes.
 
 This module imports nothing of the package, so every other module can import it (it is what
@@ -33,6 +34,41 @@ FILM_FLOWS = ("both", "axial_only", "circumferential_only")
 FILM_SOLVERS = ("direct", "table")
 
 StepResult = tuple[float, float, float, float, float, float]  # fx, fy, x, y, vx, vy of one sample
+
+# The largest |value| of each stream input a physical engine can give, about ten times beyond any
+# real one: a value past it is a glitch (a corrupted sample or file), not a state to solve, and a
+# model fed one overflows or, for the angle, loses its resolution. Every stream input is checked
+# against these (StreamInput.from_arrays); the dynamics pipeline drops such a sample and counts it,
+# as it does a NaN (`input_out_of_range`).
+INPUT_LIMITS: dict[str, tuple[float, str]] = {
+    # 317 years; float64 still resolves 2 us there
+    "t_s": (1e10, "s"),
+    # 30000 rpm for 50 years of running is 5e11 rad; float64 resolves 1e-4 rad there (0.006 deg)
+    "theta_rad": (1e12, "rad"),
+    # the largest engines' crankshafts (two-stroke marine diesels) carry ~8e6 N m
+    "torque_n_m": (1e8, "N m"),
+    # 1e4 rad/s is 95000 rpm, three times the fastest piston engines
+    "omega_rad_s": (1e4, "rad/s"),
+    # 1e9 Pa = 10 kbar, thirty times a diesel's peak cylinder pressure (~300 bar)
+    "pressure_pa": (1e9, "Pa"),
+}
+
+
+def in_limits(name: str, values: ArrayLike) -> NDArray[np.bool_]:
+    """Per value: finite and within INPUT_LIMITS[name] (what a physical engine can give)."""
+    arr = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.abs(arr) <= INPUT_LIMITS[name][0]  # NaN compares False
+
+
+def limit_problem(name: str, value: float) -> str | None:
+    """Why one input value cannot be solved (non-finite or beyond INPUT_LIMITS), or None."""
+    limit, unit = INPUT_LIMITS[name]
+    if not np.isfinite(value):
+        return f"{name} {value!r} is NaN or Inf"
+    if abs(value) > limit:
+        return f"{name} {value:g} is beyond what an engine gives (|{name}| <= {limit:g} {unit})"
+    return None
 
 
 @dataclass
@@ -94,6 +130,10 @@ class StreamInput:
                 raise ValueError(f"{name} has {arr.size} samples, t_s has {n}")
             if not np.isfinite(arr).all():
                 raise ValueError(f"{name} holds NaN or Inf at index {int(np.flatnonzero(~np.isfinite(arr))[0])}")
+            ok = in_limits(name, arr)
+            if not ok.all():
+                i = int(np.flatnonzero(~ok)[0])
+                raise ValueError(f"{limit_problem(name, float(arr[i]))} at index {i}")
             out[name] = arr
         return cls(**out)
 

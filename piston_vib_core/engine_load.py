@@ -13,7 +13,9 @@ solve for the heat release that gives them, with the model's own `peak()` and `i
 - `heat_release_for_peak_pressure`: the peak is non-decreasing in the heat release (a max of
   non-decreasing functions): bracketed by doubling, Brent's method.
 Both return a heat release whose target is met to 1e-9 relative, or raise ValueError for a
-target below what the least load gives (the motored cycle) or beyond any load.
+target below what the least load gives (the motored cycle), beyond any load, or in a jump of the
+model (the motored cycle's IMEP lies below the least fired one's: no heat release gives a target
+between them).
 """
 
 from __future__ import annotations
@@ -83,7 +85,13 @@ def heat_release_for_imep(cylinder: CylinderPressureParams, target_pa: float) ->
     q = max(0.0, q1 + (target_pa - i1) / slope)
     if _met(imep(q), target_pa):
         return q
-    return _brent(lambda x: imep(x) - target_pa, q1, "imep_pa", target_pa)  # not affine after all
+    q = _brent(lambda x: imep(x) - target_pa, q1, "imep_pa", target_pa)  # not affine after all
+    if not _met(imep(q), target_pa):  # Brent found a jump, not a root: the motored and the fired cycle differ
+        raise ValueError(
+            f"imep_pa={target_pa:g} Pa: no heat release gives it (the IMEP jumps from {least:.4g} Pa motored to "
+            f"{imep(q):.4g} Pa at the least firing)"
+        )
+    return q
 
 
 def heat_release_for_peak_pressure(cylinder: CylinderPressureParams, target_pa: float) -> float:

@@ -49,14 +49,23 @@ PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
 @functools.cache
 def _yaml() -> tuple[Any, type]:
-    """(yaml, a SafeLoader that reads YAML 1.2 floats such as 2e-5; PyYAML's 1.1 rules make them strings).
+    """(yaml, a SafeLoader that reads YAML 1.2 floats such as 2e-5, PyYAML's 1.1 rules make them strings,
+    and refuses a key given twice in one mapping).
 
     Imported on first use: the solver itself needs only numpy and scipy (an FMU carries it so).
     """
     import yaml
 
     class Loader(yaml.SafeLoader):
-        pass
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            # A key twice in one mapping is an error (PyYAML keeps the last one without a word).
+            seen: set[Any] = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                if key != "<<" and isinstance(key, (str, int, float, bool)) and key in seen:
+                    raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep)
 
     Loader.add_implicit_resolver(
         "tag:yaml.org,2002:float",
@@ -72,6 +81,12 @@ def yaml_loader() -> type:
 
 
 DEFAULT_PRESET = "seed_127cc"
+
+# The operating point a preset may state besides its physical parameters: the speed its source ran
+# at. Not a field of PistonParams (the dynamics node and replay take the speed from their input's
+# crank angle); solve, a sweep and the bench simulator run at it unless told otherwise. The load
+# (heat_release_j and the other combustion settings) and oil_temperature_c are physical parameters.
+DEFAULT_RPM = 3000.0
 
 
 class ParameterError(ValueError):
@@ -465,6 +480,18 @@ assert not (set(COMBUSTION_SPECS) | set(SECONDARY_SPECS)) & set(PARAM_SPECS), "a
 PARAM_SPECS.update(COMBUSTION_SPECS)
 PARAM_SPECS.update(SECONDARY_SPECS)
 
+OPERATING_POINT_SPECS: dict[str, ParamSpec] = {
+    "rpm": ParamSpec(
+        "rpm",
+        f"engine speed of the engine excitation and the bench simulator (whose step mode turns once per "
+        f"step_period_s instead); a preset states its source's, else {DEFAULT_RPM:g}",
+        low=1.0,
+        high=30000.0,
+    ),
+}
+OPERATING_POINT_NAMES: tuple[str, ...] = tuple(OPERATING_POINT_SPECS)
+assert not set(OPERATING_POINT_SPECS) & set(PARAM_SPECS), "an operating point is also a parameter"
+
 
 @dataclass(frozen=True)
 class PistonParams:
@@ -842,7 +869,7 @@ def split_param_file(
             values.update(params)
     else:
         values = dict(data)
-    others = set(other_keys)
+    others = set(other_keys) | set(OPERATING_POINT_NAMES)
     known = set(PARAM_NAMES) | others
     for key, value in values.items():
         if str(key) not in known:
@@ -857,6 +884,17 @@ def preset_path(name: str) -> Path:
     if not path.is_file():
         raise ParameterError("preset", name, "unknown preset; known: " + ", ".join(list_presets()))
     return path
+
+
+def operating_point(path: str | Path, node_name: str | None = None) -> dict[str, float]:
+    """The operating point a parameter file states (OPERATING_POINT_SPECS keys it holds), validated."""
+    values = split_param_file(path, node_name)[1]
+    return {k: OPERATING_POINT_SPECS[k].check(k, values[k]) for k in OPERATING_POINT_NAMES if k in values}
+
+
+def preset_operating_point(name: str = DEFAULT_PRESET) -> dict[str, float]:
+    """The operating point preset `name` states, e.g. {"rpm": 1680.0} for lu2018 ({} if none)."""
+    return operating_point(preset_path(name))
 
 
 def list_presets() -> list[str]:
@@ -875,15 +913,42 @@ def load_preset(name: str = DEFAULT_PRESET, **overrides: Any) -> PistonParams:
     return load_params(preset_path(name), **overrides)
 
 
+_DECIMAL = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$")
+
+
 def parse_override(text: str) -> tuple[str, Any]:
-    """'key=value' (value parsed as YAML scalar) -> (key, value)."""
+    """'key=value' (value parsed as YAML scalar) -> (key, value).
+
+    A number must be written in decimal (YAML 1.1 would read 0x10 as 16, 0o10 as 8, 1:30 as 90 and
+    1_000 as 1000), and the value must not be empty (`null` leaves an optional parameter unset).
+    """
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
         raise ParameterError("--set", text, "expected key=value")
+    if not raw.strip():
+        raise ParameterError(key, raw, "an empty value: give one (null leaves an optional parameter unset)")
     yaml, loader = _yaml()
     try:
-        value = yaml.load(raw, Loader=loader) if raw.strip() else None
+        value = yaml.load(raw, Loader=loader)
     except yaml.YAMLError:
         value = raw
+    if (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and not _DECIMAL.match(raw.strip())
+    ):
+        raise ParameterError(key, raw.strip(), "a number in decimal notation (e.g. 16 or 1.6e1)")
     return key, value
+
+
+def parse_overrides(texts: Iterable[str]) -> dict[str, Any]:
+    """Several 'key=value' -> {key: value}; a key given twice is an error (not the last one winning)."""
+    out: dict[str, Any] = {}
+    for text in texts:
+        key, value = parse_override(text)
+        if key in out:
+            raise ParameterError(key, value, f"given twice (--set {key}={out[key]!r} and --set {text.strip()})")
+        out[key] = value
+    return out

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from piston_vib_core.fourier import fourier_response
 from piston_vib_core.harmonic_response import HarmonicResponse
 from piston_vib_core.models.seed import seed_coefficients, seed_forces, step_forces
-from piston_vib_core.params import PistonParams
+from piston_vib_core.params import DEFAULT_RPM, PistonParams
 from piston_vib_core.periodic import periodic_steady_state
 from piston_vib_core.solution import CSV_HEADER, Solution
 from piston_vib_core.time_domain import engine_excitation, solve_periodic, solve_time_domain
@@ -45,7 +45,6 @@ FloatArray = NDArray[np.float64]
 METHODS = ("fourier", "exact", "time", "periodic")
 MODELS = ("seed", "squeeze", "secondary")
 EXCITATIONS = ("step", "engine")
-DEFAULT_RPM = 3000.0
 # Which methods each model has, per excitation.
 MODEL_METHODS: dict[tuple[str, str], tuple[str, ...]] = {
     ("seed", "step"): ("fourier", "exact", "time"),
@@ -186,4 +185,4 @@ def _seed_engine_periodic(
     )
 
 
-__all__ = ["CSV_HEADER", "EXCITATIONS", "METHODS", "MODELS", "MODEL_METHODS", "Solution", "solve"]
+__all__ = ["CSV_HEADER", "DEFAULT_RPM", "EXCITATIONS", "METHODS", "MODELS", "MODEL_METHODS", "Solution", "solve"]

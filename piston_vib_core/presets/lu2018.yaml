@@ -2,10 +2,13 @@
 # Liu, Zhang and Mueller (2018), "The analysis of secondary motion and lubrication performance of
 # piston considering the piston skirt profile", Shock and Vibration 2018, 3240469, Table 2, with the
 # assumptions docs/secondary.md lists (marked "assumption" here).
-#   piston-vib solve --preset lu2018 --model secondary --method periodic --rpm 1680 --out out/
+#   piston-vib solve --preset lu2018 --model secondary --method periodic --out out/
 #   ros2 run piston_vib_ros piston_dynamics_node --ros-args --params-file config/lu2018.yaml -p model:=secondary
 /**:
   ros__parameters:
+    # Operating point (Table 2): 1680 rpm; the load is the 15.0 MPa peak below (assumed), the oil
+    # 100 C. solve, a sweep and the bench simulator run at this speed unless told otherwise.
+    rpm: 1680.0
     # Crank train (Table 2): crank radius 72 mm, rod 223 mm, rod CG 72 mm from the big end
     # (assumption: measured from the big end; from the small end it would sit at 68 % of L).
     crank_radius_m: 0.072

@@ -6,6 +6,9 @@
 #   ros2 run piston_vib_ros piston_dynamics_node --ros-args --params-file config/moto_127cc.yaml -p model:=squeeze
 /**:
   ros__parameters:
+    # Operating point: the source states no speed, so no `rpm` here (solve, a sweep and the bench
+    # simulator run at 3000 rpm unless told otherwise); the load is the full-load cylinder below
+    # (assumed), the oil temperature 110 C (assumed, see the oil below).
     # Crank train and masses: the source's Table 3 (see seed_127cc.yaml), one bookkeeping: the
     # piston assembly (piston + pin + rings, the source's M = 0.33 kg) moves laterally and axially,
     # so it is the lateral mass and the axial mass on the pin; the rod adds j mr at the small end.

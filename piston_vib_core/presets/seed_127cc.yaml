@@ -3,6 +3,9 @@
 #   ros2 run piston_vib_ros piston_dynamics_node --ros-args --params-file config/seed_127cc.yaml
 /**:
   ros__parameters:
+    # Operating point: the source's step excitation turns once per step_period_s (600 rpm); it
+    # states no speed, load or oil temperature for the engine excitation, so no `rpm` here (3000 rpm
+    # unless told otherwise), the cylinder is the default full-load one (assumed), the oil below.
     # Table 3
     crank_inertia_kg_m2: 1.3e-3
     rod_length_m: 0.15

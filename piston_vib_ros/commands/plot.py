@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.core_types import in_limits
 from piston_vib_ros import topics
 from piston_vib_ros.bag import BagError, BagReader, cdr, open_bag
 from piston_vib_ros.bag.arrays import float64_arrays
@@ -192,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
     in_stamp, in_theta, in_pressure = in_stamp[order], in_theta[order], in_pressure[order]
     pos = np.minimum(np.searchsorted(in_stamp, data["stamp_ns"]), max(in_stamp.size - 1, 0))
     ok = in_stamp[pos] == data["stamp_ns"] if in_stamp.size else np.zeros(data["stamp_ns"].size, bool)
+    ok &= in_limits("theta_rad", in_theta[pos]) if in_stamp.size else ok  # a glitched angle: one bad sample
     has_pressure = bool(ok.any() and np.isfinite(in_pressure[pos[ok]]).any())
     if args.cycle_deg is None:
         args.cycle_deg = 720.0 if has_pressure else 360.0

@@ -41,14 +41,17 @@ from pathlib import Path
 
 from piston_vib_core.params import (
     DEFAULT_PRESET,
+    DEFAULT_RPM,
+    OPERATING_POINT_SPECS,
     PistonParams,
     from_mapping,
-    parse_override,
+    operating_point,
+    parse_overrides,
     preset_path,
     read_param_file,
 )
 from piston_vib_core.solution import Solution
-from piston_vib_core.solve import DEFAULT_RPM, EXCITATIONS, METHODS, MODEL_METHODS, MODELS, solve
+from piston_vib_core.solve import EXCITATIONS, METHODS, MODEL_METHODS, MODELS, solve
 from piston_vib_core.time_domain import SteadyStateWarning
 from piston_vib_core.validity import ValidityMonitor
 from piston_vib_ros.commands import CommandError
@@ -78,15 +81,34 @@ def params_from_args(args: argparse.Namespace) -> PistonParams:
     """
     from piston_vib_ros.nodes.settings import read_engine_params  # no rclpy in there
 
-    overrides = dict(parse_override(text) for text in args.overrides)
+    overrides = parse_overrides(args.overrides)
     if args.params is not None:
         values, node_only = read_engine_params(args.params)
+        for name in OPERATING_POINT_SPECS:  # the file's operating point: see speed_from_args
+            node_only.pop(name, None)
         if node_only:
             print(f"note: {args.params}: {', '.join(sorted(node_only))}: node settings, not used here", file=sys.stderr)
     else:
         values = read_param_file(preset_path(args.preset or DEFAULT_PRESET))
     values.update(overrides)
     return from_mapping(values)
+
+
+def speed_from_args(args: argparse.Namespace) -> tuple[float, str]:
+    """(engine speed [rpm], where it came from): --rpm, else the operating point the preset or
+    --params file states, else DEFAULT_RPM (the file states none). ParameterError if the file's is invalid."""
+    if getattr(args, "rpm", None) is not None:
+        return float(args.rpm), "--rpm"
+    if args.params is not None:
+        from piston_vib_ros.nodes.settings import DYNAMICS_NODE
+
+        stated, where = operating_point(args.params, DYNAMICS_NODE), f"--params {args.params}"
+    else:
+        name = args.preset or DEFAULT_PRESET
+        stated, where = operating_point(preset_path(name)), f"preset {name}"
+    if "rpm" in stated:
+        return stated["rpm"], where
+    return DEFAULT_RPM, f"default: {where} states no speed"
 
 
 # Sizes: a solved sample holds about 450 bytes at the peak of a solve (measured: 1 M samples of
@@ -115,7 +137,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="step (seed default) or engine (the others' default; secondary: engine only)",
     )
     parser.add_argument(
-        "--rpm", type=float, default=None, help=f"engine speed of --excitation engine (default {DEFAULT_RPM:g})"
+        "--rpm",
+        type=float,
+        default=None,
+        help=f"engine speed of --excitation engine (default: the preset's, else {DEFAULT_RPM:g})",
     )
     parser.add_argument("--harmonics", type=int, default=None, help="n for --method fourier (default: parameter)")
     parser.add_argument(
@@ -190,6 +215,12 @@ def run(args: argparse.Namespace) -> int:
     where = f"the {args.model} model under the {excitation} excitation ({method})"
     check_overrides(args.overrides, not_read(args.model, excitation, method), where)
     params = params_from_args(args)
+    if excitation == "engine":
+        rpm, where_rpm = speed_from_args(args)
+        print(f"speed: {rpm:g} rpm ({where_rpm})")
+    else:
+        rpm = DEFAULT_RPM  # not read: the step turns once per step_period_s
+        print(f"speed: {60.0 / params.step_period_s:g} rpm (step excitation: one revolution per step_period_s)")
     harmonics = args.harmonics if args.harmonics is not None else params.harmonics
     if method == "fourier" and harmonics * args.samples > MAX_FOURIER_TERMS:
         raise CommandError(
@@ -205,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
             samples_per_period=args.samples,
             model=args.model,
             excitation=excitation,
-            rpm=args.rpm if args.rpm is not None else DEFAULT_RPM,
+            rpm=rpm,
         )
     warning = ValidityMonitor(params, sol.model).update(sol.x_m, sol.y_m, excitation == "engine")
     from piston_vib_ros.plots.solution import plot_solution

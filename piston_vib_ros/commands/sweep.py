@@ -74,9 +74,13 @@ def _engine(args: argparse.Namespace) -> Engine:
         return DaskEngine(None if args.dask == "local" else args.dask, workers)
     if args.dask_workers is not None:
         raise CommandError("--dask-workers: applies to --dask local only")
-    workers = args.workers if args.workers is not None else default_workers()
+    cores = default_workers()
+    workers = args.workers if args.workers is not None else cores
     if workers < 1:
         raise CommandError(f"--workers must be >= 1, got {workers}")
+    if workers > cores:  # more processes than cores only share them (and each holds the solver's memory)
+        print(f"note: --workers {workers} capped to {cores}, the cores this process may use", file=sys.stderr)
+        workers = cores
     return LocalEngine(workers)
 
 

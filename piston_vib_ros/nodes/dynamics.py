@@ -20,7 +20,7 @@ counters slap_events, cycle_summaries and film_failures.<reason> (secondary_topi
 every `diagnostics_period_s`: one status named "<node fqn>: dynamics" (WARN while inputs are
 being dropped) whose values are the model, the last event, `dropped_total`, every counter
 (`received.<topic>`, `samples_accepted`, `samples_solved`, `published.<topic>`,
-`dropped.<reason>` for inputs.REJECT_REASONS and the pipeline's non_finite /
+`dropped.<reason>` for inputs.REJECT_REASONS and the pipeline's non_finite / out_of_range /
 stamp_not_increasing, `gap_restarts`, `stamp_jump_restarts`, `solver_restarts`,
 `stamped_on_arrival`, `output_non_finite`, `record_errors`, `cycles`), the solve time per
 callback over the last period (`solve_time_mean_us`, `solve_time_max_us`) and, per output

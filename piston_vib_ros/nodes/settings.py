@@ -19,7 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from piston_vib_core.params import COMBUSTION_NAMES, PARAM_NAMES, PARAM_SPECS, ParameterError, ParamSpec
+from piston_vib_core.params import (
+    COMBUSTION_NAMES,
+    DEFAULT_RPM,
+    OPERATING_POINT_SPECS,
+    PARAM_NAMES,
+    PARAM_SPECS,
+    ParameterError,
+    ParamSpec,
+)
 from piston_vib_core.stream import MODELS
 from piston_vib_ros import topics
 from piston_vib_ros.nodes.bench_signals import MODES
@@ -150,14 +158,8 @@ DYNAMICS: dict[str, Setting] = {
 def _simulator() -> dict[str, Setting]:
     table: dict[str, Setting] = {
         "mode": _choice("pressure", "signals: fired engine, motored engine, or the source's step excitation", MODES),
-        "rpm": _num(
-            3000.0,
-            "rpm",
-            "mean crank speed (step mode runs at 60 / step_period_s instead)",
-            0.0,
-            100_000.0,
-            low_inclusive=False,
-        ),
+        # the core's rule; its value: a preset's /** section states its source's speed (params.py)
+        "rpm": Setting(DEFAULT_RPM, OPERATING_POINT_SPECS["rpm"], read_only=True),
         "speed_variation": _num(
             0.0, "", "cyclic speed variation, peak to peak over mean speed", 0.0, 1.0, high_inclusive=False
         ),

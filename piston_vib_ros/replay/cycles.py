@@ -22,7 +22,9 @@ when it was observed whole: a sample at or before its start and one at or after 
 with no restart in between. A gap longer than max_gap_s, an angle that does not increase
 (engine stopped, turning back, or a jump of half a turn or more between samples: the
 unwrapping would be a guess) or `reset()` (the solver restarted) drops the cycle being
-collected; collection resumes at the next cycle start.
+collected; collection resumes at the next cycle start. An angle beyond what an engine gives
+(piston_vib_core.core_types.INPUT_LIMITS, e.g. a glitch of 1e20 deg) is skipped as one bad
+sample (`skipped`): nothing here grows with an input's value.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.core_types import in_limits, limit_problem
 from piston_vib_ros import topics
 
 F64 = NDArray[np.float64]
@@ -101,6 +104,7 @@ class CycleBinner:
         n = settings.bins if settings.enabled else 0
         self._centres = (np.arange(n) + 0.5) * (settings.cycle_deg / n) if n else np.empty(0)
         self.dropped = 0  # cycles dropped unfinished by a gap, restart or non-increasing angle
+        self.skipped = 0  # samples skipped: an angle no engine gives
         self._extra_names: tuple[str, ...] = ()
         self._width = 0
         self.reset()
@@ -138,6 +142,9 @@ class CycleBinner:
         """One sample (outputs in OUTPUT_NAMES order, then the extra outputs `extra_names` in that
         order): the cycle it completes, if any."""
         if not self.settings.enabled:
+            return None
+        if limit_problem("theta_rad", theta_rad):
+            self.skipped += 1
             return None
         if self._extra_names != extra_names or len(values) != self._width:
             self._restart()
@@ -182,6 +189,15 @@ class CycleBinner:
         if not self.settings.enabled or n == 0:
             return []
         extra = extra or {}
+        good = in_limits("theta_rad", theta_rad)
+        if not good.all():
+            self.skipped += int((~good).sum())
+            stamp_ns, theta_rad = np.asarray(stamp_ns)[good], np.asarray(theta_rad)[good]
+            outputs = [np.asarray(o)[good] for o in outputs]
+            extra = {k: np.asarray(v)[good] for k, v in extra.items()}
+            n = int(stamp_ns.size)
+            if n == 0:
+                return []
         names = tuple(sorted(extra))
         width = len(outputs) + len(names)
         if names != self._extra_names or width != self._width:

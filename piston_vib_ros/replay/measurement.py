@@ -93,10 +93,21 @@ def parse_map(items: list[str]) -> dict[str, Mapping]:
     return out
 
 
+# A unit the channel's name ends with (time_ms, t_us, Zeit-ns, t.s): a time channel without a unit is
+# seconds only when its name does not say otherwise.
+_NAME_UNIT = re.compile(r"(?:^|[_\s.\-])(?P<unit>[a-zµ]+)$", re.IGNORECASE)
+
+
 def _factor(role: str, channel: str, unit: str | None) -> float:
     quantity = ROLES[role]
     if unit is None or not normalise(unit):
         if quantity == "time":
+            said = _NAME_UNIT.search(channel)
+            if said and said["unit"].lower() in UNITS["time"] and said["unit"].lower() != "s":
+                raise MeasurementError(
+                    f"channel {channel!r} ({role}) has no unit but its name says {said['unit']}: give the unit, "
+                    f"e.g. {role}={channel}[{said['unit'].lower()}] (without one, time is read as seconds)"
+                )
             return 1.0
         raise MeasurementError(
             f"channel {channel!r} ({role}) has no unit: give one in --map, e.g. {role}={channel}"
@@ -281,6 +292,8 @@ def _read_csv(path: Path, mapping: dict[str, Mapping]) -> tuple[dict[str, NDArra
     if "t_s" not in cols:
         cols["t_s"] = next((lowered[n] for n in _TIME_NAMES if n in lowered), 0)
     body = "\n".join(lines[skip:])
+    if not body.strip():  # numpy would warn and return nothing
+        raise MeasurementError(f"{path}: no rows of numbers below the header")
     if decimal_comma:
         body = body.replace(",", ".")
     try:

@@ -5,7 +5,9 @@ through a `DynamicsPipeline`, so a replayed run reproduces the live one exactly.
 and numpy: unit-testable without a ROS graph (the nav2_simple_commander split).
 
 Per batch of samples (arrays of equal length, stamps in integer nanoseconds):
-- rows with NaN or Inf in any field are dropped (`non_finite`);
+- rows with NaN or Inf in any field are dropped (`non_finite`), and so are rows with a value
+  beyond what an engine gives (`out_of_range`: piston_vib_core.core_types.INPUT_LIMITS, e.g. an
+  effort of 1e200 or an angle of 1e20 deg: a glitch, not a state to solve);
 - rows whose stamp is not after the last accepted one are dropped (`stamp_not_increasing`):
   backwards or repeated stamps would ask the solver to go back in time; but a jump back by
   more than `max_gap_s` is a new run (a bench restarted its clock, a log looped) and restarts
@@ -36,11 +38,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from piston_vib_core.core_types import in_limits, limit_problem
 from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import PistonStream, StreamOutput, make_stream
 from piston_vib_core.validity import ValidityMonitor
 
-DROP_REASONS = ("non_finite", "stamp_not_increasing")
+DROP_REASONS = ("non_finite", "out_of_range", "stamp_not_increasing")
 
 
 @dataclass
@@ -199,6 +202,14 @@ class DynamicsPipeline:
         ):
             self.counters["non_finite"] += 1
             return "non_finite"
+        if (
+            limit_problem("theta_rad", theta_rad)
+            or limit_problem("torque_n_m", torque_n_m)
+            or (omega_rad_s is not None and limit_problem("omega_rad_s", omega_rad_s))
+            or (pressure_pa is not None and limit_problem("pressure_pa", pressure_pa))
+        ):
+            self.counters["out_of_range"] += 1
+            return "out_of_range"
         stamp = int(stamp_ns)
         verdict = self._verdict(stamp)
         if verdict == "stamp_not_increasing":
@@ -243,6 +254,7 @@ class DynamicsPipeline:
         }
         arrays: dict[str, NDArray[np.float64]] = {}
         ok = np.ones(stamps.size, dtype=bool)
+        finite = np.ones(stamps.size, dtype=bool)
         for name, value in cols.items():
             if value is None:
                 continue
@@ -250,10 +262,14 @@ class DynamicsPipeline:
             if arr.shape != stamps.shape:
                 raise ValueError(f"{name} has shape {arr.shape}, stamps have {stamps.shape}")
             arrays[name] = arr
-            ok &= np.isfinite(arr)
+            finite &= np.isfinite(arr)
+            ok &= in_limits(name, arr)  # False for NaN and Inf too
         dropped: Counter[str] = Counter()
         if (n_bad := int(stamps.size - ok.sum())) > 0:
-            dropped["non_finite"] = n_bad
+            n_nan = int(stamps.size - finite.sum())
+            for reason, n in (("non_finite", n_nan), ("out_of_range", n_bad - n_nan)):
+                if n:
+                    dropped[reason] = n
         # starts: (row, verdict) of each run start among the accepted rows
         if stamps.size == 0:
             idx, starts = np.empty(0, np.intp), []

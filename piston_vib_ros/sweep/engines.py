@@ -22,6 +22,9 @@ import multiprocessing
 import multiprocessing.forkserver
 import os
 import signal
+import socket
+import threading
+import time
 from collections.abc import Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -53,10 +56,43 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _ignore_sigint() -> None:
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_WATCH_PERIOD_S = 0.5
+
+
+def _die_with(sweep_pid: int) -> None:
+    """End this worker when the sweep's process is gone, however it ended (SIGKILL included).
+
+    A worker's parent is the forkserver, which leaves when the sweep does (EOF on its alive pipe):
+    PR_SET_PDEATHSIG kills the worker then, even inside a long compiled call. A thread watching the
+    sweep's pid covers a forkserver that is still there (and systems without prctl).
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        while True:
+            time.sleep(_WATCH_PERIOD_S)
+            try:
+                os.kill(sweep_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # the pid was reused by someone else's process: ours is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, name="sweep-watchdog", daemon=True).start()
+
+
+def _init_worker(sweep_pid: int) -> None:
     # Ctrl-C reaches the whole process group: the parent handles it and ends the workers, which
     # must not each print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with(sweep_pid)
 
 
 def _start_forkserver_ignoring_sigint() -> None:
@@ -74,6 +110,27 @@ def _start_forkserver_ignoring_sigint() -> None:
     finally:
         signal.signal(signal.SIGINT, previous)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+CONNECT_PROBE_S = 5.0  # how long a scheduler address may take to accept a TCP connection
+
+
+def _probe_scheduler(address: str, timeout_s: float) -> None:
+    """EngineError at once if nothing listens at a tcp:// scheduler address (Dask itself retries a
+    refused connection silently until distributed.comm.timeouts.connect, 30 s by default)."""
+    scheme, _, rest = address.rpartition("://")
+    if scheme not in ("", "tcp"):
+        return  # tls://, ucx://, ...: left to Dask
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except (OSError, ValueError) as exc:
+        why = "timed out" if isinstance(exc, TimeoutError) else (getattr(exc, "strerror", None) or str(exc))
+        raise EngineError(
+            f"cannot reach the Dask scheduler {address}: {why} (within {timeout_s:g} s); is it running?"
+        ) from None
 
 
 def _ping() -> int:
@@ -103,7 +160,9 @@ class LocalEngine:
             ctx = multiprocessing.get_context("forkserver")
             ctx.set_forkserver_preload([WORKER_MODULE])
             _start_forkserver_ignoring_sigint()
-            self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_ignore_sigint)
+            self._pool = cf.ProcessPoolExecutor(
+                self.workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+            )
             self.pools_started += 1
         return self._pool
 
@@ -207,6 +266,8 @@ class DaskEngine:
         logging.getLogger("distributed").setLevel(logging.ERROR)
         # dask's own setting (distributed.comm.timeouts.connect, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT)
         timeout = parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), default="seconds")
+        if self.address is not None:
+            _probe_scheduler(self.address, min(timeout, CONNECT_PROBE_S))
         try:
             if self.address is None:
                 self._cluster = LocalCluster(

@@ -12,11 +12,18 @@ from __future__ import annotations
 from collections.abc import Callable, Collection, Mapping
 from typing import Any
 
-from piston_vib_core.params import COMBUSTION_NAMES, PARAM_NAMES, PARAM_SPECS, SECONDARY_NAMES, ParamSpec
+from piston_vib_core.params import (
+    COMBUSTION_NAMES,
+    OPERATING_POINT_SPECS,
+    PARAM_NAMES,
+    PARAM_SPECS,
+    SECONDARY_NAMES,
+    ParamSpec,
+)
 
 LOAD_QUANTITIES = ("peak_pressure_pa", "imep_pa")
 OPERATING_SPECS: dict[str, ParamSpec] = {
-    "rpm": ParamSpec("rpm", "engine speed of the engine excitation", low=1.0, high=30000.0),
+    "rpm": OPERATING_POINT_SPECS["rpm"],  # default: the preset's (spec.py)
     "peak_pressure_pa": ParamSpec(
         "Pa", "peak cylinder pressure (load): heat release solved for it", low=0.0, low_inclusive=False, high=1e8
     ),

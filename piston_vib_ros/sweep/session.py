@@ -3,11 +3,14 @@
 DIR/spec.yaml is the resolved spec of the sweep the folder holds. A run whose spec resolves to
 something else (a value, a range, the preset's parameters, the method...) is refused, naming
 what changed (`SessionError`): one folder, one sweep. The same spec resumes: only the cases
-without a row in DIR/results.csv are computed (failed ones too with `retry_failed`).
+without a row in DIR/results.csv are computed (failed ones too with `retry_failed`). A sweep holds
+DIR/.sweep.lock (an flock, released when its process ends however it ends): a second sweep on the
+same folder meanwhile is refused, naming the first one's pid.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import sys
 from collections.abc import Callable
@@ -23,6 +26,7 @@ from piston_vib_ros.sweep.sampling import plan
 from piston_vib_ros.sweep.spec import SweepSpec, dump_resolved, read_resolved, spec_changes
 
 SPEC_FILE = "spec.yaml"
+LOCK_FILE = ".sweep.lock"
 RESULTS_FILE = "results.csv"
 PLOTS_DIR = "plots"
 
@@ -62,6 +66,24 @@ class Session:
     options: Options = field(default_factory=Options)
     cases: list[Case] = field(default_factory=list)
     journal: ResultsJournal | None = None
+    _lock_fd: int | None = None
+
+    def _lock(self) -> None:
+        """Hold DIR/.sweep.lock for this process's lifetime (SessionError if another sweep holds it)."""
+        path = self.out / LOCK_FILE
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise SessionError(
+                f"{self.out}: another sweep is running on this folder (pid {holder}); wait for it to end or give "
+                "another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._lock_fd = fd
 
     def prepare(self) -> list[Case]:
         """Check or create the folder, open the journal; returns the cases still to compute."""
@@ -70,6 +92,8 @@ class Session:
         spec_path, results_path = self.out / SPEC_FILE, self.out / RESULTS_FILE
         try:
             self.out.mkdir(parents=True, exist_ok=True)
+            if self._lock_fd is None:
+                self._lock()
             if spec_path.exists():
                 changed = spec_changes(read_resolved(spec_path.read_text()), resolved)
                 if changed:
@@ -168,11 +192,15 @@ class Session:
 
 def _write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk, an interrupt: no spec.yaml.tmp left behind
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _progress_bar(total: int, before: int, todo: int, enabled: bool) -> Any:

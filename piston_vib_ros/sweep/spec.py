@@ -34,14 +34,15 @@ import yaml
 
 from piston_vib_core.params import (
     DEFAULT_PRESET,
+    DEFAULT_RPM,
     PARAM_NAMES,
     ParameterError,
     from_mapping,
+    operating_point,
     preset_path,
     read_param_file,
     yaml_loader,
 )
-from piston_vib_core.solve import DEFAULT_RPM
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings, solve_method_for
 from piston_vib_ros.sweep.quantities import (
@@ -234,7 +235,8 @@ def _sample(raw: Any) -> tuple[str, int | None, int | None]:
     return kind, n, seed
 
 
-def _base_params(data: Mapping[str, Any], folder: Path) -> tuple[dict[str, str], dict[str, Any]]:
+def _base_params(data: Mapping[str, Any], folder: Path) -> tuple[dict[str, str], dict[str, Any], dict[str, float]]:
+    """(where the base came from, its parameters, the operating point it states)."""
     if "preset" in data and "params" in data:
         raise SpecError("preset and params: give one of them")
     try:
@@ -243,13 +245,15 @@ def _base_params(data: Mapping[str, Any], folder: Path) -> tuple[dict[str, str],
                 raise SpecError(f"params={data['params']!r}: must be a file name")
             path = Path(data["params"])
             path = path if path.is_absolute() else folder / path
-            from piston_vib_ros.nodes.settings import read_engine_params  # as --params reads it (no rclpy)
+            from piston_vib_ros.nodes.settings import DYNAMICS_NODE, read_engine_params  # as --params reads it
 
-            return {"params": str(path)}, from_mapping(read_engine_params(path)[0]).to_dict()
+            base = from_mapping(read_engine_params(path)[0]).to_dict()
+            return {"params": str(path)}, base, operating_point(path, DYNAMICS_NODE)
         name = data.get("preset", DEFAULT_PRESET)
         if not isinstance(name, str):
             raise SpecError(f"preset={name!r}: must be a preset name")
-        return {"preset": name}, from_mapping(read_param_file(preset_path(name))).to_dict()
+        path = preset_path(name)
+        return {"preset": name}, from_mapping(read_param_file(path)).to_dict(), operating_point(path)
     except ParameterError as exc:
         raise SpecError(f"{'params' if 'params' in data else 'preset'}: {exc}") from None
 
@@ -263,7 +267,7 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         raise SpecError(
             f"{unknown[0]}: unknown key{_suggest(str(unknown[0]), SPEC_KEYS)} (known: {', '.join(SPEC_KEYS)})"
         )
-    source, base = _base_params(data, folder)
+    source, base, stated = _base_params(data, folder)
     model = data.get("model", "seed")
     if model not in MODELS:
         raise SpecError(f"model={model!r}: not available in this build (known: {', '.join(MODELS)})")
@@ -317,7 +321,7 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
 
     fixed = {q: v for q, v in set_values.items() if q in OPERATING_QUANTITIES}
     if excitation == "engine" and "rpm" not in vary:
-        fixed.setdefault("rpm", DEFAULT_RPM)
+        fixed.setdefault("rpm", stated.get("rpm", DEFAULT_RPM))  # the preset's speed, if it states one
     try:
         base = from_mapping(
             {k: v for k, v in set_values.items() if k in PARAM_NAMES}, base=from_mapping(base)
