@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.core_types import in_limits
 from piston_vib_ros import topics
 from piston_vib_ros.bag import cdr
 from piston_vib_ros.bag.records import MessageTable
@@ -149,10 +150,13 @@ class BulkAssembler:
         p_rows = np.flatnonzero(is_pressure)
         p_val, p_ok = self._decode_scalars(topics.TYPE_FLUID_PRESSURE, "fluid_pressure", table, p_rows)
         scalar[p_rows], scalar_ok[p_rows] = p_val, p_ok
-        p_valid = is_pressure & scalar_ok & np.isfinite(scalar)
+        p_valid = is_pressure & scalar_ok & in_limits("pressure_pa", scalar)
         n_bad_p = int((is_pressure & scalar_ok & ~np.isfinite(scalar)).sum())
         if n_bad_p:
             self.counters["pressure_non_finite"] += n_bad_p
+        n_far_p = int((is_pressure & scalar_ok & ~p_valid).sum()) - n_bad_p
+        if n_far_p:
+            self.counters["pressure_out_of_range"] += n_far_p
         angle_src = is_angle & scalar_ok
         a_val, a_when, a_have = self._held(angle_src, scalar, arrival, self.angle)
         p_held, p_when, p_have = self._held(p_valid, scalar, arrival, self.pressure)

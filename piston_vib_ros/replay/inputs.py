@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.core_types import limit_problem
 from piston_vib_ros.topics import BATCH_IN_FIELDS, BATCH_IN_FIELDS_WITH_PRESSURE
 
 FloatArray = NDArray[np.float64]
@@ -42,6 +43,7 @@ REJECT_REASONS = (
     "length_mismatch",  # JointState position/velocity/effort lengths differ from name's
     "torque_without_angle",  # crank/torque before any crank/angle, or the angle is stale
     "pressure_non_finite",  # FluidPressure NaN/Inf (the previous value stays)
+    "pressure_out_of_range",  # FluidPressure beyond what an engine gives (core_types.INPUT_LIMITS; kept as NaN is)
     "batch_empty",  # no rows
     "batch_ragged",  # data length is not rows x fields
     "batch_layout",  # missing/wrong dims, unknown field count or labels
@@ -162,6 +164,10 @@ class InputAssembler:
         p = float(msg.fluid_pressure)
         if not np.isfinite(p):
             raise self._reject("pressure_non_finite", f"cylinder/pressure {p!r} dropped; keeping the previous value")
+        if (problem := limit_problem("pressure_pa", p)) is not None:
+            raise self._reject(
+                "pressure_out_of_range", f"cylinder/pressure dropped ({problem}); keeping the previous value"
+            )
         self._pressure = (p, arrival_ns)
 
     def batch(self, msg: Any, arrival_ns: int) -> Samples:
