@@ -4,11 +4,14 @@ Each script prints its figures and ends with one `RESULT key=value ...` line; th
 collects those lines at the end. Benchmarks run one after another (2 cores: running them in
 parallel would measure each other). Progress: a header line per benchmark ([i/N] name, what
 it measures), its output as it comes, a "still running" line when it has been quiet for
-HEARTBEAT_S, and its time at the end.
+HEARTBEAT_S, and its time at the end. Each RESULT is checked against the benchmark's targets
+(TARGETS, the README's benchmark table): a missed one makes that benchmark's status
+"MISSED <key>=<value> (target ...)" instead of "ok", and the run exits 1.
 """
 
 from __future__ import annotations
 
+import operator
 import queue
 import subprocess
 import sys
@@ -28,6 +31,43 @@ ORDER = (
     "soak.py",
 )
 HEARTBEAT_S = 20.0
+# script -> (RESULT key, comparison, target): the README's benchmark table's targets.
+Target = tuple[str, str, float]
+TARGETS: dict[str, tuple[Target, ...]] = {
+    "core_throughput.py": (("uniform_msps", ">=", 20.0), ("jittered_msps", ">=", 2.0)),
+    "squeeze_throughput.py": (("squeeze_ksps", ">=", 200.0),),
+    "secondary_throughput.py": (("table_ksps", ">=", 50.0), ("direct_ksps", ">=", 1.0)),
+    "replay_throughput.py": (("msgs_per_s", ">=", 200_000.0), ("ratio_vs_baseline", ">=", 5.0)),
+    "sweep_throughput.py": (("speedup_2_vs_1", ">=", 1.7),),
+    "node_latency.py": (
+        ("drops_1khz", "<=", 0.0),
+        ("p50_ms_1khz", "<", 1.0),
+        ("ratio_vs_echo", ">=", 0.8),
+        ("batched_samples_per_s", ">=", 500_000.0),
+    ),
+    "soak.py": (("rss_growth_pct", "<", 10.0), ("lost", "<=", 0.0)),
+}
+_OPS = {">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": operator.lt}
+
+
+def result_values(line: str) -> dict[str, str]:
+    """key -> value of a `RESULT key=value ...` line."""
+    return dict(item.split("=", 1) for item in line.split()[1:] if "=" in item)
+
+
+def missed_targets(script: str, line: str) -> list[str]:
+    """What a RESULT line misses of the script's TARGETS (a missing or non-numeric key is missed too)."""
+    values = result_values(line)
+    missed = []
+    for key, op, target in TARGETS.get(script, ()):
+        raw = values.get(key)
+        try:
+            ok = raw is not None and _OPS[op](float(raw), target)
+        except ValueError:
+            ok = False
+        if not ok:
+            missed.append(f"{key}={raw if raw is not None else '(absent)'} (target {op} {target:g})")
+    return missed
 
 
 def _what(script: Path) -> str:
@@ -73,7 +113,7 @@ def _run(script: Path, extra: list[str], index: int, total: int) -> tuple[int, l
 
 def main() -> int:
     extra = sys.argv[1:]
-    results, failed = [], []
+    results, failed, missed_any = [], [], []
     present = [BENCH / name for name in ORDER if (BENCH / name).exists()]
     for name in ORDER:
         if not (BENCH / name).exists():
@@ -82,16 +122,26 @@ def main() -> int:
     for i, script in enumerate(present, 1):
         code, output, seconds = _run(script, extra, i, len(present))
         result = [ln.strip() for ln in output if ln.startswith("RESULT ")]
-        status = "ok" if code == 0 and result else f"FAILED (exit {code}{', no RESULT line' if not result else ''})"
+        missed = missed_targets(script.name, result[-1]) if code == 0 and result else []
+        if code != 0 or not result:
+            status = f"FAILED (exit {code}{', no RESULT line' if not result else ''})"
+        elif missed:
+            status = "MISSED " + "; ".join(missed)
+        else:
+            status = "ok (targets met)" if script.name in TARGETS else "ok (no target)"
         print(f"== [{i}/{len(present)}] {script.name}: {status} in {seconds:.1f} s", flush=True)
         if code != 0 or not result:
             failed.append(script.name)
         else:
-            results.append(f"{script.name}: {result[-1]}")
+            results.append(f"{script.name}: {result[-1]}" + (f"  MISSED {'; '.join(missed)}" if missed else ""))
+            if missed:
+                missed_any.append(script.name)
     print("\n".join([f"== results ({time.monotonic() - start:.0f} s in all)", *results]))
     if failed:
         print("failed: " + ", ".join(failed))
-    return 1 if failed else 0
+    if missed_any:
+        print("missed their targets: " + ", ".join(missed_any))
+    return 1 if failed or missed_any else 0
 
 
 if __name__ == "__main__":

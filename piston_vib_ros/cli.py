@@ -64,6 +64,16 @@ class _Interrupts:
         self._previous.clear()
 
 
+def package_version() -> str:
+    """The installed piston_vib_ros distribution's version (package.xml's, through setup.py)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("piston_vib_ros")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     import argparse
     from typing import NoReturn
@@ -80,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="exit codes: 0 ok, 1 runtime failure or nothing solved, 2 bad arguments/parameters/input, "
         "3 no periodic steady state (solve), 130 interrupted (Ctrl-C), 141 stdout closed, 143 terminated (SIGTERM)",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:

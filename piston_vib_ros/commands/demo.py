@@ -42,12 +42,33 @@ def _outputs(path: Path) -> dict[str, np.ndarray]:
     return {"stamp_ns": np.array(keys, dtype=np.int64), "xy": np.array([out[k] for k in keys]).reshape(-1, 2)}
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """CommandError (exit 2) for a --rate, --duration or --out the demo cannot run with."""
+    import math
+
+    from piston_vib_core.params import ParameterError
+    from piston_vib_ros.nodes.settings import SIMULATOR
+
+    try:
+        SIMULATOR["rate_hz"].spec.check("--rate", args.rate)  # the simulator's own rule
+    except ParameterError as exc:
+        raise CommandError(str(exc)) from None
+    if not (math.isfinite(args.duration) and args.duration > 0):  # the simulator's 0 would run unbounded
+        raise CommandError(f"--duration must be a number of seconds > 0, got {args.duration:g}")
+    if args.out.exists() and not args.out.is_dir():
+        raise CommandError(f"--out {args.out}: is a file; give a folder (created if missing)")
+
+
 def run(args: argparse.Namespace) -> int:
     from piston_vib_ros.cli import main as cli_main
     from piston_vib_ros.demo.graph import print_summary, run_demo
 
+    check_options(args)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CommandError(f"--out {out}: cannot create the folder ({exc.strerror or exc})", exit_code=1) from None
     bag = out / "demo.mcap"
     bag.unlink(missing_ok=True)
     summary = run_demo(out, args.duration, args.rate, mode="step", model="seed", record_path=bag)

@@ -14,9 +14,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from piston_vib_core.params import COMBUSTION_NAMES
 from piston_vib_core.stream import MODELS
 from piston_vib_ros.commands import CommandError
-from piston_vib_ros.commands.solve import add_param_arguments, params_from_args
+from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
 
 HELP = "FMI 2.0 co-simulation FMU of the model (pythonfmu)"
 
@@ -37,6 +38,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.output.suffix.lower() != ".fmu":
         raise CommandError(f"{args.output.name}: an FMU's file name ends in .fmu")
+    from piston_vib_ros.sweep.quantities import not_read
+
+    # as replay: the FMU's inputs are the excitation, so the engine's cylinder model is not read
+    ignored = not_read(args.model, "engine", "fmu") | set(COMBUSTION_NAMES)
+    check_overrides(args.overrides, ignored, f"the {args.model} model's FMU (its inputs are the excitation)")
     params = params_from_args(args)
     try:
         out = build_fmu(args.output, params, args.model, use_pressure_input=args.use_pressure_input)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from piston_vib_ros import topics
 from piston_vib_ros.bag import BagError, open_bag
 from piston_vib_ros.commands import CommandError
 
@@ -31,6 +32,14 @@ def _time(ns: int) -> str:
     sec, nsec = divmod(ns, 1_000_000_000)
     stamp = dt.datetime.fromtimestamp(sec, tz=dt.UTC)
     return f"{stamp:%Y-%m-%d %H:%M:%S}.{nsec:09d} UTC ({sec}.{nsec:09d})"
+
+
+def _namespaces(names: list[str]) -> str:
+    """The namespaces the graph's topics lie under in a file (what replay --namespace and play
+    --remap-ns take), from the topics' names (topics.py)."""
+    graph = [*topics.INPUT_TOPICS, *topics.OUTPUT_TOPICS, *topics.SECONDARY_MODEL_TOPICS]
+    spaces = {t[: -len(s) - 1] or "/" for t in names for s in graph if t == "/" + s or t.endswith("/" + s)}
+    return ", ".join(sorted(spaces)) if spaces else "- (no topic of the graph)"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
             compressions = bag.compressions()
             print(f"Chunks:    {bag.chunk_count} ({', '.join(compressions) or 'none'})")
             print(f"Messages:  {total}")
+            print(f"Namespace: {_namespaces([c.topic for c in bag.channels.values()])}")
             if total:
                 start, end = min(first.values()), max(last.values())
                 print(f"Start:     {_time(start)}")

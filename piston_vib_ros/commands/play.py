@@ -45,6 +45,24 @@ def _warn(text: str) -> None:
     print(f"piston-vib play: warning: {text}", file=sys.stderr)
 
 
+def _check_remap(remap_ns: list[str], topics: list[str]) -> None:
+    """CommandError for a --remap-ns whose names are no ROS namespaces or whose FROM matches no topic."""
+    from rclpy.validate_namespace import validate_namespace
+
+    from piston_vib_ros.nodes.bag_play import remap
+
+    for what, ns in zip(("FROM", "TO"), remap_ns, strict=True):
+        try:
+            validate_namespace("/" + ns.strip("/") if ns.strip("/") else "/")
+        except Exception as exc:  # rclpy's InvalidNamespaceException: its text spans lines
+            why = str(exc).splitlines()[0].removeprefix("Invalid namespace: ").rstrip(":")
+            raise CommandError(f"--remap-ns {what} {ns!r}: not a ROS namespace ({why})") from None
+    if not any(remap(t, remap_ns) != t for t in topics) and remap_ns[0].strip("/") != remap_ns[1].strip("/"):
+        raise CommandError(
+            f"--remap-ns {remap_ns[0]}: no topic to play lies under it (topics: {', '.join(sorted(set(topics)))})"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     from piston_vib_ros.nodes.stop_signals import StopRequest
 
@@ -89,6 +107,8 @@ def _run(args: argparse.Namespace, stop: object) -> int:
             raise CommandError(f"{args.file}: none of {', '.join(sorted(wanted))} in the file (it has: {topics})")
         if not channels:
             raise CommandError(f"{args.file}: no messages to play", exit_code=1)
+        if args.remap_ns:
+            _check_remap(args.remap_ns, [c.topic for c in channels])
         options = PlayOptions(
             args.rate, args.loop, args.remap_ns, args.count, args.duration, args.wait_for_subscribers, wait,
             args.delay, args.node_name, ros_args,

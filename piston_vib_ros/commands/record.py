@@ -7,7 +7,8 @@ rosbag2 layout (docs/interfaces.md). Stops on SIGINT or SIGTERM (exit 0, as the 
 goes to OUT.mcap.part, and a SIGKILL leaves that file, whose complete chunks (all but the last
 --chunk-interval seconds) `info/replay --recover` read. --wait bounds the wait for publishers:
 when it runs out, the topics without one are named, and with none at all nothing is written
-(exit 1). The engine is piston_vib_ros/nodes/bag_record.py.
+(exit 1); so does a --duration that ends before any message came. A topic name ROS refuses is
+one line (exit 2) before anything is written. The engine is piston_vib_ros/nodes/bag_record.py.
 """
 
 from __future__ import annotations
@@ -61,6 +62,14 @@ def _run(args: argparse.Namespace, stop: object) -> int:
         raise CommandError(f"--wait must be > 0, got {args.wait}")
     if args.output.is_dir():
         raise CommandError(f"{args.output} is a folder: give a file name, e.g. {args.output / 'run.mcap'}")
+    from rclpy.validate_topic_name import validate_topic_name
+
+    for topic in args.topics:  # before any file exists
+        try:
+            validate_topic_name(topic)
+        except Exception as exc:  # rclpy's InvalidTopicNameException: its text spans lines
+            why = str(exc).splitlines()[0].removeprefix("Invalid topic name: ").rstrip(":")
+            raise CommandError(f"topic {topic!r}: not a ROS topic name ({why})") from None
     from piston_vib_ros.bag.writer import BagWriter
     from piston_vib_ros.nodes.bag_record import RecordOptions, record
     from piston_vib_ros.nodes.ros_args import RosArgsError, check_ros_args, ros_args_of
@@ -91,6 +100,14 @@ def _run(args: argparse.Namespace, stop: object) -> int:
         writer.abort()
         raise CommandError(
             f"no publisher for {', '.join(outcome.missing)} within --wait {args.wait:g} s: nothing recorded",
+            exit_code=1,
+        )
+    if not writer.message_count and not outcome.stopped_by_signal:  # --duration or --wait ran out
+        writer.abort()
+        raise CommandError(
+            f"no message on {', '.join(args.topics)}"
+            + (f" within --duration {args.duration:g} s" if args.duration is not None else "")
+            + ": nothing recorded",
             exit_code=1,
         )
     if not writer.close():

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -23,6 +24,8 @@ from piston_vib_ros.export.columns import TopicTable
 from piston_vib_ros.export.source import Recording, RecordingError
 from piston_vib_ros.export.writers import FORMATS, ExportError, RunDescription, make_sink, table_key
 from piston_vib_ros.replay.run_params import parse_params_metadata
+
+T = TypeVar("T")
 
 
 @dataclass
@@ -101,7 +104,7 @@ def export_file(
             out.parent.mkdir(parents=True, exist_ok=True)  # as replay and plot do
         except OSError as exc:
             raise ExportError(f"cannot write {out}: {exc.strerror or exc}") from None
-        sink = make_sink(fmt, out)
+        sink = _write(out, make_sink, fmt, out)
         started: set[str] = set()
         try:
             for chunk in rec.chunks(selected):
@@ -115,10 +118,10 @@ def export_file(
                     continue
                 if chunk.topic not in started:
                     assert table.columns is not None
-                    sink.begin(tr.key, chunk.topic, table.type_name, table.columns)
+                    _write(out, sink.begin, tr.key, chunk.topic, table.type_name, table.columns)
                     started.add(chunk.topic)
                 time_s = ((rows.time_ns - rec.start_ns) * 1e-9).astype(np.float64)
-                sink.write(tr.key, time_s, rows.time_ns, list(rows.values.values()))
+                _write(out, sink.write, tr.key, time_s, rows.time_ns, list(rows.values.values()))
                 tr.rows += len(rows)
                 if progress is not None:
                     progress(done_first + rec.position, total)
@@ -126,7 +129,7 @@ def export_file(
                 raise ExportError(f"{rec.path}: no message of the chosen topics could be decoded")
             if progress is not None:
                 progress(total, total)  # everything read; the writer finishes the file now
-            report.written = sink.finish(RunDescription(str(rec.path), rec.start_ns, params))
+            report.written = _write(out, sink.finish, RunDescription(str(rec.path), rec.start_ns, params))
         except BaseException:
             sink.abort()
             raise
@@ -135,6 +138,14 @@ def export_file(
         report.topics = [reports[t] for t in selected]
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _write(out: Path, call: Callable[..., T], *args: Any) -> T:
+    """`call(*args)` of the sink; a read-only or full place (OSError) is ExportError naming OUT."""
+    try:
+        return call(*args)
+    except OSError as exc:
+        raise ExportError(f"cannot write {out}: {exc.strerror or exc}") from None
 
 
 __all__ = ["ExportError", "ExportReport", "RecordingError", "export_file"]

@@ -60,10 +60,12 @@ def build_fmu(out: str | os.PathLike[str], params: PistonParams, model: str, use
         finally:
             sys.path[:] = path_before  # the builder puts the script's folder on sys.path
             sys.modules.pop(script.stem, None)
+        part = out.with_name(out.name + ".part")
         try:
-            part = out.with_name(out.name + ".part")
             shutil.copyfile(built, part)
             os.replace(part, out)
         except OSError as exc:
             raise FmuError(f"cannot write {out}: {exc.strerror or exc}") from None
+        finally:
+            part.unlink(missing_ok=True)  # a full disk or an interrupt: nothing left beside OUT
     return out

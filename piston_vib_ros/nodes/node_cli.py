@@ -47,6 +47,11 @@ def preflight(executable: str, node: str, argv: Sequence[str] | None = None) -> 
     if "-h" in user or "--help" in user:
         sys.stdout.write(usage(executable, node))
         return OK_EXIT, args
+    if user == ["--version"]:
+        from piston_vib_ros.cli import package_version
+
+        print(f"{executable} {package_version()}")
+        return OK_EXIT, args
     if user:
         print(
             f"{executable}: error: unknown argument(s) {' '.join(user)}: parameters go after --ros-args "
