@@ -1,5 +1,7 @@
-# A design study of the squeeze model on the moto_127cc engine (docs/sweep.md):
-# slap and side force over the speed and load map, for three clearances.
+# A design study of the squeeze model on the moto_127cc engine (docs/sweep.md): side force,
+# eccentricity and the thinnest film over the speed and load map, for three clearances. Its
+# slap KPIs are in the table too, but the flooded skirt does not slap in this preset's own case
+# (README): to study slap, take the secondary model on lu2018, which slaps at its 1680 rpm.
 #   piston-vib sweep docs/sweep_example.yaml --out sweep_out/      (5 x 3 x 3 = 45 cases)
 preset: moto_127cc
 model: squeeze
