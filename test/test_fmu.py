@@ -19,12 +19,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap_util import REPO, assert_one_line_error, run_cli
+from mcap_util import REPO, assert_one_line_error, read_mcap_ros2, run_cli
 
 from piston_vib_core.params import load_preset
 from piston_vib_core.stream import make_stream
+from piston_vib_ros import topics
 
 N, H = 400, 2.5e-4  # steps, step size [s]
+BASIC = ("Fx_N", "Fy_N", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")  # every FMU's outputs
 
 _SIMULATE = """
 import json, sys
@@ -37,14 +39,15 @@ else:
     raise SystemExit("the target must not see piston_vib_core outside the FMU")
 from fmpy import simulate_fmu
 fmu, inputs, start_values = sys.argv[1], np.load(sys.argv[2]), json.loads(sys.argv[3])
+stop = float(sys.argv[5]) if len(sys.argv) > 5 else float(inputs["time"][-1])
+step = float(sys.argv[6]) if len(sys.argv) > 6 else float(inputs["time"][1])
 res = simulate_fmu(
-    fmu, start_time=0.0, stop_time=float(inputs["time"][-1]), step_size=float(inputs["time"][1]),
-    output_interval=float(inputs["time"][1]), input=inputs, start_values=start_values,
-    output=["Fx_N", "Fy_N", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s"],
+    fmu, start_time=0.0, stop_time=stop, step_size=step, output_interval=step,
+    input=inputs if inputs.dtype.names != ("time",) else None, start_values=start_values,
     logger=lambda *args: print(args[-1].decode(), file=sys.stderr), debug_logging=True,
 )
 core = sys.modules["piston_vib_core"].__file__
-np.save(sys.argv[4], np.column_stack([res[n] for n in res.dtype.names]))
+np.save(sys.argv[4], res)  # every output, by name
 print(json.dumps({"core": core}))
 """
 
@@ -63,6 +66,12 @@ def target_python(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return py
 
 
+def _target_env() -> dict[str, str]:
+    """The host's environment as a user has it: no project paths, default BLAS threads."""
+    drop = ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    return {k: v for k, v in os.environ.items() if k not in drop}
+
+
 def _inputs(with_pressure: bool) -> np.ndarray:
     t = np.arange(N + 1) * H
     rpm = 3000.0
@@ -78,19 +87,34 @@ def _inputs(with_pressure: bool) -> np.ndarray:
     return rec
 
 
-def _simulate(py: Path, fmu: Path, rec: np.ndarray, start_values: dict, tmp: Path) -> tuple[np.ndarray, str]:
+def _simulate_proc(
+    py: Path, fmu: Path, rec: np.ndarray, start_values: dict, tmp: Path, *span: float
+) -> subprocess.CompletedProcess[str]:
+    """FMPy's simulate_fmu of `fmu` in a subprocess of the target (an abort is a negative exit code);
+    `rec`: the input table (a "time" column only: no inputs); `span`: stop time and step size if not
+    the table's."""
     np.save(tmp / "inputs.npy", rec)
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
-    # Without it the host aborts at exit about one run in four, after the results are complete (README, FMU).
-    env["OPENBLAS_NUM_THREADS"] = "1"
     run_dir = tmp / "run"
     run_dir.mkdir(exist_ok=True)
-    proc = subprocess.run(
-        [str(py), "-c", _SIMULATE, str(fmu), str(tmp / "inputs.npy"), json.dumps(start_values), str(tmp / "out.npy")],
-        capture_output=True, text=True, cwd=run_dir, env=env, timeout=300, check=False,
+    (tmp / "out.npy").unlink(missing_ok=True)
+    args = [str(fmu), str(tmp / "inputs.npy"), json.dumps(start_values), str(tmp / "out.npy"), *map(repr, span)]
+    return subprocess.run(
+        [str(py), "-c", _SIMULATE, *args],
+        capture_output=True, text=True, cwd=run_dir, env=_target_env(), timeout=300, check=False,
     )  # fmt: skip
+
+
+def _simulate(
+    py: Path, fmu: Path, rec: np.ndarray, start_values: dict, tmp: Path, *span: float
+) -> tuple[np.ndarray, str]:
+    """The FMU's outputs (a structured array: time and every output by name) and the core it ran."""
+    proc = _simulate_proc(py, fmu, rec, start_values, tmp, *span)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return np.load(tmp / "out.npy"), json.loads(proc.stdout.strip().splitlines()[-1])["core"]
+
+
+def _columns(res: np.ndarray, names=BASIC) -> np.ndarray:
+    return np.column_stack([res[n] for n in ("time", *names)])
 
 
 def _core(rec: np.ndarray, params, model: str, with_pressure: bool) -> np.ndarray:
@@ -135,7 +159,8 @@ def test_fmu_on_a_target_without_piston_vib_equals_the_core(
     assert 'name="clearance_m"' in description and f'start="{params.clearance_m!r}"' in description
 
     rec = _inputs(pressure)
-    got, core_file = _simulate(target_python, fmu, rec, {}, tmp_path)
+    res, core_file = _simulate(target_python, fmu, rec, {}, tmp_path)
+    got = _columns(res)
     assert "piston_vib_core" in core_file and not core_file.startswith(str(REPO))  # the FMU's own copy
     assert got.shape == (N + 1, 7)
     np.testing.assert_array_equal(got[:, 0], rec["time"])
@@ -150,20 +175,15 @@ def test_fmu_parameters_apply_and_bad_ones_fail_the_initialisation(target_python
     fmu = tmp_path / "piston_vib.fmu"
     assert run_cli("fmu", "-o", str(fmu)).returncode == 0
     rec = _inputs(False)
-    got, _ = _simulate(target_python, fmu, rec, {"mass_lateral_kg": 0.5, "use_omega_input": False}, tmp_path)
+    res, _ = _simulate(target_python, fmu, rec, {"mass_lateral_kg": 0.5, "use_omega_input": False}, tmp_path)
+    got = _columns(res)
     params = load_preset("seed_127cc", mass_lateral_kg=0.5)
     stream = make_stream(params, "seed")
     out = stream.process(rec["time"][1:], rec["theta_rad"][:-1], rec["torque_n_m"][:-1])  # speed derived
     want = np.column_stack([out.fx_n, out.fy_n, out.x_m, out.y_m, out.vx_m_per_s, out.vy_m_per_s])
     assert _max_rel(got[1:, 1:], want) <= 1e-9
-    np.save(tmp_path / "inputs.npy", rec)
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.run(
-        [str(target_python), "-c", _SIMULATE, str(fmu), str(tmp_path / "inputs.npy"), '{"crank_radius_m": 5.0}',
-         str(tmp_path / "bad.npy")],
-        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300, check=False,
-    )  # fmt: skip
-    assert proc.returncode != 0 and not (tmp_path / "bad.npy").exists()
+    proc = _simulate_proc(target_python, fmu, rec, {"crank_radius_m": 5.0}, tmp_path)
+    assert proc.returncode != 0 and not (tmp_path / "out.npy").exists()
     assert "invalid parameter crank_radius_m=5.0" in proc.stderr  # the core's reason, in the FMU's log
 
 
@@ -174,3 +194,209 @@ def test_fmu_command_errors_are_one_line(tmp_path: Path) -> None:
     (tmp_path / "a_file").unlink()
     assert_one_line_error(run_cli("fmu", "-o", str(tmp_path / "x.fmu"), "--set", "clearance_m=-1"), "clearance_m")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- the model description as strict importers read it -------------------------------------------
+
+SCHEMA = REPO / "test" / "data" / "fmi2" / "fmi2ModelDescription.xsd"
+_VALIDATE = """
+import json, sys
+from fmpy.validation import validate_fmu
+print(json.dumps(validate_fmu(sys.argv[1])))
+"""
+
+
+def _build(tmp: Path, model: str, excitation: str = "inputs", pressure: bool = False) -> Path:
+    fmu = tmp / f"{model}_{excitation}.fmu"
+    args = ["fmu", "-o", str(fmu), "--preset", "moto_127cc", "--model", model, "--excitation", excitation]
+    for key, value in (SECONDARY_SET if model == "secondary" else {}).items():
+        args += ["--set", f"{key}={json.dumps(value)}"]
+    proc = run_cli(*args, *(["--use-pressure-input"] if pressure else []))
+    assert proc.returncode == 0, proc.stderr
+    return fmu
+
+
+@pytest.mark.parametrize("excitation", ["inputs", "engine"])
+@pytest.mark.parametrize("model", ["seed", "squeeze", "secondary"])
+def test_model_description_is_valid_fmi2_for_fmpy_and_the_schema(
+    target_python: Path, tmp_path: Path, model: str, excitation: str
+) -> None:
+    from lxml import etree
+
+    fmu = _build(tmp_path, model, excitation)
+    proc = subprocess.run(
+        [str(target_python), "-c", _VALIDATE, str(fmu)],
+        capture_output=True, text=True, cwd=tmp_path, env=_target_env(), timeout=300, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout) == []  # FMPy's validator: schema, names, units, model structure
+    with zipfile.ZipFile(fmu) as z:
+        xml = z.read("modelDescription.xml")
+    schema = etree.XMLSchema(etree.parse(str(SCHEMA)))
+    root = etree.fromstring(xml)
+    assert schema.validate(root), schema.error_log  # libxml2 against the standard's XSD
+    assert root.get("fmiVersion") == "2.0" and root.find("CoSimulation") is not None
+
+    variables = root.findall("ModelVariables/ScalarVariable")
+    by_causality: dict[str, list[str]] = {}
+    for v in variables:
+        by_causality.setdefault(v.get("causality", "local"), []).append(v.get("name"))
+        assert v.get("description"), v.get("name")
+    outputs = by_causality["output"]
+    want = list(BASIC)
+    if model == "secondary":
+        from piston_vib_core.models.secondary.stream import STEP_OUTPUTS
+
+        want += list(STEP_OUTPUTS) + ["last_cycle." + f for f in topics.CYCLE_SUMMARY_FIELDS]
+    assert outputs == want
+    inputs = ["theta_rad", "omega_rad_s", "torque_n_m", "pressure_pa"] if excitation == "inputs" else []
+    assert by_causality.get("input", []) == inputs
+    if excitation == "engine":
+        assert {"rpm", "speed_variation", "speed_variation_order", "fired"} <= set(by_causality["parameter"])
+
+    # ModelStructure: every output, in Outputs and in InitialUnknowns, each with its (empty) dependencies
+    index = {str(i): v.get("name") for i, v in enumerate(variables, start=1)}
+    for tag in ("Outputs", "InitialUnknowns"):
+        unknowns = root.findall(f"ModelStructure/{tag}/Unknown")
+        assert [index[u.get("index")] for u in unknowns] == outputs, tag
+        assert all(u.get("dependencies") == "" for u in unknowns), tag
+    # units: every unit used is defined, with base units; the ones the names say
+    defined = {u.get("name"): u for u in root.findall("UnitDefinitions/Unit")}
+    for v in variables:
+        real = v.find("Real")
+        if real is not None and real.get("unit"):
+            assert real.get("unit") in defined, v.get("name")
+            assert defined[real.get("unit")].find("BaseUnit") is not None
+        if v.get("causality") == "output":
+            assert v.get("initial") == "calculated" and real is not None and real.get("start") is None
+        if v.get("causality") in ("input", "parameter"):
+            assert v[0].get("start") is not None, v.get("name")
+    unit = {v.get("name"): v.find("Real").get("unit") for v in variables if v.find("Real") is not None}
+    assert unit["Fx_N"] == "N" and unit["vx_m_per_s"] == "m/s" and unit["clearance_m"] == "m"
+    assert unit["oil_temperature_c"] == "deg C" and defined["deg C"].find("BaseUnit").get("offset") == "273.15"
+    if excitation == "inputs":
+        assert unit["theta_rad"] == "rad" and unit["torque_n_m"] == "N m" and unit["pressure_pa"] == "Pa"
+    if model == "secondary":
+        assert unit["M_film_N_m"] == "N m" and unit["P_friction_W"] == "W" and unit["last_cycle.fmep_pa"] == "Pa"
+        cycle_vars = [v for v in variables if v.get("name").startswith("last_cycle.")]
+        assert all(v.get("variability") == "discrete" for v in cycle_vars)
+    params = load_preset("moto_127cc", **(SECONDARY_SET if model == "secondary" else {}))
+    starts = {v.get("name"): v[0].get("start") for v in variables}
+    assert float(starts["stiffness_angle_rad"]) == params.stiffness_angle_rad  # round-trips, all 17 digits
+
+
+# --- driven by a bench's signals, the same as replay -----------------------------------------------
+
+
+def _replay_of_the_fmu_samples(tmp: Path, rec: np.ndarray, model: str) -> dict[str, list]:
+    """`piston-vib replay` of the samples the FMU solves: at t_k+1, the inputs set at t_k (held
+    over the step), from a CSV in SI units."""
+    path = tmp / "bench.csv"
+    lines = ["t_s [s],theta [rad],omega [rad/s],torque [N m],p [Pa]"]
+    for k in range(N):
+        row = (
+            rec["time"][k + 1],
+            rec["theta_rad"][k],
+            rec["omega_rad_s"][k],
+            rec["torque_n_m"][k],
+            rec["pressure_pa"][k],
+        )
+        lines.append(",".join(repr(float(v)) for v in row))
+    path.write_text("\n".join(lines) + "\n")
+    out = tmp / "replay.mcap"
+    args = ["replay", "--input", str(path), "-o", str(out), "--model", model, "--preset", "moto_127cc", "--quiet",
+            "--map", "t_s=t_s", "theta_rad=theta", "omega_rad_s=omega", "torque_n_m=torque",
+            "pressure_pa=p"]  # fmt: skip
+    for key, value in (SECONDARY_SET if model == "secondary" else {}).items():
+        args += ["--set", f"{key}={json.dumps(value)}"]
+    proc = run_cli(*args)
+    assert proc.returncode == 0, proc.stderr
+    return {topic: [m for _, m in msgs] for topic, msgs in read_mcap_ros2(out).items()}
+
+
+def _rows(msg: dict) -> np.ndarray:
+    """A Float64MultiArray's first 2-dim block as rows."""
+    dims = msg["layout"]["dim"]
+    rows, width = dims[0]["size"], dims[1]["size"]
+    return np.asarray(msg["data"][: rows * width], dtype=float).reshape(rows, width)
+
+
+def _close(got: np.ndarray, want: np.ndarray, what: str) -> float:
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    assert got.shape == want.shape, what
+    scale = max(float(np.abs(want).max()), 1e-300)
+    err = float(np.abs(got - want).max()) / scale
+    assert err <= 1e-12, f"{what}: {err:.2e}"
+    return err
+
+
+@pytest.mark.parametrize("model", ["seed", "squeeze", "secondary"])
+def test_fmu_driven_by_a_table_of_bench_signals_equals_replay(target_python: Path, tmp_path: Path, model: str) -> None:
+    fmu = _build(tmp_path, model, pressure=True)
+    rec = _inputs(True)
+    res, _ = _simulate(target_python, fmu, rec, {}, tmp_path)
+    msgs = _replay_of_the_fmu_samples(tmp_path, rec, model)
+    disp = msgs["/" + topics.DISPLACEMENT_TOPIC]
+    wrench = msgs["/" + topics.WRENCH_TOPIC]
+    vel = msgs["/" + topics.VELOCITY_TOPIC]
+    assert len(disp) == len(wrench) == len(vel) == N
+    worst = 0.0
+    for name, want in (
+        ("x_m", [m["vector"]["x"] for m in disp]),
+        ("y_m", [m["vector"]["y"] for m in disp]),
+        ("Fx_N", [m["wrench"]["force"]["x"] for m in wrench]),
+        ("Fy_N", [m["wrench"]["force"]["y"] for m in wrench]),
+        ("vx_m_per_s", [m["vector"]["x"] for m in vel]),
+        ("vy_m_per_s", [m["vector"]["y"] for m in vel]),
+    ):
+        assert np.abs(want).max() > 0, name
+        worst = max(worst, _close(res[name][1:], want, name))
+    if model == "secondary":
+        table = np.vstack([_rows(m) for m in msgs["/" + topics.SECONDARY_TOPIC]])
+        assert table.shape == (N, len(topics.SECONDARY_FIELDS))
+        for j, name in enumerate(topics.SECONDARY_FIELDS[1:], start=1):
+            worst = max(worst, _close(res[name][1:], table[:, j], name))
+        assert np.abs(table[:, topics.SECONDARY_FIELDS.index("F_film_N")]).max() > 0
+        # the last cycle's metrics: once per cycle, the rows replay writes, in order
+        blocks = [_rows(m)[0] for m in msgs["/" + topics.CYCLE_SUMMARY_TOPIC]]
+        assert len(blocks) >= 2
+        names = ["last_cycle." + f for f in topics.CYCLE_SUMMARY_FIELDS]
+        got = np.column_stack([res[n] for n in names])
+        changed = np.flatnonzero(np.any(got[1:] != got[:-1], axis=1)) + 1
+        assert not got[: changed[0]].any()  # 0 until the first cycle is final
+        for j, name in enumerate(topics.CYCLE_SUMMARY_FIELDS):
+            worst = max(worst, _close(got[changed, j], [b[j] for b in blocks], "last_cycle." + name))
+    print(f"{model}: FMU vs replay, largest difference {worst:.2e} of the signal")
+
+
+def test_fmu_with_the_engine_excitation_equals_the_core(target_python: Path, tmp_path: Path) -> None:
+    from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
+
+    fmu = _build(tmp_path, "squeeze", "engine")
+    settings = {"rpm": 2400.0, "speed_variation": 0.04, "fired": True}
+    time_only = np.zeros(2, [("time", "f8")])
+    res, _ = _simulate(target_python, fmu, time_only, settings, tmp_path, N * H, H)
+    t = res["time"][1:]
+    params = load_preset("moto_127cc")
+    e = EngineExcitation(params, CrankMotion(2400.0, 0.04, 0.5)).at(t)
+    out = make_stream(params, "squeeze").process(t, e.theta_rad, e.torque_n_m, e.omega_rad_s, e.pressure_pa)
+    assert np.abs(out.fx_n).max() > 0
+    for name, want in zip(BASIC, (out.fx_n, out.fy_n, out.x_m, out.y_m, out.vx_m_per_s, out.vy_m_per_s), strict=True):
+        _close(res[name][1:], want, name)
+
+
+# --- a clean exit of the host, whatever its thread settings ----------------------------------------
+
+
+@pytest.mark.timeout(1500)
+def test_the_host_exits_cleanly_40_runs_with_default_blas_threads(target_python: Path, tmp_path: Path) -> None:
+    fmu = _build(tmp_path, "squeeze", pressure=True)
+    rec = _inputs(True)[:101]
+    assert "OPENBLAS_NUM_THREADS" not in _target_env()
+    codes = []
+    for _ in range(40):
+        proc = _simulate_proc(target_python, fmu, rec, {}, tmp_path)
+        codes.append(proc.returncode)
+        assert proc.returncode >= 0, f"run {len(codes)}: signal {-proc.returncode}: {proc.stderr[-1500:]}"
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    assert codes == [0] * 40

@@ -115,6 +115,7 @@ _ROSDEP = {
     "catkin_pkg": "python3-catkin-pkg",
     "asammdf": "python3-asammdf",
     "pythonfmu": "python3-pythonfmu",
+    "lxml": "python3-lxml",
     "tqdm": "python3-tqdm",
     "dask": "python3-dask",
     "distributed": "python3-distributed",

@@ -1,11 +1,14 @@
 """Build an FMI 2.0 co-simulation FMU of the piston model, for XiL set-ups and system simulation.
 
-    piston-vib fmu -o piston_vib.fmu [--preset NAME | --params FILE] [--set k=v ...] [--model seed|squeeze]
+    piston-vib fmu -o piston_vib.fmu [--preset NAME | --params FILE] [--set k=v ...]
+        [--model seed|squeeze|secondary] [--excitation inputs|engine] [--use-pressure-input]
 
-Inputs theta_rad, omega_rad_s, torque_n_m, pressure_pa; outputs Fx_N, Fy_N, x_m, y_m,
-vx_m_per_s, vy_m_per_s; every physical parameter a parameter with the preset's value as start
-value. Built with pythonfmu; the FMU carries the core's sources, so the target needs a Python 3
-with numpy and scipy (not piston_vib). One doStep(t, h) is one sample of the core at t + h.
+Inputs theta_rad, omega_rad_s, torque_n_m, pressure_pa (or, with --excitation engine, none: the
+core's engine excitation at the parameter rpm); outputs Fx_N, Fy_N, x_m, y_m, vx_m_per_s,
+vy_m_per_s, for secondary also its per-sample quantities and the last cycle's metrics; every
+physical parameter a parameter with the preset's value as start value. Built with pythonfmu;
+the FMU carries the core's sources, so the target needs a Python 3 with numpy and scipy (not
+piston_vib). One doStep(t, h) is one sample of the core at t + h.
 See docs/fmu.md.
 """
 
@@ -26,6 +29,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_param_arguments(parser)
     parser.add_argument("--model", choices=MODELS, default="seed", help="solver model (default seed)")
     parser.add_argument(
+        "--excitation",
+        choices=("inputs", "engine"),
+        default="inputs",
+        help="inputs: crank angle, speed, torque and pressure are FMU inputs (default); "
+        "engine: the model's engine excitation drives it (parameters rpm, speed_variation, fired)",
+    )
+    parser.add_argument(
         "--use-pressure-input",
         action="store_true",
         help="start value of use_pressure_input: the pressure input drives the side force",
@@ -37,10 +47,15 @@ def run(args: argparse.Namespace) -> int:
 
     if args.output.suffix.lower() != ".fmu":
         raise CommandError(f"{args.output.name}: an FMU's file name ends in .fmu")
+    if args.use_pressure_input and args.excitation == "engine":
+        raise CommandError("--use-pressure-input is for --excitation inputs (the engine excitation has its pressure)")
     params = params_from_args(args)
     try:
-        out = build_fmu(args.output, params, args.model, use_pressure_input=args.use_pressure_input)
+        out = build_fmu(
+            args.output, params, args.model, use_pressure_input=args.use_pressure_input, excitation=args.excitation
+        )
     except FmuError as exc:
         raise CommandError(str(exc), exit_code=1) from None
-    print(f"wrote {out} (FMI 2.0 co-simulation, model {args.model}, {out.stat().st_size // 1024} KiB)")
+    size_kib = out.stat().st_size // 1024
+    print(f"wrote {out} (FMI 2.0 co-simulation, model {args.model}, excitation {args.excitation}, {size_kib} KiB)")
     return 0

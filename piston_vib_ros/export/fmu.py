@@ -21,20 +21,40 @@ from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import MODELS
 
 SLAVE = Path(__file__).with_name("fmu_slave.py")
+EXCITATIONS = ("inputs", "engine")  # fmu_slave.EXCITATIONS (the slave is not importable here: pythonfmu)
 
 
 class FmuError(Exception):
     """An FMU that cannot be built (one line for the user)."""
 
 
-def build_fmu(out: str | os.PathLike[str], params: PistonParams, model: str, use_pressure_input: bool = False) -> Path:
-    """Write the FMU to `out` (complete, or not at all)."""
+def build_fmu(
+    out: str | os.PathLike[str],
+    params: PistonParams,
+    model: str,
+    use_pressure_input: bool = False,
+    excitation: str = "inputs",
+) -> Path:
+    """Write the FMU to `out` (complete, or not at all).
+
+    Parameters
+    ----------
+    out : path of the FMU to write.
+    params : the physical parameters (their values are the FMU parameters' start values).
+    model : one of MODELS.
+    use_pressure_input : start value of the FMU's use_pressure_input (excitation "inputs").
+    excitation : "inputs" (crank angle, speed, torque, pressure are FMU inputs) or "engine"
+        (the core's engine excitation drives the model; no inputs).
+    """
     from pythonfmu.builder import FmuBuilder
 
     import piston_vib_core
+    from piston_vib_ros import topics
 
     if model not in MODELS:
         raise FmuError(f"unknown model {model!r}: one of {', '.join(MODELS)}")
+    if excitation not in EXCITATIONS:
+        raise FmuError(f"unknown excitation {excitation!r}: one of {', '.join(EXCITATIONS)}")
     out = Path(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)  # as the other commands do
@@ -49,7 +69,18 @@ def build_fmu(out: str | os.PathLike[str], params: PistonParams, model: str, use
         shutil.copy2(SLAVE, script)
         config = src / "piston_vib_fmu.json"
         values = params.to_dict()
-        config.write_text(json.dumps({"model": model, "params": values, "use_pressure_input": use_pressure_input}))
+        config.write_text(
+            json.dumps(
+                {
+                    "model": model,
+                    "params": values,
+                    "excitation": excitation,
+                    "use_pressure_input": use_pressure_input,
+                    # the secondary's cycle outputs: the piston/cycle_summary row's fields
+                    "cycle_fields": list(topics.CYCLE_SUMMARY_FIELDS) if model == "secondary" else [],
+                }
+            )
+        )
         # the core without caches: sources and presets only
         shutil.copytree(core, src / core.name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         path_before = list(sys.path)

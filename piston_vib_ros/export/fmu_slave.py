@@ -3,33 +3,57 @@
 This file runs inside the FMU, on the target: it imports only pythonfmu (carried in the FMU)
 and piston_vib_core (its sources are in the FMU's resources folder), so the target needs a
 Python 3 with numpy and scipy, not piston_vib. `piston-vib fmu` copies it, with the core and
-`piston_vib_fmu.json` (model and parameters), into the FMU.
+`piston_vib_fmu.json` (model, parameters, excitation, the cycle metrics' names), into the FMU.
 
-Variables:
-- inputs: theta_rad (crank angle, wrapped or unwrapped), omega_rad_s (crank speed),
-  torque_n_m (crank torque), pressure_pa (cylinder pressure);
+Variables (docs/fmu.md lists them per model, generated from `variable_table`):
+- inputs (excitation "inputs", the default): theta_rad (crank angle, wrapped or unwrapped),
+  omega_rad_s (crank speed), torque_n_m (crank torque), pressure_pa (cylinder pressure); with
+  excitation "engine" there are none: the core's engine excitation (`EngineExcitation`: crank
+  motion at `rpm` with its speed variation, the single-zone cylinder pressure and the crank
+  torque it makes) drives the model, at the time of each step's end;
 - outputs: Fx_N, Fy_N (lateral and reciprocating force), x_m, y_m (displacements),
-  vx_m_per_s, vy_m_per_s (velocities);
+  vx_m_per_s, vy_m_per_s (velocities); the secondary model adds its per-sample quantities
+  (`STEP_OUTPUTS`, the live node's piston/secondary row) and the last completed cycle's metrics
+  as `last_cycle.<field>` (the piston/cycle_summary row, updated once per cycle, 0 until the
+  first cycle is complete);
 - parameters (fixed: set before initialisation, validated then): `model`, every physical
   parameter under its canonical name with the preset's value as start value (optional ones
   -1 for "derived", as on the ROS graph), `use_omega_input` (false: speed derived from the
-  angle) and `use_pressure_input` (true: the pressure input drives the side force). A list-valued
-  parameter (the secondary model's skirt_profile_table) has no FMI type: it is fixed at build time.
+  angle) and `use_pressure_input` (true: the pressure input drives the side force); with the
+  engine excitation `rpm`, `speed_variation`, `speed_variation_order` and `fired` instead of the
+  last two. A list-valued parameter (the secondary model's skirt_profile_table) has no FMI type:
+  it is fixed at build time.
 Time: every doStep(t, h) is one sample of the core at time t + h with the inputs as set for
 the step (held over it, the co-simulation convention); the outputs are the core's at t + h.
 The state starts from rest at the first step.
+
+Before numpy is first imported in the host process, the BLAS thread pools are limited to one
+thread (`_one_blas_thread`): the models use no BLAS-level parallelism, and an embedding host that
+tears its interpreter down with OpenBLAS worker threads alive can abort (docs/fmu.md).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import sys
-from typing import Any
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
-from pythonfmu.enums import Fmi2Status
-from pythonfmu.variables import Boolean, Integer, Real, String
+
+def _one_blas_thread() -> None:
+    """One BLAS thread for the libraries this process has not loaded yet (read at their load)."""
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+
+
+_one_blas_thread()
+
+import json  # noqa: E402
+import math  # noqa: E402
+from typing import Any  # noqa: E402
+from xml.etree.ElementTree import Element, SubElement  # noqa: E402
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability  # noqa: E402
+from pythonfmu.enums import Fmi2Initial, Fmi2Status  # noqa: E402
+from pythonfmu.variables import Boolean, Integer, Real, String  # noqa: E402
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 if _HERE not in sys.path:
@@ -39,9 +63,158 @@ from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
 from piston_vib_core.stream import make_stream  # noqa: E402
 
 CONFIG = "piston_vib_fmu.json"
-INPUTS = ("theta_rad", "omega_rad_s", "torque_n_m", "pressure_pa")
-OUTPUTS = ("Fx_N", "Fy_N", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
+EXCITATIONS = ("inputs", "engine")
+CYCLE_PREFIX = "last_cycle."
 DERIVED = -1.0  # an optional parameter's "derived" value
+
+# name: (unit, description); the order is the FMU's
+INPUTS = {
+    "theta_rad": ("rad", "crank angle, 0 = firing TDC (wrapped or unwrapped)"),
+    "omega_rad_s": ("rad/s", "crank speed (read when use_omega_input)"),
+    "torque_n_m": ("N m", "crank torque from the gas force (drives the side force without pressure)"),
+    "pressure_pa": ("Pa", "cylinder pressure (read when use_pressure_input)"),
+}
+OUTPUTS = {
+    "Fx_N": ("N", "lateral force on the piston, + towards thrust"),
+    "Fy_N": ("N", "reciprocating force on the piston"),
+    "x_m": ("m", "lateral displacement of the piston, + towards thrust"),
+    "y_m": ("m", "reciprocating displacement of the piston"),
+    "vx_m_per_s": ("m/s", "lateral velocity"),
+    "vy_m_per_s": ("m/s", "reciprocating velocity"),
+}
+# the engine excitation's settings (core: engine_excitation.CrankMotion, EngineExcitation's `fired`)
+ENGINE_PARAMETERS = {
+    "rpm": ("rpm", "mean crank speed", 3000.0),
+    "speed_variation": ("", "cyclic speed variation, peak to peak, as a fraction of the mean speed", 0.0),
+    "speed_variation_order": ("", "orders of the speed variation per revolution (0.5: once per cycle)", 0.5),
+    "fired": ("", "true: fired (heat release of the parameters), false: motored", True),
+}
+# Descriptions of the secondary model's per-sample outputs and cycle metrics; their names and order
+# come from the core (STEP_OUTPUTS) and the build (the piston/cycle_summary fields).
+SECONDARY_DESCRIPTIONS = {
+    "crank_angle_deg": "crank angle in the cycle, [-360, 360)",
+    "e_top_m": "lateral displacement of the skirt's top end, + towards thrust",
+    "e_bottom_m": "lateral displacement of the skirt's bottom end, + towards thrust",
+    "tilt_rad": "piston tilt, + when the crown moves towards thrust",
+    "e_top_rate_m_per_s": "rate of e_top_m",
+    "e_bottom_rate_m_per_s": "rate of e_bottom_m",
+    "tilt_rate_rad_per_s": "rate of tilt_rad",
+    "F_side_N": "side force of the crank train on the piston, + towards thrust",
+    "F_pin_N": "lateral pin force",
+    "F_film_N": "oil-film force on the skirt, + towards thrust",
+    "M_film_N_m": "oil-film moment about the pin",
+    "F_contact_N": "asperity contact force on the skirt, + towards thrust",
+    "M_contact_N_m": "asperity contact moment about the pin",
+    "p_contact_max_Pa": "highest asperity contact pressure",
+    "F_friction_N": "skirt friction force along the bore, + away from the crank",
+    "M_friction_N_m": "skirt friction moment about the pin",
+    "P_friction_W": "skirt friction power",
+    "h_min_m": "thinnest film, < 0 in asperity contact",
+    "K_s_J": "kinetic energy of the secondary motion",
+    "t_s": "time of the cycle's end",
+    "cycle": "index of the cycle (720 deg from -360 deg, counted from the start)",
+    "duration_s": "duration of the cycle",
+    "complete": "1 if the run covered the cycle from its start",
+    "slap_count": "slap events in the cycle",
+    "transverse_kinetic_energy_j": "sum of the cycle's impact energies (slap-noise metric)",
+    "impact_velocity_max_m_per_s": "fastest impact of the cycle (0 without slap)",
+    "max_kinetic_energy_j": "largest kinetic energy of the secondary motion in the cycle",
+    "friction_loss_j": "skirt friction work of the cycle",
+    "friction_loss_viscous_j": "viscous part of friction_loss_j",
+    "friction_loss_boundary_j": "boundary part of friction_loss_j",
+    "fmep_pa": "friction loss / displacement (friction mean effective pressure)",
+    "mean_friction_power_w": "mean skirt friction power of the cycle",
+    "min_film_m": "thinnest film of the cycle (< 0 in contact)",
+    "min_film_crank_deg": "crank angle of min_film_m",
+    "min_film_side": "side of min_film_m: +1 thrust, -1 anti-thrust",
+    "max_contact_pressure_pa": "highest asperity contact pressure of the cycle",
+    "max_contact_pressure_crank_deg": "crank angle of max_contact_pressure_pa",
+    "max_abs_eps_top": "largest abs(e_top_m) / clearance of the cycle",
+    "max_abs_eps_bottom": "largest abs(e_bottom_m) / clearance of the cycle",
+    "max_tilt_rad": "largest abs(tilt) of the cycle",
+}
+_SIDES = {"thrust": 1.0, "anti-thrust": -1.0}
+
+# Units: the parameters' (PARAM_SPECS) and those in the outputs' names (the project's suffixes),
+# each with its SI base units (kg, m, s, K, rad) and factor/offset, for UnitDefinitions.
+# _SUFFIX_UNITS: longest suffix first; a name without a known suffix is dimensionless.
+_SUFFIX_UNITS = (
+    ("_m_per_s2", "m/s^2"),
+    ("_rad_per_s2", "rad/s^2"),
+    ("_m_per_s", "m/s"),
+    ("_rad_per_s", "rad/s"),
+    ("_rad_s", "rad/s"),
+    ("_N_m", "N m"),
+    ("_n_m", "N m"),
+    ("_deg", "deg"),
+    ("_rad", "rad"),
+    ("_Pa", "Pa"),
+    ("_pa", "Pa"),
+    ("_J", "J"),
+    ("_j", "J"),
+    ("_W", "W"),
+    ("_w", "W"),
+    ("_N", "N"),
+    ("_m", "m"),
+    ("_s", "s"),
+)
+# unit: ({base unit: exponent}, factor, offset)
+_DERIVED_UNITS: dict[str, tuple[dict[str, int], float, float]] = {
+    "kg": ({"kg": 1}, 1.0, 0.0),
+    "m": ({"m": 1}, 1.0, 0.0),
+    "s": ({"s": 1}, 1.0, 0.0),
+    "K": ({"K": 1}, 1.0, 0.0),
+    "rad": ({"rad": 1}, 1.0, 0.0),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0, 0.0),
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, 1.0, 0.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0, 0.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0, 0.0),
+    "deg": ({"rad": 1}, math.pi / 180.0, 0.0),
+    "rpm": ({"rad": 1, "s": -1}, math.pi / 30.0, 0.0),
+    "deg C": ({"K": 1}, 1.0, 273.15),
+}
+
+
+def unit_of(name: str) -> str:
+    """The unit of an input or output from its name's suffix ("" if it has none)."""
+    for suffix, unit in _SUFFIX_UNITS:
+        if name.endswith(suffix):
+            return unit
+    return ""
+
+
+def base_units(unit: str) -> tuple[dict[str, int], float, float]:
+    """SI base-unit exponents, factor and offset of a unit written as the project writes them
+    ("kg m^2", "N s/m", "1/K", "m/s^2", "deg C"): value in base units = factor * value + offset."""
+    if unit in _DERIVED_UNITS:
+        return _DERIVED_UNITS[unit]
+    exponents: dict[str, int] = {}
+    factor = 1.0
+    for sign, part in zip((1, -1), unit.split("/", 1), strict=False):
+        for token in part.split():
+            name, _, power = token.partition("^")
+            if name == "1":
+                continue
+            sub, f, offset = _DERIVED_UNITS[name]  # KeyError: a unit this table does not know
+            if offset:
+                raise KeyError(unit)
+            p = sign * int(power or 1)
+            factor *= f**p
+            for base, e in sub.items():
+                exponents[base] = exponents.get(base, 0) + p * e
+    return {k: v for k, v in exponents.items() if v}, factor, 0.0
+
+
+def _unit_element(unit: str) -> Element:
+    exponents, factor, offset = base_units(unit)
+    element = Element("Unit", {"name": unit})
+    attrs = {k: str(v) for k, v in exponents.items()}
+    if factor != 1.0:
+        attrs["factor"] = repr(factor)
+    if offset:
+        attrs["offset"] = repr(offset)
+    SubElement(element, "BaseUnit", attrs)
+    return element
 
 
 class PistonVib(Fmi2Slave):
@@ -53,44 +226,132 @@ class PistonVib(Fmi2Slave):
         with open(os.path.join(self.resources or _HERE, CONFIG), encoding="utf-8") as f:
             config = json.load(f)
         self.model = str(config["model"])
-        self.register_variable(String("model", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.excitation = str(config.get("excitation", "inputs"))
+        if self.excitation not in EXCITATIONS:
+            raise ValueError(f"excitation {self.excitation!r}: one of {', '.join(EXCITATIONS)}")
+        self._units: dict[str, str] = {}  # variable name -> unit (for the model description)
+        self._register("model", String, Fmi2Causality.parameter, "solver model", "")
         self._param_names = []
         self._fixed: dict[str, Any] = {}  # list-valued parameters: no FMI type holds them, fixed at build
         for name, value in config["params"].items():
             spec = PARAM_SPECS[name]
-            var: Any
-            start: Any
             if spec.kind is list:
                 self._fixed[name] = value
                 continue
+            var: Any
+            start: Any
             if spec.choices:
                 var, start = String, str(value)
-            elif spec.kind is bool:
-                var, start = Boolean, bool(value)
-            elif spec.kind is int:
-                var, start = Integer, int(value)
+                desc = f"{spec.description} (one of {', '.join(map(str, spec.choices))})"
             else:
-                var, start = Real, DERIVED if value is None else float(value)
+                var = {bool: Boolean, int: Integer}.get(spec.kind, Real)
+                start = spec.kind(value) if var is not Real else (DERIVED if value is None else float(value))
+                desc = spec.description + (f"; {DERIVED:g} = derived" if spec.optional else "")
             setattr(self, name, start)
-            desc = f"{spec.description} [{spec.unit}]" if spec.unit else spec.description
-            if spec.optional:
-                desc += f"; {DERIVED:g} = derived"
-            self.register_variable(
-                var(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed, description=desc)
-            )
+            self._register(name, var, Fmi2Causality.parameter, desc, spec.unit if var is Real else "")
             self._param_names.append(name)
-        self.use_omega_input = True
-        self.use_pressure_input = bool(config.get("use_pressure_input", False))
-        for flag in ("use_omega_input", "use_pressure_input"):
-            self.register_variable(Boolean(flag, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
-        for name in INPUTS:
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.input))
-        for name in OUTPUTS:
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.output))
-        self._stream: Any = None
+        self._inputs: dict[str, float] = {}
+        if self.excitation == "inputs":
+            self.use_omega_input = True
+            self.use_pressure_input = bool(config.get("use_pressure_input", False))
+            self._register("use_omega_input", Boolean, Fmi2Causality.parameter, "false: speed derived from the angle")
+            self._register(
+                "use_pressure_input", Boolean, Fmi2Causality.parameter, "true: the pressure input drives the side force"
+            )
+            for name, (unit, desc) in INPUTS.items():
+                self._inputs[name] = 0.0
+                self._register(name, Real, Fmi2Causality.input, desc, unit, store=self._inputs)
+        else:
+            for name, (unit, desc, default) in ENGINE_PARAMETERS.items():
+                setattr(self, name, default)
+                var = Boolean if isinstance(default, bool) else Real
+                self._register(name, var, Fmi2Causality.parameter, desc, unit)
+        self._outputs: dict[str, float] = {}
+        for name, (unit, desc) in OUTPUTS.items():
+            self._register_output(name, desc, unit)
+        self._step_outputs: tuple[str, ...] = ()
+        self._cycle_fields: tuple[str, ...] = tuple(config.get("cycle_fields", ()))
+        if self.model == "secondary":
+            from piston_vib_core.models.secondary.stream import STEP_OUTPUTS
 
+            self._step_outputs = STEP_OUTPUTS
+            for name in STEP_OUTPUTS:
+                self._register_output(name, SECONDARY_DESCRIPTIONS.get(name, name), unit_of(name))
+            for name in self._cycle_fields:
+                desc = "last complete cycle: " + SECONDARY_DESCRIPTIONS.get(name, name)
+                self._register_output(CYCLE_PREFIX + name, desc, unit_of(name), discrete=True)
+        self._stream: Any = None
+        self._engine: Any = None
+
+    # --- variables ---------------------------------------------------------------------------------
+    def _register(
+        self, name: str, var: Any, causality: Any, description: str, unit: str = "", store: dict | None = None
+    ) -> None:
+        kwargs: dict[str, Any] = {"causality": causality, "description": description}
+        if causality == Fmi2Causality.parameter:
+            kwargs["variability"] = Fmi2Variability.fixed
+        if store is not None:
+            kwargs["getter"] = lambda: store[name]
+            kwargs["setter"] = lambda v: store.__setitem__(name, v)
+        self.register_variable(var(name, **kwargs), nested=False)
+        if unit:
+            self._units[name] = unit
+
+    def _register_output(self, name: str, description: str, unit: str, discrete: bool = False) -> None:
+        self._outputs[name] = 0.0
+        self.register_variable(
+            Real(
+                name,
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.discrete if discrete else Fmi2Variability.continuous,
+                initial=Fmi2Initial.calculated,
+                description=description,
+                getter=lambda: self._outputs[name],
+            ),
+            nested=False,
+        )
+        if unit:
+            self._units[name] = unit
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
+        """pythonfmu's model description, completed where its builder has no way to say it:
+        UnitDefinitions and each Real's unit, Real start values written to round-trip (repr, not
+        16 digits), and the ModelStructure's dependencies. Outputs and initial unknowns depend on
+        no variable (dependencies=""): before the first step the outputs are those of the state at
+        rest (0), and after a step they change only by the next doStep, never by setting an input
+        at a communication point (no direct feedthrough)."""
+        root = super().to_xml(model_options or {})
+        index = 1 + [child.tag for child in root].index("CoSimulation")
+        units = sorted(set(self._units.values()))
+        if units:
+            defs = Element("UnitDefinitions")
+            defs.extend(_unit_element(unit) for unit in units)
+            root.insert(index, defs)
+        by_name = {v.name: v for v in self.vars.values()}
+        outputs = []
+        for i, element in enumerate(root.find("ModelVariables") or [], start=1):
+            name = element.get("name", "")
+            real = element.find("Real")
+            if real is None:
+                continue
+            if name in self._units:
+                real.set("unit", self._units[name])
+            if "start" in real.attrib:
+                real.set("start", repr(float(by_name[name].getter())))
+            if element.get("causality") == "output":
+                outputs.append(str(i))
+        structure = root.find("ModelStructure")
+        assert structure is not None
+        for tag in ("Outputs", "InitialUnknowns"):
+            node = structure.find(tag)
+            if node is None:
+                node = SubElement(structure, tag)
+            node.clear()
+            for ref in outputs:
+                SubElement(node, "Unknown", {"index": ref, "dependencies": ""})
+        return root
+
+    # --- simulation --------------------------------------------------------------------------------
     def exit_initialization_mode(self) -> None:
         values = dict(self._fixed)
         for name in self._param_names:
@@ -99,26 +360,63 @@ class PistonVib(Fmi2Slave):
         try:
             params = from_mapping(values)
             self._stream = make_stream(params, self.model)
-        except ValueError as exc:  # ParameterError and an unknown model: one line naming the value
+            if self.excitation == "engine":
+                from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
+
+                motion = CrankMotion(float(self.rpm), float(self.speed_variation), float(self.speed_variation_order))
+                self._engine = EngineExcitation(params, motion, fired=bool(self.fired))
+        except ValueError as exc:  # ParameterError, an unknown model, a bad speed: one line naming the value
             self.log(str(exc), Fmi2Status.error, "logStatusError")
             raise
 
+    def _sample(self, t: float) -> tuple[float, float, float | None, float | None]:
+        """(theta, torque, omega, pressure) of the sample at t: the inputs held over the step, or
+        the engine excitation at t."""
+        if self._engine is not None:
+            e = self._engine.at([t])
+            return float(e.theta_rad[0]), float(e.torque_n_m[0]), float(e.omega_rad_s[0]), float(e.pressure_pa[0])
+        i = self._inputs
+        omega = float(i["omega_rad_s"]) if self.use_omega_input else None
+        pressure = float(i["pressure_pa"]) if self.use_pressure_input else None
+        return float(i["theta_rad"]), float(i["torque_n_m"]), omega, pressure
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         t = current_time + step_size
-        omega = float(self.omega_rad_s) if self.use_omega_input else None
-        pressure = float(self.pressure_pa) if self.use_pressure_input else None
+        theta, torque, omega, pressure = self._sample(t)
         step = getattr(self._stream, "step", None)
         if step is not None:
-            out = step(t, float(self.theta_rad), float(self.torque_n_m), omega, pressure)
+            out = step(t, theta, torque, omega, pressure)
         else:
             res = self._stream.process(
-                [t],
-                [self.theta_rad],
-                [self.torque_n_m],
-                None if omega is None else [omega],
-                None if pressure is None else [pressure],
+                [t], [theta], [torque], None if omega is None else [omega], None if pressure is None else [pressure]
             )
             out = (res.fx_n[0], res.fy_n[0], res.x_m[0], res.y_m[0], res.vx_m_per_s[0], res.vy_m_per_s[0])
+        outputs = self._outputs
         for name, value in zip(OUTPUTS, out, strict=True):
-            setattr(self, name, float(value))
+            outputs[name] = float(value)
+        if self._step_outputs:
+            for name, value in zip(self._step_outputs, self._stream.last_outputs, strict=True):
+                outputs[name] = float(value)
+            blocks = self._stream.pop_cycle_summaries()
+            self._stream.pop_events()  # in the blocks too; not kept twice
+            if blocks:
+                row = cycle_row(blocks[-1])
+                for name in self._cycle_fields:
+                    outputs[CYCLE_PREFIX + name] = row[name]
         return True
+
+
+def cycle_row(block: dict[str, Any]) -> dict[str, float]:
+    """The piston/cycle_summary values of a core cycle block as floats, times on the FMU's clock
+    (t_s: the cycle's end), as the ROS side writes them (replay.secondary_outputs.cycle_summary_row)."""
+    events = block["slap_events"]
+    values = {k: v for k, v in block.items() if isinstance(v, (int, float))}
+    values.update(
+        t_s=float(block["end_t_s"]),
+        duration_s=float(block["end_t_s"] - block["start_t_s"]),
+        complete=1.0 if block["complete"] else 0.0,
+        slap_count=float(len(events)),
+        impact_velocity_max_m_per_s=max((float(ev["impact_velocity_m_per_s"]) for ev in events), default=0.0),
+        min_film_side=_SIDES[block["min_film_side"]],
+    )
+    return {k: float(v) for k, v in values.items()}
