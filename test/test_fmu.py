@@ -280,6 +280,17 @@ def test_model_description_is_valid_fmi2_for_fmpy_and_the_schema(
         assert unit["M_film_N_m"] == "N m" and unit["P_friction_W"] == "W" and unit["last_cycle.fmep_pa"] == "Pa"
         cycle_vars = [v for v in variables if v.get("name").startswith("last_cycle.")]
         assert all(v.get("variability") == "discrete" for v in cycle_vars)
+    # docs/fmu.md lists every input, output and engine parameter, with its unit
+    doc = (REPO / "docs" / "fmu.md").read_text()
+    listed = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| ") and len(cells) == 3:
+            listed[cells[0]] = cells[1]
+    engine = ["rpm", "speed_variation", "speed_variation_order", "fired"] if excitation == "engine" else []
+    for name in [*inputs, *outputs, *engine]:
+        assert name in listed, f"docs/fmu.md does not list {name}"
+        assert listed[name] == (unit.get(name) or "1"), name
     params = load_preset("moto_127cc", **(SECONDARY_SET if model == "secondary" else {}))
     starts = {v.get("name"): v[0].get("start") for v in variables}
     assert float(starts["stiffness_angle_rad"]) == params.stiffness_angle_rad  # round-trips, all 17 digits

@@ -5,7 +5,7 @@ and piston_vib_core (its sources are in the FMU's resources folder), so the targ
 Python 3 with numpy and scipy, not piston_vib. `piston-vib fmu` copies it, with the core and
 `piston_vib_fmu.json` (model, parameters, excitation, the cycle metrics' names), into the FMU.
 
-Variables (docs/fmu.md lists them per model, generated from `variable_table`):
+Variables (docs/fmu.md lists them per model; test/test_fmu.py checks the list against the FMUs):
 - inputs (excitation "inputs", the default): theta_rad (crank angle, wrapped or unwrapped),
   omega_rad_s (crank speed), torque_n_m (crank torque), pressure_pa (cylinder pressure); with
   excitation "engine" there are none: the core's engine excitation (`EngineExcitation`: crank
@@ -27,40 +27,56 @@ Time: every doStep(t, h) is one sample of the core at time t + h with the inputs
 the step (held over it, the co-simulation convention); the outputs are the core's at t + h.
 The state starts from rest at the first step.
 
-Before numpy is first imported in the host process, the BLAS thread pools are limited to one
-thread (`_one_blas_thread`): the models use no BLAS-level parallelism, and an embedding host that
-tears its interpreter down with OpenBLAS worker threads alive can abort (docs/fmu.md).
+The BLAS libraries this file loads into the host (scipy's OpenBLAS; numpy's too if the host had
+not loaded numpy) start with one thread, whatever the host's environment says (`one_blas_thread`):
+the models use no BLAS-level parallelism, and OpenBLAS worker threads that the FMU started inside
+an embedding host are alive at the host's teardown (docs/fmu.md).
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement
 
-
-def _one_blas_thread() -> None:
-    """One BLAS thread for the libraries this process has not loaded yet (read at their load)."""
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
-
-
-_one_blas_thread()
-
-import json  # noqa: E402
-import math  # noqa: E402
-from typing import Any  # noqa: E402
-from xml.etree.ElementTree import Element, SubElement  # noqa: E402
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability  # noqa: E402
-from pythonfmu.enums import Fmi2Initial, Fmi2Status  # noqa: E402
-from pythonfmu.variables import Boolean, Integer, Real, String  # noqa: E402
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu.variables import Boolean, Integer, Real, String
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 if _HERE not in sys.path:
     sys.path.insert(0, _HERE)  # the core next to this file (the FMU's resources) comes first
 
-from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
-from piston_vib_core.stream import make_stream  # noqa: E402
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """BLAS libraries loaded inside this block start one thread (OpenBLAS reads these variables
+    when it loads); the host's environment is as it was afterwards."""
+    before = {name: os.environ.get(name) for name in BLAS_THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(BLAS_THREAD_VARIABLES, "1"))
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+with one_blas_thread():
+    import numpy  # noqa: F401  (in a Python host usually loaded already, with the host's settings)
+    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, the one the core brings into the host)
+
+    from piston_vib_core.params import PARAM_SPECS, from_mapping
+    from piston_vib_core.stream import make_stream
 
 CONFIG = "piston_vib_fmu.json"
 EXCITATIONS = ("inputs", "engine")
