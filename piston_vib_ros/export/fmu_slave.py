@@ -29,8 +29,8 @@ The state starts from rest at the first step.
 
 The BLAS libraries this file loads into the host (scipy's OpenBLAS; numpy's too if the host had
 not loaded numpy) start with one thread, whatever the host's environment says (`one_blas_thread`):
-the models use no BLAS-level parallelism, and OpenBLAS worker threads that the FMU started inside
-an embedding host are alive at the host's teardown (docs/fmu.md).
+the models use no BLAS-level parallelism, and worker threads that the FMU started inside an
+embedding host would still be alive when the host tears its interpreter down (docs/fmu.md).
 """
 
 from __future__ import annotations
@@ -75,6 +75,7 @@ with one_blas_thread():
     import numpy  # noqa: F401  (in a Python host usually loaded already, with the host's settings)
     import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, the one the core brings into the host)
 
+    from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
     from piston_vib_core.params import PARAM_SPECS, from_mapping
     from piston_vib_core.stream import make_stream
 
@@ -98,11 +99,20 @@ OUTPUTS = {
     "vx_m_per_s": ("m/s", "lateral velocity"),
     "vy_m_per_s": ("m/s", "reciprocating velocity"),
 }
-# the engine excitation's settings (core: engine_excitation.CrankMotion, EngineExcitation's `fired`)
+# the engine excitation's settings, start values the core's defaults (CrankMotion, EngineExcitation's `fired`)
+_MOTION = CrankMotion()
 ENGINE_PARAMETERS = {
-    "rpm": ("rpm", "mean crank speed", 3000.0),
-    "speed_variation": ("", "cyclic speed variation, peak to peak, as a fraction of the mean speed", 0.0),
-    "speed_variation_order": ("", "orders of the speed variation per revolution (0.5: once per cycle)", 0.5),
+    "rpm": ("rpm", "mean crank speed", _MOTION.rpm),
+    "speed_variation": (
+        "",
+        "cyclic speed variation, peak to peak, as a fraction of the mean speed",
+        _MOTION.speed_variation,
+    ),
+    "speed_variation_order": (
+        "",
+        "orders of the speed variation per revolution (0.5: once per cycle)",
+        _MOTION.speed_variation_order,
+    ),
     "fired": ("", "true: fired (heat release of the parameters), false: motored", True),
 }
 # Descriptions of the secondary model's per-sample outputs and cycle metrics; their names and order
@@ -377,8 +387,6 @@ class PistonVib(Fmi2Slave):
             params = from_mapping(values)
             self._stream = make_stream(params, self.model)
             if self.excitation == "engine":
-                from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
-
                 motion = CrankMotion(float(self.rpm), float(self.speed_variation), float(self.speed_variation_order))
                 self._engine = EngineExcitation(params, motion, fired=bool(self.fired))
         except ValueError as exc:  # ParameterError, an unknown model, a bad speed: one line naming the value
