@@ -193,6 +193,10 @@ def test_fmu_command_errors_are_one_line(tmp_path: Path) -> None:
     assert_one_line_error(run_cli("fmu", "-o", str(tmp_path / "a_file" / "x.fmu")), "cannot write")
     (tmp_path / "a_file").unlink()
     assert_one_line_error(run_cli("fmu", "-o", str(tmp_path / "x.fmu"), "--set", "clearance_m=-1"), "clearance_m")
+    assert_one_line_error(
+        run_cli("fmu", "-o", str(tmp_path / "x.fmu"), "--excitation", "engine", "--use-pressure-input"),
+        "--use-pressure-input is for --excitation inputs",
+    )
     assert list(tmp_path.iterdir()) == []
 
 
