@@ -26,11 +26,6 @@ Variables (docs/fmu.md lists them per model; test/test_fmu.py checks the list ag
 Time: every doStep(t, h) is one sample of the core at time t + h with the inputs as set for
 the step (held over it, the co-simulation convention); the outputs are the core's at t + h.
 The state starts from rest at the first step.
-
-The BLAS libraries this file loads into the host (scipy's OpenBLAS; numpy's too if the host had
-not loaded numpy) start with one thread, whatever the host's environment says (`one_blas_thread`):
-the models use no BLAS-level parallelism, and worker threads that the FMU started inside an
-embedding host would still be alive when the host tears its interpreter down (docs/fmu.md).
 """
 
 from __future__ import annotations
@@ -39,8 +34,6 @@ import json
 import math
 import os
 import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement
 
@@ -52,32 +45,9 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 if _HERE not in sys.path:
     sys.path.insert(0, _HERE)  # the core next to this file (the FMU's resources) comes first
 
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextmanager
-def one_blas_thread() -> Iterator[None]:
-    """BLAS libraries loaded inside this block start one thread (OpenBLAS reads these variables
-    when it loads); the host's environment is as it was afterwards."""
-    before = {name: os.environ.get(name) for name in BLAS_THREAD_VARIABLES}
-    os.environ.update(dict.fromkeys(BLAS_THREAD_VARIABLES, "1"))
-    try:
-        yield
-    finally:
-        for name, value in before.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
-
-
-with one_blas_thread():
-    import numpy  # noqa: F401  (in a Python host usually loaded already, with the host's settings)
-    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, the one the core brings into the host)
-
-    from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
-    from piston_vib_core.params import PARAM_SPECS, from_mapping
-    from piston_vib_core.stream import make_stream
+from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation  # noqa: E402
+from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
+from piston_vib_core.stream import make_stream  # noqa: E402
 
 CONFIG = "piston_vib_fmu.json"
 EXCITATIONS = ("inputs", "engine")
