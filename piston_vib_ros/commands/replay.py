@@ -17,7 +17,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from piston_vib_core.params import COMBUSTION_NAMES
 from piston_vib_core.stream import MODELS
 from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
@@ -58,10 +57,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from piston_vib_ros.replay.engine import ReplayError, replay_file  # loads rclpy's message modules: only when needed
-    from piston_vib_ros.sweep.quantities import not_read
+    from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
     # the recorded inputs are the excitation: the engine's operating point and cylinder model are not read
-    ignored = not_read(args.model, "engine", "replay") | set(COMBUSTION_NAMES)
+    ignored = not_read_from_inputs(args.model)
     check_overrides(args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)")
     params = params_from_args(args)
     if not args.max_gap_s > 0:

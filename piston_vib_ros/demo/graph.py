@@ -14,10 +14,15 @@ Returns (and writes to out_dir/graph_demo.json) the message counts, peak |x|, |y
 both exit codes and the dynamics node's last diagnostics counters; the outputs are written to
 out_dir/graph_demo.csv (stamp_ns, Fx_N, Fy_N, x_m, y_m).
 
-Nothing may be lost: the simulator publishes reliably, the dynamics node subscribes reliably
-(`qos:=reliable`), the simulator starts once it has matched the node, and the node's outputs
-are matched both ways before it starts; the summary says how many samples the node received
-and how many outputs did not reach the observer (`samples_lost`).
+Nothing may be lost, on a loaded machine too: the simulator publishes reliably, the dynamics
+node subscribes reliably (`qos:=reliable`), the simulator starts once it has matched the node,
+the node's outputs are matched both ways before it starts, and the simulator has back-pressure
+(`max_in_flight`, pacing.py): it stays at most MAX_IN_FLIGHT samples ahead of what the node has
+answered, so the run goes at the rate the node sustains instead of overflowing its input
+history. The observer's history holds the whole run. The summary says the real-time factor
+reached (`real_time_factor`: bench seconds per wall second, from the first output to the
+last), how many samples the node received and how many outputs did not reach the observer
+(`samples_lost`: a real loss is still reported).
 """
 
 from __future__ import annotations
@@ -41,6 +46,9 @@ from piston_vib_ros import topics
 DEMO_NAMESPACE = "/piston_vib_demo"
 _STARTUP_TIMEOUT_S = 30.0
 _DRAIN_TIMEOUT_S = 5.0
+_STALL_TIMEOUT_S = 30.0  # the run goes on as long as outputs keep coming; no output for this long ends it
+# Back-pressure: 0.2 s of samples at 1 kHz, a fifth of the node's input history (qos_depth 1000).
+MAX_IN_FLIGHT = 200
 
 
 def _ros_env() -> dict[str, str]:
@@ -109,8 +117,9 @@ def run_demo(
         node = Node("graph_demo_observer", namespace=namespace, context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        qos = QoSProfile(depth=1000)
+        qos = QoSProfile(depth=max(1000, samples + 100))  # the whole run: a slow observer loses nothing either
         counts = dict.fromkeys(topics.OUTPUT_TOPICS, 0)
+        arrivals: list[float] = []  # monotonic arrival times of piston/displacement (the real-time factor)
         rows: list[tuple[int, float, float]] = []
         forces: dict[int, tuple[float, float]] = {}
         diag: dict[str, str] = {}
@@ -122,6 +131,7 @@ def run_demo(
                     st = msg.header.stamp
                     forces[st.sec * 1_000_000_000 + st.nanosec] = (msg.wrench.force.x, msg.wrench.force.y)
                 elif topic == topics.DISPLACEMENT_TOPIC:
+                    arrivals.append(time.monotonic())
                     st = msg.header.stamp
                     rows.append((st.sec * 1_000_000_000 + st.nanosec, msg.vector.x, msg.vector.y))
 
@@ -150,6 +160,19 @@ def run_demo(
                 executor.spin_once(timeout_sec=0.02)
             return bool(cond())
 
+        def spin_while_progress(cond: Any, stall_s: float) -> bool:
+            """Spin until `cond()`, or until no output arrived for `stall_s` (a paced run is as
+            long as the node makes it: no fixed deadline)."""
+            last, last_change = -1, time.monotonic()
+            while not cond():
+                n = counts[topics.DISPLACEMENT_TOPIC]
+                if n != last:
+                    last, last_change = n, time.monotonic()
+                elif time.monotonic() - last_change > stall_s:
+                    return False
+                executor.spin_once(timeout_sec=0.02)
+            return True
+
         # Reliable end to end: a reliable reader loses no sample of a reliable writer that has
         # matched it, even one sent while the reader itself is still discovering the writer (a
         # best-effort reader dropped the first samples here in 1 run of 10 on a loaded machine).
@@ -159,7 +182,13 @@ def run_demo(
         if record_path is not None:
             dyn_params["record_path"] = str(Path(record_path).resolve())
         procs["dynamics"] = _start("dynamics_node", namespace, dyn_params, preset, env)
-        sim_params = {"duration_s": duration_s, "rate_hz": rate_hz, "wait_for_subscribers": 1, "mode": mode}
+        sim_params = {
+            "duration_s": duration_s,
+            "rate_hz": rate_hz,
+            "wait_for_subscribers": 1,
+            "mode": mode,
+            "max_in_flight": MAX_IN_FLIGHT,
+        }
 
         # Before the simulator starts (it starts its clock once the dynamics node subscribes), the
         # dynamics node's outputs must be matched both ways: we see its publishers, and its
@@ -179,8 +208,8 @@ def run_demo(
             raise RuntimeError("piston_dynamics exited: " + _stop(procs["dynamics"])[1].strip()[-500:])
         t0 = time.monotonic()
         procs["simulator"] = _start("bench_simulator_node", namespace, sim_params, preset, env)
-        spin_until(lambda: procs["simulator"].poll() is not None, duration_s + _STARTUP_TIMEOUT_S)
-        spin_until(lambda: counts[topics.DISPLACEMENT_TOPIC] >= samples, _DRAIN_TIMEOUT_S)
+        spin_while_progress(lambda: procs["simulator"].poll() is not None, _STARTUP_TIMEOUT_S)
+        spin_until(lambda: min(counts[t] for t in watched) >= samples, _DRAIN_TIMEOUT_S)
         wall_s = time.monotonic() - t0
         # the diagnostics round after the last sample (period 0.5 s): the node's own counts
         spin_until(lambda: int(diag.get("samples_solved", "0")) >= samples, 2.0)
@@ -206,11 +235,14 @@ def run_demo(
         values = values[np.isfinite(values)]
         return float(np.abs(values).max()) if values.size else float("nan")
 
+    span_s = arrivals[-1] - arrivals[0] + 1.0 / rate_hz if arrivals else float("nan")
     summary: dict[str, Any] = {
         "namespace": namespace,
         "samples_published": samples,
         "rate_hz": rate_hz,
         "wall_time_s": round(wall_s, 3),
+        "real_time_factor": round(len(arrivals) / rate_hz / span_s, 3) if arrivals else float("nan"),
+        "max_in_flight": MAX_IN_FLIGHT,
         "messages_received": counts,
         "mode": mode,
         "model": model,
@@ -223,6 +255,7 @@ def run_demo(
         "samples_received_by_node": int(diag.get(f"received.{topics.JOINT_STATE_TOPIC}", "0")),
         "samples_lost": samples - min(counts[t] for t in watched),
         "record_path": None if record_path is None else str(record_path),
+        "simulator_summary": next((line for line in sim_err.splitlines() if "published" in line), ""),
         "stderr_tracebacks": [name for name, err in (("sim", sim_err), ("dyn", dyn_err)) if "Traceback" in err],
     }
     (out_dir / "graph_demo.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -234,6 +267,10 @@ def print_summary(summary: dict[str, Any]) -> None:
     print(
         f"live graph: bench_simulator ({summary['mode']}) -> piston_dynamics ({summary['model']}), "
         f"{summary['samples_published']} samples at {summary['rate_hz']:g} Hz in {summary['wall_time_s']:.2f} s"
+    )
+    print(
+        f"  real-time factor {summary['real_time_factor']:.2f} (bench seconds per wall second, paced by the "
+        f"node's answers: at most {summary['max_in_flight']} samples in flight)"
     )
     for topic in topics.OUTPUT_TOPICS:
         print(f"  {topic:<22} {c[topic]:>7} messages")

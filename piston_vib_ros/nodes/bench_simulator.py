@@ -27,6 +27,13 @@ discovering us; a best-effort one can miss those (a warning says so). With `dura
 the node publishes exactly round(duration_s * rate_hz) samples, waits (up to 2 s) until
 reliable subscribers acknowledged them, and exits by itself (exit code 0).
 
+Back-pressure (`max_in_flight` = N > 0; 0, the default, runs in real time): the simulator
+subscribes to the dynamics node's piston/displacement (piston/batch when it publishes batches
+only) and keeps at most N samples published but not yet answered there (pacing.py), so a node
+that gets only a fraction of a core loses nothing: the run goes at the rate the node sustains,
+the stamps stay 1 / rate_hz apart, and the last line says the real-time factor reached. A node
+that answers nothing for `pace_timeout_s` gets the samples in flight released (warned, counted).
+
 Step mode turns one revolution per `step_period_s` (60 / step_period_s rpm: 600 rpm for the
 seed preset); `rpm` and the speed variation are not used there (a warning says so if given).
 
@@ -46,6 +53,7 @@ import time
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -57,6 +65,7 @@ from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.bench_signals import BenchSignals, CrankMotion
 from piston_vib_ros.nodes.messages import stamp_msg, to_float64_array
 from piston_vib_ros.nodes.node_main import StartupError
+from piston_vib_ros.nodes.pacing import Pacer, sample_index, stamp_of_cdr_header
 
 NODE_NAME = settings.SIMULATOR_NODE
 OUTPUTS = settings.SIMULATOR_OUTPUTS
@@ -129,6 +138,11 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         self._batch_rows: list[np.ndarray] = []
         self.published = 0  # samples
         self.messages = 0
+        self._pacer = Pacer(int(v["max_in_flight"]), float(v["pace_timeout_s"]))
+        self._released_warned = 0
+        self._run_started_s = 0.0
+        if self._pacer.active:
+            self._subscribe_answers()
         singles = self.outputs - {"batch"}
         message_rate = self.rate_hz if singles else self.rate_hz / self.batch_size
         self._timer = self.create_timer(max(1.0 / message_rate, 1e-3), self._tick)
@@ -143,6 +157,8 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
             if v["speed_variation"]:
                 what += f" +- {50 * v['speed_variation']:g} % ({v['speed_variation_order']:g} per revolution)"
         span = f"for {v['duration_s']:g} s ({self.total} samples)" if self.total else "until stopped"
+        if self._pacer.active:
+            span += f", at most {self._pacer.max_in_flight} samples ahead of the node's answers"
         start = (
             f"starts once each topic has {self._wait_for} subscriber(s) (gives up after {self._wait_timeout_s:g} s)"
             if self._wait_for
@@ -156,6 +172,34 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _subscribe_answers(self) -> None:
+        """The node's per-sample output (its stamps), or piston/batch (its t column) when only
+        batches are published: what it has answered, for the back-pressure (pacing.py)."""
+        # depth 1: only the latest answer matters, and a slow executor here then takes one callback
+        # per turn, not one per sample (at 1 kHz that alone would hold the run back)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        if self.outputs - {"batch"}:
+            self._answers = self.create_subscription(
+                Vector3Stamped, topics.DISPLACEMENT_TOPIC, self._on_answer_raw, qos, raw=True
+            )
+        else:
+            self._answers = self.create_subscription(
+                Float64MultiArray, topics.BATCH_OUT_TOPIC, self._on_batch_answer, qos
+            )
+
+    def _on_answer_raw(self, raw: bytes) -> None:
+        if self._start_ns is not None:
+            self._pacer.answer(sample_index(stamp_of_cdr_header(raw), self._start_ns, self.rate_hz))
+
+    def _on_batch_answer(self, msg: Float64MultiArray) -> None:
+        if self._start_ns is None or not msg.data:
+            return
+        t_s = float(msg.data[-len(topics.BATCH_OUT_FIELDS)])  # the last row's t column
+        if self.batch_relative:
+            self._pacer.answer(math.floor(t_s * self.rate_hz + 0.5))
+        else:
+            self._pacer.answer(sample_index(round(t_s * 1e9), self._start_ns, self.rate_hz))
+
     def _tick(self) -> None:
         if self.done is not None and self.done.done():
             return
@@ -164,18 +208,39 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
             if not self._ready_to_start():
                 return  # samples published before the subscribers match would be lost
             self._start_ns = now
+            self._run_started_s = time.monotonic()
         due = int((now - self._start_ns) * 1e-9 * self.rate_hz) + 1  # samples whose stamp has come
         due = min(due, self._next + max(1, int(_MAX_TICK_S * self.rate_hz)))
         if self.total:
             due = min(due, self.total)
+        due = self._pacer.limit(self._next, due, time.monotonic())
+        if self._pacer.released > self._released_warned:
+            self.get_logger().warning(
+                f"no answer from the dynamics node for {self._pacer.timeout_s:g} s: "
+                f"{self._pacer.released - self._released_warned} sample(s) in flight released "
+                f"({self._pacer.released} in all)"
+            )
+            self._released_warned = self._pacer.released
         if due > self._next:
             self._emit(self._next, due)
             self._next = due
         if self.total and self._next >= self.total:
             self._flush_batch()
             assert self.done is not None
-            self.get_logger().info(f"published {self.published} samples in {self.messages} messages; done")
+            self.get_logger().info(self._finished())
             self.done.set_result(True)
+
+    def _finished(self) -> str:
+        """The last line: what was published, and (paced) how fast the node let the run go."""
+        text = f"published {self.published} samples in {self.messages} messages"
+        if self._pacer.active:
+            wall_s = max(time.monotonic() - self._run_started_s, 1e-9)
+            text += (
+                f" in {wall_s:.2f} s for {self.published / self.rate_hz:g} s of bench time: real-time factor "
+                f"{self.published / self.rate_hz / wall_s:.2f} (held back by the node's answers for "
+                f"{self._pacer.held_s:.2f} s, {self._pacer.released} sample(s) released unanswered)"
+            )
+        return text + "; done"
 
     def _ready_to_start(self) -> bool:
         """Every publisher has its subscribers (bounded by wait_timeout_s: then exit code 1)."""

@@ -14,7 +14,8 @@ from piston_vib_ros.nodes.stop_signals import StopRequest
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """`args`: the command line without the program name (default sys.argv[1:])."""
+    """`args`: the command line without the program name (default sys.argv[1:]). Returns the exit
+    code of --help or a usage error; once the node ran, the process ends here (node_main.exit_now)."""
     stop = StopRequest().install()
     from piston_vib_ros.nodes.node_cli import preflight
     from piston_vib_ros.nodes.settings import SIMULATOR_NODE as name
@@ -25,16 +26,11 @@ def main(args: Sequence[str] | None = None) -> int:
     if code is not None:
         return code
     from piston_vib_ros.nodes.bench_simulator import BenchSimulatorNode
-    from piston_vib_ros.nodes.node_main import run
+    from piston_vib_ros.nodes.node_main import exit_now, run
 
     if stop.requested:  # stopped while importing
         return 0
-    return run(
-        BenchSimulatorNode,
-        ["bench_simulator_node", *ros_args],
-        name="bench_simulator_node",
-        stop=stop,
-    )
+    exit_now(run(BenchSimulatorNode, ["bench_simulator_node", *ros_args], name="bench_simulator_node", stop=stop))
 
 
 def __getattr__(name: str) -> Any:  # BenchSimulatorNode etc., imported only when asked for

@@ -56,7 +56,11 @@ A runtime change of a physical parameter or the model is validated with the core
 with its reason, the old value stays) and restarts the solver from rest at the next sample.
 Start-up overrides (`-p`, `--params-file`) are checked before anything is declared: an unknown
 name (with the nearest known one), a wrong type or an out-of-range value stops the node with
-one line and exit code 2 (ros_params.check_start_overrides).
+one line and exit code 2 (ros_params.check_start_overrides). A physical parameter the model
+never reads (sweep.quantities.not_read_from_inputs, the table `solve --set` and `replay --set`
+use: `film_solver` on a seed node, the combustion settings, which come with the inputs) stops
+the node the same way when given by `-p`, and is named in one warning when it comes from a
+params file (a preset carries every model's keys); a runtime change of one is refused.
 """
 
 from __future__ import annotations
@@ -64,7 +68,8 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from contextlib import nullcontext
 from typing import Any
 
 import numpy as np
@@ -86,10 +91,12 @@ from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
+from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
 from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
+from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
 NODE_NAME = settings.DYNAMICS_NODE
 _CYCLE_SETTINGS = {"cycle_deg", "cycle_resolution_deg", "cycle_offset_deg"}
@@ -154,10 +161,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     settings_table = settings.DYNAMICS
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, command_line: Iterable[str] = (), **kwargs: Any):
+        """`command_line`: the parameters given by `-p` (node_cli.command_line_names); a
+        parameter the model never reads is refused there, only warned about from a params file."""
         super().__init__(NODE_NAME, **kwargs)
         foreign = ros_params.check_start_overrides(self, NODE_NAME)  # before anything is declared
         self.done: Future | None = None
+        self.stop_request: StopRequest | None = None  # set by node_main.run: a stop abandons a long solve
+        self._interrupted = False
         self.counters: Counter[str] = Counter(cycles=0)  # reported from the start: dashboards plot it
         self.last_event = ""
         self.validity_warning = ""
@@ -176,6 +187,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             check_model_params(self.params, self._p("model"))
         except ParameterError as exc:
             raise StartupError(f"model {self._p('model')}: {exc}") from None
+        self._check_not_read(set(command_line))
         self.executor_kind = self._p("executor")
         self._messages = SampleMessages(self._p("frame_id"))
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
@@ -240,6 +252,20 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def _p(self, name: str) -> Any:
         return self.get_parameter(name).value
 
+    def _check_not_read(self, command_line: set[str]) -> None:
+        """Parameters the model never reads (sweep.quantities, the table `solve --set` uses):
+        given by `-p`, the node refuses to start; from a params file, one warning names them."""
+        model = self._p("model")
+        unused = sorted(set(self._parameter_overrides) & not_read_from_inputs(model))
+        refused = [name for name in unused if name in command_line]
+        if refused:
+            raise StartupError(f"{', '.join(refused)}: not read by the {model} model (it would change nothing)")
+        if unused:
+            self.get_logger().warning(
+                f"{len(unused)} parameter(s) of the params file not read by the {model} model, ignored: "
+                + ", ".join(unused)
+            )
+
     def _cycle_settings(self, changes: dict[str, Any]) -> CycleSettings:
         def get(name: str) -> float:
             return float(changes[name] if name in changes else self._p(name))
@@ -257,6 +283,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             if problem:
                 return SetParametersResult(successful=False, reason=f"invalid parameter {problem}")
         model = values.get("model", self.pipeline.model)
+        unused = sorted(values.keys() & not_read_from_inputs(model))
+        if unused:  # as `-p` at start: a change that would change nothing is refused
+            return SetParametersResult(
+                successful=False, reason=f"{', '.join(unused)}: not read by the {model} model (it would change nothing)"
+            )
         try:
             new_params = ros_params.with_changes(self.params, params)
             check_model_params(new_params, model)  # the model's own rules (the secondary's skirt geometry)
@@ -298,6 +329,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         received = f"received.{topic}"
 
         def callback(raw: bytes) -> None:
+            if self.stop_request is not None and self.stop_request.requested:
+                # stopping: an events executor hands the whole queue to one turn; let it go at once
+                self.counters["ignored_at_stop"] += 1
+                return
             t0 = time.perf_counter_ns()
             now = self._now_ns()
             self.counters[received] += 1
@@ -310,16 +345,25 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 return
             if samples is None:
                 return
-            if isinstance(samples, Sample):
-                self._solve_one(samples)
-            else:
-                self._solve(samples)
+            try:
+                if isinstance(samples, Sample):
+                    self._solve_one(samples)
+                else:
+                    self._solve(samples)
+            except StopInterrupt:  # a stop signal during the solve: its result is abandoned
+                self._interrupted = True
+                return
             self._timing.add(time.perf_counter_ns() - t0)
 
         return callback
 
+    def _interruptible(self) -> Any:
+        """The solve alone (never publishing or recording) may be abandoned by a stop signal."""
+        return self.stop_request.interruptible() if self.stop_request is not None else nullcontext()
+
     def _solve_one(self, s: Sample) -> None:
-        out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
+        with self._interruptible():
+            out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
         for event in self.pipeline.last_events:
             self._event(event)
         if isinstance(out, str):
@@ -360,9 +404,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def _solve(self, samples: Samples) -> None:
         """A batch message's samples: validated and solved together, one piston/batch out."""
-        result = self.pipeline.process(
-            samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
-        )
+        with self._interruptible():
+            result = self.pipeline.process(
+                samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
+            )
         for reason, n in result.dropped.items():
             self._warnings.warn(reason, f"{n} sample(s) from {samples.source} dropped ({reason})")
         for event in result.events:
@@ -454,7 +499,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def close(self) -> None:
         """Finalise the recording and keep the film table's new nodes (called by main on any shutdown)."""
         save_table = getattr(self.pipeline.stream, "save_film_table", None)
-        if save_table is not None:
+        if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way
             save_table()
         recorder, self._recorder = self._recorder, None
         if recorder is not None:

@@ -15,7 +15,8 @@ from piston_vib_ros.nodes.stop_signals import StopRequest
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """`args`: the command line without the program name (default sys.argv[1:])."""
+    """`args`: the command line without the program name (default sys.argv[1:]). Returns the exit
+    code of --help or a usage error; once the node ran, the process ends here (node_main.exit_now)."""
     stop = StopRequest().install()
     from piston_vib_ros.nodes.node_cli import preflight
     from piston_vib_ros.nodes.settings import DYNAMICS_NODE as name
@@ -25,12 +26,16 @@ def main(args: Sequence[str] | None = None) -> int:
     )  # --help, stray arguments, params files: no rclpy yet
     if code is not None:
         return code
+    from functools import partial
+
     from piston_vib_ros.nodes.dynamics import DynamicsNode
-    from piston_vib_ros.nodes.node_main import run
+    from piston_vib_ros.nodes.node_cli import command_line_names
+    from piston_vib_ros.nodes.node_main import exit_now, run
 
     if stop.requested:  # stopped while importing
         return 0
-    return run(DynamicsNode, ["piston_dynamics_node", *ros_args], name="piston_dynamics_node", stop=stop)
+    make_node = partial(DynamicsNode, command_line=command_line_names(name, ros_args))
+    exit_now(run(make_node, ["piston_dynamics_node", *ros_args], name="piston_dynamics_node", stop=stop))
 
 
 def __getattr__(name: str) -> Any:  # DynamicsNode etc., imported only when asked for

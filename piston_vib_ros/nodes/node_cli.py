@@ -18,7 +18,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from piston_vib_core.params import PARAM_SPECS, ParameterError, parse_override
 from piston_vib_ros import topics
@@ -73,23 +73,34 @@ def check_param_overrides(node: str, ros_args: Sequence[str]) -> list[str]:
     left to the node it names.
     """
     out = list(ros_args)
-    for i, arg in enumerate(out):
+    for i, target, name, raw in _param_rules(node, out):
+        value = parse_override(f"{name}={raw}")[1] if raw.strip() else ""  # YAML, as rcl reads it
+        report = settings.check_overrides(node, {name: value})
+        checked = report.values.get(name, value)
+        if isinstance(checked, float) and not isinstance(value, float):
+            out[i + 1] = f"{(f'{target}:' if target else '')}{name}:={checked!r}"
+    return out
+
+
+def command_line_names(node: str, ros_args: Sequence[str]) -> set[str]:
+    """The parameters of `node` set by `-p NAME:=VALUE` (not by a params file): a node refuses
+    those it never reads, where a params file's (a preset carries every model's) only warn."""
+    return {name for _, _, name, _ in _param_rules(node, ros_args)}
+
+
+def _param_rules(node: str, ros_args: Sequence[str]) -> Iterator[tuple[int, str, str, str]]:
+    """(index of the -p, node prefix or "", NAME, VALUE text) of every `-p [NODE:]NAME:=VALUE` for `node`."""
+    for i, arg in enumerate(ros_args):
         if arg not in ("-p", "--param"):
             continue
-        rule = out[i + 1] if i + 1 < len(out) else ""
+        rule = ros_args[i + 1] if i + 1 < len(ros_args) else ""
         name, sep, raw = rule.partition(":=")
         if not sep or not name:
             raise RosArgsError(f"{arg} {rule}: expected NAME:=VALUE")
         target, colon, bare = name.rpartition(":")
         if colon and target.rsplit("/", 1)[-1] not in (node, "*", "**"):
             continue
-        name = bare if colon else name
-        value = parse_override(f"{name}={raw}")[1] if raw.strip() else ""  # YAML, as rcl reads it
-        report = settings.check_overrides(node, {name: value})
-        checked = report.values.get(name, value)
-        if isinstance(checked, float) and not isinstance(value, float):
-            out[i + 1] = f"{(f'{target}:' if colon else '')}{name}:={checked!r}"
-    return out
+        yield i, target if colon else "", bare if colon else name, raw
 
 
 def usage(executable: str, node: str) -> str:

@@ -20,6 +20,12 @@ executor are destroyed and `rclpy.try_shutdown()` is called: exit code 0 (or the
 `exit_code`, e.g. 1 when the bench simulator gave up waiting for subscribers), no traceback.
 Bad startup parameters or ROS arguments print one line and exit 2.
 
+Stopping promptly, under overload too: a node marks its long computations interruptible
+(stop_signals.py), and the executables leave through `exit_now` once `run` has closed
+everything (recording finalised, node destroyed, rclpy shut down): the interpreter's own
+teardown (Fast DDS's and the solver libraries' finalisers) took another 1-2 s on a loaded
+machine, nothing of which is ours to finish.
+
 Executors (parameter `executor`, read at start): "single_threaded" (rclpy's default) or
 "events" (rclpy.experimental.EventsExecutor: far less CPU per message; spun only from the
 main thread here, as it must be when other Python threads publish).
@@ -27,9 +33,10 @@ main thread here, as it must be when other Python threads publish).
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import Any, NoReturn, Protocol
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -42,7 +49,7 @@ from piston_vib_core.params import ParameterError
 from piston_vib_ros.nodes.settings import EXECUTORS
 from piston_vib_ros.nodes.stop_signals import StopRequest
 
-__all__ = ["EXECUTORS", "StartupError", "make_executor", "run"]
+__all__ = ["EXECUTORS", "StartupError", "exit_now", "make_executor", "run"]
 SPIN_SLICE_S = 0.25
 
 
@@ -58,6 +65,13 @@ class ClosableNode(Protocol):
     def destroy_node(self) -> None: ...
 
     def get_name(self) -> str: ...
+
+
+def exit_now(code: int) -> NoReturn:
+    """Leave the process with `code` at once, after `run` returned (everything is closed)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def make_executor(kind: str, context: Any = None) -> Executor:
@@ -97,8 +111,17 @@ def run(
             text = " ".join(str(exc).split()).split(", at /")[0]  # rcl appends source locations
             print(f"{name}: error: invalid ROS arguments ({text})", file=sys.stderr)
             return 2
+        except _rclpy.UnknownROSArgsError as exc:  # not an RCLError: e.g. `--ros-args -x`
+            print(
+                f"{name}: error: unknown ROS argument(s) {exc} after --ros-args "
+                "(-r FROM:=TO, -p NAME:=VALUE, --params-file FILE, --log-level LEVEL, ...)",
+                file=sys.stderr,
+            )
+            return 2
         context = rclpy.get_default_context()
         node = make_node()
+        if hasattr(node, "stop_request"):  # a node that computes for long marks it interruptible
+            node.stop_request = stop
         if stop.requested:
             return 0
         executor = make_executor(getattr(node, "executor_kind", "single_threaded"))

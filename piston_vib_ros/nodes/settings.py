@@ -189,6 +189,21 @@ def _simulator() -> dict[str, Setting]:
         "wait_timeout_s": _num(
             30.0, "s", "how long to wait for them before giving up (exit code 1)", 0.0, 1e6, low_inclusive=False
         ),
+        "max_in_flight": _int(
+            0,
+            "back-pressure: at most this many samples published and not yet answered by the dynamics node "
+            "(0: real time, no pacing)",
+            0,
+            1_000_000,
+        ),
+        "pace_timeout_s": _num(
+            5.0,
+            "s",
+            "with max_in_flight: how long to wait for an answer before releasing the samples in flight",
+            0.0,
+            1e6,
+            low_inclusive=False,
+        ),
     }
     return table
 

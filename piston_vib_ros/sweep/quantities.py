@@ -92,6 +92,13 @@ def not_read(model: str, excitation: str, method: str) -> set[str]:
     return ignored
 
 
+def not_read_from_inputs(model: str) -> set[str]:
+    """The parameters `model` never reads when the crank inputs come from outside (replay of a
+    recording, the live dynamics node): the engine's operating point and cylinder model are in
+    the inputs, so the combustion settings are not read either."""
+    return not_read(model, "engine", "replay") | set(COMBUSTION_NAMES)
+
+
 # The load given as a design quantity replaces the cylinder's heat release: not both.
 HEAT_RELEASE = "heat_release_j"
 
