@@ -348,3 +348,86 @@ def test_simulator_says_when_it_gives_up_waiting(ros_namespace: str, subprocess_
     rc, err = finish(sim)
     assert rc == 1, err
     assert f"gave up after 1 s: fewer than 1 subscriber(s) on {ros_namespace}/{topics.JOINT_STATE_TOPIC}" in err
+
+
+def test_unknown_ros_arguments_give_one_line_and_exit_2(ros_namespace: str, subprocess_env: dict[str, str]) -> None:
+    """rclpy raises UnknownROSArgsError (not an RCLError) for `--ros-args -x`: one line, no traceback."""
+    for name in ("piston_dynamics_node", "bench_simulator_node"):
+        cmd = [executable(name), "--ros-args", "-r", f"__ns:={ros_namespace}", "-x"]
+        res = subprocess.run(cmd, env=subprocess_env, capture_output=True, text=True, timeout=60)
+        lines = [line for line in res.stderr.splitlines() if line.strip()]
+        assert res.returncode == 2 and len(lines) == 1, res.stderr
+        assert lines[0].startswith(f"{name}: error: unknown ROS argument(s) ['-x']"), res.stderr
+
+
+def test_a_parameter_the_model_never_reads_is_refused_from_p_and_named_from_a_params_file(
+    ros_namespace: str, subprocess_env: dict[str, str], tmp_path: Path
+) -> None:
+    """`-p film_solver:=table` on a seed node is refused as `solve --set` refuses it; the same key
+    in a params file (a preset carries every model's keys) is named in one warning and ignored."""
+    proc = start("piston_dynamics_node", ros_namespace, subprocess_env, "film_solver:=table")
+    rc, err = finish(proc)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert rc == 2 and len(lines) == 1, err
+    assert "film_solver: not read by the seed model" in lines[0], err
+    # from a params file: a warning naming it, and the node runs (stopped once it is up)
+    params = tmp_path / "extra.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    film_solver: table\n")
+    cmd = [executable("piston_dynamics_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
+    cmd += ["--params-file", str(PRESET), "--params-file", str(params)]
+    proc = subprocess.Popen(cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: list[str] = []
+    deadline = time.monotonic() + 60.0
+    assert proc.stderr is not None
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if "model seed" in line:  # the start-up line: the warnings came before it
+            break
+    proc.send_signal(signal.SIGINT)
+    rc, rest = finish(proc)
+    err = "".join(seen) + rest
+    assert rc == 0, err
+    warned = [line for line in err.splitlines() if "not read by the seed model" in line]
+    assert len(warned) == 1 and "film_solver" in warned[0] and "params file" in warned[0], err
+
+
+def test_an_overloaded_node_stops_within_2_s_of_sigint_with_its_recording_finalised(
+    observer_factory: Any, ros_namespace: str, subprocess_env: dict[str, str], tmp_path: Path
+) -> None:
+    """The secondary model at 1 kHz cannot keep up: its input queue is full and one sample may take
+    seconds. SIGINT still ends it within 2 s (the solve in progress is abandoned, the queue let go)
+    and the recording is complete for both independent readers."""
+    from mcap_util import assert_valid_mcap, read_rosbags
+
+    record = tmp_path / "overload.mcap"
+    moto = REPO / "config" / "moto_127cc.yaml"
+    obs = observer_factory({topics.JOINT_STATE_TOPIC: JointState, topics.PRESSURE_TOPIC: FluidPressure})
+    cmd = [executable("piston_dynamics_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
+    cmd += ["--params-file", str(moto), "-p", "model:=secondary", "-p", "qos:=reliable", "-p", f"record_path:={record}"]
+    dyn = subprocess.Popen(cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim_cmd = [executable("bench_simulator_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
+    sim_cmd += ["--params-file", str(moto), "-p", "wait_for_subscribers:=2"]  # the node and our observer
+    sim = subprocess.Popen(sim_cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # 2 s of bench data sent: the node is far behind (its queue of 1000 full), and busy solving
+        assert obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= 2000, 120.0)
+        t0 = time.monotonic()
+        dyn.send_signal(signal.SIGINT)
+        dyn_rc, dyn_err = finish(dyn, timeout_s=30.0)
+        stopped_s = time.monotonic() - t0
+    finally:
+        sim.send_signal(signal.SIGINT)
+        finish(sim)
+        if dyn.poll() is None:
+            dyn.kill()
+    assert dyn_rc == 0 and "Traceback" not in dyn_err, dyn_err
+    assert stopped_s < 2.0, f"stopped {stopped_s:.2f} s after SIGINT\n{dyn_err}"
+    assert "recording finalised" in dyn_err and not record.with_name(record.name + ".part").exists()
+    recorded = assert_valid_mcap(record)  # mcap's readers (CRCs, indexes, statistics) and rosbags
+    assert recorded > 0
+    by_rosbags = read_rosbags(record)
+    assert sum(len(v) for v in by_rosbags.values()) == recorded
+    assert by_rosbags[f"{ros_namespace}/{topics.JOINT_STATE_TOPIC}"], by_rosbags.keys()

@@ -82,7 +82,7 @@ def _typed(name: str, text: str, setting: Setting) -> Any:
         elif kind is int:
             value = int(text)
     except ValueError:
-        raise LaunchArgumentError(f"launch argument {name}:={text!r}: {setting.allowed()}") from None
+        pass  # the rule below refuses the text, in its own words
     try:
         return setting.check(name, value)
     except ParameterError as exc:
