@@ -27,6 +27,8 @@ from piston_vib_ros.demo.graph import run_demo
 BIN = Path(sys.prefix) / "bin"
 REPO = Path(__file__).resolve().parent.parent
 PRESET = REPO / "config" / "seed_127cc.yaml"
+# A deadline for a process to start and match (imports alone took 25 s at load 15 on 2 cores).
+STARTUP_S = 120.0
 
 
 def executable(name: str) -> str:
@@ -50,7 +52,7 @@ def start(name: str, namespace: str, env: dict[str, str], *params: str) -> subpr
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def finish(proc: subprocess.Popen[str], timeout_s: float = 20.0) -> tuple[int, str]:
+def finish(proc: subprocess.Popen[str], timeout_s: float = 90.0) -> tuple[int, str]:
     try:
         _, err = proc.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
@@ -141,11 +143,12 @@ def test_executables_talk_and_stop_cleanly_on_signals(
         "batch_size:=50",
         f"executor:={executor}",
         "wait_for_subscribers:=1",
+        f"wait_timeout_s:={STARTUP_S}",
     )
     try:
         talking = obs.spin_until(
             lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 100 and len(obs.msgs[topics.BATCH_OUT_TOPIC]) >= 2,
-            30.0,
+            STARTUP_S,
         )
     finally:
         for proc in (sim, dyn):
@@ -187,7 +190,7 @@ def test_simulator_publishes_every_sample_at_its_rate_and_stops_by_itself(
         "wait_for_subscribers:=1",
         "speed_variation:=0.05",
     )
-    done = obs.spin_until(lambda: sim.poll() is not None, 30.0)
+    done = obs.spin_until(lambda: sim.poll() is not None, STARTUP_S)
     obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= n, 5.0)
     rc, err = finish(sim)
     assert done and rc == 0 and "Traceback" not in err, err
@@ -325,9 +328,10 @@ def test_simulator_started_against_a_running_node_loses_nothing(
     dyn = start("piston_dynamics_node", ros_namespace, subprocess_env, "qos:=reliable")
     sim: subprocess.Popen[str] | None = None
     try:
-        assert obs.spin_until(lambda: obs.node.count_publishers(f"{ros_namespace}/{topics.DISPLACEMENT_TOPIC}"), 30)
+        displacement = f"{ros_namespace}/{topics.DISPLACEMENT_TOPIC}"
+        assert obs.spin_until(lambda: obs.node.count_publishers(displacement), STARTUP_S)
         sim = start("bench_simulator_node", ros_namespace, subprocess_env, "mode:=step", "duration_s:=0.5")
-        done = obs.spin_until(lambda: sim is not None and sim.poll() is not None, 30.0)
+        done = obs.spin_until(lambda: sim is not None and sim.poll() is not None, STARTUP_S)
         sim_rc, sim_err = finish(sim)
         assert done and sim_rc == 0, sim_err
         assert obs.spin_until(lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 500, 10.0)
@@ -410,10 +414,11 @@ def test_an_overloaded_node_stops_within_2_s_of_sigint_with_its_recording_finali
     dyn = subprocess.Popen(cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     sim_cmd = [executable("bench_simulator_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
     sim_cmd += ["--params-file", str(moto), "-p", "wait_for_subscribers:=2"]  # the node and our observer
+    sim_cmd += ["-p", f"wait_timeout_s:={STARTUP_S}"]
     sim = subprocess.Popen(sim_cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         # 2 s of bench data sent: the node is far behind (its queue of 1000 full), and busy solving
-        assert obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= 2000, 120.0)
+        assert obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= 2000, 2 * STARTUP_S)
         t0 = time.monotonic()
         dyn.send_signal(signal.SIGINT)
         dyn_rc, dyn_err = finish(dyn, timeout_s=30.0)

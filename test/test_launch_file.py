@@ -175,9 +175,10 @@ def test_the_nodes_refuse_what_the_launch_arguments_refuse(subprocess_env: dict[
 
 
 def _launch_api() -> Any:
-    try:
+    try:  # `import launch` alone may find this repository's launch/ folder (a namespace package)
         import launch
-        import launch_ros  # noqa: F401
+        from launch import LaunchService  # noqa: F401
+        from launch_ros.actions import Node  # noqa: F401
     except ImportError as exc:
         pytest.skip(f"launch / launch_ros not installed here ({exc}): the checks above cover launch_args.resolve")
     return launch

@@ -12,7 +12,8 @@ node is then stopped with SIGINT.
 
 Returns (and writes to out_dir/graph_demo.json) the message counts, peak |x|, |y|, |Fx|, |Fy|,
 both exit codes and the dynamics node's last diagnostics counters; the outputs are written to
-out_dir/graph_demo.csv (stamp_ns, Fx_N, Fy_N, x_m, y_m).
+out_dir/graph_demo.csv (stamp_ns, Fx_N, Fy_N, x_m, y_m), the nodes' logs to
+out_dir/bench_simulator.log and out_dir/piston_dynamics.log.
 
 Nothing may be lost, on a loaded machine too: the simulator publishes reliably, the dynamics
 node subscribes reliably (`qos:=reliable`), the simulator starts once it has matched the node,
@@ -44,9 +45,8 @@ from piston_vib_ros import topics
 
 # The demo's topics live here (share/piston_vib_ros/views name them); runs stay apart by ROS_DOMAIN_ID.
 DEMO_NAMESPACE = "/piston_vib_demo"
-_STARTUP_TIMEOUT_S = 30.0
+_STARTUP_TIMEOUT_S = 120.0  # a node's imports alone took 25 s at load 15 on 2 cores
 _DRAIN_TIMEOUT_S = 5.0
-_STALL_TIMEOUT_S = 30.0  # the run goes on as long as outputs keep coming; no output for this long ends it
 # Back-pressure: 0.2 s of samples at 1 kHz, a fifth of the node's input history (qos_depth 1000).
 MAX_IN_FLIGHT = 200
 
@@ -188,6 +188,7 @@ def run_demo(
             "wait_for_subscribers": 1,
             "mode": mode,
             "max_in_flight": MAX_IN_FLIGHT,
+            "wait_timeout_s": _STARTUP_TIMEOUT_S,
         }
 
         # Before the simulator starts (it starts its clock once the dynamics node subscribes), the
@@ -222,6 +223,9 @@ def run_demo(
             _stop(proc)
         context.try_shutdown()
 
+    # the nodes' own logs, for a run that went wrong
+    (out_dir / "bench_simulator.log").write_text(sim_err)
+    (out_dir / "piston_dynamics.log").write_text(dyn_err)
     rows.sort()
     stamps = np.array([r[0] for r in rows], dtype=np.int64)  # ns since the epoch: too big for float64
     table = np.array([(*forces.get(r[0], (np.nan, np.nan)), r[1], r[2]) for r in rows], dtype=float).reshape(-1, 4)

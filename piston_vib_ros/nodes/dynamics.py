@@ -22,7 +22,9 @@ being dropped) whose values are the model, the last event, `dropped_total`, ever
 (`received.<topic>`, `samples_accepted`, `samples_solved`, `published.<topic>`,
 `dropped.<reason>` for inputs.REJECT_REASONS and the pipeline's non_finite /
 stamp_not_increasing, `gap_restarts`, `stamp_jump_restarts`, `solver_restarts`,
-`stamped_on_arrival`, `output_non_finite`, `record_errors`, `cycles`), the solve time per
+`stamped_on_arrival`, `output_non_finite`, `record_errors`, `cycles`, `input_gaps` and
+`samples_missing`: steps in the input stamps that skipped samples, and how many, stamp_gaps.py;
+`ignored_at_stop`: inputs let go once a stop signal came), the solve time per
 callback over the last period (`solve_time_mean_us`, `solve_time_max_us`) and, per output
 topic, how many subscriptions this node's publisher has matched (`subscribers.<topic>`: a
 caller that sees its own count there knows that outputs published from now on reach it).
@@ -91,6 +93,7 @@ from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
+from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
 from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample, Samples
@@ -193,6 +196,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
         self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"))
         self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
+        self._stamp_gaps = StampGaps(self._p("max_gap_s"))
         self._warnings = ThrottledWarnings(
             self.get_logger().warning, self._p("warn_period_s"), lambda: self._now_ns() * 1e-9
         )
@@ -306,6 +310,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if "max_gap_s" in names:
             self.pipeline.max_gap_s = float(self._p("max_gap_s"))
             self.assembler.stale_after_s = float(self._p("max_gap_s"))
+            self._stamp_gaps.max_gap_ns = int(float(self._p("max_gap_s")) * 1e9)
         if names & {"max_gap_s", *_CYCLE_SETTINGS}:
             self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
         if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
@@ -361,7 +366,17 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         """The solve alone (never publishing or recording) may be abandoned by a stop signal."""
         return self.stop_request.interruptible() if self.stop_request is not None else nullcontext()
 
+    def _input_gap(self, skipped: int, source: str) -> None:
+        if skipped:
+            self._warnings.warn(
+                "input_gap",
+                f"{skipped} sample(s) missing before this {source} sample (a gap in the input stamps): lost "
+                f"before they reached the node ({self._stamp_gaps.missing} in {self._stamp_gaps.gaps} gap(s) so far)",
+            )
+
     def _solve_one(self, s: Sample) -> None:
+        if s.source != "pair":  # the pair is stamped on arrival: no bench time to check
+            self._input_gap(self._stamp_gaps.add(s.stamp_ns), s.source)
         with self._interruptible():
             out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
         for event in self.pipeline.last_events:
@@ -404,6 +419,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def _solve(self, samples: Samples) -> None:
         """A batch message's samples: validated and solved together, one piston/batch out."""
+        self._input_gap(self._stamp_gaps.add_many(samples.stamp_ns), samples.source)
         with self._interruptible():
             result = self.pipeline.process(
                 samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
@@ -512,6 +528,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def all_counters(self) -> dict[str, int]:
         """Every counter: the node's, the assembler's (message-level drops) and the pipeline's."""
         merged: dict[str, int] = dict(self.counters)
+        merged["input_gaps"], merged["samples_missing"] = self._stamp_gaps.gaps, self._stamp_gaps.missing
         for key, value in self.assembler.counters.items():
             merged[key if key == "stamped_on_arrival" else f"dropped.{key}"] = value
         for key, value in self.pipeline.counters.items():
