@@ -188,6 +188,9 @@ def run_demo(
             "wait_for_subscribers": 1,
             "mode": mode,
             "max_in_flight": MAX_IN_FLIGHT,
+            # the demo's node answers every sample: one starved for seconds must not see the
+            # samples in flight released (they would overrun its input history)
+            "pace_timeout_s": _STARTUP_TIMEOUT_S,
             "wait_timeout_s": _STARTUP_TIMEOUT_S,
         }
 
