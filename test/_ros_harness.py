@@ -1,7 +1,8 @@
 """A dynamics node and a probe node in one process, one executor, under a test's own namespace.
 
 The probe publishes inputs and records every output and the node's /diagnostics status; all
-waiting is `spin_until(condition, timeout)`, never a fixed sleep.
+waiting is `spin_until(condition, timeout)`, never a fixed sleep (60 s by default: a loaded
+2-core machine, load 15, took more than 10 s for a few hundred samples).
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class Harness:
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
                 self.diagnostics["_level"] = str(int.from_bytes(status.level, "little"))
 
-    def spin_until(self, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
+    def spin_until(self, condition: Callable[[], bool], timeout_s: float = 60.0) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if condition():
@@ -88,7 +89,7 @@ class Harness:
     def counter(self, name: str) -> int:
         return int(self.node.all_counters().get(name, 0))
 
-    def diag_at_least(self, expected: dict[str, int], timeout_s: float = 10.0) -> bool:
+    def diag_at_least(self, expected: dict[str, int], timeout_s: float = 60.0) -> bool:
         def ok() -> bool:
             return all(int(self.diagnostics.get(k, "0")) >= v for k, v in expected.items())
 

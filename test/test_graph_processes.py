@@ -191,7 +191,8 @@ def test_simulator_publishes_every_sample_at_its_rate_and_stops_by_itself(
         "speed_variation:=0.05",
     )
     done = obs.spin_until(lambda: sim.poll() is not None, STARTUP_S)
-    obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= n, 5.0)
+    singles = (topics.JOINT_STATE_TOPIC, topics.ANGLE_TOPIC, topics.TORQUE_TOPIC, topics.PRESSURE_TOPIC)
+    obs.spin_until(lambda: all(len(obs.msgs[t]) >= n for t in singles), STARTUP_S)  # a loaded observer drains late
     rc, err = finish(sim)
     assert done and rc == 0 and "Traceback" not in err, err
     js = [m for _, m in obs.msgs[topics.JOINT_STATE_TOPIC]]
@@ -334,7 +335,7 @@ def test_simulator_started_against_a_running_node_loses_nothing(
         done = obs.spin_until(lambda: sim is not None and sim.poll() is not None, STARTUP_S)
         sim_rc, sim_err = finish(sim)
         assert done and sim_rc == 0, sim_err
-        assert obs.spin_until(lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 500, 10.0)
+        assert obs.spin_until(lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 500, STARTUP_S)
     finally:
         dyn.send_signal(signal.SIGINT)
         dyn_rc, dyn_err = finish(dyn)
