@@ -190,7 +190,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             check_model_params(self.params, self._p("model"))
         except ParameterError as exc:
             raise StartupError(f"model {self._p('model')}: {exc}") from None
-        self._check_not_read(set(command_line))
+        unread = self._check_not_read(set(command_line))
         self.executor_kind = self._p("executor")
         self._messages = SampleMessages(self._p("frame_id"))
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
@@ -245,6 +245,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._diag_timer = self.create_timer(float(self._p("diagnostics_period_s")), self.publish_diagnostics)
+        if unread:
+            self.get_logger().warning(unread)
         self.get_logger().info(
             f"model {self.pipeline.model}, joint {self.assembler.joint_name!r}, inputs "
             f"{self._p('qos')} depth {depth}, executor {self.executor_kind}"
@@ -256,19 +258,20 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def _p(self, name: str) -> Any:
         return self.get_parameter(name).value
 
-    def _check_not_read(self, command_line: set[str]) -> None:
+    def _check_not_read(self, command_line: set[str]) -> str:
         """Parameters the model never reads (sweep.quantities, the table `solve --set` uses):
-        given by `-p`, the node refuses to start; from a params file, one warning names them."""
+        given by `-p`, the node refuses to start; from a params file, the warning returned names
+        them (logged once the node has started: a start that fails says only why)."""
         model = self._p("model")
         unused = sorted(set(self._parameter_overrides) & not_read_from_inputs(model))
         refused = [name for name in unused if name in command_line]
         if refused:
             raise StartupError(f"{', '.join(refused)}: not read by the {model} model (it would change nothing)")
-        if unused:
-            self.get_logger().warning(
-                f"{len(unused)} parameter(s) of the params file not read by the {model} model, ignored: "
-                + ", ".join(unused)
-            )
+        if not unused:
+            return ""
+        return f"{len(unused)} parameter(s) of the params file not read by the {model} model, ignored: " + ", ".join(
+            unused
+        )
 
     def _cycle_settings(self, changes: dict[str, Any]) -> CycleSettings:
         def get(name: str) -> float:
