@@ -27,6 +27,8 @@ from piston_vib_ros.demo.graph import run_demo
 BIN = Path(sys.prefix) / "bin"
 REPO = Path(__file__).resolve().parent.parent
 PRESET = REPO / "config" / "seed_127cc.yaml"
+# A deadline for a process to start and match (imports alone took 25 s at load 15 on 2 cores).
+STARTUP_S = 120.0
 
 
 def executable(name: str) -> str:
@@ -50,7 +52,7 @@ def start(name: str, namespace: str, env: dict[str, str], *params: str) -> subpr
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def finish(proc: subprocess.Popen[str], timeout_s: float = 20.0) -> tuple[int, str]:
+def finish(proc: subprocess.Popen[str], timeout_s: float = 90.0) -> tuple[int, str]:
     try:
         _, err = proc.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
@@ -141,11 +143,12 @@ def test_executables_talk_and_stop_cleanly_on_signals(
         "batch_size:=50",
         f"executor:={executor}",
         "wait_for_subscribers:=1",
+        f"wait_timeout_s:={STARTUP_S}",
     )
     try:
         talking = obs.spin_until(
             lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 100 and len(obs.msgs[topics.BATCH_OUT_TOPIC]) >= 2,
-            30.0,
+            STARTUP_S,
         )
     finally:
         for proc in (sim, dyn):
@@ -187,8 +190,9 @@ def test_simulator_publishes_every_sample_at_its_rate_and_stops_by_itself(
         "wait_for_subscribers:=1",
         "speed_variation:=0.05",
     )
-    done = obs.spin_until(lambda: sim.poll() is not None, 30.0)
-    obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= n, 5.0)
+    done = obs.spin_until(lambda: sim.poll() is not None, STARTUP_S)
+    singles = (topics.JOINT_STATE_TOPIC, topics.ANGLE_TOPIC, topics.TORQUE_TOPIC, topics.PRESSURE_TOPIC)
+    obs.spin_until(lambda: all(len(obs.msgs[t]) >= n for t in singles), STARTUP_S)  # a loaded observer drains late
     rc, err = finish(sim)
     assert done and rc == 0 and "Traceback" not in err, err
     js = [m for _, m in obs.msgs[topics.JOINT_STATE_TOPIC]]
@@ -325,12 +329,13 @@ def test_simulator_started_against_a_running_node_loses_nothing(
     dyn = start("piston_dynamics_node", ros_namespace, subprocess_env, "qos:=reliable")
     sim: subprocess.Popen[str] | None = None
     try:
-        assert obs.spin_until(lambda: obs.node.count_publishers(f"{ros_namespace}/{topics.DISPLACEMENT_TOPIC}"), 30)
+        displacement = f"{ros_namespace}/{topics.DISPLACEMENT_TOPIC}"
+        assert obs.spin_until(lambda: obs.node.count_publishers(displacement), STARTUP_S)
         sim = start("bench_simulator_node", ros_namespace, subprocess_env, "mode:=step", "duration_s:=0.5")
-        done = obs.spin_until(lambda: sim is not None and sim.poll() is not None, 30.0)
+        done = obs.spin_until(lambda: sim is not None and sim.poll() is not None, STARTUP_S)
         sim_rc, sim_err = finish(sim)
         assert done and sim_rc == 0, sim_err
-        assert obs.spin_until(lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 500, 10.0)
+        assert obs.spin_until(lambda: len(obs.msgs[topics.DISPLACEMENT_TOPIC]) >= 500, STARTUP_S)
     finally:
         dyn.send_signal(signal.SIGINT)
         dyn_rc, dyn_err = finish(dyn)
@@ -348,3 +353,87 @@ def test_simulator_says_when_it_gives_up_waiting(ros_namespace: str, subprocess_
     rc, err = finish(sim)
     assert rc == 1, err
     assert f"gave up after 1 s: fewer than 1 subscriber(s) on {ros_namespace}/{topics.JOINT_STATE_TOPIC}" in err
+
+
+def test_unknown_ros_arguments_give_one_line_and_exit_2(ros_namespace: str, subprocess_env: dict[str, str]) -> None:
+    """rclpy raises UnknownROSArgsError (not an RCLError) for `--ros-args -x`: one line, no traceback."""
+    for name in ("piston_dynamics_node", "bench_simulator_node"):
+        cmd = [executable(name), "--ros-args", "-r", f"__ns:={ros_namespace}", "-x"]
+        res = subprocess.run(cmd, env=subprocess_env, capture_output=True, text=True, timeout=60)
+        lines = [line for line in res.stderr.splitlines() if line.strip()]
+        assert res.returncode == 2 and len(lines) == 1, res.stderr
+        assert lines[0].startswith(f"{name}: error: unknown ROS argument(s) ['-x']"), res.stderr
+
+
+def test_a_parameter_the_model_never_reads_is_refused_from_p_and_named_from_a_params_file(
+    ros_namespace: str, subprocess_env: dict[str, str], tmp_path: Path
+) -> None:
+    """`-p film_solver:=table` on a seed node is refused as `solve --set` refuses it; the same key
+    in a params file (a preset carries every model's keys) is named in one warning and ignored."""
+    proc = start("piston_dynamics_node", ros_namespace, subprocess_env, "film_solver:=table")
+    rc, err = finish(proc)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert rc == 2 and len(lines) == 1, err
+    assert "film_solver: not read by the seed model" in lines[0], err
+    # from a params file: a warning naming it, and the node runs (stopped once it is up)
+    params = tmp_path / "extra.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    film_solver: table\n")
+    cmd = [executable("piston_dynamics_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
+    cmd += ["--params-file", str(PRESET), "--params-file", str(params)]
+    proc = subprocess.Popen(cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: list[str] = []
+    deadline = time.monotonic() + 60.0
+    assert proc.stderr is not None
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if "model seed" in line:  # the start-up line: the warnings came before it
+            break
+    proc.send_signal(signal.SIGINT)
+    rc, rest = finish(proc)
+    err = "".join(seen) + rest
+    assert rc == 0, err
+    warned = [line for line in err.splitlines() if "not read by the seed model" in line]
+    assert len(warned) == 1 and "film_solver" in warned[0] and "params file" in warned[0], err
+
+
+def test_an_overloaded_node_stops_within_2_s_of_sigint_with_its_recording_finalised(
+    observer_factory: Any, ros_namespace: str, subprocess_env: dict[str, str], tmp_path: Path
+) -> None:
+    """The secondary model at 1 kHz cannot keep up: its input queue is full and one sample may take
+    seconds. SIGINT still ends it within 2 s (the solve in progress is abandoned, the queue let go)
+    and the recording is complete for both independent readers."""
+    from mcap_util import assert_valid_mcap, read_rosbags
+
+    record = tmp_path / "overload.mcap"
+    moto = REPO / "config" / "moto_127cc.yaml"
+    obs = observer_factory({topics.JOINT_STATE_TOPIC: JointState, topics.PRESSURE_TOPIC: FluidPressure})
+    cmd = [executable("piston_dynamics_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
+    cmd += ["--params-file", str(moto), "-p", "model:=secondary", "-p", "qos:=reliable", "-p", f"record_path:={record}"]
+    dyn = subprocess.Popen(cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim_cmd = [executable("bench_simulator_node"), "--ros-args", "-r", f"__ns:={ros_namespace}"]
+    sim_cmd += ["--params-file", str(moto), "-p", "wait_for_subscribers:=2"]  # the node and our observer
+    sim_cmd += ["-p", f"wait_timeout_s:={STARTUP_S}"]
+    sim = subprocess.Popen(sim_cmd, env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # 2 s of bench data sent: the node is far behind (its queue of 1000 full), and busy solving
+        assert obs.spin_until(lambda: len(obs.msgs[topics.JOINT_STATE_TOPIC]) >= 2000, 2 * STARTUP_S)
+        t0 = time.monotonic()
+        dyn.send_signal(signal.SIGINT)
+        dyn_rc, dyn_err = finish(dyn, timeout_s=30.0)
+        stopped_s = time.monotonic() - t0
+    finally:
+        sim.send_signal(signal.SIGINT)
+        finish(sim)
+        if dyn.poll() is None:
+            dyn.kill()
+    assert dyn_rc == 0 and "Traceback" not in dyn_err, dyn_err
+    assert stopped_s < 2.0, f"stopped {stopped_s:.2f} s after SIGINT\n{dyn_err}"
+    assert "recording finalised" in dyn_err and not record.with_name(record.name + ".part").exists()
+    recorded = assert_valid_mcap(record)  # mcap's readers (CRCs, indexes, statistics) and rosbags
+    assert recorded > 0
+    by_rosbags = read_rosbags(record)
+    assert sum(len(v) for v in by_rosbags.values()) == recorded
+    assert by_rosbags[f"{ros_namespace}/{topics.JOINT_STATE_TOPIC}"], by_rosbags.keys()

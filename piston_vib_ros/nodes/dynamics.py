@@ -25,7 +25,9 @@ being dropped) whose values are the model, the last event, `dropped_total`, ever
 (`received.<topic>`, `samples_accepted`, `samples_solved`, `published.<topic>`,
 `dropped.<reason>` for inputs.REJECT_REASONS and the pipeline's non_finite / out_of_range /
 stamp_not_increasing, `gap_restarts`, `stamp_jump_restarts`, `solver_restarts`,
-`stamped_on_arrival`, `output_non_finite`, `record_errors`, `cycles`), the solve time per
+`stamped_on_arrival`, `output_non_finite`, `record_errors`, `cycles`, `input_gaps` and
+`samples_missing`: steps in the input stamps that skipped samples, and how many, stamp_gaps.py;
+`ignored_at_stop`: inputs let go once a stop signal came), the solve time per
 callback over the last period (`solve_time_mean_us`, `solve_time_max_us`) and, per output
 topic, how many subscriptions this node's publisher has matched (`subscribers.<topic>`: a
 caller that sees its own count there knows that outputs published from now on reach it).
@@ -62,7 +64,11 @@ A runtime change of a physical parameter or the model is validated with the core
 with its reason, the old value stays) and restarts the solver from rest at the next sample.
 Start-up overrides (`-p`, `--params-file`) are checked before anything is declared: an unknown
 name (with the nearest known one), a wrong type or an out-of-range value stops the node with
-one line and exit code 2 (ros_params.check_start_overrides).
+one line and exit code 2 (ros_params.check_start_overrides). A physical parameter the model
+never reads (sweep.quantities.not_read_from_inputs, the table `solve --set` and `replay --set`
+use: `film_solver` on a seed node, the combustion settings, which come with the inputs) stops
+the node the same way when given by `-p`, and is named in one warning when it comes from a
+params file (a preset carries every model's keys); a runtime change of one is refused.
 """
 
 from __future__ import annotations
@@ -70,7 +76,8 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from contextlib import nullcontext
 from typing import Any
 
 import numpy as np
@@ -94,10 +101,13 @@ from piston_vib_ros.nodes import ros_params, settings
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
+from piston_vib_ros.nodes.stamp_gaps import StampGaps
+from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
 from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
+from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
 NODE_NAME = settings.DYNAMICS_NODE
 _CYCLE_SETTINGS = {"cycle_deg", "cycle_resolution_deg", "cycle_offset_deg"}
@@ -162,10 +172,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     settings_table = settings.DYNAMICS
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, command_line: Iterable[str] = (), **kwargs: Any):
+        """`command_line`: the parameters given by `-p` (node_cli.command_line_names); a
+        parameter the model never reads is refused there, only warned about from a params file."""
         super().__init__(NODE_NAME, **kwargs)
         foreign = ros_params.check_start_overrides(self, NODE_NAME)  # before anything is declared
         self.done: Future | None = None
+        self.stop_request: StopRequest | None = None  # set by node_main.run: a stop abandons a long solve
+        self._interrupted = False
         self.counters: Counter[str] = Counter(cycles=0)  # reported from the start: dashboards plot it
         self.last_event = ""
         self.validity_warning = ""
@@ -184,11 +198,13 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             check_model_params(self.params, self._p("model"))
         except ParameterError as exc:
             raise StartupError(f"model {self._p('model')}: {exc}") from None
+        unread = self._check_not_read(set(command_line))
         self.executor_kind = self._p("executor")
         self._messages = SampleMessages(self._p("frame_id"))
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
         self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"))
         self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
+        self._stamp_gaps = StampGaps(self._p("max_gap_s"))
         self._warnings = ThrottledWarnings(
             self.get_logger().warning, self._p("warn_period_s"), lambda: self._now_ns() * 1e-9
         )
@@ -243,6 +259,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._diag_timer = self.create_timer(float(self._p("diagnostics_period_s")), self.publish_diagnostics)
+        if unread:
+            self.get_logger().warning(unread)
         self.get_logger().info(
             f"model {self.pipeline.model}, joint {self.assembler.joint_name!r}, inputs "
             f"{self._p('qos')} depth {depth}, executor {self.executor_kind}"
@@ -253,6 +271,21 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def _p(self, name: str) -> Any:
         return self.get_parameter(name).value
+
+    def _check_not_read(self, command_line: set[str]) -> str:
+        """Parameters the model never reads (sweep.quantities, the table `solve --set` uses):
+        given by `-p`, the node refuses to start; from a params file, the warning returned names
+        them (logged once the node has started: a start that fails says only why)."""
+        model = self._p("model")
+        unused = sorted(set(self._parameter_overrides) & not_read_from_inputs(model))
+        refused = [name for name in unused if name in command_line]
+        if refused:
+            raise StartupError(f"{', '.join(refused)}: not read by the {model} model (it would change nothing)")
+        if not unused:
+            return ""
+        return f"{len(unused)} parameter(s) of the params file not read by the {model} model, ignored: " + ", ".join(
+            unused
+        )
 
     def _cycle_settings(self, changes: dict[str, Any]) -> CycleSettings:
         def get(name: str) -> float:
@@ -271,6 +304,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             if problem:
                 return SetParametersResult(successful=False, reason=f"invalid parameter {problem}")
         model = values.get("model", self.pipeline.model)
+        unused = sorted(values.keys() & not_read_from_inputs(model))
+        if unused:  # as `-p` at start: a change that would change nothing is refused
+            return SetParametersResult(
+                successful=False, reason=f"{', '.join(unused)}: not read by the {model} model (it would change nothing)"
+            )
         try:
             new_params = ros_params.with_changes(self.params, params)
             check_model_params(new_params, model)  # the model's own rules (the secondary's skirt geometry)
@@ -289,6 +327,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if "max_gap_s" in names:
             self.pipeline.max_gap_s = float(self._p("max_gap_s"))
             self.assembler.stale_after_s = float(self._p("max_gap_s"))
+            self._stamp_gaps.max_gap_ns = int(float(self._p("max_gap_s")) * 1e9)
         if names & {"max_gap_s", *_CYCLE_SETTINGS}:
             self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
         if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
@@ -313,6 +352,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         received = f"received.{topic}"
 
         def callback(raw: bytes) -> None:
+            if self.stop_request is not None and self.stop_request.requested:
+                # stopping: an events executor hands the whole queue to one turn; let it go at once
+                self.counters["ignored_at_stop"] += 1
+                return
             t0 = time.perf_counter_ns()
             now = self._now_ns()
             self.counters[received] += 1
@@ -325,16 +368,35 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 return
             if samples is None:
                 return
-            if isinstance(samples, Sample):
-                self._solve_one(samples)
-            else:
-                self._solve(samples)
+            try:
+                if isinstance(samples, Sample):
+                    self._solve_one(samples)
+                else:
+                    self._solve(samples)
+            except StopInterrupt:  # a stop signal during the solve: its result is abandoned
+                self._interrupted = True
+                return
             self._timing.add(time.perf_counter_ns() - t0)
 
         return callback
 
+    def _interruptible(self) -> Any:
+        """The solve alone (never publishing or recording) may be abandoned by a stop signal."""
+        return self.stop_request.interruptible() if self.stop_request is not None else nullcontext()
+
+    def _input_gap(self, skipped: int, source: str) -> None:
+        if skipped:
+            self._warnings.warn(
+                "input_gap",
+                f"{skipped} sample(s) missing before this {source} sample (a gap in the input stamps): lost "
+                f"before they reached the node ({self._stamp_gaps.missing} in {self._stamp_gaps.gaps} gap(s) so far)",
+            )
+
     def _solve_one(self, s: Sample) -> None:
-        out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
+        if s.source != "pair":  # the pair is stamped on arrival: no bench time to check
+            self._input_gap(self._stamp_gaps.add(s.stamp_ns), s.source)
+        with self._interruptible():
+            out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
         for event in self.pipeline.last_events:
             self._event(event)
         if isinstance(out, str):
@@ -379,9 +441,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def _solve(self, samples: Samples) -> None:
         """A batch message's samples: validated and solved together, one piston/batch out."""
-        result = self.pipeline.process(
-            samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
-        )
+        self._input_gap(self._stamp_gaps.add_many(samples.stamp_ns), samples.source)
+        with self._interruptible():
+            result = self.pipeline.process(
+                samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
+            )
         for reason, n in result.dropped.items():
             self._warnings.warn(reason, f"{n} sample(s) from {samples.source} dropped ({reason})")
         for event in result.events:
@@ -507,7 +571,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def close(self) -> None:
         """Finalise the recording and keep the film table's new nodes (called by main on any shutdown)."""
         save_table = getattr(self.pipeline.stream, "save_film_table", None)
-        if save_table is not None:
+        if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way
             save_table()
         recorder, self._recorder = self._recorder, None
         if recorder is not None:
@@ -520,6 +584,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def all_counters(self) -> dict[str, int]:
         """Every counter: the node's, the assembler's (message-level drops) and the pipeline's."""
         merged: dict[str, int] = dict(self.counters)
+        merged["input_gaps"], merged["samples_missing"] = self._stamp_gaps.gaps, self._stamp_gaps.missing
         for key, value in self.assembler.counters.items():
             merged[key if key == "stamped_on_arrival" else f"dropped.{key}"] = value
         for key, value in self.pipeline.counters.items():
