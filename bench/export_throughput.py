@@ -50,6 +50,8 @@ def baseline(src: Path, out: Path, limit: int) -> tuple[int, float]:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
+    from piston_vib_ros import topics
+
     t0 = time.perf_counter()
     columns: dict[str, dict[str, list[float]]] = {}
     times: dict[str, list[float]] = {}
@@ -59,6 +61,8 @@ def baseline(src: Path, out: Path, limit: int) -> tuple[int, float]:
         for _, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             if n >= limit:
                 break
+            if channel.topic.endswith("/" + topics.MARKERS_TOPIC):
+                continue  # the viewers' drawing: export leaves it out too
             n += 1
             start = message.log_time if start is None else start
             cols = columns.setdefault(channel.topic, {})

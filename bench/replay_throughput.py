@@ -79,6 +79,8 @@ def decoded(path: Path) -> dict[str, dict[str, np.ndarray]]:
         for table in bag.tables():
             for cid in np.unique(table.channel_id).tolist():
                 info = bag.channels[cid]
+                if info.type_name == topics.TYPE_MARKER_ARRAY:
+                    continue  # the viewers' drawing, not a model output (replay writes it, the baseline does not)
                 sel = np.flatnonzero(table.channel_id == cid)
                 res = cdr.decode_many(info.type_name, table.buf, table.data_offset[sel], table.data_size[sel])
                 assert res.bad.size == 0, info.topic
