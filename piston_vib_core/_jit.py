@@ -90,6 +90,13 @@ class _CompileReport:
 
 
 _REPORT = _CompileReport()
+
+
+def compiling() -> bool:
+    """Whether a kernel is being compiled right now (a stop signal then waits for the compiler to finish)."""
+    return _REPORT.depth > 0
+
+
 if _numba is not None:
     from numba.core import event as _event
 

@@ -246,6 +246,9 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             topics.PRESSURE_TOPIC: self.assembler.pressure,
             topics.BATCH_TOPIC: self.assembler.batch,
         }
+        warm_up = getattr(self.pipeline.stream, "warm_up", None)
+        if warm_up is not None:
+            warm_up()  # the model's compiled kernels, before any input arrives (once per installed version)
         self._subs = {}
         for topic, msg_type in _INPUTS:
             callback = self._make_callback(topic, msg_type, handlers[topic])

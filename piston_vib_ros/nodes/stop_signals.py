@@ -16,10 +16,18 @@ never interrupted, so what was recorded stays whole.
 from __future__ import annotations
 
 import signal
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 from typing import Any
+
+
+def _compiling() -> bool:
+    """Whether numba is compiling one of the core's kernels (never interrupted: an exception raised inside
+    the compiler leaves the kernel without compiled code; the stop is honoured when the solve returns)."""
+    jit = sys.modules.get("piston_vib_core._jit")  # looked up, not imported: this module loads before numpy
+    return bool(jit is not None and jit.compiling())
 
 
 class StopInterrupt(Exception):
@@ -38,7 +46,7 @@ class StopRequest:
 
     def __call__(self, signum: int, frame: FrameType | None) -> None:
         self.signum = signum
-        if self._interruptible:
+        if self._interruptible and not _compiling():
             self._interruptible = False
             raise StopInterrupt(signal.Signals(signum).name)
 

@@ -237,6 +237,16 @@ class SecondaryStream:
         """Film solves that failed or did not settle, per reason (the stream kept the last good film)."""
         return dict(self.film.failures)
 
+    def warm_up(self) -> None:
+        """Compile the live path's kernels now (numba compiles at a kernel's first call; a load from the
+        cache once compiled): two samples from rest through `step`, then `reset`. A node calls it before it
+        subscribes, so that its first sample, and a stop signal, never wait for the compiler."""
+        omega = 2.0 * math.pi * 3000.0 / 60.0
+        dt = 1e-4
+        self.step(0.0, 0.0, 0.0, omega)
+        self.step(dt, omega * dt, 0.0, omega)
+        self.reset()
+
     def step(
         self,
         t_s: float,
