@@ -131,8 +131,8 @@ def test_given_arguments_are_typed_and_a_params_file_goes_over_the_preset(tmp_pa
     ("given", "text"),
     [
         ({"preset": "nope"}, "launch argument preset:='nope': no such preset in"),
-        ({"rpm": "abc"}, "launch argument rpm:='abc': a finite number in (0, 100000] [rpm]"),
-        ({"rpm": "-5"}, "launch argument rpm:='-5': a finite number in (0, 100000] [rpm]"),
+        ({"rpm": "abc"}, "launch argument rpm:='abc': a finite number in [1, 30000] [rpm]"),
+        ({"rpm": "-5"}, "launch argument rpm:='-5': a finite number in [1, 30000] [rpm]"),
         ({"rate_hz": "-5"}, "launch argument rate_hz:='-5': a finite number in (0, 1e+07]"),
         ({"duration_s": "nan"}, "launch argument duration_s:='nan'"),
         ({"model": "bogus"}, "launch argument model:='bogus': one of seed, squeeze, secondary"),

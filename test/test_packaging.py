@@ -120,6 +120,7 @@ _ROSDEP = {
     "dask": "python3-dask",
     "distributed": "python3-distributed",
     "plotly": "python3-plotly",
+    "numba": "python3-numba",
 }
 
 
@@ -141,6 +142,7 @@ def _third_party_imports(*folders: str) -> set[str]:
         "sweep_util",
         "_ros_harness",
         "test_secondary_common",
+        "test_graph_processes",
         "_bench_source",
         "_echo_node",
     }
