@@ -54,6 +54,9 @@ prints them): every physical parameter (ros_params.py), plus
                   keeps up where single_threaded falls behind on a loaded 2-core machine) or
                   single_threaded (read-only)
   diagnostics_period_s, warn_period_s (read-only)
+  pressure_tolerance_s, pressure_wait_samples
+                  cylinder/pressure pairing with JointState samples by stamp: the largest stamp
+                  difference (0.5 ms) and how many later samples one waits (10) (read-only)
   cycle_deg, cycle_resolution_deg, cycle_offset_deg
                   piston/cycle: engine cycle (720), crank-angle bin (0.5; 0 = off) and the cycle
                   angle at input angle 0 (replay/cycles.py) (runtime)
