@@ -67,32 +67,85 @@ def _tail(buf: bytearray, text: bytes) -> None:
     buf += b"\x00"  # mesh_use_embedded_materials
 
 
+def _marker_into(buf: bytearray, m: Marker, stamp_ns: int, frame: bytes) -> tuple[int, int, int, int]:
+    """Append one Marker's CDR bytes to buf; returns the offsets of its stamp, its pose (pose, scale, colour,
+    lifetime follow), its points' and its colours' data."""
+    sec, nanosec = divmod(int(stamp_ns if m.stamp_ns is None else m.stamp_ns), 1_000_000_000)
+    _pad(buf, 4)
+    at_stamp = len(buf)
+    buf += _STAMP.pack(sec, nanosec)
+    _string(buf, frame)
+    _string(buf, m.ns.encode())
+    _pad(buf, 4)
+    buf += _IDS.pack(m.id, m.type, 0)  # action ADD
+    _pad(buf, 8)
+    at_pose = len(buf)
+    buf += _POSE_SCALE.pack(*m.position, *_IDENTITY, *m.scale)
+    life_sec, life_nsec = divmod(m.lifetime_ns, 1_000_000_000)
+    buf += _COLOR_LIFETIME.pack(*m.color, life_sec, life_nsec)  # aligned: after 8-byte doubles
+    buf += b"\x00"  # frame_locked
+    _pad(buf, 4)
+    buf += _U32.pack(len(m.points))
+    if len(m.points):
+        _pad(buf, 8)
+    at_points = len(buf)
+    if len(m.points):
+        buf += np.asarray(m.points, "<f8").tobytes()
+    _pad(buf, 4)
+    buf += _U32.pack(len(m.colors))
+    at_colors = len(buf)
+    if len(m.colors):
+        buf += np.asarray(m.colors, "<f4").tobytes()
+    _tail(buf, m.text.encode())
+    return at_stamp, at_pose, at_points, at_colors
+
+
 def encode_marker_array(markers: Sequence[Marker], stamp_ns: int, frame_id: str) -> bytes:
     """The CDR serialisation of a MarkerArray of `markers`, each stamped `stamp_ns` (or its own) in `frame_id`."""
     buf = bytearray(ENCAPSULATION)
     buf += _U32.pack(len(markers))
     frame = frame_id.encode()
     for m in markers:
-        sec, nanosec = divmod(int(stamp_ns if m.stamp_ns is None else m.stamp_ns), 1_000_000_000)
-        _pad(buf, 4)
-        buf += _STAMP.pack(sec, nanosec)
-        _string(buf, frame)
-        _string(buf, m.ns.encode())
-        _pad(buf, 4)
-        buf += _IDS.pack(m.id, m.type, 0)  # action ADD
-        _pad(buf, 8)
-        buf += _POSE_SCALE.pack(*m.position, *_IDENTITY, *m.scale)
-        life_sec, life_nsec = divmod(m.lifetime_ns, 1_000_000_000)
-        buf += _COLOR_LIFETIME.pack(*m.color, life_sec, life_nsec)  # aligned: after 8-byte doubles
-        buf += b"\x00"  # frame_locked
-        _pad(buf, 4)
-        buf += _U32.pack(len(m.points))
-        if m.points:
-            _pad(buf, 8)
-            buf += np.asarray(m.points, "<f8").tobytes()
-        _pad(buf, 4)
-        buf += _U32.pack(len(m.colors))
-        if m.colors:
-            buf += np.asarray(m.colors, "<f4").tobytes()
-        _tail(buf, m.text.encode())
+        _marker_into(buf, m, stamp_ns, frame)
     return bytes(buf)
+
+
+class MarkerArrayEncoder:
+    """`encode_marker_array` for a stream of arrays of the same structure, in one frame, cheaply.
+
+    The bytes of all but the last marker are kept from the previous message while the markers keep their
+    structure (namespace, id, type, number of points and colours, text, own stamp or not); a message then
+    rewrites only each marker's stamp, pose, scale, colour, lifetime, points and colours in place, and
+    encodes the last marker (the text, whose length changes) in full. The same bytes as
+    `encode_marker_array`: `_marker_into` lays out both.
+    """
+
+    def __init__(self, frame_id: str):
+        self.frame = frame_id.encode()
+        self._key: tuple[object, ...] | None = None
+        self._head = b""
+        self._spans: list[tuple[int, int, int, int]] = []
+
+    @staticmethod
+    def _structure(markers: Sequence[Marker]) -> tuple[object, ...]:
+        return tuple((m.ns, m.id, m.type, len(m.points), len(m.colors), m.text, m.stamp_ns is None) for m in markers)
+
+    def encode(self, markers: Sequence[Marker], stamp_ns: int) -> bytes:
+        """The CDR bytes of a MarkerArray of `markers` (at least one), as `encode_marker_array` gives them."""
+        key = (len(markers), self._structure(markers[:-1]))
+        if key != self._key:  # a new structure: lay it out once, the generic way
+            buf = bytearray(ENCAPSULATION)
+            buf += _U32.pack(len(markers))
+            self._spans = [_marker_into(buf, m, stamp_ns, self.frame) for m in markers[:-1]]
+            self._head, self._key = bytes(buf), key
+        buf = bytearray(self._head)
+        for m, (at_stamp, at_pose, at_points, at_colors) in zip(markers[:-1], self._spans, strict=True):
+            _STAMP.pack_into(buf, at_stamp, *divmod(int(stamp_ns if m.stamp_ns is None else m.stamp_ns), 1_000_000_000))
+            _POSE_SCALE.pack_into(buf, at_pose, *m.position, *_IDENTITY, *m.scale)
+            _COLOR_LIFETIME.pack_into(buf, at_pose + _POSE_SCALE.size, *m.color, *divmod(m.lifetime_ns, 1_000_000_000))
+            if len(m.points):
+                buf[at_points : at_points + 24 * len(m.points)] = np.asarray(m.points, "<f8").tobytes()
+            if len(m.colors):
+                buf[at_colors : at_colors + 16 * len(m.colors)] = np.asarray(m.colors, "<f4").tobytes()
+        _marker_into(buf, markers[-1], stamp_ns, self.frame)
+        return bytes(buf)

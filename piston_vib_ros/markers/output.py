@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from piston_vib_core.params import PistonParams
-from piston_vib_ros.markers.cdr import encode_marker_array
+from piston_vib_ros.markers.cdr import MarkerArrayEncoder, encode_marker_array
 from piston_vib_ros.markers.scene import MarkerThrottle, PistonScene, PistonState
 from piston_vib_ros.nodes.settings import DYNAMICS
 
@@ -38,6 +38,7 @@ class MarkerOutput:
         self.scene = PistonScene.for_model(params, model, settings.magnification)
         self.throttle = MarkerThrottle(settings.rate_hz)
         self.frame_id = settings.frame_id
+        self._encoder = MarkerArrayEncoder(settings.frame_id)
 
     @property
     def enabled(self) -> bool:
@@ -48,7 +49,7 @@ class MarkerOutput:
 
     def sample_message(self, stamp_ns: int, theta_rad: float, x_m: float, e_top_m: float, e_bottom_m: float) -> bytes:
         state = PistonState(int(stamp_ns), float(theta_rad), float(x_m), float(e_top_m), float(e_bottom_m))
-        return encode_marker_array(self.scene.markers(state), state.stamp_ns, self.frame_id)
+        return self._encoder.encode(self.scene.markers(state, arrays=True), state.stamp_ns)
 
     def due_messages(
         self,

@@ -17,13 +17,16 @@ short-lived sphere at the point of impact of one slap event. markers/cdr.py seri
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from piston_vib_core.params import PistonParams
+
+if TYPE_CHECKING:
+    from piston_vib_core.models.secondary.geometry import SkirtGeometry
 
 # visualization_msgs/Marker type and action constants (the message's own values)
 LINE_STRIP, LINE_LIST, SPHERE, TEXT_VIEW_FACING = 4, 5, 2, 9
@@ -52,8 +55,8 @@ class Marker:
     position: Point = (0.0, 0.0, 0.0)
     scale: Point = (1.0, 1.0, 1.0)
     color: Rgba = WHITE
-    points: list[Point] = field(default_factory=list)
-    colors: list[Rgba] = field(default_factory=list)
+    points: Any = field(default_factory=list)  # list of Point, or an (n, 3) array
+    colors: Any = field(default_factory=list)  # list of Rgba, or an (n, 4) array
     text: str = ""
     lifetime_ns: int = 0  # 0: until replaced
     stamp_ns: int | None = None  # None: the array's stamp
@@ -79,32 +82,48 @@ def default_magnification(params: PistonParams) -> float:
     return CLEARANCE_SHARE_OF_BORE * 2.0 * params.piston_radius_m / params.clearance_m
 
 
+def film_colours(h_m: np.ndarray, clearance_m: float) -> np.ndarray:
+    """Film thickness as colour, (n, 4) RGBA of h_m's n values: red at contact (h <= 0), yellow at one
+    clearance, blue at two or more (below one clearance (1, 2t, 0), above (2 - 2t, 2 - 2t, 2t - 1), t = h / 2c)."""
+    t = np.clip(np.ravel(h_m) / (2.0 * clearance_m), 0.0, 1.0)
+    up, down = 2.0 * t, 2.0 * (1.0 - t)
+    out = np.empty((t.size, 4))
+    np.minimum(down, 1.0, out=out[:, 0])
+    np.minimum(up, down, out=out[:, 1])
+    np.maximum(up - 1.0, 0.0, out=out[:, 2])
+    out[:, 3] = 1.0
+    return out
+
+
 def film_colour(h_m: float, clearance_m: float) -> Rgba:
-    """Film thickness as colour: red at contact (h <= 0), yellow at one clearance, blue at two or more."""
-    t = min(max(h_m / (2.0 * clearance_m), 0.0), 1.0)
-    if t < 0.5:
-        return (1.0, 2.0 * t, 0.0, 1.0)
-    return (2.0 * (1.0 - t), 2.0 * (1.0 - t), 2.0 * t - 1.0, 1.0)
+    """`film_colours` of one thickness."""
+    r, g, b, a = film_colours(np.array([h_m]), clearance_m)[0].tolist()
+    return (r, g, b, a)
+
+
+def _points(rows: np.ndarray) -> list[Any]:
+    """An (n, k) array as a list of n tuples of floats (what `Marker.points` / `colors` hold)."""
+    return [tuple(row) for row in rows.tolist()]
 
 
 class PistonScene:
     """Marker geometry of one cylinder (see the module docstring).
 
-    `film_m(vt_rad, z_m, e_top_m, e_bottom_m)`: the film thickness at skirt angle vt (0 thrust, pi
-    anti-thrust) and distance z from the skirt's top edge, or None to draw the sides in grey.
+    `skirt`: the secondary model's skirt geometry, whose film thickness (`SkirtGeometry.film_m`) along the
+    thrust (skirt angle 0) and anti-thrust (pi) sides colours them, or None to draw the sides in grey.
     """
 
     def __init__(
         self,
         params: PistonParams,
         magnification: float = 0.0,
-        film_m: Callable[[float, np.ndarray, float, float], np.ndarray] | None = None,
+        skirt: SkirtGeometry | None = None,
         cylinder: int = 0,
         cylinder_y_m: float = 0.0,
     ):
         self.params = params
         self.magnification = magnification if magnification > 0 else default_magnification(params)
-        self.film_m = film_m
+        self.skirt = skirt
         self.cylinder = cylinder
         self.y_m = cylinder_y_m
         p = params
@@ -118,18 +137,25 @@ class PistonScene:
         self.wall_bottom_m = rod - rc + self.top_from_pin_m - self.length_m - margin
         self._z_skirt = np.linspace(0.0, self.length_m, SKIRT_POINTS)  # from the top edge down
         self._line_m = self.radius_m / 25.0
+        x, y = self.wall_x_m, self.y_m
+        self._walls = np.array([(x, y, self.wall_bottom_m), (x, y, self.wall_top_m), (-x, y, self.wall_bottom_m),
+                                (-x, y, self.wall_top_m)])  # fmt: skip
+        self._grey = np.tile(GREY, (SKIRT_POINTS, 1))
+        self._side_angles = np.array([[0.0], [math.pi]])
+        # the centred skirt's film at the drawn points: fixed, computed once
+        self._film_base: Any = None if skirt is None else skirt.base_m(self._side_angles, self._z_skirt)
         self._slap_id = 0
 
     @classmethod
     def for_model(cls, params: PistonParams, model: str, magnification: float = 0.0) -> PistonScene:
         """The scene of `model`: with the secondary's film thickness as colour, else grey sides."""
-        film = None
+        skirt = None
         if model == "secondary":
             from piston_vib_core.models.secondary.geometry import SkirtGeometry
             from piston_vib_core.models.secondary.params import SecondaryParams
 
-            film = SkirtGeometry.from_params(SecondaryParams.from_piston_params(params)).film_m
-        return cls(params, magnification, film)
+            skirt = SkirtGeometry.from_params(SecondaryParams.from_piston_params(params))
+        return cls(params, magnification, skirt)
 
     def ns(self, part: str) -> str:
         return f"cylinder{self.cylinder}/{part}"
@@ -143,35 +169,37 @@ class PistonScene:
         """Drawn lateral position of the piston axis for a true displacement `e_m`."""
         return self.magnification * e_m
 
-    def skirt_sides(self, state: PistonState) -> tuple[list[Point], list[Point]]:
-        """(thrust side, anti-thrust side) of the skirt outline, top edge first."""
+    def skirt_sides_array(self, state: PistonState) -> np.ndarray:
+        """(2, SKIRT_POINTS, 3): the thrust side then the anti-thrust side of the skirt outline, top edge first."""
         z_top = self.pin_z_m(state.theta_rad) + self.top_from_pin_m
         w_b = self._z_skirt / self.length_m
         axis = self.magnification * (state.e_top_m * (1.0 - w_b) + state.e_bottom_m * w_b)
-        zs = z_top - self._z_skirt
-        y = self.y_m
-        thrust = [(float(a + self.radius_m), y, float(z)) for a, z in zip(axis, zs, strict=True)]
-        anti = [(float(a - self.radius_m), y, float(z)) for a, z in zip(axis, zs, strict=True)]
+        out = np.empty((2, axis.size, 3))
+        out[0, :, 0] = axis + self.radius_m
+        out[1, :, 0] = axis - self.radius_m
+        out[:, :, 1] = self.y_m
+        out[:, :, 2] = z_top - self._z_skirt
+        return out
+
+    def skirt_sides(self, state: PistonState) -> tuple[list[Point], list[Point]]:
+        """(thrust side, anti-thrust side) of the skirt outline, top edge first."""
+        thrust, anti = (_points(side) for side in self.skirt_sides_array(state))
         return thrust, anti
 
-    def markers(self, state: PistonState) -> list[Marker]:
-        """Every marker of one moment (the slap markers are `slap_marker`'s)."""
+    def markers(self, state: PistonState, arrays: bool = False) -> list[Marker]:
+        """Every marker of one moment (the slap markers are `slap_marker`'s). `arrays`: points and colours
+        as numpy arrays ((n, 3), (n, 4); what `cdr.MarkerArrayEncoder` takes cheaply), else lists of tuples."""
         y, r, line = self.y_m, self.radius_m, self._line_m
-        walls = [
-            (self.wall_x_m, y, self.wall_bottom_m),
-            (self.wall_x_m, y, self.wall_top_m),
-            (-self.wall_x_m, y, self.wall_bottom_m),
-            (-self.wall_x_m, y, self.wall_top_m),
-        ]
-        thrust, anti = self.skirt_sides(state)
-        if self.film_m is not None:
+        sides = self.skirt_sides_array(state)
+        if self.skirt is not None:
             c = self.clearance_m
-            h_thrust = self.film_m(0.0, self._z_skirt, state.e_top_m, state.e_bottom_m)
-            h_anti = self.film_m(math.pi, self._z_skirt, state.e_top_m, state.e_bottom_m)
-            thrust_colours = [film_colour(float(h), c) for h in h_thrust]
-            anti_colours = [film_colour(float(h), c) for h in h_anti]
+            # both sides in one call: (2, n) film thicknesses at skirt angles 0 (thrust) and pi
+            h = self.skirt.film_on_base_m(self._film_base, self._side_angles, self._z_skirt, state.e_top_m,
+                                          state.e_bottom_m)  # fmt: skip
+            both = film_colours(h, c)
+            colours: Any = (both[: h.shape[1]], both[h.shape[1] :])
         else:
-            thrust_colours = anti_colours = [GREY] * len(thrust)
+            colours = (self._grey, self._grey)
         theta = state.theta_rad
         z_pin = self.pin_z_m(theta)
         pin = (self.skirt_x_m(state.x_m) + self.pin_offset_m, y, z_pin)
@@ -184,6 +212,17 @@ class PistonScene:
             f"lateral x{m:.0f} (clearance {c_um:.1f} um drawn as {m * self.clearance_m * 1e3:.1f} mm), "
             f"crank {crank_deg:.1f} deg"
         )
+        edges: Any = sides[[0, 1, 0, 1], [0, 0, -1, -1]]  # thrust top, anti top, thrust bottom, anti bottom
+        rod: Any = np.array([crank_pin, pin])
+        crank: Any = np.array([(0.0, y, 0.0), crank_pin])
+        if arrays:
+            walls: Any = self._walls
+            thrust, anti = sides[0], sides[1]
+            thrust_colours, anti_colours = colours
+        else:
+            walls = _points(self._walls)
+            thrust, anti, edges, rod, crank = (_points(x) for x in (sides[0], sides[1], edges, rod, crank))
+            thrust_colours, anti_colours = (_points(x) for x in colours)
         return [
             Marker(self.ns("bore"), 0, LINE_LIST, scale=(line, 0, 0), color=STEEL, points=walls),
             Marker(
@@ -192,19 +231,10 @@ class PistonScene:
             Marker(
                 self.ns("skirt_anti_thrust"), 0, LINE_STRIP, scale=(2 * line, 0, 0), points=anti, colors=anti_colours
             ),
-            Marker(
-                self.ns("skirt_edges"),
-                0,
-                LINE_LIST,
-                scale=(line, 0, 0),
-                color=GREY,
-                points=[thrust[0], anti[0], thrust[-1], anti[-1]],
-            ),
+            Marker(self.ns("skirt_edges"), 0, LINE_LIST, scale=(line, 0, 0), color=GREY, points=edges),
             Marker(self.ns("pin"), 0, SPHERE, position=pin, scale=(0.3 * r, 0.3 * r, 0.3 * r), color=STEEL),
-            Marker(self.ns("rod"), 0, LINE_LIST, scale=(3 * line, 0, 0), color=STEEL, points=[crank_pin, pin]),
-            Marker(
-                self.ns("crank"), 0, LINE_LIST, scale=(4 * line, 0, 0), color=STEEL, points=[(0.0, y, 0.0), crank_pin]
-            ),
+            Marker(self.ns("rod"), 0, LINE_LIST, scale=(3 * line, 0, 0), color=STEEL, points=rod),
+            Marker(self.ns("crank"), 0, LINE_LIST, scale=(4 * line, 0, 0), color=STEEL, points=crank),
             Marker(
                 self.ns("text"),
                 0,

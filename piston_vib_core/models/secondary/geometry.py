@@ -112,9 +112,16 @@ class SkirtGeometry:
     def film_m(self, vt_rad: ArrayLike, z_m: ArrayLike, e_top_m: ArrayLike, e_bottom_m: ArrayLike) -> FloatArray:
         """Raw film thickness h [m] (broadcasting)."""
         z = np.asarray(z_m, dtype=float)
-        w_b = z / self.length_m
+        return self.film_on_base_m(self.base_m(vt_rad, z), vt_rad, z, e_top_m, e_bottom_m)
+
+    def film_on_base_m(
+        self, base_m: ArrayLike, vt_rad: ArrayLike, z_m: ArrayLike, e_top_m: ArrayLike, e_bottom_m: ArrayLike
+    ) -> FloatArray:
+        """`film_m` given the centred skirt's film `base_m(vt_rad, z_m)` (for callers that keep it for fixed
+        points)."""
+        w_b = np.asarray(z_m, dtype=float) / self.length_m
         e = np.asarray(e_top_m) * (1.0 - w_b) + np.asarray(e_bottom_m) * w_b
-        return np.asarray(self.base_m(vt_rad, z) - e * np.cos(vt_rad))
+        return np.asarray(np.asarray(base_m) - e * np.cos(vt_rad))
 
     def zeta_m(self, z_m: ArrayLike) -> FloatArray:
         return np.asarray(self.top_from_pin_m - np.asarray(z_m, dtype=float))
