@@ -112,6 +112,15 @@ Y_E, Y_B, Y_VE, Y_VB, Y_HSUG, Y_S, Y_H, Y_HACC = range(8)
 # what `run_points` returns: done, or what it needs before it is called again
 ASK_DONE, ASK_NODE, ASK_FILM1, ASK_FILM2, ASK_CONTACT, ASK_ACCEPTED, ASK_RECORDED = range(7)
 SLOT_FILM1, SLOT_FILM2, SLOT_CONTACT = range(3)
+N_Y, N_IST, N_SLOT, N_SLOT_IN, N_SLOT_OUT = 8, 14, 3, 5, 14
+# fs, the kernel's one float state array: ys, c1 (the stage-1 forces), the slots' inputs and answers
+F_YS = 0
+F_C1 = F_YS + N_Y
+F_SLOT_IN = F_C1 + N_FORCES
+F_SLOT_OUT = F_SLOT_IN + N_SLOT * N_SLOT_IN
+N_FS = F_SLOT_OUT + N_SLOT * N_SLOT_OUT
+# pts, the points as one array, by row: t, fd, md, tp, u, m12, omega, record (1.0 or 0.0)
+P_ROWS = 8
 
 
 @dataclass
@@ -279,29 +288,26 @@ def _stage_solve(
 
 @kernel
 def run_points(
-    t: FloatArray,
-    fd: FloatArray,
-    md: FloatArray,
-    tp: FloatArray,
-    u: FloatArray,
-    m12: FloatArray,
-    om: FloatArray,
-    rec: NDArray[np.bool_],
+    pts: FloatArray,
     kc: FloatArray,
     tab: tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray],
     ct: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
     cbuf: FloatArray,
-    ys: FloatArray,
-    ist: IntArray,
-    c1: FloatArray,
-    slot_in: FloatArray,
-    slot_out: FloatArray,
-    slot_ok: IntArray,
+    fs: FloatArray,
+    ist_all: IntArray,
     recs: FloatArray,
 ) -> int:
-    """Integrate through the points t[1..n-1] from the state at t[0] (the forcing linear between points),
-    recording (`RECORD_FIELDS`) into recs at the points with rec set (t[0] too, at a stream's first sample).
-    Returns ASK_DONE, or what it needs before it is called again (see the module docstring)."""
+    """Integrate through the points pts[:, 1..n-1] from the state at pts[:, 0] (the forcing linear between
+    points), recording (`RECORD_FIELDS`) into recs at the points with rec set (the first point too, at a
+    stream's first sample). pts' rows: `P_ROWS`; fs, the carried float state (`F_...` offsets); ist_all,
+    the carried int state (`ist`, then `slot_ok`). Few arguments: each call (a re-entry after an ask)
+    unboxes every one of them. Returns ASK_DONE, or what it needs before it is called again (see the
+    module docstring)."""
+    t, fd, md, tp, u, m12, om, rec = pts[0], pts[1], pts[2], pts[3], pts[4], pts[5], pts[6], pts[7]
+    ys, c1 = fs[F_YS : F_YS + N_Y], fs[F_C1 : F_C1 + N_FORCES]
+    slot_in = fs[F_SLOT_IN : F_SLOT_IN + N_SLOT * N_SLOT_IN].reshape((N_SLOT, N_SLOT_IN))
+    slot_out = fs[F_SLOT_OUT : F_SLOT_OUT + N_SLOT * N_SLOT_OUT].reshape((N_SLOT, N_SLOT_OUT))
+    ist, slot_ok = ist_all[:N_IST], ist_all[N_IST : N_IST + N_SLOT]
     n = t.size
     m11, m21, m22 = kc[C_M11], kc[C_M21], kc[C_M22]
     locked = kc[C_LOCKED] != 0.0
@@ -463,7 +469,7 @@ def run_points(
                     break
             ist[I_PHASE] = 2
         # the point reached: record it
-        if rec[k]:
+        if rec[k] != 0.0:
             if ist[I_C1] == 0:
                 ask = _forces(ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB], u[k], tp[k], True, kc, tab, ct, cbuf, slot_in,
                               slot_out, slot_ok, ist, c1)  # fmt: skip
@@ -483,7 +489,7 @@ def run_points(
             ist[I_STEPS] = ist[I_REJ] = 0
         ist[I_K] = k + 1
         ist[I_PHASE] = 0
-        if rec[k] and ist[I_WANT_DETAILS] != 0:
+        if rec[k] != 0.0 and ist[I_WANT_DETAILS] != 0:
             return ASK_RECORDED
     return ASK_DONE
 
@@ -541,12 +547,16 @@ class SecondaryIntegrator:
         self.reset()
 
     def reset(self) -> None:
-        self._ys = np.zeros(8)
-        self._ist = np.zeros(14, dtype=np.int64)
-        self._c1 = np.zeros(N_FORCES)
-        self._slot_in = np.zeros((3, 5))
-        self._slot_out = np.zeros((3, 14))
-        self._slot_ok = np.zeros(3, dtype=np.int64)
+        # the kernel's state in two arrays (`run_points`' fs and ist_all), and views of their parts
+        self._fs = np.zeros(N_FS)
+        self._ist_all = np.zeros(N_IST + N_SLOT, dtype=np.int64)
+        fs = self._fs
+        self._ys = fs[F_YS : F_YS + N_Y]
+        self._c1 = fs[F_C1 : F_C1 + N_FORCES]
+        self._slot_in = fs[F_SLOT_IN : F_SLOT_IN + N_SLOT * N_SLOT_IN].reshape(N_SLOT, N_SLOT_IN)
+        self._slot_out = fs[F_SLOT_OUT : F_SLOT_OUT + N_SLOT * N_SLOT_OUT].reshape(N_SLOT, N_SLOT_OUT)
+        self._ist = self._ist_all[:N_IST]
+        self._slot_ok = self._ist_all[N_IST:]
         self.stats = IntegratorStats()
         self.film.reset()  # jfo's film fraction advances after each accepted step: ask for that
         self._ist[I_WANT_ACCEPT] = 1 if getattr(self.film, "theta", None) is not None else 0
@@ -578,6 +588,10 @@ class SecondaryIntegrator:
         if start is not None:
             cols = [np.concatenate(([s0], c)) for s0, c in zip(start, cols, strict=True)]
             rec = np.concatenate(([False], rec))
+        pts = np.empty((P_ROWS, rec.size))
+        for row, c in enumerate(cols):
+            pts[row] = c
+        pts[P_ROWS - 1] = rec
         recs = np.empty((int(rec.sum()), len(RECORD_FIELDS)))
         dets: list[object] = []
         ist, ys = self._ist, self._ys
@@ -585,21 +599,24 @@ class SecondaryIntegrator:
         ist[I_WANT_DETAILS] = 1 if details is not None else 0
         film, contact = self.film, self.contact
         slot_in, slot_out, slot_ok = self._slot_in, self._slot_out, self._slot_ok
+        kc, ct, cbuf, fs, ist_all = self._kc, self._ct, self._cbuf, self._fs, self._ist_all
+        tab = self._tab_of() if self._tab_of is not None else self._no_tab
+        # the direct film's slots, bound once: its two solves per step are the asks of a run
+        stage1, stage2 = getattr(film, "stage1", None), getattr(film, "stage2", None)
+        in1, out1, in2, out2 = slot_in[SLOT_FILM1], slot_out[SLOT_FILM1], slot_in[SLOT_FILM2], slot_out[SLOT_FILM2, :4]
         while True:
-            tab = self._tab_of() if self._tab_of is not None else self._no_tab
-            tt, fd_, md_, tp_, u_, m12_, om_ = cols
-            ask = run_points(tt, fd_, md_, tp_, u_, m12_, om_, rec, self._kc, tab, self._ct, self._cbuf, ys, ist,
-                             self._c1, slot_in, slot_out, slot_ok, recs)  # fmt: skip
-            if ask == ASK_DONE:
-                break
-            if ask == ASK_NODE:
-                film.fill(int(ist[I_NODE]))  # type: ignore[attr-defined]
-            elif ask == ASK_FILM1:
-                slot_out[SLOT_FILM1, :] = film.stage1(*slot_in[SLOT_FILM1].tolist())
+            ask = run_points(pts, kc, tab, ct, cbuf, fs, ist_all, recs)
+            if ask == ASK_FILM1:
+                out1[:] = stage1(*in1.tolist())  # type: ignore[misc]
                 slot_ok[SLOT_FILM1] = 1
             elif ask == ASK_FILM2:
-                slot_out[SLOT_FILM2, :4] = film.stage2(*slot_in[SLOT_FILM2].tolist())
+                out2[:] = stage2(*in2.tolist())  # type: ignore[misc]
                 slot_ok[SLOT_FILM2] = 1
+            elif ask == ASK_DONE:
+                break
+            elif ask == ASK_NODE:
+                film.fill(int(ist[I_NODE]))  # type: ignore[attr-defined]
+                tab = self._tab_of()  # the blocks may have grown
             elif ask == ASK_CONTACT:
                 assert contact is not None
                 found = contact.evaluate_into(float(slot_in[SLOT_CONTACT, 0]), float(slot_in[SLOT_CONTACT, 1]),
