@@ -24,8 +24,7 @@ _IDENTITY = (0.0, 0.0, 0.0, 1.0)
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 _IDS = struct.Struct("<iii")
-_POSE_SCALE = struct.Struct("<10d")  # pose position, orientation, scale
-_COLOR_LIFETIME = struct.Struct("<4fiI")  # color, lifetime sec, nanosec
+_POSE_TO_LIFETIME = struct.Struct("<10d4fiI")  # pose position, orientation, scale, color, lifetime sec, nanosec
 _EMPTY_TAIL: dict[int, bytes] = {}  # texture .. mesh_use_embedded_materials of an untextured marker, by offset % 8
 
 
@@ -80,9 +79,8 @@ def _marker_into(buf: bytearray, m: Marker, stamp_ns: int, frame: bytes) -> tupl
     buf += _IDS.pack(m.id, m.type, 0)  # action ADD
     _pad(buf, 8)
     at_pose = len(buf)
-    buf += _POSE_SCALE.pack(*m.position, *_IDENTITY, *m.scale)
-    life_sec, life_nsec = divmod(m.lifetime_ns, 1_000_000_000)
-    buf += _COLOR_LIFETIME.pack(*m.color, life_sec, life_nsec)  # aligned: after 8-byte doubles
+    # the color's floats need no padding: they follow 8-byte doubles
+    buf += _POSE_TO_LIFETIME.pack(*m.position, *_IDENTITY, *m.scale, *m.color, *divmod(m.lifetime_ns, 1_000_000_000))
     buf += b"\x00"  # frame_locked
     _pad(buf, 4)
     buf += _U32.pack(len(m.points))
@@ -139,10 +137,14 @@ class MarkerArrayEncoder:
             self._spans = [_marker_into(buf, m, stamp_ns, self.frame) for m in markers[:-1]]
             self._head, self._key = bytes(buf), key
         buf = bytearray(self._head)
+        stamp = _STAMP.pack(*divmod(int(stamp_ns), 1_000_000_000))
         for m, (at_stamp, at_pose, at_points, at_colors) in zip(markers[:-1], self._spans, strict=True):
-            _STAMP.pack_into(buf, at_stamp, *divmod(int(stamp_ns if m.stamp_ns is None else m.stamp_ns), 1_000_000_000))
-            _POSE_SCALE.pack_into(buf, at_pose, *m.position, *_IDENTITY, *m.scale)
-            _COLOR_LIFETIME.pack_into(buf, at_pose + _POSE_SCALE.size, *m.color, *divmod(m.lifetime_ns, 1_000_000_000))
+            if m.stamp_ns is None:
+                buf[at_stamp : at_stamp + _STAMP.size] = stamp
+            else:
+                _STAMP.pack_into(buf, at_stamp, *divmod(int(m.stamp_ns), 1_000_000_000))
+            life = divmod(m.lifetime_ns, 1_000_000_000)
+            _POSE_TO_LIFETIME.pack_into(buf, at_pose, *m.position, *_IDENTITY, *m.scale, *m.color, *life)
             if len(m.points):
                 buf[at_points : at_points + 24 * len(m.points)] = np.asarray(m.points, "<f8").tobytes()
             if len(m.colors):
