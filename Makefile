@@ -14,7 +14,7 @@ ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 1 )))
 export ROS_DOMAIN_ID
 export MPLBACKEND := Agg
 
-.PHONY: setup colcon-venv browser demo test lint typecheck unit bench clean
+.PHONY: setup colcon-venv browser demo test quick lint typecheck unit bench clean
 
 setup: $(STAMP)
 
@@ -59,6 +59,11 @@ unit: setup colcon-venv browser
 	$(PY) -m pytest -q test --doctest-modules piston_vib_core
 
 test: lint typecheck unit
+
+# The loop while working: everything but the ROS-graph and slow tests (markers in pyproject.toml),
+# no lint, no colcon virtualenv, no browser.
+quick: setup
+	$(PY) -m pytest -q -m "not ros and not slow" test --doctest-modules piston_vib_core
 
 bench: setup
 	$(PY) bench/run_all.py

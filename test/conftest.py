@@ -2,6 +2,11 @@
 
 Every test that talks over DDS puts its topics under its own namespace (`ros_namespace`), so
 tests never hear each other even inside one domain.
+
+The markers (registered in pyproject.toml) are set here from the fixtures a test asks for, so a new
+test is marked without anyone thinking of it: a ROS fixture makes it `ros`, a child-process
+environment `slow` (each child starts an interpreter and imports numpy, scipy and numba: a second or
+more). Other slow tests carry `pytest.mark.slow` in their module; `make quick` runs neither.
 """
 
 from __future__ import annotations
@@ -28,6 +33,20 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 REPO = Path(__file__).resolve().parent.parent
 _counter = iter(range(1, 1 << 30))
+# A test asking for one of these fixtures is marked with the marker beside it.
+_MARKER_OF_FIXTURE = {
+    "ros_context": "ros",  # rclpy nodes over DDS (the _ros_harness.Harness takes this context)
+    "ros_namespace": "ros",  # topics on the graph, or the node executables started under it
+    "subprocess_env": "slow",  # a real child process
+    "sweep_reference": "slow",  # a whole local sweep, shared by the resume and Dask tests
+}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        fixtures = set(getattr(item, "fixturenames", ()))
+        for marker in sorted({m for f, m in _MARKER_OF_FIXTURE.items() if f in fixtures}):
+            item.add_marker(marker)
 
 
 @pytest.fixture

@@ -9,6 +9,8 @@ import pytest
 
 from piston_vib_core.params import ParameterError
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.fixture()
 def node_from_params_file(tmp_path: Path) -> Iterator:

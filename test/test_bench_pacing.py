@@ -17,6 +17,8 @@ from test_graph_processes import finish, start
 from piston_vib_ros import topics
 from piston_vib_ros.nodes.pacing import Pacer, sample_index, stamp_of_cdr_header
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 
 def test_pacer_caps_what_may_be_published_at_the_answers_plus_max_in_flight() -> None:
     pacer = Pacer(max_in_flight=10, timeout_s=1.0)

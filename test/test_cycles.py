@@ -193,6 +193,7 @@ def test_live_node_publishes_cycles_and_replay_of_its_recording_gives_the_same(
     assert len(recorded) == 9  # the node's recorder has them too
 
 
+@pytest.mark.slow
 def test_plot_draws_cycle_overlays_and_the_mean(tmp_path: Path) -> None:
     from piston_vib_ros.demo.synthetic import write_joint_state_bag
 

@@ -302,6 +302,7 @@ def foreign_recording(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_foreign_types_and_namespaces_export_value_by_value(foreign_recording: Path, tmp_path: Path) -> None:
     want = expected_tables(foreign_recording)
     start = _start_ns(foreign_recording)
@@ -393,6 +394,7 @@ def long_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.parametrize("fmt", ["mf4", "mat", "csv"])
+@pytest.mark.slow
 def test_memory_stays_bounded_by_a_chunk(long_recording: Path, tmp_path: Path, fmt: str) -> None:
     """1 M messages hold 44 MB of values (time, stamp and 17 value columns); an export that held
     them at once would add that much RSS or more. One chunk (768 KiB of messages) at a time adds
@@ -402,6 +404,7 @@ def test_memory_stays_bounded_by_a_chunk(long_recording: Path, tmp_path: Path, f
     assert growth < 25_000, f"{fmt}: peak RSS grew by {growth} KiB"
 
 
+@pytest.mark.slow
 def test_node_core_and_cli_never_load_the_bench_format_libraries() -> None:
     import subprocess
     import sys

@@ -40,6 +40,8 @@ except ImportError:
 else:
     raise SystemExit("the target must not see piston_vib_core outside the FMU")
 from fmpy import simulate_fmu
+
+pytestmark = pytest.mark.slow
 fmu, inputs, start_values = sys.argv[1], np.load(sys.argv[2]), json.loads(sys.argv[3])
 stop = float(sys.argv[5]) if len(sys.argv) > 5 else float(inputs["time"][-1])
 step = float(sys.argv[6]) if len(sys.argv) > 6 else float(inputs["time"][1])

@@ -24,6 +24,8 @@ from std_msgs.msg import Float64, Float64MultiArray
 from piston_vib_ros import topics
 from piston_vib_ros.demo.graph import run_demo
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 BIN = Path(sys.prefix) / "bin"
 REPO = Path(__file__).resolve().parent.parent
 PRESET = REPO / "config" / "seed_127cc.yaml"

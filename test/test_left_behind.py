@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 from sweep_util import SLOW_SPEC, data_rows, environ, gone, run_sweep, start_sweep, stop, wait_for, write_spec
 
+pytestmark = pytest.mark.slow
+
 EXE = Path(sys.prefix) / "bin" / "piston-vib"
 # slower cases than SLOW_SPEC's (about 10x): the sweep is still running while the test acts on it
 LONG_SPEC = {**SLOW_SPEC, "samples": 10000}

@@ -234,6 +234,7 @@ def _value_bytes(layout: cdr.Layout) -> np.ndarray:
     return mask
 
 
+@pytest.mark.slow
 def test_offline_replay_and_the_codec_load_no_rclpy(tmp_path) -> None:
     """The replay engine (and plot's and info's reading) run without rclpy, and the CDR codec
     does not depend on the topic contract."""

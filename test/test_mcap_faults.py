@@ -277,6 +277,7 @@ def test_joint_name_without_joint_state_inputs_is_an_error(tmp_path: Path) -> No
     assert run_cli("replay", str(src), "-o", str(out), "--quiet").returncode == 0
 
 
+@pytest.mark.slow
 def test_sigterm_during_replay_leaves_nothing_behind(tmp_path: Path) -> None:
     """A long replay stopped by SIGTERM: exit 143, one line, no OUT and no OUT.part."""
     big = tmp_path / "big.mcap"
@@ -299,6 +300,7 @@ def test_sigterm_during_replay_leaves_nothing_behind(tmp_path: Path) -> None:
     assert_no_output(out)
 
 
+@pytest.mark.slow
 def test_info_into_a_closed_pipe_stops_quietly(tmp_path: Path, recording: Path) -> None:
     """`piston-vib info FILE | head`: no BrokenPipeError traceback, exit 141 (128 + SIGPIPE).
     `true` closes the pipe before the interpreter has even started, so the write always fails."""

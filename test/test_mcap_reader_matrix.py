@@ -256,6 +256,7 @@ PLOT_VARIANTS = [next(v for v in PLOT_VARIANTS if v["chunked"] and v["index"] ==
 
 
 @pytest.mark.parametrize("variant", PLOT_VARIANTS, ids=_name)
+@pytest.mark.slow
 def test_plot_of_a_library_written_file_equals_the_plot_of_ours(tmp_path: Path, variant: dict[str, Any]) -> None:
     """A replayed run copied message by message by the mcap library's Writer (channels and
     schemas only inside lz4 chunks, no index, no Statistics): `plot` draws exactly the same PNGs."""

@@ -18,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
 from mcap_util import (
     REPO,
     assert_messages_close,
@@ -35,6 +36,8 @@ from piston_vib_ros.bag import BagReader, message_schema, open_bag, part_path
 from piston_vib_ros.demo.synthetic import write_joint_state_bag
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS
 from piston_vib_ros.replay.engine import replay_file
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def start(args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:

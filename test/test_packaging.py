@@ -74,6 +74,7 @@ def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return ws / "install" / PACKAGE
 
 
+@pytest.mark.slow
 def test_colcon_build_installs_the_executables_where_ros2_run_looks(colcon_install: Path) -> None:
     for name in _console_scripts():
         exe = colcon_install / "lib" / PACKAGE / name
@@ -83,6 +84,7 @@ def test_colcon_build_installs_the_executables_where_ros2_run_looks(colcon_insta
         assert name in text  # the entry point it loads
 
 
+@pytest.mark.slow
 def test_colcon_build_installs_the_ament_index_marker_and_share_files(colcon_install: Path) -> None:
     assert (colcon_install / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE).is_file()
     share = colcon_install / "share" / PACKAGE

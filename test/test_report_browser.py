@@ -19,9 +19,12 @@ from piston_vib_ros.report.content import fmt
 from piston_vib_ros.report.units import engineering
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="chromium is not installed (`make browser` installs Debian's package as root)"
-)
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        CHROMIUM is None, reason="chromium is not installed (`make browser` installs Debian's package as root)"
+    ),
+]
 SCREENSHOT = os.environ.get("PISTON_VIB_REPORT_SCREENSHOT")  # where to keep the screenshot (docs/figures)
 
 

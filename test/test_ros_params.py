@@ -114,6 +114,7 @@ def test_runtime_changes_are_checked_by_the_core_and_rejections_keep_the_old_val
 
 
 @pytest.mark.parametrize("preset", list_presets())
+@pytest.mark.ros
 def test_every_preset_loads_as_a_ros_params_file_with_rcl_parser(preset: str) -> None:
     """`--ros-args --params-file config/<preset>.yaml`, parsed by rcl itself, gives load_preset()."""
     import rclpy
@@ -205,6 +206,7 @@ def test_informative_layouts_refuse_overrides(ros_context: object) -> None:
         DynamicsNode(context=ros_context, parameter_overrides=[Parameter("force_layout", value="Fy_N,Fx_N")])
 
 
+@pytest.mark.ros
 def test_p_after_a_params_file_wins_even_for_an_integer(tmp_path: Path) -> None:
     """rcl keeps a params file's double over a later `-p NAME:=6000` (an integer) or `:=abc` without
     a word; the executables check `-p` themselves and pass integers on as doubles."""

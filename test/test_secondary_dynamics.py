@@ -132,6 +132,7 @@ def test_c1_tilt_creep_under_a_pure_moment() -> None:
     assert abs(out.x_m[-1]) < 1e-6 * 50e-6
 
 
+@pytest.mark.slow
 def test_reduction_to_the_squeeze_model() -> None:
     """tilt locked, no offsets, massless rod, no friction, no wedge, straight full skirt, full film."""
     moto = pv.load_preset("moto_127cc")

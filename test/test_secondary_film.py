@@ -75,6 +75,7 @@ def test_b_tilted_straight_skirt_is_the_same_slider_on_the_thrust_centre_line() 
 
 
 @pytest.mark.parametrize(("radius", "nodes", "ratio"), [(0.055, 17, 0.55), (0.2, 57, 0.87), (1.0, 289, 0.97)])
+@pytest.mark.slow
 def test_b_with_both_flows_the_pad_load_tends_to_the_one_dimensional_slider(
     radius: float, nodes: int, ratio: float
 ) -> None:
@@ -107,6 +108,7 @@ def _orders(cav: str, grids: list[tuple[int, int]]) -> tuple[float, float]:
     return order[0], order[1]
 
 
+@pytest.mark.slow
 def test_f_mesh_convergence_order() -> None:
     oa, oc = _orders("none", [(17, 25), (33, 49), (65, 97)])
     assert oa >= 1.9 and oc >= 1.9
@@ -162,6 +164,7 @@ def test_adjoint_jacobians_match_finite_differences() -> None:
         assert (fp[1] - fm[1]) / (2 * d) == pytest.approx(r[jm], rel=1e-4, abs=1e-6 * abs(r[jm]) + 1e-9)
 
 
+@pytest.mark.slow
 def test_doubling_the_grid_moves_film_outputs_by_less_than_one_percent_of_their_cycle_maxima() -> None:
     """At states of the converged Lu cycle: 17 x 25 against 33 x 49 nodes per pad.
 

@@ -26,6 +26,8 @@ import numpy as np
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
 
+pytestmark = pytest.mark.slow
+
 omega = 3000 * 2 * math.pi / 60
 th = math.radians(-180.0) + np.radians(2.0) * np.arange(int(sys.argv[2]))
 t = (th - th[0]) / omega

@@ -90,6 +90,7 @@ def _works(s: dict[str, np.ndarray]) -> dict[str, float]:
     return {k: float(np.trapezoid(v, t)) for k, v in powers.items()}
 
 
+@pytest.mark.slow
 def test_d_energy_balance_over_a_converged_cycle() -> None:
     w = _works(lu_periodic("direct").samples)
     total = sum(abs(v) for v in w.values())

@@ -33,6 +33,8 @@ from piston_vib_ros import topics
 from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.replay.secondary_outputs import parse_cycle_summary
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 CHANGES = {"grid_circumferential": 9, "grid_axial": 13}
 STEP_DEG, RPM = 2.0, 3000.0
 N = round(2 * 720 / STEP_DEG)

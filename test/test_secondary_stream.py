@@ -54,6 +54,7 @@ def test_interface_and_outputs() -> None:
 
 
 @pytest.mark.parametrize("solver", ["direct", "table"])
+@pytest.mark.slow
 def test_chunks_of_any_size_give_bit_identical_outputs(solver: str) -> None:
     p = moto_127cc_params(film_solver=solver)
     e = _window(120, start=-20.0)
@@ -64,6 +65,7 @@ def test_chunks_of_any_size_give_bit_identical_outputs(solver: str) -> None:
             np.testing.assert_array_equal(part[k], v, err_msg=f"{k} with chunks of {chunk}")
 
 
+@pytest.mark.slow
 def test_step_equals_one_sample_process() -> None:
     """The plain-float path (the node's) gives what process() gives: outputs, last_outputs, blocks, events."""
     p = moto_127cc_params(grid_circumferential=9, grid_axial=13)
@@ -91,6 +93,7 @@ def test_step_equals_one_sample_process() -> None:
         a.step(0.0, 0.0, 0.0)
 
 
+@pytest.mark.slow
 def test_step_equals_process_with_an_oval_skirt() -> None:
     """The min-film outputs of step() (both pads in one array) against process() where the ovality moves the
     minimum off the pad's centre line (negative) and where it does not (positive)."""
@@ -147,6 +150,7 @@ def test_failed_film_solves_are_counted_and_never_give_nan(monkeypatch: pytest.M
     assert all(np.all(np.isfinite(v)) for v in out.extra.values()) and np.all(np.isfinite(out.x_m))
 
 
+@pytest.mark.slow
 def test_torque_input_derives_the_gas_force_as_the_core_does() -> None:
     p = lu2018_params()
     e = engine_samples(1680.0, 60.0, 0.5, lambda th: 1e5 + 8e6 * np.exp(-((th - 0.3) ** 2) / 0.02), start_deg=20.0)
@@ -173,6 +177,7 @@ def test_wrapped_angle_input_and_derived_speed() -> None:
     np.testing.assert_allclose(c.extra["omega_rad_s"][1:], e["omega"][1:], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_coarse_samples_are_refined_to_half_degree_steps() -> None:
     p = moto_127cc_params(grid_circumferential=9, grid_axial=13)
     fine = engine_samples(3000.0, 720.0, 0.5, MOTO_P)
@@ -186,6 +191,7 @@ def test_coarse_samples_are_refined_to_half_degree_steps() -> None:
     assert np.abs(b.x_m - a.x_m[::12]).max() < 0.1 * p.clearance_m
 
 
+@pytest.mark.slow
 def test_tightening_the_tolerances_tenfold_moves_cycle_outputs_by_less_than_one_percent() -> None:
     p = moto_127cc_params(grid_circumferential=9, grid_axial=13, cavitation_model="gumbel")
     e = engine_samples(3000.0, 540.0 + 720.0, 0.5, MOTO_P)

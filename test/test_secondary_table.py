@@ -32,6 +32,7 @@ SMALL = TableResolution(8, 8, 6)
 
 
 @pytest.mark.parametrize("preset", ["lu2018", "moto_127cc"])
+@pytest.mark.slow
 def test_cycle_acceptance_against_the_direct_solver(preset: str) -> None:
     run = lu_periodic if preset == "lu2018" else moto_periodic
     a, b = run("direct"), run("table")

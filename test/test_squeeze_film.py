@@ -136,6 +136,7 @@ def test_factor_is_monotone_held_beyond_the_cap_and_finite_in_contact() -> None:
     assert np.isfinite(beyond).all()
 
 
+@pytest.mark.slow
 def test_short_model_uses_the_closed_form() -> None:
     film = FilmDamping(R, L, C, MU, "full", "short")
     for e in (0.1, 0.5, 0.9):

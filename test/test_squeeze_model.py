@@ -7,7 +7,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -182,6 +181,7 @@ def test_wrapped_and_unwrapped_crank_angle_give_the_same_result() -> None:
     assert held.size and (w[held] == w[held - 1]).all()
 
 
+@pytest.mark.slow
 def test_never_nan_and_bounded_for_wild_but_finite_input() -> None:
     rng = np.random.default_rng(2)
     for trial in range(4):
@@ -302,12 +302,19 @@ def test_cli_slap_events_in_summary(tmp_path: Path, subprocess_env: dict[str, st
     assert all(0 <= e["crank_angle_rad"] < 2 * math.pi and e["impact_speed_m_per_s"] > 0 for e in events)
 
 
-def test_throughput_smoke() -> None:
-    """The streaming path is a pure-Python loop: check it stays in the 10^5 samples/s class
-    (the 200 k/s target is measured by bench/squeeze_throughput.py, not on a shared test run)."""
+def test_a_long_engine_run_in_one_call_stays_finite_bounded_and_settles() -> None:
+    """20 firing cycles (100 000 samples) in one call: one finite value per sample in every output,
+    the skirt inside the clearance plus its contact penetration, settled into its cycle. Its speed
+    is bench/squeeze_throughput.py's (the same case; bench/run_all.py checks its target)."""
     exc = engine_excitation(MOTO, 3000.0, 20, 5000)
+    n = exc["t_s"].size
     stream = make_stream(MOTO, "squeeze")
-    start = time.perf_counter()
-    stream.process(exc["t_s"], exc["theta_rad"], exc["torque_n_m"], exc["omega_rad_s"], exc["pressure_pa"])
-    rate = exc["t_s"].size / (time.perf_counter() - start)
-    assert rate > 5e4, f"{rate:.0f} samples/s"
+    out = stream.process(exc["t_s"], exc["theta_rad"], exc["torque_n_m"], exc["omega_rad_s"], exc["pressure_pa"])
+    for field in ("fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s"):
+        values = getattr(out, field)
+        assert values.shape == (n,) and np.isfinite(values).all(), field
+    assert all(v.shape == (n,) and np.isfinite(v).all() for v in out.extra.values())
+    fmax = np.abs(out.fx_n).max()
+    assert np.abs(out.x_m).max() <= MOTO.clearance_m + 2.0 * fmax / MOTO.contact_stiffness_n_per_m
+    cycles = out.x_m.reshape(20, 5000)  # settled: the last two cycles agree (they differ by ~2e-5 of max |x|)
+    assert np.abs(cycles[-1] - cycles[-2]).max() < 1e-3 * np.abs(cycles[-1]).max()

@@ -30,6 +30,8 @@ from sweep_util import (
     write_spec,
 )
 
+pytestmark = pytest.mark.slow
+
 DASK = str(Path(sys.prefix) / "bin" / "dask")
 LOOPBACK_ONLY = ("--host", "127.0.0.1", "--no-dashboard", "--dashboard-address", "127.0.0.1:0")
 Reference = tuple[list[str], list[list[str]]]

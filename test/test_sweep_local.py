@@ -7,11 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 from sweep_util import environ, read_table, run_sweep, write_spec
 
 import piston_vib_core as pv
 from piston_vib_core.kpis import MODEL_KPIS, kpis
+
+pytestmark = pytest.mark.slow
 
 SPEC = {
     "preset": "moto_127cc",

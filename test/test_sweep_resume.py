@@ -10,6 +10,7 @@ import os
 import signal
 from pathlib import Path
 
+import pytest
 from sweep_util import (
     SLOW_SPEC,
     SLOW_TOTAL,
@@ -24,6 +25,8 @@ from sweep_util import (
     wait_for,
     write_spec,
 )
+
+pytestmark = pytest.mark.slow
 
 ARGS = ("--workers", "2", "--batch", "1", "--no-plots")
 INTERRUPTED_ARGS = ("--workers", "1", "--batch", "1", "--no-plots")  # slower: time to interrupt it mid-run

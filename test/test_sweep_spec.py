@@ -151,6 +151,7 @@ def test_lhs_and_sobol_cover_the_ranges_reproducibly(kind: str) -> None:
     assert [case.values for case in other] != [case.values for case in cases]
 
 
+@pytest.mark.slow
 def test_method_table_agrees_with_the_core() -> None:
     """Every (model, excitation, method) the sweep offers is one solve() runs."""
     params = pv.load_preset("moto_127cc", max_cycles=4)  # runs the method; convergence is not the point here
@@ -169,6 +170,7 @@ def test_method_table_agrees_with_the_core() -> None:
 
 
 @pytest.mark.parametrize(("model", "excitation"), sorted(NOT_READ))
+@pytest.mark.slow
 def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str) -> None:
     """Changing any of them leaves the solution unchanged, bit for bit (else refusing them is wrong)."""
     base = pv.load_preset("moto_127cc", film_model="full")

@@ -17,7 +17,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 from _ros_harness import Harness
 from sensor_msgs.msg import JointState
@@ -147,6 +146,7 @@ def _plotjuggler_series(name: str, keys: set[str]) -> None:
         assert resolve(kind, rest.split("/")) in ("double", "float"), name
 
 
+@pytest.mark.ros
 def test_plotjuggler_layout_parses_and_names_only_published_topics_and_fields(diagnostics_keys: set[str]) -> None:
     root = ET.parse(VIEWS / "piston_vib.plotjuggler.xml").getroot()
     assert root.tag == "root"
@@ -171,6 +171,7 @@ def test_plotjuggler_layout_parses_and_names_only_published_topics_and_fields(di
         assert topic in PUBLISHED, topic
 
 
+@pytest.mark.ros
 def test_the_checks_catch_a_wrong_name(diagnostics_keys: set[str]) -> None:
     with pytest.raises(AssertionError, match="has no field 'forse'"):
         resolve(topics.TYPE_WRENCH_STAMPED, ["wrench", "forse", "x"])
@@ -179,7 +180,9 @@ def test_the_checks_catch_a_wrong_name(diagnostics_keys: set[str]) -> None:
     with pytest.raises(AssertionError, match="reports no 'samples_sloved'"):
         _plotjuggler_series(f"/diagnostics/{HARDWARE_ID}/{STATUS_NAME}/samples_sloved", diagnostics_keys)
     assert resolve(topics.TYPE_FLOAT64_MULTI_ARRAY, ["data[0]"]) == "double"
-    assert np.isfinite(1.0)
+    # the same checks pass the names spelt right: what they caught above was the wrong name
+    _plotjuggler_series(f"{DEMO_NAMESPACE}/{topics.WRENCH_TOPIC}/wrench/force/x", diagnostics_keys)
+    _plotjuggler_series(f"/diagnostics/{HARDWARE_ID}/{STATUS_NAME}/samples_solved", diagnostics_keys)
 
 
 def test_rviz_config_shows_the_markers_in_their_frame() -> None:
