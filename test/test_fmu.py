@@ -27,6 +27,8 @@ from piston_vib_core.params import load_preset
 from piston_vib_core.stream import make_stream
 from piston_vib_ros import topics
 
+pytestmark = pytest.mark.slow
+
 N, H = 400, 2.5e-4  # steps, step size [s]
 BASIC = ("Fx_N", "Fy_N", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")  # every FMU's outputs
 
@@ -41,7 +43,6 @@ else:
     raise SystemExit("the target must not see piston_vib_core outside the FMU")
 from fmpy import simulate_fmu
 
-pytestmark = pytest.mark.slow
 fmu, inputs, start_values = sys.argv[1], np.load(sys.argv[2]), json.loads(sys.argv[3])
 stop = float(sys.argv[5]) if len(sys.argv) > 5 else float(inputs["time"][-1])
 step = float(sys.argv[6]) if len(sys.argv) > 6 else float(inputs["time"][1])

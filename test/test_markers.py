@@ -241,6 +241,7 @@ def test_replay_markers_off_and_bad_marker_options(tmp_path: Path) -> None:
     assert proc.returncode == 2 and not bad.exists() and not Path(str(bad) + ".part").exists()
 
 
+@pytest.mark.slow
 def test_secondary_replay_markers_follow_eccentricities_tilt_and_slaps(tmp_path: Path) -> None:
     """The secondary model on a fired cycle: each marker's skirt ends against piston/secondary's e_top and
     e_bottom at the same stamp times the magnification, the drawn tilt against tilt_rad, slap markers."""

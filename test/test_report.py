@@ -94,6 +94,7 @@ def test_sweep_folder_report(tmp_path: Path, subprocess_env: dict[str, str]) -> 
     assert "Failed cases (2 of 4)" in page and page.count("crank_radius_m") >= 2
 
 
+@pytest.mark.slow
 def test_recording_report_is_decimated_and_streamed(tmp_path: Path) -> None:
     src, rec = tmp_path / "in.mcap", tmp_path / "rec.mcap"
     n = 3 * MAX_POINTS  # 60 000 samples at 10 kHz

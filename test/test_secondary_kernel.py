@@ -17,6 +17,8 @@ import pytest
 
 from piston_vib_core import _jit
 
+pytestmark = pytest.mark.slow
+
 # A short case through `SecondaryStream.process` and `step()`: both film solvers, from rest over the
 # firing TDC on 2 deg samples, every output written out; a rougher skirt (sigma 3 um: contact below
 # 12 um of film) so that the contact kernel is in it.
@@ -26,7 +28,6 @@ import numpy as np
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
 
-pytestmark = pytest.mark.slow
 
 omega = 3000 * 2 * math.pi / 60
 th = math.radians(-180.0) + np.radians(2.0) * np.arange(int(sys.argv[2]))

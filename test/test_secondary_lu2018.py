@@ -31,6 +31,7 @@ def _crossings(s: dict[str, np.ndarray], key: str, lo: float, hi: float, up: boo
     return [float(d[k + 1]) for k in i if lo <= d[k + 1] <= hi]
 
 
+@pytest.mark.slow
 def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
     res = lu_periodic("direct")
     s = res.samples
@@ -56,6 +57,7 @@ def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
     assert _crossings(s, "e_top_m", -330.0, -250.0, up=True)[-1] == pytest.approx(-287.0, abs=DEG)
 
 
+@pytest.mark.slow
 def test_lu2018_slap_forces_film_and_friction_within_the_reference_bands() -> None:
     res = lu_periodic("direct")
     s, cy = res.samples, res.cycle
