@@ -324,6 +324,7 @@ def test_foreign_types_and_namespaces_export_value_by_value(foreign_recording: P
             assert_equal_floats(got[name], cols[name], f"{topic} {name}")
 
 
+@pytest.mark.slow
 def test_bad_requests_are_one_line_and_leave_nothing(foreign_recording: Path, tmp_path: Path) -> None:
     out = tmp_path / "x.mf4"
     proc = run_cli("export", str(foreign_recording), "-o", str(out), "--topics", "piston/nope")

@@ -188,6 +188,7 @@ def test_cdr_bytes_read_back_by_rclpy() -> None:
 
 
 @pytest.mark.parametrize("model", ["seed", "squeeze"])
+@pytest.mark.slow
 def test_replay_records_rate_limited_markers_at_the_models_displacement(tmp_path: Path, model: str) -> None:
     src, dst = tmp_path / "in.mcap", tmp_path / "out.mcap"
     n, rate = 3000, 5000.0  # 0.6 s at 5 kHz
