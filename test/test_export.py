@@ -302,6 +302,7 @@ def foreign_recording(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_foreign_types_and_namespaces_export_value_by_value(foreign_recording: Path, tmp_path: Path) -> None:
     want = expected_tables(foreign_recording)
     start = _start_ns(foreign_recording)
@@ -323,6 +324,7 @@ def test_foreign_types_and_namespaces_export_value_by_value(foreign_recording: P
             assert_equal_floats(got[name], cols[name], f"{topic} {name}")
 
 
+@pytest.mark.slow
 def test_bad_requests_are_one_line_and_leave_nothing(foreign_recording: Path, tmp_path: Path) -> None:
     out = tmp_path / "x.mf4"
     proc = run_cli("export", str(foreign_recording), "-o", str(out), "--topics", "piston/nope")
@@ -393,6 +395,7 @@ def long_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.parametrize("fmt", ["mf4", "mat", "csv"])
+@pytest.mark.slow
 def test_memory_stays_bounded_by_a_chunk(long_recording: Path, tmp_path: Path, fmt: str) -> None:
     """1 M messages hold 44 MB of values (time, stamp and 17 value columns); an export that held
     them at once would add that much RSS or more. One chunk (768 KiB of messages) at a time adds
@@ -402,6 +405,7 @@ def test_memory_stays_bounded_by_a_chunk(long_recording: Path, tmp_path: Path, f
     assert growth < 25_000, f"{fmt}: peak RSS grew by {growth} KiB"
 
 
+@pytest.mark.slow
 def test_node_core_and_cli_never_load_the_bench_format_libraries() -> None:
     import subprocess
     import sys

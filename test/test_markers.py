@@ -188,6 +188,7 @@ def test_cdr_bytes_read_back_by_rclpy() -> None:
 
 
 @pytest.mark.parametrize("model", ["seed", "squeeze"])
+@pytest.mark.slow
 def test_replay_records_rate_limited_markers_at_the_models_displacement(tmp_path: Path, model: str) -> None:
     src, dst = tmp_path / "in.mcap", tmp_path / "out.mcap"
     n, rate = 3000, 5000.0  # 0.6 s at 5 kHz
@@ -241,6 +242,7 @@ def test_replay_markers_off_and_bad_marker_options(tmp_path: Path) -> None:
     assert proc.returncode == 2 and not bad.exists() and not Path(str(bad) + ".part").exists()
 
 
+@pytest.mark.slow
 def test_secondary_replay_markers_follow_eccentricities_tilt_and_slaps(tmp_path: Path) -> None:
     """The secondary model on a fired cycle: each marker's skirt ends against piston/secondary's e_top and
     e_bottom at the same stamp times the magnification, the drawn tilt against tilt_rad, slap markers."""
