@@ -35,7 +35,6 @@ from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, 
 from piston_vib_ros.nodes.settings import DYNAMICS
 
 MARKER_OPTIONS = ("marker_rate_hz", "marker_magnification", "marker_frame_id")  # the node's settings
-PAIRING_OPTIONS = ("pressure_tolerance_s", "pressure_wait_samples")  # the node's too
 HELP = "recompute a recorded run with new parameters into a new MCAP file"
 
 
@@ -49,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--namespace", default=None, help="namespace of the inputs if the file has several")
     parser.add_argument("--joint-name", default=None, help=f"JointState joint (default {topics.DEFAULT_JOINT_NAME})")
     parser.add_argument("--frame-id", default=topics.DEFAULT_FRAME_ID, help="frame_id of the stamped outputs")
-    for name in (*MARKER_OPTIONS, *PAIRING_OPTIONS):
+    for name in MARKER_OPTIONS:
         setting = DYNAMICS[name]
         default = f"{setting.default:g}" if setting.kind is float else setting.default
         help_text = f"{setting.spec.description} (default {default})"
@@ -77,7 +76,6 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         values = [DYNAMICS[name].check(name, getattr(args, name)) for name in MARKER_OPTIONS]
-        tolerance_s, wait_samples = (DYNAMICS[name].check(name, getattr(args, name)) for name in PAIRING_OPTIONS)
     except ParameterError as exc:
         raise CommandError(f"--{exc.key.replace('_', '-')} {exc.value!r}: must be {exc.allowed}") from None
     markers = MarkerSettings(*values)
@@ -102,8 +100,6 @@ def _run(args: argparse.Namespace) -> int:
             joint_name=args.joint_name,
             frame_id=args.frame_id,
             max_gap_s=args.max_gap_s,
-            pressure_tolerance_s=tolerance_s,
-            pressure_wait_samples=wait_samples,
             compression=args.compression,
             recover=args.recover,
             progress=progress,

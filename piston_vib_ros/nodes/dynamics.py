@@ -4,10 +4,8 @@ Subscribes (relative names, so the node's namespace applies; see topics.py):
 - crank/joint_state (JointState): one sample per message, stamped with header.stamp;
 - crank/angle + crank/torque (Float64): latest-value pairing, one sample per torque message,
   stamped on the torque's arrival (node clock), since bare numbers carry no stamp;
-- cylinder/pressure (FluidPressure): paired with JointState samples by stamp (within
-  `pressure_tolerance_s`; a sample waits at most `pressure_wait_samples` later samples for it,
-  then is dropped and counted `pressure_unpaired`: replay/pressure_pairing.py); the angle/torque
-  pair and a batch without a pressure column take its latest value;
+- cylinder/pressure (FluidPressure): its latest value goes with every later sample (another
+  topic, so it may lag the crank sample by a message; the batch's pressure column does not);
 - crank/batch (Float64MultiArray, N x [t, theta, omega, T(, p)]): N samples per message.
 `inputs.InputAssembler` turns messages into samples, `pipeline.DynamicsPipeline` checks them
 and solves (the same code MCAP replay runs, so replay reproduces live outputs to float rounding:
@@ -54,9 +52,6 @@ prints them): every physical parameter (ros_params.py), plus
                   keeps up where single_threaded falls behind on a loaded 2-core machine) or
                   single_threaded (read-only)
   diagnostics_period_s, warn_period_s (read-only)
-  pressure_tolerance_s, pressure_wait_samples
-                  cylinder/pressure pairing with JointState samples by stamp: the largest stamp
-                  difference (0.5 ms) and how many later samples one waits (10) (read-only)
   cycle_deg, cycle_resolution_deg, cycle_offset_deg
                   piston/cycle: engine cycle (720), crank-angle bin (0.5; 0 = off) and the cycle
                   angle at input angle 0 (replay/cycles.py) (runtime)
@@ -109,9 +104,8 @@ from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
-from piston_vib_ros.replay.inputs import Handler, InputAssembler, Rejected, Sample, Samples
+from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
-from piston_vib_ros.replay.pressure_pairing import UNPAIRED
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
@@ -208,12 +202,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.executor_kind = self._p("executor")
         self._messages = SampleMessages(self._p("frame_id"))
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
-        self.assembler = InputAssembler(
-            self._p("joint_name"),
-            self._p("max_gap_s"),
-            self._p("pressure_tolerance_s"),
-            self._p("pressure_wait_samples"),
-        )
+        self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"))
         self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
         self._stamp_gaps = StampGaps(self._p("max_gap_s"))
         self._warnings = ThrottledWarnings(
@@ -250,7 +239,13 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self._secondary.restarted()
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
 
-        handlers = self.assembler.handlers()
+        handlers: dict[str, Callable[[Any, int], Sample | Samples | None]] = {
+            topics.JOINT_STATE_TOPIC: self.assembler.joint_state,
+            topics.ANGLE_TOPIC: self.assembler.angle,
+            topics.TORQUE_TOPIC: self.assembler.torque,
+            topics.PRESSURE_TOPIC: self.assembler.pressure,
+            topics.BATCH_TOPIC: self.assembler.batch,
+        }
         warm_up = getattr(self.pipeline.stream, "warm_up", None)
         if warm_up is not None:
             warm_up()  # the model's compiled kernels, before any input arrives (once per installed version)
@@ -354,7 +349,9 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _make_callback(self, topic: str, msg_type: type, handler: Handler) -> Callable[[bytes], None]:
+    def _make_callback(
+        self, topic: str, msg_type: type, handler: Callable[[Any, int], Sample | Samples | None]
+    ) -> Callable[[bytes], None]:
         received = f"received.{topic}"
 
         def callback(raw: bytes) -> None:
@@ -367,26 +364,18 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self.counters[received] += 1
             if self._recorder is not None:
                 self._recorder.write(self._subs[topic].topic_name, raw, now)
-            unpaired = self.assembler.counters[UNPAIRED]
             try:
                 samples = handler(deserialize_message(raw, msg_type), now)
             except Rejected as exc:
                 self._warnings.warn(exc.reason, exc.text)
                 return
-            if self.assembler.counters[UNPAIRED] != unpaired:
-                self._warnings.warn(
-                    UNPAIRED,
-                    f"{self.assembler.counters[UNPAIRED] - unpaired} crank/joint_state sample(s) dropped: no "
-                    f"cylinder/pressure stamped within pressure_tolerance_s of them came in time",
-                )
             if samples is None:
                 return
             try:
-                if isinstance(samples, Samples):
-                    self._solve(samples)
+                if isinstance(samples, Sample):
+                    self._solve_one(samples)
                 else:
-                    for one in samples:
-                        self._solve_one(one)
+                    self._solve(samples)
             except StopInterrupt:  # a stop signal during the solve: its result is abandoned
                 self._interrupted = True
                 return

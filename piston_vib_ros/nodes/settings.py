@@ -31,7 +31,6 @@ from piston_vib_core.params import (
 from piston_vib_core.stream import MODELS
 from piston_vib_ros import topics
 from piston_vib_ros.nodes.bench_signals import MODES
-from piston_vib_ros.replay import pressure_pairing
 
 DYNAMICS_NODE = "piston_dynamics"
 SIMULATOR_NODE = "bench_simulator"
@@ -124,19 +123,6 @@ DYNAMICS: dict[str, Setting] = {
         1e6,
         low_inclusive=False,
         read_only=False,
-    ),
-    "pressure_tolerance_s": _num(
-        pressure_pairing.DEFAULT_TOLERANCE_S,
-        "s",
-        "largest stamp difference between a JointState sample and the cylinder/pressure it is paired with",
-        0.0,
-        1.0,
-    ),
-    "pressure_wait_samples": _int(
-        pressure_pairing.DEFAULT_WAIT_SAMPLES,
-        "later JointState samples a sample waits for its pressure before it is dropped unpaired",
-        0,
-        100_000,
     ),
     "qos": _choice("best_effort", "input reliability (best_effort also matches reliable publishers)", QOS_CHOICES),
     "qos_depth": _int(1000, "history depth of inputs and outputs", 1, 1_000_000),

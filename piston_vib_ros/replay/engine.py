@@ -61,7 +61,6 @@ from piston_vib_ros.replay.bulk_outputs import BatchEncoder, SampleEncoder
 from piston_vib_ros.replay.cycle_records import CycleRecords
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
-from piston_vib_ros.replay.pressure_pairing import DEFAULT_TOLERANCE_S, DEFAULT_WAIT_SAMPLES
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, CycleSummaryEncoder, SecondaryEncoder
 
@@ -153,11 +152,9 @@ class ReplayEngine:
         frame_id: str = topics.DEFAULT_FRAME_ID,
         cycles: CycleSettings | None = None,
         markers: MarkerSettings | None = None,
-        pressure_tolerance_s: float = DEFAULT_TOLERANCE_S,
-        pressure_wait_samples: int = DEFAULT_WAIT_SAMPLES,
     ):
         self.reader, self.writer, self.pipeline, self.inputs = reader, writer, pipeline, inputs
-        self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s, pressure_tolerance_s, pressure_wait_samples)
+        self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s)
         self.report = ReplayReport(namespace=inputs.namespace)
         ns = inputs.namespace
         self._in_map = np.zeros(65536, np.uint16)  # input channel id -> output channel id
@@ -458,7 +455,6 @@ class ReplayEngine:
                     raise ReplayError(self.writer.error)
             if progress is not None:
                 progress(self.reader.position, total)
-        self.assembler.finish()  # samples still waiting for their pressure: counted unpaired
         for reason, count in self.assembler.counters.items():
             if reason != "stamped_on_arrival":
                 self.report.dropped[reason] += count
@@ -522,8 +518,6 @@ def replay_file(
     joint_name: str | None = None,
     frame_id: str = topics.DEFAULT_FRAME_ID,
     max_gap_s: float = 0.5,
-    pressure_tolerance_s: float = DEFAULT_TOLERANCE_S,
-    pressure_wait_samples: int = DEFAULT_WAIT_SAMPLES,
     compression: str = "none",
     recover: bool = False,
     progress: Callable[[int, int], None] | None = None,
@@ -534,7 +528,6 @@ def replay_file(
 
     `joint_name`: the JointState joint (default topics.DEFAULT_JOINT_NAME); naming one for a
     file without JointState inputs is an error, and so is a run in which no sample was solved.
-    `pressure_tolerance_s`, `pressure_wait_samples`: the node's pressure pairing (settings.py).
     """
     in_path, out_path = Path(in_path), Path(out_path)
     joint_name_given = joint_name is not None
@@ -552,19 +545,7 @@ def replay_file(
                     f"--joint-name applies to {topics.JOINT_STATE_TOPIC} inputs, and this file has none", exit_code=2
                 )
             writer.add_metadata(PARAMS_METADATA, params_metadata(params, pipeline.model, "piston-vib replay"))
-            engine = ReplayEngine(
-                reader,
-                writer,
-                pipeline,
-                inputs,
-                joint_name,
-                frame_id,
-                cycles,
-                markers,
-                pressure_tolerance_s,
-                pressure_wait_samples,
-            )
-            report = engine.run(progress)
+            report = ReplayEngine(reader, writer, pipeline, inputs, joint_name, frame_id, cycles, markers).run(progress)
             if report.accepted == 0:
                 reasons = ", ".join(f"{k} {v}" for k, v in sorted(report.dropped.items())) or "no samples"
                 hint = (
