@@ -31,12 +31,15 @@ def plain(msg: Any) -> Any:
         return [plain(v) for v in msg]
     if hasattr(msg, "get_fields_and_field_types"):  # rclpy
         return {k: plain(getattr(msg, k)) for k in msg.get_fields_and_field_types()}
+    # A message's constants (Marker.ARROW, ...) are not its content: ROS 2 spells them in upper case,
+    # fields in lower case; one reader carries them as attributes, the other does not.
     if dataclasses.is_dataclass(msg):  # rosbags
-        return {f.name: plain(getattr(msg, f.name)) for f in dataclasses.fields(msg) if not f.name.startswith("__")}
+        names = [f.name for f in dataclasses.fields(msg) if not f.name.startswith("__")]
+        return {k: plain(getattr(msg, k)) for k in names if not k.isupper()}
     if hasattr(msg, "__slots__"):  # mcap_ros2 dynamic classes
-        return {k: plain(getattr(msg, k)) for k in msg.__slots__}
+        return {k: plain(getattr(msg, k)) for k in msg.__slots__ if not k.isupper()}
     if hasattr(msg, "__dict__"):
-        return {k: plain(v) for k, v in vars(msg).items()}
+        return {k: plain(v) for k, v in vars(msg).items() if not k.isupper()}
     raise TypeError(f"cannot make {type(msg)} plain")
 
 

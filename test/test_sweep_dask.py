@@ -150,7 +150,7 @@ def test_unreachable_scheduler_is_one_line(tmp_path: Path, subprocess_env: dict[
     )  # fmt: skip
     assert res.returncode == 1, res.stderr
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and f"cannot use the Dask scheduler {address}" in lines[0], res.stderr
+    assert len(lines) == 1 and f"cannot reach the Dask scheduler {address}" in lines[0], res.stderr
     assert "0 of 2 cases" in lines[0]
 
 
