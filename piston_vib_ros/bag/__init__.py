@@ -2,7 +2,8 @@
 
 `BagWriter` (writer.py) records through the mcap library's Writer; `BulkWriter`
 (bulk_writer.py) is replay's writer for records built in bulk; `BagReader` (reader.py) reads
-any valid MCAP file. layout.py holds the rosbag2 layout both writers follow.
+any valid MCAP file. layout.py holds the rosbag2 layout both writers follow, recording_file.py
+what they share (the `.part` naming, errors as state, finishing).
 """
 
 from piston_vib_ros.bag.bulk_writer import BulkWriter

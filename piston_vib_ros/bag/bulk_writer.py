@@ -12,9 +12,9 @@ except that Schema and Channel records are written top-level as soon as they are
 Tests read every file it writes with the mcap library's readers (indexed and streamed),
 rosbags and mcap_ros2.
 
-Crash safety and errors are BagWriter's: `<path>.part` renamed by `close()`; every finished
-chunk handed to the OS at once; chunks close after `chunk_size` bytes or `chunk_interval_s` of
-log time; an I/O failure sets `error` (one line) and never raises.
+Crash safety and errors are BagWriter's (recording_file.RecordingFile): `<path>.part` renamed
+by `close()`; every finished chunk handed to the OS at once; chunks close after `chunk_size`
+bytes or `chunk_interval_s` of log time; an I/O failure sets `error` (one line) and never raises.
 """
 
 from __future__ import annotations
@@ -22,10 +22,8 @@ from __future__ import annotations
 import contextlib
 import os
 import struct
-import threading
 import zlib
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,7 +32,6 @@ from mcap.opcode import Opcode
 from numpy.typing import NDArray
 
 from piston_vib_ros.bag.layout import (
-    COMPRESSIONS,
     DEFAULT_CHUNK_INTERVAL_S,
     DEFAULT_CHUNK_SIZE,
     METADATA_NAME,
@@ -42,17 +39,15 @@ from piston_vib_ros.bag.layout import (
     TopicCount,
     bag_metadata,
     channel_metadata,
-    default_distro,
-    describe,
     full_type,
     library_name,
-    part_path,
 )
+from piston_vib_ros.bag.recording_file import RecordingFile
 from piston_vib_ros.bag.records import MAGIC, chunk_record, encode, message_index_record
 from piston_vib_ros.bag.schemas import MESSAGE_ENCODING, MessageSchema, message_schema
 
 
-class BulkWriter:
+class BulkWriter(RecordingFile):
     """Write a rosbag2-layout MCAP file from ready-made records; see the module docstring."""
 
     def __init__(
@@ -64,20 +59,7 @@ class BulkWriter:
         chunk_interval_s: float = DEFAULT_CHUNK_INTERVAL_S,
         ros_distro: str | None = None,
     ):
-        if compression not in COMPRESSIONS:
-            raise ValueError(f"compression {compression!r}: one of {', '.join(COMPRESSIONS)}")
-        if chunk_size < 1:
-            raise ValueError("chunk_size must be positive")
-        self.path = Path(path)
-        self.part_path = part_path(self.path)
-        self.compression = compression
-        self.chunk_size = int(chunk_size)
-        self.chunk_interval_ns = int(chunk_interval_s * 1e9)
-        self.ros_distro = default_distro(ros_distro)
-        self.error: str | None = None
-        self.dropped = 0  # messages not written because of an earlier error
-        self.closed = False
-        self._lock = threading.RLock()
+        super().__init__(path, compression, chunk_size, chunk_interval_s=chunk_interval_s, ros_distro=ros_distro)
         self._compressor: Any = None
         if compression == "zstd":
             import zstandard
@@ -85,12 +67,7 @@ class BulkWriter:
             self._compressor = zstandard.ZstdCompressor(level=1)
         self._schemas: dict[str, tuple[int, MessageSchema]] = {}
         self._channels: dict[int, mr.Channel] = {}
-        self._topics: dict[str, int] = {}
-        self._channel_types: dict[int, str] = {}
         self._counts: dict[int, int] = {}
-        self._message_count = 0
-        self._start_time: int | None = None
-        self._end_time = 0
         self._chunk_indexes: list[mr.ChunkIndex] = []
         self._metadata_indexes: list[mr.MetadataIndex] = []  # add_metadata's records
         self._reset_chunk()
@@ -99,18 +76,9 @@ class BulkWriter:
         try:
             self._file = open(self.part_path, "wb")  # noqa: SIM115 - lives as long as the writer
         except OSError as exc:
-            self._fail(exc)
+            self._record_error(exc)
             return
         self._emit(MAGIC + encode(mr.Header(profile=PROFILE, library=library_name())))
-
-    # -- state ------------------------------------------------------------------------------
-    @property
-    def ok(self) -> bool:
-        return self.error is None and not self.closed
-
-    @property
-    def message_count(self) -> int:
-        return self._message_count
 
     def _reset_chunk(self) -> None:
         self._buf = bytearray()
@@ -118,14 +86,10 @@ class BulkWriter:
         self._chunk_end = 0
         self._idx_blocks: list[tuple[NDArray[np.uint16], NDArray[np.int64], NDArray[np.int64]]] = []
 
-    def _fail(self, exc: OSError) -> None:
-        if self.error is None:
-            self.error = describe(exc, self.path)
-        try:
-            if self._file is not None:
+    def _release(self) -> None:
+        if self._file is not None:
+            with contextlib.suppress(OSError):
                 self._file.close()
-        except OSError:
-            pass
         self._file = None
 
     def _emit(self, data: bytes | bytearray | memoryview) -> bool:
@@ -136,7 +100,7 @@ class BulkWriter:
             self._file.write(data)
             self._file.flush()
         except OSError as exc:
-            self._fail(exc)
+            self._record_error(exc)
             return False
         self._offset += len(data)
         return True
@@ -149,13 +113,11 @@ class BulkWriter:
         default profile. Raises SchemaError (a ValueError) if the type's .msg is not installed.
         """
         with self._lock:
-            if topic in self._topics:
-                cid = self._topics[topic]
-                if self._channel_types[cid] != full_type(type_name):
-                    raise ValueError(f"topic {topic} already has type {self._channel_types[cid]}, not {type_name}")
-                return cid
+            known = self._known_channel(topic, type_name)
+            if known is not None:
+                return known
             schema_id, schema = self._schema(type_name)
-            cid = len(self._channels) + 1
+            cid = self._new_channel(topic, schema.name)
             channel = mr.Channel(
                 id=cid,
                 topic=topic,
@@ -164,8 +126,6 @@ class BulkWriter:
                 metadata=channel_metadata(schema, qos_profiles),
             )
             self._channels[cid] = channel
-            self._topics[topic] = cid
-            self._channel_types[cid] = schema.name
             self._counts[cid] = 0
             if self.ok:
                 self._emit(encode(channel))
@@ -192,17 +152,12 @@ class BulkWriter:
             if self._emit(record):
                 self._metadata_indexes.append(mr.MetadataIndex(offset=offset, length=len(record), name=name))
 
-    def channel_type(self, channel_id: int) -> str:
-        return self._channel_types[channel_id]
-
     # -- messages ---------------------------------------------------------------------------
     def _note(self, log_time: int) -> None:
         if self._chunk_start is None or log_time < self._chunk_start:
             self._chunk_start = log_time
         self._chunk_end = max(self._chunk_end, log_time)
-        if self._start_time is None or log_time < self._start_time:
-            self._start_time = log_time
-        self._end_time = max(self._end_time, log_time)
+        self._note_time(log_time)
 
     def write_records(
         self,
@@ -339,25 +294,17 @@ class BulkWriter:
             if self.closed:
                 return self.error is None
             self._close_chunk()
-            if self.ok:
-                self._finish()
+            finished = self.ok and self._finish()
             self.closed = True
-            if self._file is not None:
-                try:
-                    self._file.close()
-                except OSError as exc:
-                    self._fail(exc)
-                self._file = None
-            if self.error is None:
-                try:
-                    os.replace(self.part_path, self.path)
-                except OSError as exc:
-                    self.error = describe(exc, self.path)
-            return self.error is None
+            if not finished or self._file is None:
+                self._release()
+                return False
+            return self._publish(self._file.fileno())
 
-    def _finish(self) -> None:
+    def _finish(self) -> bool:
+        """Write the rosbag2 Metadata record, the summary and the footer; False on an I/O error."""
         topics = [
-            TopicCount(c.topic, self._channel_types[cid], dict(c.metadata), self._counts[cid])
+            TopicCount(c.topic, self._types[cid], dict(c.metadata), self._counts[cid])
             for cid, c in self._channels.items()
         ]
         content = bag_metadata(
@@ -367,7 +314,7 @@ class BulkWriter:
         metadata_offset = self._offset
         metadata_bytes = encode(metadata)
         if not self._emit(metadata_bytes + encode(mr.DataEnd(data_section_crc=0))):
-            return
+            return False
         summary_start = self._offset
         parts: list[bytes] = []
         offsets: list[mr.SummaryOffset] = []
@@ -415,29 +362,4 @@ class BulkWriter:
         summary = b"".join(parts)
         footer_head = struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start)
         crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        if self._emit(summary + footer_head + struct.pack("<I", crc) + MAGIC):
-            try:
-                os.fsync(self._file.fileno())
-            except OSError as exc:
-                self._fail(exc)
-
-    def abort(self) -> None:
-        """Stop and remove the `.part` file (for outputs that are worthless unless complete)."""
-        with self._lock:
-            self.closed = True
-            if self._file is not None:
-                with contextlib.suppress(OSError):
-                    self._file.close()
-                self._file = None
-            with contextlib.suppress(OSError):
-                self.part_path.unlink()
-
-    def __enter__(self) -> BulkWriter:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        # An exception means the output is not what was asked for: never leave it looking done.
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
+        return self._emit(summary + footer_head + struct.pack("<I", crc) + MAGIC)

@@ -3,7 +3,8 @@
 The `mcap` library writes the file: header, schemas and channels (inside the chunks and
 repeated in the summary), chunks with CRCs, message indexes, Statistics, chunk, attachment
 and metadata indexes, summary offsets, footer. What this class adds is what the library
-lacks (layout.py has the rosbag2 specifics):
+lacks (layout.py has the rosbag2 specifics; recording_file.py the naming, errors and
+finishing both writers share):
 
 - Chunks of at most `chunk_interval_s` of log time (default 1 s) besides the library's size
   limit (`chunk_size`, default 768 KiB as rosbag2): the library closes a chunk on size only,
@@ -11,13 +12,12 @@ lacks (layout.py has the rosbag2 specifics):
   OS at once (the output stream is unbuffered), so after SIGKILL or power loss the `.part`
   file holds every finished chunk, readable with `--recover`. Call `flush()` from a timer when
   messages may stop arriving, so that an idle recording does not hold its last ones in memory.
-- Crash-safe naming: the file is written as `<path>.part`; `close()` writes the rosbag2
-  Metadata record and the summary, fsyncs, renames the file to `<path>` and fsyncs the folder.
-  A file under the final name is therefore always complete.
-- Errors as state: an I/O failure (unwritable path, disk full, file size limit) never raises
-  from `write`/`flush`/`close`; it sets `error` to one line, the writer stops writing (later
-  messages are counted in `dropped`) and the `.part` file keeps what was written. Programming
-  errors (unknown channel id, a type that is not installed) raise ValueError.
+- Crash-safe naming (RecordingFile): `close()` writes the rosbag2 Metadata record and the
+  summary into `<path>.part`, then renames it to `<path>`.
+- Errors as state (RecordingFile): an I/O failure (unwritable path, disk full, file size limit)
+  never raises from `write`/`flush`/`close`; it sets `error` to one line, and the `.part` file
+  keeps what was written. Programming errors (unknown channel id, a type that is not installed)
+  raise ValueError.
 
 Replay writes through bulk_writer.BulkWriter instead (ready-made records, measured there).
 """
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,6 @@ from typing import Any
 from mcap.writer import CompressionType, IndexType, Writer
 
 from piston_vib_ros.bag.layout import (
-    COMPRESSIONS,
     DEFAULT_CHUNK_INTERVAL_S,
     DEFAULT_CHUNK_SIZE,
     METADATA_NAME,
@@ -42,12 +40,10 @@ from piston_vib_ros.bag.layout import (
     TopicCount,
     bag_metadata,
     channel_metadata,
-    default_distro,
-    describe,
     full_type,
     library_name,
-    part_path,
 )
+from piston_vib_ros.bag.recording_file import RecordingFile
 from piston_vib_ros.bag.schemas import MESSAGE_ENCODING, message_schema
 
 _COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}
@@ -75,7 +71,7 @@ class _Sink:
         """Nothing is buffered here."""
 
 
-class BagWriter:
+class BagWriter(RecordingFile):
     """Write a rosbag2-layout MCAP file through the mcap library; see the module docstring."""
 
     def __init__(
@@ -87,26 +83,9 @@ class BagWriter:
         chunk_interval_s: float = DEFAULT_CHUNK_INTERVAL_S,
         ros_distro: str | None = None,
     ):
-        if compression not in COMPRESSIONS:
-            raise ValueError(f"compression {compression!r}: one of {', '.join(COMPRESSIONS)}")
-        if chunk_size < 1:
-            raise ValueError("chunk_size must be positive")
-        self.path = Path(path)
-        self.part_path = part_path(self.path)
-        self.compression = compression
-        self.chunk_size = int(chunk_size)
-        self.chunk_interval_ns = int(chunk_interval_s * 1e9)
-        self.ros_distro = default_distro(ros_distro)
-        self.error: str | None = None
-        self.dropped = 0  # messages not written because of an earlier error
-        self.closed = False
-        self._lock = threading.RLock()
+        super().__init__(path, compression, chunk_size, chunk_interval_s=chunk_interval_s, ros_distro=ros_distro)
         self._schemas: dict[str, int] = {}
-        self._topics: dict[str, int] = {}
         self._channels: dict[int, TopicCount] = {}
-        self._message_count = 0
-        self._start_time: int | None = None
-        self._end_time = 0
         self._chunk_first: int | None = None  # log time of the open chunk's first message
         self._sink: _Sink | None = None
         self._writer: Writer | None = None
@@ -126,20 +105,9 @@ class BagWriter:
             )
             self._writer.start(profile=PROFILE, library=library_name())
         except OSError as exc:
-            self._fail(exc)
+            self._record_error(exc)
 
-    # -- state ------------------------------------------------------------------------------
-    @property
-    def ok(self) -> bool:
-        return self.error is None and not self.closed
-
-    @property
-    def message_count(self) -> int:
-        return self._message_count
-
-    def _fail(self, exc: OSError) -> None:
-        if self.error is None:
-            self.error = describe(exc, self.path)
+    def _release(self) -> None:
         self._writer = None
         if self._sink is not None:
             with contextlib.suppress(OSError):
@@ -155,29 +123,23 @@ class BagWriter:
         """
         full = full_type(type_name)
         with self._lock:
-            if topic in self._topics:
-                cid = self._topics[topic]
-                if self._channels[cid].type_name != full:
-                    raise ValueError(f"topic {topic} already has type {self._channels[cid].type_name}, not {type_name}")
-                return cid
+            known = self._known_channel(topic, full)
+            if known is not None:
+                return known
             schema = message_schema(full)
             metadata = channel_metadata(schema, qos_profiles)
-            cid = len(self._channels) + 1
+            cid = self._new_channel(topic, full)
             self._channels[cid] = TopicCount(topic, full, metadata, 0)
-            self._topics[topic] = cid
             if self._writer is not None:
                 try:
                     if full not in self._schemas:
                         self._schemas[full] = self._writer.register_schema(schema.name, schema.encoding, schema.data)
                     got = self._writer.register_channel(topic, MESSAGE_ENCODING, self._schemas[full], metadata)
                 except OSError as exc:
-                    self._fail(exc)
+                    self._record_error(exc)
                 else:
                     assert got == cid, "channel ids follow the library's numbering"
             return cid
-
-    def channel_type(self, channel_id: int) -> str:
-        return self._channels[channel_id].type_name
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """A Metadata record (name, string map), e.g. the run's parameters (replay/run_params.py).
@@ -192,7 +154,7 @@ class BagWriter:
                 self._writer.flush()
                 self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
             except OSError as exc:
-                self._fail(exc)
+                self._record_error(exc)
             self._chunk_first = None
 
     # -- messages ---------------------------------------------------------------------------
@@ -219,13 +181,12 @@ class BagWriter:
                     self._writer.flush()
                     self._chunk_first = None
             except OSError as exc:
-                self._fail(exc)
+                self._record_error(exc)
                 self.dropped += 1
                 return
             self._channels[channel_id].message_count += 1
             self._message_count += 1
-            self._start_time = log_time if self._start_time is None else min(self._start_time, log_time)
-            self._end_time = max(self._end_time, log_time)
+            self._note_time(log_time)
 
     def flush(self) -> None:
         """Close the open chunk and hand it to the OS (call from a timer when idle)."""
@@ -234,7 +195,7 @@ class BagWriter:
                 try:
                     self._writer.flush()
                 except OSError as exc:
-                    self._fail(exc)
+                    self._record_error(exc)
                 self._chunk_first = None
 
     # -- finishing --------------------------------------------------------------------------
@@ -265,47 +226,7 @@ class BagWriter:
                     ),
                 )
                 writer.finish()
-                os.fsync(sink.file.fileno())
-                sink.file.close()
-                os.replace(self.part_path, self.path)
-                _fsync_dir(self.path.parent)
             except OSError as exc:
-                self._fail(exc)
+                self._record_error(exc)
                 return False
-            self._writer, self._sink = None, None
-            return True
-
-    def abort(self) -> None:
-        """Stop and remove the `.part` file (for outputs that are worthless unless complete)."""
-        with self._lock:
-            self.closed = True
-            if self._sink is not None:
-                with contextlib.suppress(OSError):
-                    self._sink.file.close()
-            self._writer, self._sink = None, None
-            with contextlib.suppress(OSError):
-                self.part_path.unlink()
-
-    def __enter__(self) -> BagWriter:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        # An exception means the output is not what was asked for: never leave it looking done.
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-
-
-def _fsync_dir(folder: Path) -> None:
-    """Make the rename durable (POSIX: the directory entry lives in the folder)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+            return self._publish(sink.file.fileno())
