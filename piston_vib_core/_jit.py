@@ -60,7 +60,8 @@ def _say_interpreted() -> None:
         _said_interpreted = True
         why = f"{NO_JIT_ENV} is set" if os.environ.get(NO_JIT_ENV, "") not in ("", "0") else "numba is not installed"
         print(
-            f"piston_vib: {why}: the secondary model's kernels run interpreted (same results, slower)", file=sys.stderr
+            f"piston_vib: {why}: the squeeze and secondary models' kernels run interpreted (same results, slower)",
+            file=sys.stderr,
         )
 
 

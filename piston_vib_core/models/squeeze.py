@@ -77,6 +77,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from piston_vib_core.models import squeeze_kernel as sk
 from piston_vib_core.models.squeeze_film import FilmDamping
 
 from ..core_types import StreamInput, StreamOutput
@@ -85,11 +86,6 @@ from ..piston_forces import CrankTrainModel, PistonForces, forces_from_pressure,
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
-GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
-MAX_SUBSTEPS = 2000  # per sample interval; bounds the cost of a long gap (accuracy then degrades, stability not)
-_TRAVEL_FRACTION = 0.2
-_CONTACT_STEP = 0.3  # h omega_contact per sub-step
-_REARM = 1e-3  # a new slap needs the skirt to leave contact by this share of the clearance
 EXTRA_KEYS = (
     "side_force_n",
     "film_damping_n_s_per_m",
@@ -140,6 +136,16 @@ class LateralFilmSolver:
         # Sub-step on the contact period only where the contact can ring.
         underdamped = c_min_cap + self.contact_damping_n_s_per_m < 2.0 * critical
         self._contact_omega = math.sqrt(self.contact_stiffness_n_per_m / self.mass_kg) if underdamped else 0.0
+        self._tab_approach = np.ascontiguousarray(film.table_approach, dtype=float)
+        self._tab_recede = np.ascontiguousarray(film.table_recede, dtype=float)
+        params = np.zeros(sk.N_PARAMS)
+        params[sk.P_C0], params[sk.P_INV_DS] = film.c0_n_s_per_m, 1.0 / film.ds
+        params[sk.P_CLEARANCE], params[sk.P_E_CAP] = film.clearance_m, film.e_cap
+        params[sk.P_K_CONTACT] = self.contact_stiffness_n_per_m
+        params[sk.P_C_CONTACT] = self.contact_damping_n_s_per_m
+        params[sk.P_W_CONTACT], params[sk.P_INV_MASS] = self._contact_omega, 1.0 / self.mass_kg
+        self._params = params
+        self._events = np.empty((4 * sk.EVENTS_PER_INTERVAL_MAX, 4))  # rows the kernel fills per block
         self.events: list[SlapEvent] = []
         self.reset()
 
@@ -155,220 +161,52 @@ class LateralFilmSolver:
         self.recoveries = 0  # sub-steps whose result overflowed and was replaced by a safe state
 
     def process(
-        self, t_s: list[float], f_n: list[float], theta_rad: list[float], scale: list[float] | None = None
-    ) -> tuple[list[float], list[float]]:
-        """`scale` (optional): the film's viscosity per sample over the reference one (shear
-        thinning); the film damping over an interval uses the mean of its two ends."""
-        n = len(t_s)
-        xs = [0.0] * n
-        vs = [0.0] * n
+        self,
+        t_s: ArrayLike,
+        f_n: ArrayLike,
+        theta_rad: ArrayLike,
+        scale: ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """(x [m], v [m/s]) at the sample times t_s [s] under the side force f_n [N] (linear between samples).
+
+        `theta_rad` [rad] only dates slap events. `scale` (optional): the film's viscosity per sample
+        over the reference one (shear thinning); the film damping over an interval uses the mean of
+        its two ends. The sub-steps run in the compiled `squeeze_kernel.lateral_steps`.
+        """
+        t = np.ascontiguousarray(t_s, dtype=float)
+        f = np.ascontiguousarray(f_n, dtype=float)
+        th = np.ascontiguousarray(theta_rad, dtype=float)
+        n = t.size
+        xs = np.empty(n)
+        vs = np.empty(n)
         if n == 0:
             return xs, vs
         start = 0
         if self.t_last is None:
             xs[0], vs[0] = self.x, self.v
-            self.t_last, self.f_last, self.theta_last = t_s[0], f_n[0], theta_rad[0]
+            self.t_last, self.f_last, self.theta_last = float(t[0]), float(f[0]), float(th[0])
             if scale is not None:
-                self.scale_last = scale[0]
+                self.scale_last = float(np.asarray(scale, dtype=float)[0])
             start = 1
-        film = self.film
-        c0_ref = c0 = film.c0_n_s_per_m
-        sc_last = self.scale_last
-        tab_app = film.table_approach
-        tab_rec = film.table_recede
-        cells = len(tab_app) - 1
-        inv_ds = 1.0 / film.ds
-        clr = film.clearance_m
-        inv_clr = 1.0 / clr
-        e_cap = film.e_cap
-        gap_floor = clr * (1.0 - e_cap)  # = h_min
-        rearm = clr * (1.0 - _REARM)
-        kc = self.contact_stiffness_n_per_m
-        cc = self.contact_damping_n_s_per_m
-        wc = self._contact_omega
-        inv_m = 1.0 / self.mass_kg
-        g = GAMMA
-        log = math.log
-        x, v = self.x, self.v
-        tl, fl, thl = self.t_last, self.f_last, self.theta_last
-        armed = self.armed
-        for i in range(start, n):
-            ti = t_s[i]
-            fi = f_n[i]
-            h = ti - tl
-            if scale is not None:
-                si = scale[i]
-                c0 = c0_ref * 0.5 * (sc_last + si)
-                sc_last = si
-            if h > 0.0:
-                sl = (fi - fl) / h
-                sl_m = sl * inv_m
-                f0 = fl
-                nsub = 1
-                k = 0
-                hs = h
-                vq = 0.0
-                fmax = 0.0
-                while k < nsub:
-                    # --- film and contact at (x, v): value, and d/dx of the film force ---
-                    ax = x if x >= 0.0 else -x
-                    tab = tab_app if x * v >= 0.0 else tab_rec
-                    if ax < e_cap * clr:
-                        om = 1.0 - ax * inv_clr
-                        u = -log(om) * inv_ds
-                        j = int(u)
-                        if j >= cells:
-                            fac = tab[cells]
-                            dfx = 0.0
-                        else:
-                            t0 = tab[j]
-                            dt_ = tab[j + 1] - t0
-                            fac = t0 + (u - j) * dt_
-                            dfx = dt_ * inv_ds / (om * clr)  # df/d|x|
-                    else:
-                        fac = tab[cells]
-                        dfx = 0.0
-                    cf = c0 * fac
-                    # d(C v)/dx = C0 f'(|x|) sign(x) v; keep it only where it stabilises (W-method).
-                    jx = c0 * dfx * (v if x >= 0.0 else -v)
-                    if jx < 0.0:
-                        jx = 0.0
-                    jv = cf
-                    fc = 0.0
-                    if ax > clr:
-                        if x > 0.0:
-                            fc = kc * (x - clr) + cc * v
-                            if fc < 0.0:
-                                fc = 0.0
-                        else:
-                            fc = kc * (x + clr) + cc * v
-                            if fc > 0.0:
-                                fc = 0.0
-                    if k == 0:
-                        # --- sub-steps for this interval, from the state at its start ---
-                        av = v if v >= 0.0 else -v
-                        fmax = fl if fl >= 0.0 else -fl
-                        if fi > fmax or -fi > fmax:
-                            fmax = fi if fi >= 0.0 else -fi
-                        vq = fmax / (cf + cc) if fmax > 0.0 else 0.0
-                        if av > vq:
-                            vq = av
-                        travel = vq * h
-                        gap = clr - ax
-                        if gap < gap_floor:
-                            gap = gap_floor
-                        if travel > _TRAVEL_FRACTION * gap:
-                            nsub = int(travel / (_TRAVEL_FRACTION * gap)) + 1
-                        if wc > 0.0 and ax + travel > clr:
-                            nc = int(h * wc / _CONTACT_STEP) + 1
-                            if nc > nsub:
-                                nsub = nc
-                        if nsub > MAX_SUBSTEPS:
-                            nsub = MAX_SUBSTEPS
-                        hs = h / nsub
-                    av = v if v >= 0.0 else -v
-                    in_j = ax + hs * (vq if vq > av else av) > clr  # contact possible in this sub-step
-                    if in_j:
-                        jx += kc
-                        jv += cc
-                    # --- ROS2 step: (I - g hs J) k = rhs, J = [[0, 1], [-jx/M, -jv/M]] ---
-                    gh = g * hs
-                    acc = (f0 - cf * v - fc) * inv_m
-                    r2 = acc + gh * sl_m
-                    while True:
-                        a = -jx * inv_m
-                        b = -jv * inv_m
-                        d22 = 1.0 - gh * b
-                        inv_det = 1.0 / (d22 - gh * gh * a)
-                        k1x = (d22 * v + gh * r2) * inv_det
-                        k1v = (gh * a * v + r2) * inv_det
-                        x2 = x + hs * k1x
-                        v2 = v + hs * k1v
-                        if in_j or (x2 if x2 >= 0.0 else -x2) <= clr:
-                            break
-                        in_j = True  # the stage point is in contact after all: redo with contact in J
-                        jx += kc
-                        jv += cc
-                    # film and contact at the second stage's point (value only). The film's
-                    # direction (half film) stays the one of the step's start: the force is then
-                    # smooth within the step, and the switch costs nothing where it happens (at
-                    # v = 0 the force is 0 either way, at x = 0 both tables give C0 / 2).
-                    ax2 = x2 if x2 >= 0.0 else -x2
-                    if ax2 < e_cap * clr:
-                        u = -log(1.0 - ax2 * inv_clr) * inv_ds
-                        j = int(u)
-                        if j >= cells:
-                            fac2 = tab[cells]
-                        else:
-                            t0 = tab[j]
-                            fac2 = t0 + (u - j) * (tab[j + 1] - t0)
-                    else:
-                        fac2 = tab[cells]
-                    fc2 = 0.0
-                    if ax2 > clr:
-                        if x2 > 0.0:
-                            fc2 = kc * (x2 - clr) + cc * v2
-                            if fc2 < 0.0:
-                                fc2 = 0.0
-                        else:
-                            fc2 = kc * (x2 + clr) + cc * v2
-                            if fc2 > 0.0:
-                                fc2 = 0.0
-                    acc2 = (f0 + sl * hs - c0 * fac2 * v2 - fc2) * inv_m
-                    r1 = v2 - 2.0 * k1x
-                    r2 = acc2 - 2.0 * k1v - gh * sl_m
-                    k2x = (d22 * r1 + gh * r2) * inv_det
-                    k2v = (gh * a * r1 + r2) * inv_det
-                    xn = x + hs * (1.5 * k1x + 0.5 * k2x)
-                    vn = v + hs * (1.5 * k1v + 0.5 * k2v)
-                    if not (xn - xn == 0.0 and vn - vn == 0.0):  # overflow: never seen, but never NaN
-                        lim = clr + (fmax + 1.0) / kc
-                        xn = lim if x > lim else (-lim if x < -lim else x)
-                        vn = 0.0
-                        self.recoveries += 1
-                    axn = xn if xn >= 0.0 else -xn
-                    if armed:
-                        if axn > clr:
-                            self._record(tl, h, k, hs, ax, axn, v, vn, xn, thl, theta_rad[i])
-                            armed = False
-                    elif axn < rearm:
-                        armed = True
-                    x, v = xn, vn
-                    f0 += sl * hs
-                    k += 1
-            xs[i] = x
-            vs[i] = v
-            tl, fl, thl = ti, fi, theta_rad[i]
-        self.x, self.v = x, v
-        self.t_last, self.f_last, self.theta_last = tl, fl, thl
-        self.scale_last = sc_last
-        self.armed = armed
+        sc = t if scale is None else np.ascontiguousarray(scale, dtype=float)
+        state = np.array(
+            [self.x, self.v, self.t_last, self.f_last, self.theta_last, self.scale_last, float(self.armed),
+             float(self.recoveries)]
+        )  # fmt: skip
+        i = start
+        while i < n:
+            i, n_ev = sk.lateral_steps(
+                t, f, th, sc, scale is not None, i, state, self._tab_approach, self._tab_recede, self._params,
+                xs, vs, self._events,
+            )  # fmt: skip
+            for t_ev, th_ev, v_ev, side in self._events[:n_ev].tolist():
+                self.events.append(SlapEvent(t_ev, th_ev, v_ev, "thrust" if side > 0.0 else "anti-thrust"))
+        self.x, self.v = float(state[sk.S_X]), float(state[sk.S_V])
+        self.t_last, self.f_last = float(state[sk.S_T]), float(state[sk.S_F])
+        self.theta_last, self.scale_last = float(state[sk.S_THETA]), float(state[sk.S_SCALE])
+        self.armed = bool(state[sk.S_ARMED] > 0.5)
+        self.recoveries = int(state[sk.S_RECOVERIES])
         return xs, vs
-
-    def _record(
-        self,
-        t_prev: float,
-        h: float,
-        k: int,
-        hs: float,
-        ax_old: float,
-        ax_new: float,
-        v_old: float,
-        v_new: float,
-        x_new: float,
-        theta_prev: float,
-        theta_now: float,
-    ) -> None:
-        clr = self.film.clearance_m
-        r = (clr - ax_old) / (ax_new - ax_old) if ax_new > ax_old else 1.0
-        r = min(max(r, 0.0), 1.0)
-        t_ev = t_prev + (k + r) * hs
-        v_ev = v_old + r * (v_new - v_old)
-        d_theta = theta_now - theta_prev
-        d_theta -= TWO_PI * round(d_theta / TWO_PI)
-        theta_ev = (theta_prev + (t_ev - t_prev) / h * d_theta) % TWO_PI
-        side = "thrust" if x_new > 0.0 else "anti-thrust"
-        self.events.append(SlapEvent(t_ev, theta_ev, abs(v_ev), side))
 
 
 class CrankSpeed:
@@ -500,11 +338,7 @@ class SqueezeStream:
         scale = None
         if self.shear_thinning is not None:  # film shear rate: sliding speed over the running clearance
             scale = self.shear_thinning.factor(frc.kin.v_pin_m_per_s / self.film.clearance_m)
-        xs, vs = self.lateral.process(
-            t.tolist(), fn.tolist(), inp.theta_rad.tolist(), None if scale is None else scale.tolist()
-        )
-        x = np.array(xs)
-        vx = np.array(vs)
+        x, vx = self.lateral.process(t, fn, inp.theta_rad, scale)
         c = self.film.damping_n_s_per_m(x / self.film.clearance_m, vx)
         if scale is not None:
             c = c * scale
