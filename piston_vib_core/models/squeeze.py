@@ -54,15 +54,13 @@ preset: 1.7e-6 of max |x| (`bench/squeeze_throughput.py`). A last-resort guard r
 overflowed sub-step by a state at rest in the wall (`recoveries` counts them; none occurred in
 the tests' wild inputs), so the output is never NaN or Inf.
 
-Speed: the recursion is sequential and nonlinear, so it cannot be vectorised; numpy per step
-costs ~1 us per call, more than the whole step. So the inner loop is plain Python floats
-(closed-form 2x2 solves, film factor by linear interpolation in a table of s = -ln(1 - |e|))
-with everything else vectorised in numpy before and after it: measured 400-450 k samples/s
-whole-array and ~260 k/s in chunks of 100 on this shared 2-core machine
-(`bench/squeeze_throughput.py`); single-sample calls cost ~110 us, mostly numpy's per-call
-overhead on 1-element arrays (the seed stream's is ~95 us). A compiled
-kernel would be 50x faster but needs numba or a C build, which the core (numpy + scipy only)
-does not have.
+Speed: the recursion is sequential and nonlinear, so it cannot be vectorised; the sub-step loop is
+one compiled kernel (`squeeze_kernel.lateral_steps`, numba; interpreted where numba is absent),
+everything else is vectorised in numpy before and after it. Measured in one run of
+`bench/squeeze_throughput.py` on this 2-core machine at load average 5 (other work running), the
+same cycle: 1.39 M samples/s whole-array against 88 k/s for the same loop in plain Python floats
+(15.8x), identical error against Radau (1.65e-6 of max |x|); in chunks of 100 samples 81 k/s and
+one sample per call ~1 k/s, both bound by numpy's per-call overhead on small arrays.
 
 Chunk independence is exact (bit for bit): each sample's result depends only on the state and
 on this and the previous sample, never on where a chunk starts; the vectorised parts are
