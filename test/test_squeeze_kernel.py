@@ -105,3 +105,15 @@ def test_helpers_are_the_film_table_and_the_wall() -> None:
     assert sk.contact_force(2 * clr, 0.0, clr, 1e8, 10.0) == pytest.approx(1e8 * clr)
     assert sk.contact_force(-2 * clr, 0.0, clr, 1e8, 10.0) == pytest.approx(-1e8 * clr)
     assert sk.contact_force(1.01 * clr, -1e6, clr, 1e8, 10.0) == 0.0  # pulls never
+
+
+def test_warm_up_leaves_the_stream_as_new() -> None:
+    params = load_preset("moto_127cc")
+    t = np.arange(200) * 1e-4
+    theta, torque = np.mod(314.0 * t, 2 * math.pi), 20.0 * np.sin(314.0 * t)
+    fresh = SqueezeStream(params).process(t, theta, torque)
+    warmed = SqueezeStream(params)
+    warmed.warm_up()
+    assert warmed.last_time_s is None and warmed.events == []
+    again = warmed.process(t, theta, torque)
+    assert np.array_equal(again.x_m, fresh.x_m) and np.array_equal(again.vx_m_per_s, fresh.vx_m_per_s)

@@ -310,6 +310,13 @@ class SqueezeStream:
         self.lateral.reset()
         self.speed.reset()
 
+    def warm_up(self) -> None:
+        """Compile the step loop now (numba compiles at a kernel's first call, then loads it from the
+        cache): two samples from rest, then `reset`. A node calls it before it subscribes, so that its
+        first sample, and a stop signal, never wait for the compiler."""
+        self.process(np.array([0.0, 1e-4]), np.array([0.0, 0.03]), np.zeros(2))
+        self.reset()
+
     def forces(
         self, theta: FloatArray, omega: FloatArray, alpha: FloatArray, torque: FloatArray, pressure: FloatArray | None
     ) -> PistonForces:
