@@ -104,16 +104,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    if isinstance(signal.getsignal(signal.SIGINT), _Interrupts):
-        return _main(argv, nested=True)  # called from a command (demo): the outer main handles signals
     interrupts = _Interrupts().install()
     try:
-        return _main(argv, nested=False)
+        return _main(argv)
     finally:
         interrupts.restore()
 
 
-def _main(argv: Sequence[str] | None, nested: bool) -> int:
+def _main(argv: Sequence[str] | None) -> int:
     command = "piston-vib"
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
@@ -136,8 +134,6 @@ def _main(argv: Sequence[str] | None, nested: bool) -> int:
             print(f"{command}: error: {exc}", file=sys.stderr)
             return exc.exit_code
     except (KeyboardInterrupt, Terminated) as exc:
-        if nested:
-            raise
         term = isinstance(exc, Terminated)
         what = "terminated (SIGTERM)" if term else "interrupted (SIGINT)"
         _quiet_print(f"{command}: {what}" + (f": {exc}" if str(exc) else ""))

@@ -67,3 +67,17 @@ def load(name: str) -> ModuleType | None:
         if exc.name == COMMANDS[name]:
             return None
         raise
+
+
+def run_step(name: str, argv: list[str]) -> int:
+    """Run command `name` in this process as a step of another command (`demo`): its own argument
+    parser and `run`. Its CommandError, ParameterError and signals reach the caller, whose entry
+    point prints the one line; the return value is the step's exit code."""
+    import argparse
+
+    module = load(name)
+    if module is None:
+        raise CommandError(f"the command {name} is not part of this build", exit_code=EXIT_FAILURE)
+    parser = argparse.ArgumentParser(prog=f"piston-vib {name}")
+    module.add_arguments(parser)
+    return int(module.run(parser.parse_args(argv)) or 0)

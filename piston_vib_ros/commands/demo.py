@@ -59,8 +59,21 @@ def check_options(args: argparse.Namespace) -> None:
         raise CommandError(f"--out {args.out}: is a file; give a folder (created if missing)")
 
 
+def _step(name: str, argv: list[str], note: str = "") -> None:
+    """One command of the demo, shown as the user would type it and run in this process."""
+    from piston_vib_core.params import ParameterError
+    from piston_vib_ros.commands import run_step
+
+    print(f"\n$ piston-vib {name} {' '.join(argv)}{note}", flush=True)
+    try:
+        code = run_step(name, argv)
+    except (CommandError, ParameterError) as exc:
+        raise CommandError(f"{name}, a step of the demo: {exc}", getattr(exc, "exit_code", 2)) from None
+    if code != 0:
+        raise CommandError(f"{name}, a step of the demo, ended with exit code {code}", exit_code=1)
+
+
 def run(args: argparse.Namespace) -> int:
-    from piston_vib_ros.cli import main as cli_main
     from piston_vib_ros.demo.graph import print_summary, run_demo
 
     check_options(args)
@@ -75,16 +88,10 @@ def run(args: argparse.Namespace) -> int:
     print_summary(summary)
     if not bag.is_file():
         raise CommandError(f"the dynamics node left no recording at {bag}", exit_code=1)
-    print(f"\n$ piston-vib info {bag}")
-    if cli_main(["info", str(bag)]) != 0:
-        raise CommandError("info failed on the demo recording", exit_code=1)
-    print(f"\n$ piston-vib plot {bag} -o {out / 'plots'} --preset seed_127cc")
-    if cli_main(["plot", str(bag), "-o", str(out / "plots"), "--preset", "seed_127cc"]) != 0:
-        raise CommandError("plot failed on the demo recording", exit_code=1)
+    _step("info", [str(bag)])
+    _step("plot", [str(bag), "-o", str(out / "plots"), "--preset", "seed_127cc"])
     replayed = out / "replayed.mcap"
-    print(f"\n$ piston-vib replay {bag} -o {replayed}")
-    if cli_main(["replay", str(bag), "-o", str(replayed), "--quiet"]) != 0:
-        raise CommandError("replay failed on the demo recording", exit_code=1)
+    _step("replay", [str(bag), "-o", str(replayed), "--quiet"])
     live, again = _outputs(bag), _outputs(replayed)
     same = np.array_equal(live["stamp_ns"], again["stamp_ns"])
     diff = float(np.abs(live["xy"] - again["xy"]).max()) if same and live["xy"].size else float("nan")
@@ -93,9 +100,7 @@ def run(args: argparse.Namespace) -> int:
         f"replay vs live: {live['stamp_ns'].size} samples, stamps {'identical' if same else 'DIFFER'}, "
         f"max |difference| {diff:.3g} m ({diff / scale if scale else float('nan'):.2g} of the largest value)"
     )
-    print(f"\n$ piston-vib solve --method exact --out {out / 'solve'}   (the same engine, offline steady state)")
-    if cli_main(["solve", "--method", "exact", "--out", str(out / "solve")]) != 0:
-        raise CommandError("the offline solve failed", exit_code=1)
+    _step("solve", ["--method", "exact", "--out", str(out / "solve")], "   (the same engine, offline steady state)")
     if any(code != 0 for code in summary["exit_codes"].values()) or not same:
         raise CommandError("the live graph did not run cleanly (see above)", exit_code=1)
     if summary["samples_lost"] or summary["samples_received_by_node"] != summary["samples_published"]:
