@@ -37,6 +37,8 @@
   <exec_depend>python3-distributed</exec_depend>
   <!-- imported only by piston-vib report -->
   <exec_depend>python3-plotly</exec_depend>
+  <!-- piston-vib sweep, sample kind saltelli only: its sampler and Sobol indices (a pip package: python3-salib) -->
+  <exec_depend>python3-salib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>

@@ -122,6 +122,7 @@ _ROSDEP = {
     "dask": "python3-dask",
     "distributed": "python3-distributed",
     "plotly": "python3-plotly",
+    "SALib": "python3-salib",
     "numba": "python3-numba",
 }
 

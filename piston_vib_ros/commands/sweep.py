@@ -3,7 +3,8 @@
     piston-vib sweep SPEC.yaml --out DIR [--workers N | --dask ADDRESS | --dask local]
 
 SPEC.yaml names the engine (preset or params file), the model and method, and what to vary
-(lists, or ranges sampled as a grid, a Latin hypercube or a Sobol sequence); see docs/sweep.md.
+(lists, or ranges sampled as a grid, a Latin hypercube, a Sobol sequence or a Saltelli sample, whose
+Sobol indices go to DIR/sobol.csv); see docs/sweep.md.
 Each case is one solve; its KPIs (the same as `piston-vib solve` puts in summary.json) are a row
 of DIR/results.csv, written as soon as it is back. DIR/spec.yaml holds the resolved spec,
 DIR/plots/ each KPI against each varied quantity and a heat map for each pair on a grid.
@@ -142,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
     if failed:
         print(f"sweep: {failed} failed cases: see status and reason in {args.out / RESULTS_FILE}")
     plots = f", {len(outcome.plots)} plots in {args.out / 'plots'}" if outcome.plots else ""
-    print(f"wrote {args.out / RESULTS_FILE}, {args.out / 'spec.yaml'}{plots}")
+    sobol = f", {outcome.sobol}" if outcome.sobol else ""
+    print(f"wrote {args.out / RESULTS_FILE}, {args.out / 'spec.yaml'}{sobol}{plots}")
     return 0
 
 

@@ -20,7 +20,9 @@ class Trace:
     name: str
     x: F64
     y: F64
-    mode: str = "lines"  # lines | markers
+    mode: str = "lines"  # lines | markers | bars (bars: at `categories`, x unused)
+    categories: list[str] | None = None  # the bars' labels
+    error: F64 | None = None  # half-width of an error bar per point (bars)
 
 
 @dataclass

@@ -30,6 +30,10 @@ def _figure_html(fig: Figure, index: int) -> str:
 
     pf = go.Figure()
     for tr in fig.traces:
+        if tr.mode == "bars":
+            err = None if tr.error is None else {"type": "data", "array": _nan_to_none(tr.error.tolist())}
+            pf.add_trace(go.Bar(x=tr.categories, y=_nan_to_none(tr.y.tolist()), name=tr.name, error_y=err))
+            continue
         pf.add_trace(go.Scatter(x=tr.x.tolist(), y=_nan_to_none(tr.y.tolist()), name=tr.name, mode=tr.mode,
                                 connectgaps=False))  # fmt: skip
     for x in fig.events_x:

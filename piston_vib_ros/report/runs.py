@@ -286,11 +286,66 @@ def sweep_report(folder: Path, preset: str | None) -> Report:
         if vals:
             table.rows.append([f"{k} min / max", f"{min(vals) * factor:.6g} / {max(vals) * factor:.6g}", unit, ""])
     report.tables.append(table)
+    if (folder / "sobol.csv").is_file():
+        _sobol_part(report, folder / "sobol.csv")
     base = spec.get("params") or spec.get("set") or {}
     if isinstance(base, dict) and base:
         report.tables.append(params_table(base, preset or str(spec.get("preset") or DEFAULT_PRESET)))
     report.tables.append(versions_table())
     return report
+
+
+def _sobol_part(report: Report, path: Path) -> None:
+    """A saltelli sweep's Sobol indices: a bar figure per KPI (S1 and ST with their 95 % intervals), a table."""
+    from piston_vib_ros.sweep.sobol import SOBOL_COLUMNS, read_sobol
+
+    try:
+        records = read_sobol(path)
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        raise RunError(f"{path}: unreadable ({exc})") from None
+    if records and list(records[0]) != list(SOBOL_COLUMNS):
+        raise RunError(f"{path}: not a table of Sobol indices (columns {', '.join(SOBOL_COLUMNS)})")
+    by_kpi: dict[str, list[dict[str, str]]] = {}
+    for r in records:
+        by_kpi.setdefault(r.get("kpi", ""), []).append(r)
+    for kpi, rs in by_kpi.items():
+        if any(r.get("note") for r in rs):
+            continue
+        names = [r["quantity"] for r in rs]
+        traces = [
+            Trace(
+                index,
+                np.arange(len(rs), dtype=float),
+                np.array([_num(r[index]) for r in rs]),
+                mode="bars",
+                categories=names,
+                error=np.array([_num(r[f"{index}_conf"]) for r in rs]),
+            )
+            for index in ("S1", "ST")
+        ]
+        report.figures.append(Figure(f"Sobol indices of {kpi} (first order S1, total ST; 95 % intervals)",
+                                     "varied quantity", "index [1]", traces))  # fmt: skip
+    report.tables.append(
+        Table(
+            "Sobol indices (first order S1, total ST, +- half-width of the 95 % interval)",
+            ["KPI", "quantity", "S1", "ST", "note"],
+            [
+                [
+                    r.get("kpi", ""),
+                    r.get("quantity", ""),
+                    _pm(r.get("S1"), r.get("S1_conf")),
+                    _pm(r.get("ST"), r.get("ST_conf")),
+                    r.get("note", ""),
+                ]
+                for r in records
+            ],
+        )
+    )
+
+
+def _pm(value: Any, conf: Any) -> str:
+    v, c = _num(value), _num(conf)
+    return f"{v:.3f} +- {c:.3f}" if math.isfinite(v) else ""
 
 
 def _num(text: Any) -> float:

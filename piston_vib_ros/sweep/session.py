@@ -55,6 +55,7 @@ class Outcome:
     seconds: float = 0.0
     plots: list[Path] = field(default_factory=list)
     engine: str = ""
+    sobol: Path | None = None  # DIR/sobol.csv of a saltelli sweep
 
 
 @dataclass
@@ -175,8 +176,16 @@ class Session:
         except JournalError as exc:
             raise SessionError(str(exc), exit_code=1) from None
         outcome.seconds = clock()
+        rows = {r["key"]: r for r in read_results(self.out / RESULTS_FILE)}
+        if self.spec.sample_kind == "saltelli":
+            from piston_vib_ros.sweep.sobol import SOBOL_FILE, sobol_indices, write_sobol
+
+            outcome.sobol = self.out / SOBOL_FILE
+            try:
+                write_sobol(outcome.sobol, sobol_indices(self.spec, rows))
+            except OSError as exc:
+                raise SessionError(f"cannot write {outcome.sobol}: {exc.strerror}", exit_code=1) from None
         if self.options.plots:
-            rows = {r["key"]: r for r in read_results(self.out / RESULTS_FILE)}
             from piston_vib_ros.sweep.plots import plot_sweep
 
             outcome.plots = plot_sweep(self.spec, self.cases, rows, self.out / PLOTS_DIR)

@@ -12,7 +12,7 @@
       rpm: {from: 1000, to: 6000, count: 6}
       clearance_m: {from: 10e-6, to: 80e-6, count: 4, scale: log}
       oil_grade: [SAE10W40, SAE30]
-    sample: {kind: grid}          # grid (default) | lhs | sobol, with n and seed
+    sample: {kind: grid}          # grid (default) | lhs | sobol | saltelli, with n and seed
 
 Anything wrong (an unknown key or quantity, a value out of its range, an empty list, an option
 that does not apply) raises SpecError, one line naming it. Cross-parameter limits (rod longer
@@ -70,7 +70,7 @@ SPEC_KEYS = (
     "sample",
 )
 RANGE_KEYS = ("from", "to", "count", "scale")
-SAMPLE_KINDS = ("grid", "lhs", "sobol")
+SAMPLE_KINDS = ("grid", "lhs", "sobol", "saltelli")
 DEFAULT_SAMPLES = 2000
 DEFAULT_PERIODS = 3
 
@@ -81,7 +81,7 @@ class SpecError(ValueError):
 
 @dataclass(frozen=True)
 class Axis:
-    """One varied quantity: discrete `levels`, or a continuous range [low, high] (lhs, sobol)."""
+    """One varied quantity: discrete `levels`, or a continuous range [low, high] (lhs, sobol, saltelli)."""
 
     name: str
     levels: tuple[Any, ...] | None = None
@@ -172,6 +172,8 @@ def _axis(name: str, raw: Any, kind: str) -> Axis:
     if isinstance(raw, list):
         if not raw:
             raise SpecError(f"{where}: empty list")
+        if kind == "saltelli":  # Sobol indices are of a quantity spread over a range, not of chosen levels
+            raise SpecError(f"{where}: saltelli sampling needs a range {{from: A, to: B}}, not a list of values")
         levels = tuple(_checked(name, f"{where}[{i}]", v) for i, v in enumerate(raw))
         if len(set(levels)) != len(levels):
             raise SpecError(f"{where}: repeated values {list(raw)!r}")
@@ -197,7 +199,8 @@ def _axis(name: str, raw: Any, kind: str) -> Axis:
         raise SpecError(f"{where}: scale log needs from > 0, got {low!r}")
     if kind != "grid":
         if "count" in raw:
-            raise SpecError(f"{where}.count: does not apply to {kind} sampling (sample.n sets the number of cases)")
+            cases = "n (d + 2) cases for d quantities" if kind == "saltelli" else "the number of cases"
+            raise SpecError(f"{where}.count: does not apply to {kind} sampling (sample.n sets {cases})")
         return Axis(name, low=low, high=high, scale=scale, integer=integer)
     count = raw.get("count")
     if isinstance(count, bool) or not isinstance(count, int) or count < 2:
@@ -215,7 +218,7 @@ def _sample(raw: Any) -> tuple[str, int | None, int | None]:
     if raw is None:
         return "grid", None, None
     if not isinstance(raw, Mapping):
-        raise SpecError("sample: must be a mapping {kind: grid | lhs | sobol, n: N, seed: S}")
+        raise SpecError("sample: must be a mapping {kind: grid | lhs | sobol | saltelli, n: N, seed: S}")
     unknown = sorted(set(raw) - {"kind", "n", "seed"})
     if unknown:
         raise SpecError(f"sample.{unknown[0]}: unknown key (known: kind, n, seed)")
@@ -232,6 +235,10 @@ def _sample(raw: Any) -> tuple[str, int | None, int | None]:
         raise SpecError(f"sample.n={n!r}: {kind} sampling needs an integer n >= 1")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SpecError(f"sample.seed={seed!r}: must be an integer >= 0")
+    if kind == "saltelli" and (n < 2 or n & (n - 1)):
+        lower = max(2, 1 << (n.bit_length() - 1))
+        nearest = f"{lower} or {lower * 2}" if lower < n else str(lower)
+        raise SpecError(f"sample.n={n}: saltelli sampling needs n a power of 2, at least 2 ({nearest} would do)")
     return kind, n, seed
 
 
@@ -306,6 +313,8 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         raise SpecError(f"{both[0]}: both in set and in vary")
     set_values = {name: _checked(name, f"set.{name}", value) for name, value in raw_set.items()}
     axes = tuple(_axis(name, raw, kind) for name, raw in vary.items())
+    if kind == "saltelli" and len(axes) < 2:
+        raise SpecError("sample.kind=saltelli: Sobol indices need at least two varied quantities")
     named = [*vary, *raw_set]
     loads = [q for q in named if q in LOAD_QUANTITIES or q == HEAT_RELEASE]
     if len(loads) > 1:
