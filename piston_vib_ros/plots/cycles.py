@@ -90,6 +90,7 @@ def cycles_figure(
         assert lines is not None
         fig.colorbar(lines, ax=axes, shrink=0.9, pad=0.01).set_label("cycle number")
         fig.suptitle(f"{name}: {len(cycles)} cycles of {span:g} deg ({len(keep)} drawn), mean in black; {source}")
+        style.note_resolution(fig, style.sample_spacing_deg(angle))
     return fig
 
 

@@ -13,6 +13,9 @@ samples are dotted), coloured by cycle number (colour bar); the mean cycle, over
 complete cycle, in black. Which revolution fires is found from the cylinder pressure (the
 revolution whose TDC sees the higher pressure); without pressure, theta = 0 is taken as the
 firing TDC (as the bench simulator publishes) and the figure says so.
+
+Both say under their title when the samples are too coarse to resolve a slap or the side-force
+peak (resolution.coarse_note); the time plot draws a gap in the data as a break and names it.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from piston_vib_ros.plots import style
+from piston_vib_ros.report.content import with_gaps
+from piston_vib_ros.resolution import gap_note, time_gaps
 
 MAX_POINTS = 4000  # per line on the time plots: 2 points (min, max) per pixel column and more
 MAX_CYCLES = 60  # cycles drawn on the crank-angle plot (evenly picked); the mean uses all
@@ -98,18 +103,33 @@ def time_figure(run: RecordedRun, clearance_m: float | None = None) -> Figure:
     import matplotlib.pyplot as plt
 
     t = run.t_s
+    gaps = time_gaps(t)
     with style.style():
         fig, axes = plt.subplots(2, 2, figsize=style.FIGSIZE, sharex=True, constrained_layout=True)
         for ax, (title, values, label, color, view) in zip(axes.ravel(), _series(run, clearance_m), strict=True):
             shown = view.scaled(values) if view is not None else values
-            tt, yy = envelope(t, shown)
+            tt, yy = _broken(*envelope(t, shown), t, gaps)
             ax.plot(tt, yy, color=color, lw=0.9)
             ax.set_ylabel(label)
             style.draw_view_extras(ax, view, title)
         for ax in axes[1]:
             ax.set_xlabel("time from the start of the run [s]")
         fig.suptitle(f"{run.name}: {run.stamp_ns.size} samples over {t[-1]:.3f} s, run started {run.start_text()}")
+        spacing = style.sample_spacing_deg(np.degrees(run.theta_rad)) if run.theta_rad is not None else float("nan")
+        style.note_resolution(fig, spacing, gap_note(t, gaps))
     return fig
+
+
+def _broken(tt: NDArray, yy: NDArray, t: NDArray, gaps: NDArray[np.bool_]) -> tuple[NDArray, NDArray]:
+    """The (enveloped) line with a NaN break across each gap of the full series."""
+    idx = np.flatnonzero(gaps)
+    if idx.size == 0:
+        return tt, yy
+    at = np.searchsorted(tt, t[idx])  # the first shown sample after each gap (tt is a subset of t)
+    at = at[(at > 0) & (at < tt.size)]
+    breaks = np.zeros(tt.size, bool)
+    breaks[at] = True
+    return with_gaps(np.asarray(tt, float), np.asarray(yy, float), breaks)
 
 
 def firing_offset_rad(theta_unwrapped: NDArray, pressure_pa: NDArray | None) -> tuple[float, str]:
@@ -216,6 +236,7 @@ def cycle_figure(
         bar.set_label("cycle number")
         sampled = f"{spacing:.3g} deg between samples" if math.isfinite(spacing) else "one sample"
         fig.suptitle(f"{run.name}: {numbers.size} cycles of {cycle_deg:g} deg ({drawn.size} drawn), {sampled}")
+        style.note_resolution(fig, spacing)
         handles = [plt.Line2D([], [], color="black", lw=1.5)]
         texts = [f"mean of {complete} complete cycles" if complete >= 2 else "fewer than 2 complete cycles: no mean"]
         if spacing > _DOTS_ABOVE_DEG:

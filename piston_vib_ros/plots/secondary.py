@@ -86,6 +86,7 @@ def _draw(cycle: SecondaryCycle, path: Path) -> None:
     for x, name in ((-270.0, "intake"), (-90.0, "compression"), (90.0, "expansion"), (270.0, "exhaust")):
         axes[-1].text(x, axes[-1].get_ylim()[0], name, ha="center", va="bottom", fontsize=8, color="0.4")
     fig.suptitle(cycle.title, fontsize=11)
+    style.note_resolution(fig, style.sample_spacing_deg(deg))
     if cycle.note:
         axes[0].set_title(cycle.note, fontsize=9)
     fig.savefig(path, dpi=style.DPI, format="png")

@@ -72,6 +72,7 @@ def solution_figure(sol: Solution) -> Figure:
             f"{what}: rc {p.crank_radius_m * 1e3:g} mm, L {p.rod_length_m * 1e3:g} mm, "
             f"clearance {style.format_length(p.clearance_m)}, oil {p.viscosity:.3g} Pa s"
         )
+        style.note_resolution(fig, style.sample_spacing_deg(np.degrees(sol.theta_rad)))
         warning = ValidityMonitor(p, sol.model).update(sol.x_m, sol.y_m, excitation == "engine")
         if warning:
             fig.text(0.5, -0.01, "WARNING: " + warning.split(". ")[0], ha="center", va="top", color="tab:red",

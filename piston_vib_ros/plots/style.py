@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -29,6 +28,7 @@ from matplotlib.axes import Axes
 from numpy.typing import ArrayLike, NDArray
 
 from piston_vib_core.validity import format_length
+from piston_vib_ros.resolution import coarse_note, sample_spacing_deg  # noqa: F401  (sample_spacing_deg: re-exported)
 
 FIGSIZE = (13.0, 9.0)
 DPI = 110
@@ -151,10 +151,8 @@ def mark_dead_centres(ax: Axes, cycle_deg: float, label: bool) -> None:
             tick.set_color(FIRING_COLOR if firing else "0.3")
 
 
-def sample_spacing_deg(angle_deg: ArrayLike) -> float:
-    a = np.asarray(angle_deg, dtype=float)
-    if a.size < 2:
-        return math.inf
-    d = np.abs(np.diff(a))
-    d = d[(d > 0) & (d < 180)]
-    return float(np.median(d)) if d.size else math.inf
+def note_resolution(fig: Any, spacing_deg: float, gaps: str = "") -> None:
+    """Append the coarse-sampling note (resolution.coarse_note) and the gaps' note to the figure's title."""
+    notes = [n for n in (coarse_note(spacing_deg), gaps) if n]
+    if notes:
+        fig.suptitle("\n".join([fig.get_suptitle(), *notes]))

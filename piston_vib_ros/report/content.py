@@ -70,16 +70,6 @@ def with_gaps(x: F64, y: F64, breaks: NDArray[np.bool_]) -> tuple[F64, F64]:
     return np.insert(x.astype(float), idx, np.nan), np.insert(y.astype(float), idx, np.nan)
 
 
-def time_gaps(t_s: F64, factor: float = 10.0) -> NDArray[np.bool_]:
-    """Where the step to a sample is more than `factor` times the median step (a gap in the data)."""
-    t = np.asarray(t_s, np.float64)
-    if t.size < 3:
-        return np.zeros(t.size, bool)
-    steps = np.diff(t)
-    median = float(np.median(steps))
-    return np.concatenate(([False], steps > factor * median)) if median > 0 else np.zeros(t.size, bool)
-
-
 def fmt(value: object) -> str:
     if isinstance(value, float):
         return f"{value:.6g}"

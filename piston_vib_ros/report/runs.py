@@ -26,11 +26,11 @@ from piston_vib_core.kpis import kpi_names
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping, load_preset
 from piston_vib_core.validity import ValidityMonitor
 from piston_vib_ros import topics
-from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, time_gaps, with_gaps
+from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, with_gaps
 from piston_vib_ros.report.units import engineering, label
+from piston_vib_ros.resolution import coarse_note, gap_note, sample_spacing_deg, time_gaps
 
 MAX_POINTS = 20_000  # per series of a recording, after decimation
-COARSE_DEG = 1.0  # sample spacing [deg CA] above which a figure says it cannot resolve a slap or a peak
 
 
 class RunError(Exception):
@@ -157,13 +157,6 @@ def _validity(values: Mapping[str, Any], model: str, x: F64, y: F64, engine: boo
     return [text] if text else []
 
 
-def _coarse_note(deg_per_sample: float) -> str:
-    if deg_per_sample <= COARSE_DEG:
-        return ""
-    return (f"{deg_per_sample:.3g} deg CA per sample: too coarse to resolve a slap or the side-force peak "
-            f"(finer than {COARSE_DEG:g} deg is needed)")  # fmt: skip
-
-
 # -- solve folder -------------------------------------------------------------------------------------
 
 _OUTPUT_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -195,7 +188,7 @@ def solve_report(folder: Path, preset: str | None) -> Report:
     cols = {k: v[last] for k, v in columns.items()}
     x, wraps = cycle_axis(cols["theta_rad"])
     spacing = float(np.median(np.diff(deg_all))) if deg_all.size > 1 else 0.0
-    note = _coarse_note(spacing)
+    note = coarse_note(spacing)
     events = summary.get("slap_events") or (summary.get("cycle") or {}).get("slap_events") or []
     slap_x = [float(ev["crank_deg"]) % 720.0 for ev in events if "crank_deg" in ev]
     xl = "crank angle [deg CA]"
@@ -390,6 +383,7 @@ def recording_report(path: Path, preset: str | None) -> Report:
         extremes = {"x_m": 0.0, "y_m": 0.0}
         last_cycle: tuple[list[str], F64] | None = None
         summaries: list[dict[str, float]] = []
+        spacings: list[float] = []  # crank angle between samples [deg], per joint-state chunk
         slaps: list[dict[str, float]] = []
         tables = {m: TopicTable(t, rec.topics[t].type_name) for m, t in by_meaning.items()}
         wanted = {t: m for m, t in by_meaning.items()}
@@ -406,6 +400,8 @@ def recording_report(path: Path, preset: str | None) -> Report:
                     continue
                 rows = tables[meaning].rows(chunk)
                 n = len(rows)
+                if meaning == topics.JOINT_STATE_TOPIC and "theta_rad" in rows.values and n > 1:
+                    spacings.append(sample_spacing_deg(np.degrees(rows.values["theta_rad"])))  # before decimation
                 if meaning == topics.DISPLACEMENT_TOPIC:
                     for k in extremes:
                         if k in rows.values and n:
@@ -429,6 +425,8 @@ def recording_report(path: Path, preset: str | None) -> Report:
             + f" (at most {MAX_POINTS} points per series; the file holds them all)"
         )
     xl = "time [s]"
+    finite = [d for d in spacings if math.isfinite(d)]
+    spacing = float(np.median(finite)) if finite else math.nan
     for meaning, names in _SERIES_TOPICS.items():
         if meaning not in kept or "t" not in kept[meaning]:
             continue
@@ -442,7 +440,7 @@ def recording_report(path: Path, preset: str | None) -> Report:
             names = ("pressure_pa",)
         title = ("Input: " if meaning in topics.INPUT_TOPICS else "Output: ") + by_meaning[meaning]
         gaps = time_gaps(t)
-        note = f"{int(gaps.sum())} gap(s) in the data, drawn as gaps" if gaps.any() else ""
+        note = "; ".join(n for n in (gap_note(t, gaps), coarse_note(spacing)) if n)
         fig = _figure(title, xl, [n for n in names if n != "theta_rad"], t, cols, breaks=gaps, note=note)
         if fig is not None:
             report.figures.append(fig)
@@ -454,7 +452,7 @@ def recording_report(path: Path, preset: str | None) -> Report:
             slap_x = [float(ev["crank_deg"]) % 720.0 for ev in slaps if "crank_deg" in ev]
             for title, names in _OUTPUT_GROUPS:
                 fig = _figure(f"Last cycle ({topics.CYCLE_TOPIC}): {title}", "crank angle [deg CA]", names, x, cyc,
-                              events_x=slap_x)  # fmt: skip
+                              events_x=slap_x, note=coarse_note(sample_spacing_deg(x)))  # fmt: skip
                 if fig is not None:
                     report.figures.append(fig)
     report.tables.append(slap_table(slaps))
