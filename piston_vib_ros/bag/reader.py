@@ -378,17 +378,29 @@ class BagReader:
         self.message_count = 0
         for info in self.channels.values():
             info.message_count = 0
-        chans: list[NDArray[np.uint16]] = []
-        times: list[NDArray[np.int64]] = []
+        # Running counts and time range, chunk by chunk: a 1 GB file's millions of (channel, time)
+        # pairs are never held at once (piston-vib report keeps its RSS flat in the file's size).
+        counts: dict[int, int] = {}
+        total, lo, hi = 0, None, None
+
+        def add(chan: NDArray[Any], time: NDArray[Any]) -> None:
+            nonlocal total, lo, hi
+            if not chan.size:
+                return
+            ids, n = np.unique(chan, return_counts=True)
+            for cid, count in zip(ids.tolist(), n.tolist(), strict=True):
+                counts[cid] = counts.get(cid, 0) + count
+            total += int(chan.size)
+            t_lo, t_hi = int(time.min()), int(time.max())
+            lo, hi = (t_lo, t_hi) if lo is None or hi is None else (min(lo, t_lo), max(hi, t_hi))
+
         for ref in self._chunks:
             if ref.offset < 0:
-                chans.append(np.asarray(ref.loose_channels, np.uint16))
-                times.append(np.asarray(ref.loose_times, np.int64))
+                add(np.asarray(ref.loose_channels, np.uint16), np.asarray(ref.loose_times, np.int64))
             elif ref.indexes and not walk:
                 for off, length in ref.indexes:
                     cid, pairs = self._message_index(off, length)
-                    chans.append(np.full(pairs.shape[0], cid, np.uint16))
-                    times.append(pairs[:, 0].astype(np.int64))
+                    add(np.full(pairs.shape[0], cid, np.uint16), pairs[:, 0].astype(np.int64))
             else:
                 buf = self._chunk_data(ref)
                 offs, others, end = walk_records(buf)
@@ -396,13 +408,9 @@ class BagReader:
                     raise self._error("corrupt", f"chunk at byte {ref.offset} holds a malformed record")
                 self._records_in_chunk(buf, others, ref.offset)
                 table = message_table(buf, offs)
-                chans.append(table.channel_id)
-                times.append(table.log_time)
+                add(table.channel_id, table.log_time)
         self._resolve_schemas()
-        chan = np.concatenate(chans) if chans else np.empty(0, np.uint16)
-        time = np.concatenate(times) if times else np.empty(0, np.int64)
-        ids, counts = np.unique(chan, return_counts=True)
-        for cid, count in zip(ids.tolist(), counts.tolist(), strict=True):
+        for cid, count in sorted(counts.items()):
             if cid not in self.channels:
                 raise self._error("corrupt", f"messages on channel {cid}, which no Channel record defines")
             self.channels[cid].message_count = count
@@ -411,9 +419,9 @@ class BagReader:
                 raise self._error(
                     "corrupt", f"channel {info.topic} refers to schema {info.schema_id}, which no Schema record defines"
                 )
-        self.message_count = int(chan.size)
-        if time.size:
-            self.start_time, self.end_time = int(time.min()), int(time.max())
+        self.message_count = total
+        if lo is not None and hi is not None:
+            self.start_time, self.end_time = lo, hi
 
     def _check_statistics(self) -> None:
         stats = self._stats
