@@ -365,3 +365,27 @@ def test_node_markers_off(ros_context: object, ros_namespace: str) -> None:
         assert not got and h.counter(f"published.{topics.MARKERS_TOPIC}") == 0
     finally:
         h.close()
+
+
+@pytest.mark.parametrize("model", ["seed", "secondary"])
+def test_the_cached_encoder_gives_the_reference_bytes_on_random_states(model: str) -> None:
+    """MarkerArrayEncoder (the node's: constant bytes kept, the moving fields rewritten in place) against
+    encode_marker_array (every field laid out anew), byte for byte, over random states: the text's length
+    changes, a cylinder is reconfigured in between, stamps cross second boundaries."""
+    rng = np.random.default_rng(23)
+    params = load_preset("moto_127cc", **SECONDARY) if model == "secondary" else load_preset("seed_127cc")
+    from piston_vib_ros.markers.cdr import MarkerArrayEncoder
+
+    encoder = MarkerArrayEncoder("engine")
+    c = params.clearance_m
+    for k in range(300):
+        scene = PistonScene.for_model(params, model, magnification=float(rng.choice([0.0, 50.0, 1234.5])))
+        stamp = T0_NS + int(rng.integers(0, 5_000_000_000))
+        state = PistonState(stamp, float(rng.uniform(-50, 50)), *(float(v) for v in rng.uniform(-1.2 * c, 1.2 * c, 3)))
+        for arrays in (True, False):
+            markers = scene.markers(state, arrays=arrays)
+            fast = encoder.encode(markers, stamp)
+            assert fast == encode_marker_array(markers, stamp, "engine"), (k, arrays)
+        if k == 0:  # and what rclpy reads of them
+            msg = deserialize_message(fast, MarkerArray)
+            assert len(msg.markers) == len(markers) and msg.markers[-1].text == markers[-1].text
