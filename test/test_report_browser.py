@@ -65,3 +65,24 @@ def test_report_renders_in_chromium(tmp_path: Path) -> None:
     assert console_messages(res.stderr) == [], console_messages(res.stderr)
     if SCREENSHOT:
         shutil.copyfile(shot, SCREENSHOT)
+
+
+def test_a_saltelli_sweeps_sobol_bars_render_in_chromium(tmp_path: Path, subprocess_env: dict[str, str]) -> None:
+    from sweep_util import environ, run_sweep, write_spec
+
+    spec = {"method": "exact", "samples": 400, "sample": {"kind": "saltelli", "n": 8, "seed": 1},
+            "vary": {"step_force_n": {"from": 1.0, "to": 10.0}, "clearance_m": {"from": 1e-4, "to": 1e-3}}}  # fmt: skip
+    out = tmp_path / "sweep"
+    res = run_sweep(write_spec(tmp_path, spec), out, "--workers", "1", "--no-plots", env=environ(subprocess_env))
+    assert res.returncode == 0, res.stderr
+    page = tmp_path / "sweep.html"
+    assert run_cli("report", str(out), "-o", str(page)).returncode == 0
+    dom = chromium("--dump-dom", page.resolve().as_uri(), profile=tmp_path / "profile")
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert console_messages(dom.stderr) == [], console_messages(dom.stderr)
+    html = dom.stdout
+    from piston_vib_ros.sweep.sobol import read_sobol
+
+    varying = {r["kpi"] for r in read_sobol(out / "sobol.csv") if not r["note"]}
+    assert len(varying) >= 2  # a bar chart per KPI that varies (the constant ones have a note instead)
+    assert html.count('class="trace bars"') == 2 * len(varying)  # S1 and ST drawn in each
