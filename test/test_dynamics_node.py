@@ -435,3 +435,41 @@ def test_gaps_in_the_input_stamps_are_counted_in_diagnostics_and_warned_once(har
     assert harness.diagnostics["input_gaps"] == "3" and harness.diagnostics["samples_missing"] == "6"
     gap_warnings = [w for w in warnings if w.startswith("[input_gap]")]
     assert len(gap_warnings) == 1 and "2 sample(s) missing" in gap_warnings[0], warnings  # once per burst
+
+
+def test_pressure_arriving_after_its_samples_is_paired_by_stamp_and_a_lost_one_is_counted(harness: Harness) -> None:
+    """Each cylinder/pressure is published two JointState samples late; one is never published:
+    every other sample is solved with its own pressure, that one is dropped and counted."""
+    h = harness
+    n, lost = 120, 40
+    data = crank(n)
+    pres = 1e5 + 4e6 * np.exp(-(((data["theta"] - 0.3) / 0.4) ** 2))
+    js = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
+    pp = h.publisher(topics.PRESSURE_TOPIC, FluidPressure)
+
+    def send_pressure(k: int) -> None:
+        if k == lost:
+            return
+        p = FluidPressure(fluid_pressure=float(pres[k]))
+        p.header.stamp.sec, p.header.stamp.nanosec = divmod(int(data["stamp_ns"][k]), 1_000_000_000)
+        pp.publish(p)
+        h.executor.spin_once(timeout_sec=0)
+
+    send_pressure(0)
+    assert h.spin_until(lambda: h.counter(f"received.{topics.PRESSURE_TOPIC}") == 1)
+    for k in range(n):
+        js.publish(joint_state(data["stamp_ns"][k], data["theta"][k], data["torque"][k]))
+        h.executor.spin_once(timeout_sec=0)
+        if k >= 3:
+            send_pressure(k - 2)
+    for k in (n - 2, n - 1):
+        send_pressure(k)
+    assert h.spin_until(lambda: len(h.outputs[topics.DISPLACEMENT_TOPIC]) >= n - 1)
+    assert h.diag_at_least({"dropped.pressure_unpaired": 1, "samples_solved": n - 1})
+    assert int(h.diagnostics["dropped.pressure_unpaired"]) == 1
+    kept = np.delete(np.arange(n), lost)
+    out = collected(h)
+    np.testing.assert_array_equal(out["stamp_ns"], data["stamp_ns"][kept])
+    ref = offline(data["stamp_ns"][kept], data["theta"][kept], data["torque"][kept], pressure=pres[kept])
+    for key, expected in (("x", ref.x_m), ("y", ref.y_m), ("fx", ref.fx_n), ("fy", ref.fy_n)):
+        assert_close(out[key], expected)

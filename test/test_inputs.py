@@ -84,16 +84,21 @@ def test_angle_torque_pairing_is_latest_value_stamped_on_torque_arrival() -> Non
     assert a.counters["torque_without_angle"] == 2
 
 
-def test_latest_pressure_goes_with_later_samples_until_stale_and_nan_keeps_the_old_one() -> None:
+def test_latest_pressure_goes_with_later_unstamped_samples_until_stale_and_nan_keeps_the_old_one() -> None:
+    """The angle/torque pair and a batch without a pressure column take the latest pressure;
+    JointState samples pair by stamp instead (test_pressure_pairing.py)."""
     a = InputAssembler(stale_after_s=0.5)
     a.pressure(FluidPressure(fluid_pressure=2.0e5), arrival_ns=T0)
     with pytest.raises(Rejected) as info:
         a.pressure(FluidPressure(fluid_pressure=math.nan), arrival_ns=T0 + MS)
     assert info.value.reason == "pressure_non_finite"
-    assert a.joint_state(joint_state(T0 + 2 * MS), arrival_ns=T0 + 2 * MS).pressure_pa == 2.0e5
+    a.angle(Float64(data=0.1), arrival_ns=T0 + MS)
+    assert a.torque(Float64(data=3.0), arrival_ns=T0 + 2 * MS).pressure_pa == 2.0e5
     rows = np.array([[1.0, 0.1, 300.0, 5.0], [1.001, 0.2, 300.0, 6.0]])
     np.testing.assert_array_equal(a.batch(batch(rows), arrival_ns=T0 + 3 * MS).pressure_pa, [2.0e5, 2.0e5])
-    assert a.joint_state(joint_state(T0 + 900 * MS), arrival_ns=T0 + 900 * MS).pressure_pa is None
+    a.angle(Float64(data=0.1), arrival_ns=T0 + 899 * MS)
+    assert a.torque(Float64(data=3.0), arrival_ns=T0 + 900 * MS).pressure_pa is None
+    assert a.batch(batch(rows), arrival_ns=T0 + 900 * MS).pressure_pa is None
 
 
 def test_batch_rows_become_samples_with_t_as_stamp_and_t_echoed() -> None:

@@ -28,8 +28,9 @@ from piston_vib_ros.demo.synthetic import write_joint_state_bag
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.engine import find_inputs, replay_file
-from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample
+from piston_vib_ros.replay.inputs import InputAssembler, Rejected
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
+from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
 
 CLASSES = {
     topics.JOINT_STATE_TOPIC: JointState,
@@ -43,20 +44,36 @@ NO_CYCLES = CycleSettings(resolution_deg=0.0)
 
 
 def node_reference(
-    path: Path, params=None, max_gap_s: float = 0.5, frame_id: str = topics.DEFAULT_FRAME_ID, model: str = "seed"
+    path: Path,
+    params=None,
+    max_gap_s: float = 0.5,
+    frame_id: str = topics.DEFAULT_FRAME_ID,
+    model: str = "seed",
+    pairing: PairingSettings = DEFAULT_PAIRING,
 ):
-    """What DynamicsNode publishes for the inputs in `path`, fed in file order at their log time."""
-    asm = InputAssembler(topics.DEFAULT_JOINT_NAME, max_gap_s)
+    """What DynamicsNode publishes for the inputs in `path`, fed in file order at their log time
+    (`pairing`: its pressure_* settings); the samples still waiting for a pressure at the end
+    are decided as once their wait is over (the node's timer)."""
+    asm = InputAssembler(topics.DEFAULT_JOINT_NAME, max_gap_s, pairing)
     pipe = DynamicsPipeline(params or load_preset(), model, max_gap_s)
-    handlers = {
-        topics.JOINT_STATE_TOPIC: asm.joint_state,
-        topics.ANGLE_TOPIC: asm.angle,
-        topics.TORQUE_TOPIC: asm.torque,
-        topics.PRESSURE_TOPIC: asm.pressure,
-        topics.BATCH_TOPIC: asm.batch,
-    }
+    handlers = asm.handlers()  # the node's wiring
     out: dict[str, list] = {}
     dropped: Counter[str] = Counter()
+
+    def solve_singles(samples: list) -> None:
+        for s in samples:
+            one = pipe.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
+            if isinstance(one, str):
+                dropped[one] += 1
+                continue
+            if not math.isfinite(sum(one)):
+                dropped["output_non_finite"] += 1
+                pipe.reset()
+                continue
+            msgs = SampleMessages(frame_id).fill(s.stamp_ns, *one)
+            for topic, m in zip(SAMPLE_TOPICS, msgs, strict=True):
+                out.setdefault("/" + topic, []).append(plain(m))
+
     with open_bag(path) as bag:
         for msg in bag.messages(log_time_order=False):
             suffix = next((s for s in handlers if msg.channel.topic.endswith("/" + s)), None)
@@ -68,19 +85,8 @@ def node_reference(
                 continue
             if samples is None:
                 continue
-            if isinstance(samples, Sample):  # the node's single-sample path (_solve_one)
-                one = pipe.process_one(samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s,
-                                       samples.pressure_pa)  # fmt: skip
-                if isinstance(one, str):
-                    dropped[one] += 1
-                    continue
-                if not math.isfinite(sum(one)):
-                    dropped["output_non_finite"] += 1
-                    pipe.reset()
-                    continue
-                msgs = SampleMessages(frame_id).fill(samples.stamp_ns, *one)
-                for topic, m in zip(SAMPLE_TOPICS, msgs, strict=True):
-                    out.setdefault("/" + topic, []).append(plain(m))
+            if isinstance(samples, list):  # the node's single-sample path (_solve_one), per ready sample
+                solve_singles(samples)
                 continue
             res = pipe.process(samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s,
                                samples.pressure_pa)  # fmt: skip
@@ -102,6 +108,7 @@ def node_reference(
             for i, stamp in enumerate(res.stamp_ns.tolist()):
                 for topic, m in zip(SAMPLE_TOPICS, SampleMessages(frame_id).fill_row(stamp, o, i), strict=True):
                     out.setdefault("/" + topic, []).append(plain(m))
+    solve_singles(asm.finish())  # as replay at the end of the file
     dropped.update({k: v for k, v in asm.counters.items() if k != "stamped_on_arrival"})
     return out, dropped
 
@@ -226,10 +233,14 @@ def test_every_input_kind_and_rejection_equals_the_node_logic(tmp_path: Path) ->
     mixed_recording(src)
     with open_bag(src) as bag:
         assert find_inputs(bag).namespace == "/bench"
-    report = replay_file(src, dst, load_preset(), cycles=NO_CYCLES)
-    ref, ref_dropped = node_reference(src)
+    # pressure every ~10 messages, unstamped (stamped on arrival), too far apart to interpolate:
+    # a tolerance of 2 ms pairs some JointState samples, leaves others unpaired, some decided by
+    # a later pressure, others once their 3 ms wait is over, and the pairing's state crosses chunks
+    pairing = PairingSettings(tolerance_s=0.002, max_gap_s=0.005, wait_s=0.003, max_waiting=4)
+    report = replay_file(src, dst, load_preset(), cycles=NO_CYCLES, pairing=pairing)
+    ref, ref_dropped = node_reference(src, pairing=pairing)
     for reason in ("torque_without_angle", "pressure_non_finite", "joint_missing", "length_mismatch",
-                   "stamp_not_increasing", "non_finite", "batch_layout"):  # fmt: skip
+                   "stamp_not_increasing", "non_finite", "batch_layout", "pressure_unpaired"):  # fmt: skip
         assert ref_dropped[reason] > 0, reason  # the recording exercises every rule
     assert dict(report.dropped) == dict(ref_dropped)
     assert any("gap of" in e for e in report.events)
@@ -318,3 +329,135 @@ def test_plot_into_a_folder_that_cannot_be_written(tmp_path: Path, where: str) -
     assert run_cli("plot", str(dst), "-o", str(tmp_path / "new" / "plots")).returncode == 0
     written = sorted(p.name for p in (tmp_path / "new" / "plots").iterdir())
     assert written == ["out_crank_angle.png", "out_cycles.png", "out_time.png"]
+
+
+PRESSURE_T0 = 1_700_000_000_000_000_000
+TIGHT = PairingSettings(tolerance_s=0.0005, max_gap_s=0.0015, wait_s=0.05, max_waiting=100)  # a 1 kHz stream's
+
+
+def pressure_trace(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(stamp [ns], theta [rad], torque [N m], pressure [Pa]) of a 1 kHz run."""
+    rng = np.random.default_rng(19)
+    stamps = PRESSURE_T0 + np.arange(n, dtype=np.int64) * 1_000_000
+    theta = (np.arange(n) * 0.1) % (4 * math.pi)
+    p = 1e5 + 4e6 * np.maximum(0.0, np.cos(theta / 2)) ** 8
+    return stamps, theta, rng.normal(size=n) * 30, p
+
+
+def pressure_recording(path: Path, order: str, n: int = 600, lose: frozenset[int] = frozenset()) -> None:
+    """JointState at 1 kHz with its cylinder pressure stamped alike, logged `in_order` (the
+    pressure just before its sample) or `shuffled` (each pressure logged up to 3.5 samples away
+    from its sample, before or after, as two topics arrive under load; each topic in its own order); `lose`: sample
+    indices whose pressure is not in the file."""
+    rng = np.random.default_rng(19)
+    stamps, theta, torque, pres = pressure_trace(n)
+    events: list[tuple[float, str, object]] = []  # (position in the log, topic, message)
+    shift = np.zeros(n) if order == "in_order" else rng.integers(-3, 4, n) + 0.5
+    shift[:2] = 0.0
+    where = np.sort(np.arange(n) - 0.25 + shift)  # one topic arrives in its own order
+    for k in range(n):
+        stamp = int(stamps[k])
+        p = FluidPressure(fluid_pressure=float(pres[k]))
+        p.header.stamp.sec, p.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        if k not in lose:
+            events.append((float(where[k]), topics.PRESSURE_TOPIC, p))
+        events.append((float(k), topics.JOINT_STATE_TOPIC, js(stamp, float(theta[k]), float(torque[k]))))
+    events.sort(key=lambda e: e[0])
+    with BagWriter(path, chunk_size=4096) as w:  # small chunks: waiting samples cross chunk boundaries
+        ids = {
+            s: w.add_channel("/" + s, topics.INPUT_TOPICS[s]) for s in (topics.PRESSURE_TOPIC, topics.JOINT_STATE_TOPIC)
+        }
+        for i, (_, suffix, msg) in enumerate(events):
+            w.write(ids[suffix], wire_bytes(msg), PRESSURE_T0 + 500_000 * i)
+
+
+def by_stamp_reference(n: int, pressure_pa: np.ndarray | None) -> np.ndarray:
+    """Fx, Fy of the run solved in one call with the given pressure per sample (no pairing at all)."""
+    stamps, theta, torque, _ = pressure_trace(n)
+    res = DynamicsPipeline(load_preset(), "seed", 0.5).process(stamps, theta, torque, np.full(n, 300.0), pressure_pa)
+    assert len(res) == n
+    return np.column_stack((res.output.fx_n, res.output.fy_n))
+
+
+def forces(read: dict[str, list]) -> np.ndarray:
+    return np.array([m["data"][:2] for m in outputs_of(read)["/piston/force"]])
+
+
+def test_pressure_logged_out_of_order_pairs_by_stamp_as_in_order(tmp_path: Path) -> None:
+    outs = {}
+    for order in ("in_order", "shuffled"):
+        src, dst = tmp_path / f"{order}.mcap", tmp_path / f"{order}.out.mcap"
+        pressure_recording(src, order)
+        report = replay_file(src, dst, load_preset(), cycles=NO_CYCLES)
+        assert report.accepted == 600 and not report.dropped, (order, report.dropped)
+        ref, ref_dropped = node_reference(src)  # the node, message by message, agrees
+        assert not ref_dropped
+        outs[order] = outputs_of(read_rosbags(dst))
+        for topic in ref:
+            assert_messages_close(outs[order][topic], ref[topic])
+    # the shuffled file does have crank samples logged before their pressure, and after a later one
+    seen: set[int] = set()
+    early = late = 0
+    latest: list[float] = []  # the pressure an arrival-order pairing would take
+    held = math.nan
+    with open_bag(tmp_path / "shuffled.mcap") as bag:
+        for m in bag.messages(log_time_order=False):
+            msg = deserialize_message(m.data, CLASSES[m.channel.topic[1:]])
+            stamp = plain(msg)["header"]["stamp"]["nanosec"]
+            if m.channel.topic.endswith(topics.PRESSURE_TOPIC):
+                seen.add(stamp)
+                held = msg.fluid_pressure
+            else:
+                early += stamp not in seen
+                late += stamp + 1_000_000 in seen
+                latest.append(held)
+    assert early > 100 and late > 10, (early, late)  # 429 and 39: the latest pressure would be wrong
+    assert sorted(outs["in_order"]) == sorted(outs["shuffled"])
+    for topic, msgs in outs["in_order"].items():
+        assert_messages_close(outs["shuffled"][topic], msgs)
+    # both equal the run solved with each sample's own pressure; the arrival order's is far off
+    got = forces(read_rosbags(tmp_path / "shuffled.out.mcap"))
+    expected = by_stamp_reference(600, pressure_trace(600)[3])
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    by_arrival = by_stamp_reference(600, np.nan_to_num(np.array(latest), nan=1e5))
+    assert np.abs(by_arrival - expected).max() > 100.0  # newtons
+    # the pressure reaches the solution: without it, the axial force Fy differs
+    src, dst = tmp_path / "none.mcap", tmp_path / "none.out.mcap"
+    pressure_recording(src, "in_order", lose=frozenset(range(600)))
+    replay_file(src, dst, load_preset(), cycles=NO_CYCLES)
+    fy = [m["data"][1] for m in outputs_of(read_rosbags(dst))["/piston/force"]]
+    assert len(fy) == 600 and fy != [m["data"][1] for m in outs["in_order"]["/piston/force"]]
+
+
+def test_a_sample_whose_pressure_is_lost_is_counted_unpaired_not_solved_stale(tmp_path: Path) -> None:
+    lose = frozenset({50, 51, 300, 599})
+    src, dst = tmp_path / "lossy.mcap", tmp_path / "out.mcap"
+    pressure_recording(src, "shuffled", lose=lose)
+    report = replay_file(src, dst, load_preset(), cycles=NO_CYCLES, pairing=TIGHT)
+    ref, ref_dropped = node_reference(src, pairing=TIGHT)
+    assert dict(report.dropped) == dict(ref_dropped) == {"pressure_unpaired": len(lose)}
+    assert report.accepted == 600 - len(lose)
+    got = outputs_of(read_rosbags(dst))
+    for topic in ref:
+        assert_messages_close(got[topic], ref[topic])
+    stamps = {
+        (m["header"]["stamp"]["nanosec"] - PRESSURE_T0 % 1_000_000_000) // 1_000_000 for m in got["/piston/wrench"]
+    }
+    assert stamps.isdisjoint(lose) and len(stamps) == 600 - len(lose)
+    # with the defaults (pressure_max_gap_s 0.1 s) the holes of one and two samples are
+    # interpolated, and the last sample, 1 ms after the last pressure, takes that one
+    report = replay_file(src, tmp_path / "default.mcap", load_preset(), cycles=NO_CYCLES)
+    assert report.accepted == 600 and not report.dropped
+
+
+def test_pressure_at_one_fortieth_of_the_crank_rate_is_interpolated_in_replay(tmp_path: Path) -> None:
+    n = 400
+    src, dst = tmp_path / "sparse.mcap", tmp_path / "out.mcap"
+    pressure_recording(src, "shuffled", n=n, lose=frozenset(k for k in range(n) if k % 40))
+    report = replay_file(src, dst, load_preset(), cycles=NO_CYCLES)
+    assert report.accepted == n and not report.dropped
+    stamps, _, _, pres = pressure_trace(n)
+    known = np.arange(0, n, 40)
+    expected = by_stamp_reference(n, np.interp(stamps - stamps[0], stamps[known] - stamps[0], pres[known]))
+    # after the last pressure (sample 360) the samples take it (within pressure_tolerance_s, 50 ms)
+    np.testing.assert_allclose(forces(read_rosbags(dst)), expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())

@@ -32,7 +32,7 @@ from piston_vib_ros.commands.replay_options import (
     measurement_input,
 )
 from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
-from piston_vib_ros.nodes.settings import DYNAMICS
+from piston_vib_ros.nodes.settings import DYNAMICS, PAIRING_SETTINGS, pairing_settings
 
 MARKER_OPTIONS = ("marker_rate_hz", "marker_magnification", "marker_frame_id")  # the node's settings
 HELP = "recompute a recorded run with new parameters into a new MCAP file"
@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--namespace", default=None, help="namespace of the inputs if the file has several")
     parser.add_argument("--joint-name", default=None, help=f"JointState joint (default {topics.DEFAULT_JOINT_NAME})")
     parser.add_argument("--frame-id", default=topics.DEFAULT_FRAME_ID, help="frame_id of the stamped outputs")
-    for name in MARKER_OPTIONS:
+    for name in (*MARKER_OPTIONS, *PAIRING_SETTINGS):
         setting = DYNAMICS[name]
         default = f"{setting.default:g}" if setting.kind is float else setting.default
         help_text = f"{setting.spec.description} (default {default})"
@@ -76,6 +76,7 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         values = [DYNAMICS[name].check(name, getattr(args, name)) for name in MARKER_OPTIONS]
+        pairing = pairing_settings({name: DYNAMICS[name].check(name, getattr(args, name)) for name in PAIRING_SETTINGS})
     except ParameterError as exc:
         raise CommandError(f"--{exc.key.replace('_', '-')} {exc.value!r}: must be {exc.allowed}") from None
     markers = MarkerSettings(*values)
@@ -100,6 +101,7 @@ def _run(args: argparse.Namespace) -> int:
             joint_name=args.joint_name,
             frame_id=args.frame_id,
             max_gap_s=args.max_gap_s,
+            pairing=pairing,
             compression=args.compression,
             recover=args.recover,
             progress=progress,

@@ -4,8 +4,11 @@ Subscribes (relative names, so the node's namespace applies; see topics.py):
 - crank/joint_state (JointState): one sample per message, stamped with header.stamp;
 - crank/angle + crank/torque (Float64): latest-value pairing, one sample per torque message,
   stamped on the torque's arrival (node clock), since bare numbers carry no stamp;
-- cylinder/pressure (FluidPressure): its latest value goes with every later sample (another
-  topic, so it may lag the crank sample by a message; the batch's pressure column does not);
+- cylinder/pressure (FluidPressure): paired with JointState samples by stamp (interpolated
+  between the two bracketing a sample, or the nearest within `pressure_tolerance_s`; a sample
+  waits at most `pressure_wait_s` for it, then is dropped and counted `pressure_unpaired`:
+  replay/pressure_pairing.py); the angle/torque pair and a batch without a pressure column
+  take its latest value;
 - crank/batch (Float64MultiArray, N x [t, theta, omega, T(, p)]): N samples per message.
 `inputs.InputAssembler` turns messages into samples, `pipeline.DynamicsPipeline` checks them
 and solves (the same code MCAP replay runs, so replay reproduces live outputs to float rounding:
@@ -52,6 +55,10 @@ prints them): every physical parameter (ros_params.py), plus
                   keeps up where single_threaded falls behind on a loaded 2-core machine) or
                   single_threaded (read-only)
   diagnostics_period_s, warn_period_s (read-only)
+  pressure_max_gap_s, pressure_tolerance_s, pressure_wait_s, pressure_max_waiting
+                  cylinder/pressure pairing with JointState samples by stamp: the widest pair
+                  interpolated (0.1 s), the nearest one's largest distance otherwise (0.05 s),
+                  the longest wait (0.5 s) and the samples waiting at once (20000) (read-only)
   cycle_deg, cycle_resolution_deg, cycle_offset_deg
                   piston/cycle: engine cycle (720), crank-angle bin (0.5; 0 = off) and the cycle
                   angle at input angle 0 (replay/cycles.py) (runtime)
@@ -104,8 +111,9 @@ from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
-from piston_vib_ros.replay.inputs import InputAssembler, Rejected, Sample, Samples
+from piston_vib_ros.replay.inputs import Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
+from piston_vib_ros.replay.pressure_pairing import UNPAIRED
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
@@ -202,7 +210,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.executor_kind = self._p("executor")
         self._messages = SampleMessages(self._p("frame_id"))
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
-        self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"))
+        pairing = settings.pairing_settings({name: self._p(name) for name in settings.PAIRING_SETTINGS})
+        self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"), pairing)
         self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
         self._stamp_gaps = StampGaps(self._p("max_gap_s"))
         self._warnings = ThrottledWarnings(
@@ -239,13 +248,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self._secondary.restarted()
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
 
-        handlers: dict[str, Callable[[Any, int], Sample | Samples | None]] = {
-            topics.JOINT_STATE_TOPIC: self.assembler.joint_state,
-            topics.ANGLE_TOPIC: self.assembler.angle,
-            topics.TORQUE_TOPIC: self.assembler.torque,
-            topics.PRESSURE_TOPIC: self.assembler.pressure,
-            topics.BATCH_TOPIC: self.assembler.batch,
-        }
+        handlers = self.assembler.handlers()
         warm_up = getattr(self.pipeline.stream, "warm_up", None)
         if warm_up is not None:
             warm_up()  # the model's compiled kernels, before any input arrives (once per installed version)
@@ -262,6 +265,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._diag_timer = self.create_timer(float(self._p("diagnostics_period_s")), self.publish_diagnostics)
+        # samples waiting for a pressure that does not come leave when their wait is over
+        self._pairing_timer = self.create_timer(min(max(pairing.wait_s / 5, 0.005), 0.1), self._pairing_expired)
         if unread:
             self.get_logger().warning(unread)
         self.get_logger().info(
@@ -349,9 +354,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _make_callback(
-        self, topic: str, msg_type: type, handler: Callable[[Any, int], Sample | Samples | None]
-    ) -> Callable[[bytes], None]:
+    def _make_callback(self, topic: str, msg_type: type, handler: Handler) -> Callable[[bytes], None]:
         received = f"received.{topic}"
 
         def callback(raw: bytes) -> None:
@@ -364,24 +367,50 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self.counters[received] += 1
             if self._recorder is not None:
                 self._recorder.write(self._subs[topic].topic_name, raw, now)
+            unpaired = self.assembler.counters[UNPAIRED]
             try:
                 samples = handler(deserialize_message(raw, msg_type), now)
             except Rejected as exc:
                 self._warnings.warn(exc.reason, exc.text)
                 return
+            self._warn_unpaired(unpaired)
             if samples is None:
                 return
-            try:
-                if isinstance(samples, Sample):
-                    self._solve_one(samples)
-                else:
-                    self._solve(samples)
-            except StopInterrupt:  # a stop signal during the solve: its result is abandoned
-                self._interrupted = True
-                return
-            self._timing.add(time.perf_counter_ns() - t0)
+            if self._solve_samples(samples):
+                self._timing.add(time.perf_counter_ns() - t0)
 
         return callback
+
+    def _solve_samples(self, samples: list[Sample] | Samples) -> bool:
+        """Solve and publish; False if a stop signal abandoned the solve."""
+        try:
+            if isinstance(samples, Samples):
+                self._solve(samples)
+            else:
+                for one in samples:
+                    self._solve_one(one)
+        except StopInterrupt:  # a stop signal during the solve: its result is abandoned
+            self._interrupted = True
+            return False
+        return True
+
+    def _warn_unpaired(self, before: int) -> None:
+        if (n := self.assembler.counters[UNPAIRED] - before) > 0:
+            self._warnings.warn(
+                UNPAIRED,
+                f"{n} crank/joint_state sample(s) dropped: no cylinder/pressure stamped near enough to them "
+                f"came within pressure_wait_s (pressure_max_gap_s, pressure_tolerance_s)",
+            )
+
+    def _pairing_expired(self) -> None:
+        """Timer: the JointState samples whose wait for a pressure is over, decided and solved."""
+        if not self.assembler.pairing.waiting or (self.stop_request is not None and self.stop_request.requested):
+            return
+        unpaired = self.assembler.counters[UNPAIRED]
+        released = self.assembler.expire(self._now_ns())
+        self._warn_unpaired(unpaired)
+        if released:
+            self._solve_samples(released)
 
     def _interruptible(self) -> Any:
         """The solve alone (never publishing or recording) may be abandoned by a stop signal."""
@@ -573,6 +602,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def close(self) -> None:
         """Finalise the recording and keep the film table's new nodes (called by main on any shutdown)."""
+        self.counters["ignored_at_stop"] += self.assembler.pairing.drop_waiting()  # still waiting for a pressure
         save_table = getattr(self.pipeline.stream, "save_film_table", None)
         if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way
             save_table()

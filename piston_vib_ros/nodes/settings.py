@@ -31,6 +31,8 @@ from piston_vib_core.params import (
 from piston_vib_core.stream import MODELS
 from piston_vib_ros import topics
 from piston_vib_ros.nodes.bench_signals import MODES
+from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING as _PAIRING
+from piston_vib_ros.replay.pressure_pairing import PairingSettings
 
 DYNAMICS_NODE = "piston_dynamics"
 SIMULATOR_NODE = "bench_simulator"
@@ -111,6 +113,14 @@ def _text(default: str, text: str, read_only: bool = True, nonempty: bool = Fals
     return Setting(default, ParamSpec("", text, kind=str), read_only=read_only, nonempty=nonempty, fixed=fixed)
 
 
+PAIRING_SETTINGS = ("pressure_tolerance_s", "pressure_max_gap_s", "pressure_wait_s", "pressure_max_waiting")
+
+
+def pairing_settings(values: Mapping[str, Any]) -> PairingSettings:
+    """The pressure pairing's parameters from setting name -> value (the node's or replay's options)."""
+    return PairingSettings(**{name.removeprefix("pressure_"): values[name] for name in PAIRING_SETTINGS})
+
+
 DYNAMICS: dict[str, Setting] = {
     "model": _choice("seed", "solver model", MODELS, read_only=False),
     "joint_name": _text(topics.DEFAULT_JOINT_NAME, "JointState joint carrying the crank", False, nonempty=True),
@@ -123,6 +133,34 @@ DYNAMICS: dict[str, Setting] = {
         1e6,
         low_inclusive=False,
         read_only=False,
+    ),
+    # cylinder/pressure paired with JointState samples by stamp (replay/pressure_pairing.py)
+    "pressure_max_gap_s": _num(
+        _PAIRING.max_gap_s,
+        "s",
+        "two cylinder/pressure stamps at most this far apart are interpolated for the samples between them",
+        0.0,
+        1e3,
+    ),
+    "pressure_tolerance_s": _num(
+        _PAIRING.tolerance_s,
+        "s",
+        "otherwise the nearest cylinder/pressure is used if stamped at most this far from the sample",
+        0.0,
+        1e3,
+    ),
+    "pressure_wait_s": _num(
+        _PAIRING.wait_s,
+        "s",
+        "longest a sample waits for a cylinder/pressure stamped at or after it; silent longer: no pressure stream",
+        0.0,
+        1e3,
+    ),
+    "pressure_max_waiting": _int(
+        _PAIRING.max_waiting,
+        "samples waiting for their cylinder/pressure at once (beyond: the oldest is decided now)",
+        1,
+        10_000_000,
     ),
     "qos": _choice("best_effort", "input reliability (best_effort also matches reliable publishers)", QOS_CHOICES),
     "qos_depth": _int(1000, "history depth of inputs and outputs", 1, 1_000_000),

@@ -11,9 +11,14 @@ Rules mirrored (see inputs.py): JointState takes the first joint named `joint_na
 (`joint_missing` otherwise), position/effort must match name's length and velocity be empty or
 match (`length_mismatch`), a zero stamp is replaced by the arrival time (`stamped_on_arrival`),
 an empty velocity means "derive omega"; a torque pairs with the latest angle if it arrived
-within `stale_after_s` (`torque_without_angle` otherwise) and is stamped on arrival; a finite
-pressure becomes the held pressure (`pressure_non_finite` otherwise), attached to later samples
-while it is fresh.
+within `stale_after_s` (`torque_without_angle` otherwise) and is stamped on arrival; a valid
+pressure (`pressure_non_finite`, `pressure_out_of_range` otherwise) becomes the held pressure,
+attached to later torque and batch samples while it is fresh, and goes into the same
+`PressurePairing` as InputAssembler's, which pairs JointState samples by stamp. While pressure
+streams (or samples wait), the JointState samples and pressures of a chunk go through the
+pairing one by one in file order; a sample let go by a later message belongs to that message
+(its outputs follow it), as in the node; samples still waiting at the end are counted
+unpaired (`finish`).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from piston_vib_ros import topics
 from piston_vib_ros.bag import cdr
 from piston_vib_ros.bag.records import MessageTable
 from piston_vib_ros.replay.inputs import InputAssembler, Rejected
+from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings, PressurePairing
 
 KIND_JOINT_STATE, KIND_ANGLE, KIND_TORQUE, KIND_PRESSURE, KIND_BATCH = range(5)
 KIND_OF_SUFFIX = {
@@ -86,13 +92,20 @@ def _batch_message(layout: cdr.Layout, data: NDArray[np.float64]) -> Any:
 class BulkAssembler:
     """Chunk-at-a-time InputAssembler: `assemble(table, kinds)` -> SampleBlock."""
 
-    def __init__(self, joint_name: str = topics.DEFAULT_JOINT_NAME, stale_after_s: float = 0.5):
+    def __init__(
+        self,
+        joint_name: str = topics.DEFAULT_JOINT_NAME,
+        stale_after_s: float = 0.5,
+        pairing: PairingSettings = DEFAULT_PAIRING,
+    ):
         self.joint_name = joint_name
         self.stale_after_s = float(stale_after_s)
         self.counters: Counter[str] = Counter()
         self.angle: tuple[float, int] | None = None  # (theta [rad], arrival [ns]), carried across chunks
         self.pressure: tuple[float, int] | None = None  # (p [Pa], arrival [ns])
         self._batch = InputAssembler(joint_name, stale_after_s)
+        # JointState samples waiting for their pressure carry over chunks: (stamp, theta, torque, omega, has omega)
+        self.pairing: PressurePairing[tuple[int, float, float, float, bool]] = PressurePairing(pairing, self.counters)
 
     # -- held values ----------------------------------------------------------------------------
     def _held(
@@ -120,20 +133,25 @@ class BulkAssembler:
 
     # -- decoding -------------------------------------------------------------------------------
     def _decode_scalars(self, type_name: str, field: str, table: MessageTable, rows: NDArray[np.intp]) -> tuple:
-        """(value per row, valid per row) of a one-value message type."""
+        """(value, valid, header stamp [ns] or 0) per row of a one-value message type."""
         out = np.full(rows.size, np.nan)
         ok = np.zeros(rows.size, bool)
+        stamp = np.zeros(rows.size, np.int64)
         if rows.size:
             res = cdr.decode_many(type_name, table.buf, table.data_offset[rows], table.data_size[rows])
             for group in res.groups:
                 out[group.index] = group.values[field]
                 ok[group.index] = True
+                if "sec" in group.values:
+                    stamp[group.index] = cdr.stamp_ns(group.values)
             if res.bad.size:
                 self.counters["malformed"] += int(res.bad.size)
-        return out, ok
+        return out, ok, stamp
 
-    def assemble(self, table: MessageTable, kinds: NDArray[np.int8]) -> SampleBlock:
-        """Samples of the input messages `table` (file order); kinds[i] is message i's KIND_*."""
+    def assemble(self, table: MessageTable, kinds: NDArray[np.int8], last: bool = False) -> SampleBlock:
+        """Samples of the input messages `table` (file order); kinds[i] is message i's KIND_*.
+        `last`: the recording ends with this chunk, so the JointState samples still waiting for
+        a pressure are decided with those held (their outputs follow the chunk's last message)."""
         n = len(table)
         if n == 0:
             return _empty_block()
@@ -143,13 +161,15 @@ class BulkAssembler:
         is_torque = kinds == KIND_TORQUE
         is_pressure = kinds == KIND_PRESSURE
         f64_rows = np.flatnonzero(is_angle | is_torque)
-        f64_val, f64_ok = self._decode_scalars(topics.TYPE_FLOAT64, "data", table, f64_rows)
+        f64_val, f64_ok, _ = self._decode_scalars(topics.TYPE_FLOAT64, "data", table, f64_rows)
         scalar = np.full(n, np.nan)
         scalar_ok = np.zeros(n, bool)
         scalar[f64_rows], scalar_ok[f64_rows] = f64_val, f64_ok
         p_rows = np.flatnonzero(is_pressure)
-        p_val, p_ok = self._decode_scalars(topics.TYPE_FLUID_PRESSURE, "fluid_pressure", table, p_rows)
+        p_val, p_ok, p_stamp = self._decode_scalars(topics.TYPE_FLUID_PRESSURE, "fluid_pressure", table, p_rows)
         scalar[p_rows], scalar_ok[p_rows] = p_val, p_ok
+        stamp_of = np.zeros(n, np.int64)
+        stamp_of[p_rows] = np.where(p_stamp == 0, arrival[p_rows], p_stamp)  # unstamped: on arrival
         p_valid = is_pressure & scalar_ok & in_limits("pressure_pa", scalar)
         n_bad_p = int((is_pressure & scalar_ok & ~np.isfinite(scalar)).sum())
         if n_bad_p:
@@ -173,8 +193,13 @@ class BulkAssembler:
             blocks.append((rows, self._singles(rows, arrival[rows], a_val[rows], scalar[rows], None, p_fresh, p_held)))
         # JointState
         js_rows = np.flatnonzero(kinds == KIND_JOINT_STATE)
-        if js_rows.size:
-            blocks.append(self._joint_states(table, js_rows, arrival, p_fresh, p_held))
+        if js_rows.size or self.pairing.waiting or p_valid.any():  # every valid pressure goes into the pairing
+            no_p = np.zeros(n, bool)  # JointState samples pair by stamp, below
+            if js_rows.size:
+                rows, js_block = self._joint_states(table, js_rows, arrival, no_p, p_held)
+            else:
+                rows, js_block = np.empty(0, np.intp), _empty_block()
+            blocks.append((rows, self._paired(_reorder(js_block), p_valid, stamp_of, scalar, arrival, last)))
         # crank/batch: few messages with many samples each; InputAssembler.batch does the work
         b_rows = np.flatnonzero(kinds == KIND_BATCH)
         for row in b_rows.tolist():
@@ -183,13 +208,69 @@ class BulkAssembler:
                 blocks.append((np.array([row]), block))
         # carry the held values into the next chunk
         if angle_src.any():
-            last = int(np.flatnonzero(angle_src)[-1])
-            self.angle = (float(scalar[last]), int(arrival[last]))
+            i = int(np.flatnonzero(angle_src)[-1])
+            self.angle = (float(scalar[i]), int(arrival[i]))
         if p_valid.any():
-            last = int(np.flatnonzero(p_valid)[-1])
-            self.pressure = (float(scalar[last]), int(arrival[last]))
+            i = int(np.flatnonzero(p_valid)[-1])
+            self.pressure = (float(scalar[i]), int(arrival[i]))
         # back into message order (a batch message's samples stay together)
         return _reorder(_concat_blocks([b for _, b in blocks]))
+
+    def _paired(
+        self,
+        js: SampleBlock,
+        p_valid: NDArray[np.bool_],
+        p_stamp: NDArray[np.int64],
+        p_value: NDArray[np.float64],
+        arrival: NDArray[np.int64],
+        last: bool,
+    ) -> SampleBlock:
+        """JointState samples (in message order) through the pressure pairing with the chunk's
+        valid pressures, message by message as InputAssembler sees them."""
+        pairing = self.pairing
+        streaming = bool(js.message.size) and pairing.streaming(int(arrival[js.message].min()))
+        if not p_valid.any() and not pairing.waiting and not streaming:
+            return js  # no pressure streaming: every sample goes on without one
+        p_rows = np.flatnonzero(p_valid).tolist()
+        released: list[tuple[int, tuple[int, float, float, float, bool], float | None]] = []  # (row, sample, p)
+        j = 0
+        n_js = len(js)
+        msg = js.message.tolist()
+        for row in sorted([*p_rows, *msg]) if p_rows else msg:
+            t = int(arrival[row])
+            if j < n_js and msg[j] == row:
+                sample = (
+                    int(js.stamp_ns[j]),
+                    float(js.theta_rad[j]),
+                    float(js.torque_n_m[j]),
+                    float(js.omega_rad_s[j]),
+                    bool(js.has_omega[j]),
+                )
+                out = pairing.add_sample(sample[0], sample, t)
+                j += 1
+            else:
+                out = pairing.add_pressure(int(p_stamp[row]), float(p_value[row]), t)
+            released.extend((row, s, p) for s, p in out)
+        if last and len(arrival):
+            released.extend((len(arrival) - 1, s, p) for s, p in pairing.finish())
+        k = len(released)
+        if not k:
+            return _empty_block()
+        rows_out = np.array([r for r, _, _ in released], np.intp)
+        stamp, theta, torque, omega, has_omega = (np.array(c) for c in zip(*(s for _, s, _ in released), strict=True))
+        p = np.array([np.nan if q is None else q for _, _, q in released])
+        return SampleBlock(
+            rows_out,
+            stamp.astype(np.int64),
+            theta.astype(float),
+            torque.astype(float),
+            omega.astype(float),
+            has_omega.astype(bool),
+            p,
+            ~np.isnan(p),
+            np.zeros(k, bool),
+            np.full(k, np.nan),
+        )
 
     def _singles(
         self,

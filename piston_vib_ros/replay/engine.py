@@ -61,6 +61,7 @@ from piston_vib_ros.replay.bulk_outputs import BatchEncoder, SampleEncoder
 from piston_vib_ros.replay.cycle_records import CycleRecords
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
+from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
 from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, CycleSummaryEncoder, SecondaryEncoder
 
@@ -152,9 +153,10 @@ class ReplayEngine:
         frame_id: str = topics.DEFAULT_FRAME_ID,
         cycles: CycleSettings | None = None,
         markers: MarkerSettings | None = None,
+        pairing: PairingSettings = DEFAULT_PAIRING,
     ):
         self.reader, self.writer, self.pipeline, self.inputs = reader, writer, pipeline, inputs
-        self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s)
+        self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s, pairing)
         self.report = ReplayReport(namespace=inputs.namespace)
         ns = inputs.namespace
         self._in_map = np.zeros(65536, np.uint16)  # input channel id -> output channel id
@@ -261,9 +263,10 @@ class ReplayEngine:
             self._collect(res.output, outs)
 
     # -- one chunk -------------------------------------------------------------------------------
-    def chunk(self, table: MessageTable) -> None:
+    def chunk(self, table: MessageTable, last: bool = False) -> None:
+        """`last`: the file's last chunk (the samples still waiting for a pressure are decided)."""
         kinds = self._kind[table.channel_id]
-        block = self.assembler.assemble(table, kinds)
+        block = self.assembler.assemble(table, kinds, last)
         accepted, outs = self._solve(block)
         rep = self.report
         rep.input_messages += len(table)
@@ -443,18 +446,25 @@ class ReplayEngine:
         t0 = time.perf_counter()
         total = max(self.reader.size, 1)
         budget = int(self.writer.chunk_size * 0.9)
+        pending: MessageTable | None = None
         for table in self.reader.tables(self.inputs.kinds):
             # slices whose inputs and outputs fill about one output chunk: chunks stay disjoint in time
             est = table.record_size + np.where(self._kind[table.channel_id] == KIND_BATCH, table.record_size, 0)
             est += np.isin(self._kind[table.channel_id], (KIND_JOINT_STATE, KIND_TORQUE)) * self.samples_out.group_size
             cuts = np.searchsorted(np.cumsum(est), np.arange(budget, int(est.sum()), budget))
             for lo, hi in zip([0, *cuts.tolist()], [*cuts.tolist(), len(table)], strict=True):
-                if hi > lo:
-                    self.chunk(table.take(np.arange(lo, hi)))
+                if hi > lo:  # one chunk behind, so the last one is known as such
+                    if pending is not None:
+                        self.chunk(pending)
+                    pending = table.take(np.arange(lo, hi))
                 if self.writer.error is not None:
                     raise ReplayError(self.writer.error)
             if progress is not None:
                 progress(self.reader.position, total)
+        if pending is not None:
+            self.chunk(pending, last=True)
+            if self.writer.error is not None:
+                raise ReplayError(self.writer.error)
         for reason, count in self.assembler.counters.items():
             if reason != "stamped_on_arrival":
                 self.report.dropped[reason] += count
@@ -518,6 +528,7 @@ def replay_file(
     joint_name: str | None = None,
     frame_id: str = topics.DEFAULT_FRAME_ID,
     max_gap_s: float = 0.5,
+    pairing: PairingSettings = DEFAULT_PAIRING,
     compression: str = "none",
     recover: bool = False,
     progress: Callable[[int, int], None] | None = None,
@@ -528,6 +539,7 @@ def replay_file(
 
     `joint_name`: the JointState joint (default topics.DEFAULT_JOINT_NAME); naming one for a
     file without JointState inputs is an error, and so is a run in which no sample was solved.
+    `pairing`: the node's pressure pairing (its `pressure_*` settings, settings.py).
     """
     in_path, out_path = Path(in_path), Path(out_path)
     joint_name_given = joint_name is not None
@@ -545,7 +557,18 @@ def replay_file(
                     f"--joint-name applies to {topics.JOINT_STATE_TOPIC} inputs, and this file has none", exit_code=2
                 )
             writer.add_metadata(PARAMS_METADATA, params_metadata(params, pipeline.model, "piston-vib replay"))
-            report = ReplayEngine(reader, writer, pipeline, inputs, joint_name, frame_id, cycles, markers).run(progress)
+            engine = ReplayEngine(
+                reader,
+                writer,
+                pipeline,
+                inputs,
+                joint_name,
+                frame_id,
+                cycles,
+                markers,
+                pairing,
+            )
+            report = engine.run(progress)
             if report.accepted == 0:
                 reasons = ", ".join(f"{k} {v}" for k, v in sorted(report.dropped.items())) or "no samples"
                 hint = (

@@ -10,8 +10,12 @@ What each input becomes (topics.py has the names and layouts):
   header.stamp; an unstamped message (stamp 0) is stamped on arrival (`stamped_on_arrival`).
 - crank/angle + crank/torque (Float64): latest-value pairing, one sample per torque message,
   stamped on the torque's arrival; the angle must have arrived within `stale_after_s`.
-- cylinder/pressure (FluidPressure): its latest value, if it arrived within `stale_after_s`,
-  is attached to every sample that has no pressure of its own.
+- cylinder/pressure (FluidPressure): paired with JointState samples by stamp (header.stamp, 0 =
+  on arrival): interpolated between the two that bracket a sample, or the nearest within a
+  tolerance, a sample waiting a bounded time for it (pressure_pairing.py has the rule; an
+  unpaired sample is dropped and counted `pressure_unpaired`). The angle/torque pair has no stamp of its own and a batch
+  without a pressure column has one stamp per row of a block: both take the latest pressure
+  if it arrived within `stale_after_s`.
 - crank/batch (Float64MultiArray): N rows of BATCH_IN_FIELDS (or ..._WITH_PRESSURE), row-major,
   layout dim[0] = samples (size N), dim[1] = fields (size 4 or 5, label empty or the field
   names comma separated); the t column [s] becomes the stamp, round(t * 1e9) ns, and is echoed
@@ -27,6 +31,7 @@ drops it. Value-level checks (NaN/Inf, stamp order, gaps) belong to `pipeline.Dy
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,6 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from piston_vib_core.core_types import limit_problem
+from piston_vib_ros import topics
+from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, UNPAIRED, PairingSettings, PressurePairing
 from piston_vib_ros.topics import BATCH_IN_FIELDS, BATCH_IN_FIELDS_WITH_PRESSURE
 
 FloatArray = NDArray[np.float64]
@@ -44,6 +51,7 @@ REJECT_REASONS = (
     "torque_without_angle",  # crank/torque before any crank/angle, or the angle is stale
     "pressure_non_finite",  # FluidPressure NaN/Inf (the previous value stays)
     "pressure_out_of_range",  # FluidPressure beyond what an engine gives (core_types.INPUT_LIMITS; kept as NaN is)
+    UNPAIRED,  # a JointState sample with no pressure stamped within the tolerance (pressure_pairing.py)
     "batch_empty",  # no rows
     "batch_ragged",  # data length is not rows x fields
     "batch_layout",  # missing/wrong dims, unknown field count or labels
@@ -94,19 +102,59 @@ def stamp_to_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-class InputAssembler:
-    """Turns input messages into `Samples`; holds the latest angle and pressure."""
+Handler = Callable[[Any, int], list[Sample] | Samples | None]
 
-    def __init__(self, joint_name: str = "crank", stale_after_s: float = 0.5):
+
+def _with_pressure(released: list[tuple[Sample, float | None]]) -> list[Sample]:
+    for sample, p in released:
+        sample.pressure_pa = p
+    return [sample for sample, _ in released]
+
+
+class InputAssembler:
+    """Turns input messages into `Samples`; holds the latest angle and pressure and the
+    JointState samples waiting for their pressure."""
+
+    def __init__(
+        self,
+        joint_name: str = "crank",
+        stale_after_s: float = 0.5,
+        pairing: PairingSettings = DEFAULT_PAIRING,
+    ):
         self.joint_name = joint_name
         self.stale_after_s = float(stale_after_s)
         self.counters: Counter[str] = Counter()
         self._angle: tuple[float, int] | None = None  # (theta [rad], arrival [ns])
         self._pressure: tuple[float, int] | None = None  # (p [Pa], arrival [ns])
+        self.pairing: PressurePairing[Sample] = PressurePairing(pairing, self.counters)
 
     def reset(self) -> None:
         self._angle = None
         self._pressure = None
+        self.pairing.reset()
+
+    def handlers(self) -> dict[str, Handler]:
+        """Input topic suffix -> the call that turns one of its messages into the samples that
+        are ready (the dynamics node's and the replay reference's wiring)."""
+        return {
+            topics.JOINT_STATE_TOPIC: lambda msg, t: self.paired(self.joint_state(msg, t), t),
+            topics.ANGLE_TOPIC: lambda msg, t: self.angle(msg, t),
+            topics.TORQUE_TOPIC: lambda msg, t: [self.torque(msg, t)],
+            topics.PRESSURE_TOPIC: self.pressure,
+            topics.BATCH_TOPIC: self.batch,
+        }
+
+    def paired(self, sample: Sample, arrival_ns: int) -> list[Sample]:
+        """A JointState sample through the pressure pairing: the samples ready now."""
+        return _with_pressure(self.pairing.add_sample(sample.stamp_ns, sample, arrival_ns))
+
+    def expire(self, now_ns: int) -> list[Sample]:
+        """The JointState samples whose wait for a pressure is over by `now_ns` (the node's timer)."""
+        return _with_pressure(self.pairing.expire(now_ns))
+
+    def finish(self) -> list[Sample]:
+        """End of a recording: the JointState samples still waiting, decided with what is held."""
+        return _with_pressure(self.pairing.finish())
 
     def _reject(self, reason: str, text: str) -> Rejected:
         self.counters[reason] += 1
@@ -147,7 +195,6 @@ class InputAssembler:
             float(pos[i]),
             float(eff[i]),
             float(vel[i]) if len(vel) else None,
-            self._fresh(self._pressure, arrival_ns),
         )
 
     def angle(self, msg: Any, arrival_ns: int) -> None:
@@ -160,7 +207,8 @@ class InputAssembler:
             raise self._reject("torque_without_angle", f"crank/torque dropped: {why}")
         return Sample("pair", arrival_ns, theta, float(msg.data), None, self._fresh(self._pressure, arrival_ns))
 
-    def pressure(self, msg: Any, arrival_ns: int) -> None:
+    def pressure(self, msg: Any, arrival_ns: int) -> list[Sample]:
+        """Hold a valid pressure; returns the JointState samples that were waiting for it."""
         p = float(msg.fluid_pressure)
         if not np.isfinite(p):
             raise self._reject("pressure_non_finite", f"cylinder/pressure {p!r} dropped; keeping the previous value")
@@ -169,6 +217,8 @@ class InputAssembler:
                 "pressure_out_of_range", f"cylinder/pressure dropped ({problem}); keeping the previous value"
             )
         self._pressure = (p, arrival_ns)
+        stamp = stamp_to_ns(msg.header.stamp) or arrival_ns
+        return _with_pressure(self.pairing.add_pressure(stamp, p, arrival_ns))
 
     def batch(self, msg: Any, arrival_ns: int) -> Samples:
         dims = list(msg.layout.dim)
