@@ -437,39 +437,81 @@ def test_gaps_in_the_input_stamps_are_counted_in_diagnostics_and_warned_once(har
     assert len(gap_warnings) == 1 and "2 sample(s) missing" in gap_warnings[0], warnings  # once per burst
 
 
-def test_pressure_arriving_after_its_samples_is_paired_by_stamp_and_a_lost_one_is_counted(harness: Harness) -> None:
+def stamped_pressure(stamp: int, p_pa: float) -> FluidPressure:
+    msg = FluidPressure(fluid_pressure=float(p_pa))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
+    return msg
+
+
+def test_pressure_arriving_after_its_samples_is_paired_by_stamp_and_a_lost_one_is_counted(
+    ros_context: object, ros_namespace: str
+) -> None:
     """Each cylinder/pressure is published two JointState samples late; one is never published:
-    every other sample is solved with its own pressure, that one is dropped and counted."""
+    every other sample is solved with its own pressure, that one (the node told to interpolate
+    over no hole: a 1 kHz stream's settings) is dropped and counted."""
+    h = Harness(ros_context, ros_namespace, pressure_tolerance_s=0.0005, pressure_max_gap_s=0.0015)
+    try:
+        n, lost = 120, 40
+        data = crank(n)
+        pres = 1e5 + 4e6 * np.exp(-(((data["theta"] - 0.3) / 0.4) ** 2))
+        js = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
+        pp = h.publisher(topics.PRESSURE_TOPIC, FluidPressure)
+
+        def send_pressure(k: int) -> None:
+            if k != lost:
+                pp.publish(stamped_pressure(data["stamp_ns"][k], pres[k]))
+                h.executor.spin_once(timeout_sec=0)
+
+        send_pressure(0)
+        assert h.spin_until(lambda: h.counter(f"received.{topics.PRESSURE_TOPIC}") == 1)
+        for k in range(n):
+            js.publish(joint_state(data["stamp_ns"][k], data["theta"][k], data["torque"][k]))
+            h.executor.spin_once(timeout_sec=0)
+            if k >= 3:
+                send_pressure(k - 2)
+        for k in (n - 2, n - 1):
+            send_pressure(k)
+        assert h.spin_until(lambda: len(h.outputs[topics.DISPLACEMENT_TOPIC]) >= n - 1)
+        assert h.diag_at_least({"dropped.pressure_unpaired": 1, "samples_solved": n - 1})
+        assert int(h.diagnostics["dropped.pressure_unpaired"]) == 1
+        kept = np.delete(np.arange(n), lost)
+        out = collected(h)
+        np.testing.assert_array_equal(out["stamp_ns"], data["stamp_ns"][kept])
+        ref = offline(data["stamp_ns"][kept], data["theta"][kept], data["torque"][kept], pressure=pres[kept])
+        for key, expected in (("x", ref.x_m), ("y", ref.y_m), ("fx", ref.fx_n), ("fy", ref.fy_n)):
+            assert_close(out[key], expected)
+        # what the latest pressure received (two samples old) would have given: far from it
+        stale = offline(data["stamp_ns"][kept], data["theta"][kept], data["torque"][kept], pressure=pres[kept - 2])
+        assert np.abs(stale.fy_n - ref.fy_n).max() > 100.0
+    finally:
+        h.close()
+
+
+def test_a_sparse_pressure_published_late_is_interpolated_for_every_sample(harness: Harness) -> None:
+    """Pressure at 1/40 of the crank rate (the defaults take streams down to 10 Hz), each one
+    published after the 40 crank samples up to it: every sample waits for it, then is solved with
+    the pressure interpolated at its stamp."""
     h = harness
-    n, lost = 120, 40
+    n = 161
     data = crank(n)
     pres = 1e5 + 4e6 * np.exp(-(((data["theta"] - 0.3) / 0.4) ** 2))
+    known = np.arange(0, n, 40)
     js = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
     pp = h.publisher(topics.PRESSURE_TOPIC, FluidPressure)
-
-    def send_pressure(k: int) -> None:
-        if k == lost:
-            return
-        p = FluidPressure(fluid_pressure=float(pres[k]))
-        p.header.stamp.sec, p.header.stamp.nanosec = divmod(int(data["stamp_ns"][k]), 1_000_000_000)
-        pp.publish(p)
-        h.executor.spin_once(timeout_sec=0)
-
-    send_pressure(0)
+    pp.publish(stamped_pressure(data["stamp_ns"][0], pres[0]))
     assert h.spin_until(lambda: h.counter(f"received.{topics.PRESSURE_TOPIC}") == 1)
     for k in range(n):
         js.publish(joint_state(data["stamp_ns"][k], data["theta"][k], data["torque"][k]))
         h.executor.spin_once(timeout_sec=0)
-        if k >= 3:
-            send_pressure(k - 2)
-    for k in (n - 2, n - 1):
-        send_pressure(k)
-    assert h.spin_until(lambda: len(h.outputs[topics.DISPLACEMENT_TOPIC]) >= n - 1)
-    assert h.diag_at_least({"dropped.pressure_unpaired": 1, "samples_solved": n - 1})
-    assert int(h.diagnostics["dropped.pressure_unpaired"]) == 1
-    kept = np.delete(np.arange(n), lost)
+        if k and k % 40 == 0:
+            assert h.spin_until(lambda k=k: h.counter(f"received.{topics.JOINT_STATE_TOPIC}") == k + 1)
+            pp.publish(stamped_pressure(data["stamp_ns"][k], pres[k]))
+    assert h.spin_until(lambda: len(h.outputs[topics.DISPLACEMENT_TOPIC]) >= n)
     out = collected(h)
-    np.testing.assert_array_equal(out["stamp_ns"], data["stamp_ns"][kept])
-    ref = offline(data["stamp_ns"][kept], data["theta"][kept], data["torque"][kept], pressure=pres[kept])
+    np.testing.assert_array_equal(out["stamp_ns"], data["stamp_ns"])
+    t = data["stamp_ns"] - data["stamp_ns"][0]
+    interpolated = np.interp(t, t[known], pres[known])
+    ref = offline(data["stamp_ns"], data["theta"], data["torque"], pressure=interpolated)
     for key, expected in (("x", ref.x_m), ("y", ref.y_m), ("fx", ref.fx_n), ("fy", ref.fy_n)):
         assert_close(out[key], expected)
+    assert h.counter("dropped.pressure_unpaired") == 0
