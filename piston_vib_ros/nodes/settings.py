@@ -113,7 +113,7 @@ def _text(default: str, text: str, read_only: bool = True, nonempty: bool = Fals
     return Setting(default, ParamSpec("", text, kind=str), read_only=read_only, nonempty=nonempty, fixed=fixed)
 
 
-PAIRING_SETTINGS = ("pressure_tolerance_s", "pressure_max_gap_s", "pressure_wait_s", "pressure_max_waiting")
+PAIRING_SETTINGS = ("pressure_max_gap_s", "pressure_tolerance_s", "pressure_wait_s", "pressure_max_waiting")
 
 
 def pairing_settings(values: Mapping[str, Any]) -> PairingSettings:
@@ -138,27 +138,27 @@ DYNAMICS: dict[str, Setting] = {
     "pressure_max_gap_s": _num(
         _PAIRING.max_gap_s,
         "s",
-        "two cylinder/pressure stamps at most this far apart are interpolated for the samples between them",
+        "a JointState sample between two cylinder/pressure stamps at most this far apart takes their interpolation",
         0.0,
         1e3,
     ),
     "pressure_tolerance_s": _num(
         _PAIRING.tolerance_s,
         "s",
-        "otherwise the nearest cylinder/pressure is used if stamped at most this far from the sample",
+        "a JointState sample not between two such takes the nearest cylinder/pressure within this of its stamp",
         0.0,
         1e3,
     ),
     "pressure_wait_s": _num(
         _PAIRING.wait_s,
         "s",
-        "longest a sample waits for a cylinder/pressure stamped at or after it; silent longer: no pressure stream",
+        "longest a JointState sample waits for a cylinder/pressure stamped at or after it (none for longer: no stream)",
         0.0,
         1e3,
     ),
     "pressure_max_waiting": _int(
         _PAIRING.max_waiting,
-        "samples waiting for their cylinder/pressure at once (beyond: the oldest is decided now)",
+        "JointState samples waiting for their cylinder/pressure at once (beyond: the oldest is decided now)",
         1,
         10_000_000,
     ),
