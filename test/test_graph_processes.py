@@ -439,3 +439,61 @@ def test_an_overloaded_node_stops_within_2_s_of_sigint_with_its_recording_finali
     by_rosbags = read_rosbags(record)
     assert sum(len(v) for v in by_rosbags.values()) == recorded
     assert by_rosbags[f"{ros_namespace}/{topics.JOINT_STATE_TOPIC}"], by_rosbags.keys()
+
+
+def test_samples_waiting_for_a_pressure_are_bounded_and_the_node_stops_within_2_s_of_sigint(
+    observer_factory: Any, ros_namespace: str, subprocess_env: dict[str, str]
+) -> None:
+    """One cylinder/pressure, then crank samples after it that no later pressure brackets, the
+    node told to wait ~forever: at most `pressure_max_waiting` wait, the oldest beyond are decided
+    (the first 50 ms take the pressure, within pressure_tolerance_s; the rest are counted
+    unpaired), and SIGINT still ends the node within 2 s."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    n, waiting = 2000, 300
+    obs = observer_factory({topics.DIAGNOSTICS_TOPIC: DiagnosticArray})
+    dyn = start(
+        "piston_dynamics_node", ros_namespace, subprocess_env,
+        "qos:=reliable", "pressure_wait_s:=1000.0", f"pressure_max_waiting:={waiting}", "diagnostics_period_s:=0.2",
+    )  # fmt: skip
+    qos = QoSProfile(depth=n + 10)
+    qos.reliability = qos.reliability.RELIABLE
+    js_pub = obs.node.create_publisher(JointState, topics.JOINT_STATE_TOPIC, qos)
+    p_pub = obs.node.create_publisher(FluidPressure, topics.PRESSURE_TOPIC, qos)
+
+    def last_diag() -> dict[str, str]:
+        for _, msg in reversed(obs.msgs[topics.DIAGNOSTICS_TOPIC]):
+            for status in msg.status:
+                if status.name.startswith(f"{ros_namespace}/"):
+                    return {kv.key: kv.value for kv in status.values}
+        return {}
+
+    try:
+        matched = lambda: js_pub.get_subscription_count() > 0 and p_pub.get_subscription_count() > 0  # noqa: E731
+        assert obs.spin_until(matched, STARTUP_S), "the node's subscriptions never matched"
+        t0 = 1_790_000_000 * 1_000_000_000
+        p = FluidPressure(fluid_pressure=2.0e5)
+        p.header.stamp.sec, p.header.stamp.nanosec = divmod(t0, 1_000_000_000)
+        p_pub.publish(p)
+        assert obs.spin_until(lambda: last_diag().get(f"received.{topics.PRESSURE_TOPIC}") == "1", STARTUP_S)
+        for k in range(1, n + 1):
+            m = JointState(name=["crank"], position=[(k * 0.05) % 6.28], velocity=[], effort=[5.0])
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(t0 + k * 1_000_000, 1_000_000_000)
+            js_pub.publish(m)
+            if k % 200 == 0:  # paced by what the node took: its reader's history is 1000 deep
+                got = lambda k=k: last_diag().get(f"received.{topics.JOINT_STATE_TOPIC}") == str(k)  # noqa: E731
+                assert obs.spin_until(got, STARTUP_S), last_diag()
+        diag = last_diag()
+        assert diag["dropped.pressure_unpaired"] == str(n - 50 - waiting), diag
+        assert diag["samples_solved"] == "50", diag
+        t_sig = time.monotonic()
+        dyn.send_signal(signal.SIGINT)
+        rc, err = finish(dyn, timeout_s=30.0)
+        stopped_s = time.monotonic() - t_sig
+    finally:
+        if dyn.poll() is None:
+            dyn.kill()
+            dyn.communicate()
+    assert rc == 0 and "Traceback" not in err, err
+    assert stopped_s < 2.0, f"stopped {stopped_s:.2f} s after SIGINT\n{err}"
+    assert "[pressure_unpaired]" in err, err
