@@ -23,6 +23,7 @@ unpaired (`finish`).
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -231,7 +232,13 @@ class BulkAssembler:
         streaming = bool(js.message.size) and pairing.streaming(int(arrival[js.message].min()))
         if not p_valid.any() and not pairing.waiting and not streaming:
             return js  # no pressure streaming: every sample goes on without one
-        p_rows = np.flatnonzero(p_valid).tolist()
+        rows = np.flatnonzero(p_valid)
+        exact = pairing.exact_in_order(
+            rows, p_stamp[rows], p_value[rows], arrival[rows], js.message, js.stamp_ns, arrival[js.message]
+        )
+        if exact is not None:  # each sample's own pressure came before it: all at once, nothing waits
+            return dataclasses.replace(js, pressure_pa=exact, has_pressure=np.ones(len(js), bool))
+        p_rows = rows.tolist()
         released: list[tuple[int, tuple[int, float, float, float, bool], float | None]] = []  # (row, sample, p)
         j = 0
         n_js = len(js)

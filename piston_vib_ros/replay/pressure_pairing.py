@@ -31,6 +31,9 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
+import numpy as np
+from numpy.typing import NDArray
+
 P = TypeVar("P")
 
 UNPAIRED = "pressure_unpaired"
@@ -120,6 +123,53 @@ class PressurePairing(Generic[P]):
         n = len(self._waiting)
         self._waiting.clear()
         return n
+
+    def exact_in_order(
+        self,
+        p_row: NDArray[np.intp],
+        p_stamp: NDArray[np.int64],
+        p_value: NDArray[np.float64],
+        p_arrival: NDArray[np.int64],
+        s_row: NDArray[np.intp],
+        s_stamp: NDArray[np.int64],
+        s_arrival: NDArray[np.int64],
+    ) -> NDArray[np.float64] | None:
+        """A chunk of pressures and samples (rows: their order of arrival) at once, when each
+        sample finds a pressure of its own stamp arrived before it and nothing waits (a bench
+        stamping both alike): every sample then leaves on arrival with that pressure, as one by
+        one. Returns the pressure per sample and holds the pressures; None (nothing changed)
+        when the chunk must go one message at a time."""
+        if self._waiting or not p_row.size or not s_row.size:
+            return None
+        last_decided = self._last_decided_ns
+        if np.any(np.diff(p_stamp) <= 0) or np.any(np.diff(s_stamp) <= 0):
+            return None
+        if self._stamps and p_stamp[0] <= self._stamps[-1]:
+            return None
+        if last_decided is not None and s_stamp[0] <= last_decided:
+            return None
+        # the latest pressure held (arrived before the chunk) is a candidate too
+        c_row, c_stamp, c_value, c_arrival = p_row, p_stamp, p_value, p_arrival
+        if self._stamps and self._last_arrival_ns is not None:
+            c_row = np.concatenate(([-1], p_row))
+            c_stamp = np.concatenate(([self._stamps[-1]], p_stamp))
+            c_value = np.concatenate(([self._values[-1]], p_value))
+            c_arrival = np.concatenate(([self._last_arrival_ns], p_arrival))
+        i = np.minimum(np.searchsorted(c_stamp, s_stamp), c_stamp.size - 1)
+        if not np.all((c_stamp[i] == s_stamp) & (c_row[i] < s_row)):
+            return None
+        latest = c_arrival[np.searchsorted(c_row, s_row) - 1]  # the latest pressure before each sample
+        if np.any(s_arrival - latest > self.settings.wait_s * 1e9):
+            return None  # a sample after a silence longer than the wait: no stream for it
+        self._stamps += p_stamp.tolist()
+        self._values += p_value.tolist()
+        self._last_arrival_ns = int(p_arrival[-1])
+        self._last_decided_ns = int(s_stamp[-1])
+        self._prune()
+        if len(self._stamps) > _MAX_HELD_PRESSURES:
+            del self._stamps[: len(self._stamps) - _MAX_HELD_PRESSURES]
+            del self._values[: len(self._values) - _MAX_HELD_PRESSURES]
+        return c_value[i]
 
     # -- the rule ------------------------------------------------------------------------------
     def pressure_at(self, stamp_ns: int) -> tuple[bool, float | None]:
