@@ -112,11 +112,20 @@ def _crank_angles(bag: BagReader, namespace: str) -> tuple[NDArray[np.int64], ND
     ids = np.flatnonzero(kinds >= 0)
     asm = BulkAssembler()
     stamps, thetas, pressures = [], [], []
-    for table in bag.tables(ids.tolist()):
-        block = asm.assemble(table, kinds[table.channel_id])
+
+    def add(table: Any, last: bool) -> None:
+        block = asm.assemble(table, kinds[table.channel_id], last)
         stamps.append(block.stamp_ns)
         thetas.append(block.theta_rad)
         pressures.append(block.pressure_pa)
+
+    pending = None  # one table behind: the last one lets go the samples still waiting for a pressure
+    for table in bag.tables(ids.tolist()):
+        if pending is not None:
+            add(pending, False)
+        pending = table
+    if pending is not None:
+        add(pending, True)
     if not stamps:
         return np.empty(0, np.int64), np.empty(0), np.empty(0)
     return np.concatenate(stamps), np.concatenate(thetas), np.concatenate(pressures)
