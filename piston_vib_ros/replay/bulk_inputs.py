@@ -17,8 +17,10 @@ attached to later torque and batch samples while it is fresh, and goes into the 
 `PressurePairing` as InputAssembler's, which pairs JointState samples by stamp. While pressure
 streams (or samples wait), the JointState samples and pressures of a chunk go through the
 pairing one by one in file order; a sample let go by a later message belongs to that message
-(its outputs follow it), as in the node; samples still waiting at the end are counted
-unpaired (`finish`).
+(its outputs follow it), as in the node; the samples still waiting at the end of the file
+are decided with the pressures held (`assemble(..., last=True)`), as the node's timer decides
+them once their wait is over. A chunk in which every sample finds a pressure of its own stamp
+already arrived (a bench stamping both alike) is paired at once (`exact_in_order`).
 """
 
 from __future__ import annotations
