@@ -8,35 +8,115 @@ Numpy and scipy only, no ROS. Three lines solve the source's case:
     0.32
 """
 
-from piston_vib_core.core_types import StreamOutput
-from piston_vib_core.cyclic import CycleExcitation, SteadyStateReport, lateral_change_ratio, run_to_steady_state
-from piston_vib_core.fourier import fourier_coefficients, fourier_response
-from piston_vib_core.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce, periodic_response
-from piston_vib_core.linear_sdof import SecondOrderSystem, StreamingSolver, simulate, transition_matrix
-from piston_vib_core.models.seed import (
-    SeedCoefficients,
-    rod_angle_rad,
-    seed_coefficients,
-    seed_forces,
-    step_excitation,
-    step_forces,
-)
-from piston_vib_core.params import (
-    DEFAULT_PRESET,
-    PARAM_NAMES,
-    PARAM_SPECS,
-    ParameterError,
-    PistonParams,
-    from_mapping,
-    list_presets,
-    load_params,
-    load_preset,
-)
-from piston_vib_core.periodic import periodic_steady_state
-from piston_vib_core.solution import Solution
-from piston_vib_core.solve import METHODS, solve
-from piston_vib_core.stream import MODELS, PistonStream, make_stream
-from piston_vib_core.viscosity import OIL_GRADES, oil_viscosity_pa_s
+# The public names load on first use (PEP 562), so that `piston_vib_core.errors`, which the command
+# line and the nodes' signal handling import before anything else, costs no numpy, scipy or numba.
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+
+from piston_vib_core.errors import PistonVibError, PistonVibWarning
+
+TYPE_CHECKING = False  # not typing.TYPE_CHECKING: the command line imports this package before typing
+if TYPE_CHECKING:
+    from typing import Any
+
+    from piston_vib_core.core_types import StreamOutput
+    from piston_vib_core.cyclic import CycleExcitation, SteadyStateReport, lateral_change_ratio, run_to_steady_state
+    from piston_vib_core.fourier import fourier_coefficients, fourier_response
+    from piston_vib_core.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce, periodic_response
+    from piston_vib_core.linear_sdof import SecondOrderSystem, StreamingSolver, simulate, transition_matrix
+    from piston_vib_core.models.seed import (
+        SeedCoefficients,
+        rod_angle_rad,
+        seed_coefficients,
+        seed_forces,
+        step_excitation,
+        step_forces,
+    )
+    from piston_vib_core.params import (
+        DEFAULT_PRESET,
+        PARAM_NAMES,
+        PARAM_SPECS,
+        ParameterError,
+        PistonParams,
+        from_mapping,
+        list_presets,
+        load_params,
+        load_preset,
+    )
+    from piston_vib_core.periodic import periodic_steady_state
+    from piston_vib_core.solution import Solution
+    from piston_vib_core.solve import METHODS, solve
+    from piston_vib_core.stream import MODELS, PistonStream, make_stream
+    from piston_vib_core.viscosity import OIL_GRADES, oil_viscosity_pa_s
+
+_HOME = {
+    "StreamOutput": "core_types",
+    "CycleExcitation": "cyclic",
+    "SteadyStateReport": "cyclic",
+    "lateral_change_ratio": "cyclic",
+    "run_to_steady_state": "cyclic",
+    "fourier_coefficients": "fourier",
+    "fourier_response": "fourier",
+    "HarmonicPiece": "harmonic_response",
+    "PiecewiseHarmonicForce": "harmonic_response",
+    "periodic_response": "harmonic_response",
+    "SecondOrderSystem": "linear_sdof",
+    "StreamingSolver": "linear_sdof",
+    "simulate": "linear_sdof",
+    "transition_matrix": "linear_sdof",
+    "SeedCoefficients": "models.seed",
+    "rod_angle_rad": "models.seed",
+    "seed_coefficients": "models.seed",
+    "seed_forces": "models.seed",
+    "step_excitation": "models.seed",
+    "step_forces": "models.seed",
+    "DEFAULT_PRESET": "params",
+    "PARAM_NAMES": "params",
+    "PARAM_SPECS": "params",
+    "ParameterError": "params",
+    "PistonParams": "params",
+    "from_mapping": "params",
+    "list_presets": "params",
+    "load_params": "params",
+    "load_preset": "params",
+    "periodic_steady_state": "periodic",
+    "Solution": "solution",
+    "METHODS": "solve",
+    "solve": "solve",
+    "MODELS": "stream",
+    "PistonStream": "stream",
+    "make_stream": "stream",
+    "OIL_GRADES": "viscosity",
+    "oil_viscosity_pa_s": "viscosity",
+}
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_HOME})
+
+
+class _Package(types.ModuleType):
+    """This package's module type: importing the submodule `solve` leaves the public `solve` the function."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _HOME and isinstance(value, types.ModuleType):
+            return  # the import system binding a submodule over the public name of the same spelling
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "DEFAULT_PRESET",
@@ -51,6 +131,8 @@ __all__ = [
     "PiecewiseHarmonicForce",
     "PistonParams",
     "PistonStream",
+    "PistonVibError",
+    "PistonVibWarning",
     "SecondOrderSystem",
     "SeedCoefficients",
     "Solution",

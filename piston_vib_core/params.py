@@ -35,6 +35,7 @@ from piston_vib_core.core_types import (
     VISCOSITY_SHEAR_MODELS,
 )
 from piston_vib_core.cylinder_pressure import CylinderPressureParams
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.viscosity import (
     OIL_GRADES,
     TEMPERATURE_MAX_C,
@@ -89,7 +90,7 @@ DEFAULT_PRESET = "seed_127cc"
 DEFAULT_RPM = 3000.0
 
 
-class ParameterError(ValueError):
+class ParameterError(PistonVibError, ValueError):
     """An invalid parameter: names the key, the value and what is allowed."""
 
     def __init__(self, key: str, value: object, allowed: str):

@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.errors import PistonVibError
+
 # The ROS type names of the message definitions this codec knows (the standard interfaces' own
 # names: nothing of our topic contract; callers pass the type name of each channel).
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -47,7 +49,7 @@ RECORD_HEADER_SIZE = 31  # MCAP Message record: opcode, length, channel, sequenc
 MAX_LAYOUTS = 64  # distinct structures tried per call before giving up on the rest
 
 
-class CdrError(ValueError):
+class CdrError(PistonVibError, ValueError):
     """Bytes that are not a valid serialisation of the expected message type."""
 
 

@@ -34,6 +34,7 @@ import numpy as np
 from mcap.opcode import Opcode
 from numpy.typing import NDArray
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.bag.records import (
     FOOTER_SIZE,
     MAGIC,
@@ -50,7 +51,7 @@ from piston_vib_ros.bag.records import (
 KINDS = ("io", "empty", "not_mcap", "truncated", "corrupt")
 
 
-class BagError(Exception):
+class BagError(PistonVibError):
     """A file that cannot be read as asked: one line, no traceback needed."""
 
     def __init__(self, path: str | os.PathLike[str], kind: str, message: str):

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from piston_vib_core.errors import PistonVibError
+
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 SEPARATOR = "=" * 80
@@ -46,7 +48,7 @@ _NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_NAME = re.compile(rf"^({_NAME})/(?:({_NAME})/)?({_NAME})$")
 
 
-class SchemaError(ValueError):
+class SchemaError(PistonVibError, ValueError):
     """A message type whose definition cannot be found or understood."""
 
 

@@ -22,6 +22,8 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
+from piston_vib_core.errors import PistonVibError
+
 # name -> module; imported lazily so `piston-vib solve` never loads rclpy.
 COMMANDS: dict[str, str] = {
     "solve": "piston_vib_ros.commands.solve",
@@ -51,7 +53,7 @@ class Terminated(BaseException):
     clean-up code sees it as an abort, like KeyboardInterrupt)."""
 
 
-class CommandError(Exception):
+class CommandError(PistonVibError):
     """A user-facing failure: one line of text and an exit code (2: usage or parameters)."""
 
     def __init__(self, message: str, exit_code: int = EXIT_USAGE):

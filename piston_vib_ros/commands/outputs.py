@@ -19,8 +19,10 @@ import signal
 from pathlib import Path
 from types import TracebackType
 
+from piston_vib_core.errors import PistonVibError
 
-class OutputError(Exception):
+
+class OutputError(PistonVibError):
     """An output folder or file that cannot be made (one line: what, where, why)."""
 
 

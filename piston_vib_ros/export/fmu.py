@@ -17,6 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import MODELS
 
@@ -24,7 +25,7 @@ SLAVE = Path(__file__).with_name("fmu_slave.py")
 EXCITATIONS = ("inputs", "engine")  # fmu_slave.EXCITATIONS (the slave is not importable here: pythonfmu)
 
 
-class FmuError(Exception):
+class FmuError(PistonVibError):
     """An FMU that cannot be built (one line for the user)."""
 
 

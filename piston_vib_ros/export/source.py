@@ -18,11 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.bag import BagError, BagReader, cdr
 from piston_vib_ros.replay.run_params import PARAMS_METADATA
 
 
-class RecordingError(Exception):
+class RecordingError(PistonVibError):
     """A file that cannot be exported (one line for the user)."""
 
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+from piston_vib_core.errors import PistonVibError
+
 # suffix -> unit; longest suffixes first so "_m_per_s" wins over "_s"
 _LABEL_SUFFIXES = (
     ("_rad_per_s2", "rad/s^2"),
@@ -77,7 +79,7 @@ UNITS: dict[str, dict[str, float]] = {
 SI_UNIT = {"angle": "rad", "speed": "rad/s", "torque": "N m", "pressure": "Pa", "time": "s"}
 
 
-class UnitError(ValueError):
+class UnitError(PistonVibError, ValueError):
     """A unit that is not one of the known spellings of the quantity's units."""
 
 

@@ -28,13 +28,14 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.export.columns import Column
 
 F64 = NDArray[np.float64]
 FORMATS = ("mf4", "csv", "mat")
 
 
-class ExportError(Exception):
+class ExportError(PistonVibError):
     """An export that cannot be done (one line for the user); `usage`: the request was wrong."""
 
     def __init__(self, message: str, usage: bool = False):

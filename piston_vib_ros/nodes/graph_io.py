@@ -15,11 +15,12 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.bag.qos import INFINITE_NS, normalize_profile
 from piston_vib_ros.bag.schemas import split_type_name
 
 
-class UnknownType(LookupError):
+class UnknownType(PistonVibError, LookupError):
     """A message type whose Python module is not installed."""
 
 

@@ -16,12 +16,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, nearest_name
 from piston_vib_ros.nodes import settings
 from piston_vib_ros.nodes.settings import Setting
 
 
-class LaunchArgumentError(ValueError):
+class LaunchArgumentError(PistonVibError, ValueError):
     """A launch argument that cannot be used (one line naming it)."""
 
 

@@ -45,6 +45,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import ParameterError
 from piston_vib_ros.nodes.settings import EXECUTORS
 from piston_vib_ros.nodes.stop_signals import StopRequest
@@ -53,7 +54,7 @@ __all__ = ["EXECUTORS", "StartupError", "exit_now", "make_executor", "run"]
 SPIN_SLICE_S = 0.25
 
 
-class StartupError(Exception):
+class StartupError(PistonVibError):
     """A node cannot start with the parameters it was given (one line for the user)."""
 
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from piston_vib_core.errors import PistonVibError
 
-class RosArgsError(ValueError):
+
+class RosArgsError(PistonVibError, ValueError):
     """Unusable --ros-args (one line for the user)."""
 
 

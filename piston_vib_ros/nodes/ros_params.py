@@ -36,6 +36,7 @@ from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import (
     PARAM_NAMES,
     PARAM_SPECS,
@@ -203,7 +204,7 @@ def core_reason(name: str, value: Any) -> str | None:
     return None
 
 
-class UnknownRosParameter(ParameterNotDeclaredException):
+class UnknownRosParameter(ParameterNotDeclaredException, PistonVibError):
     """`ros2 param set` of a name the node does not have: says which name is nearest."""
 
     def __init__(self, names: list[str], known: Iterable[str]):

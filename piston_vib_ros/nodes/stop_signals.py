@@ -22,6 +22,8 @@ from contextlib import contextmanager
 from types import FrameType
 from typing import Any
 
+from piston_vib_core.errors import PistonVibError
+
 
 def _compiling() -> bool:
     """Whether numba is compiling one of the core's kernels (never interrupted: an exception raised inside
@@ -30,7 +32,7 @@ def _compiling() -> bool:
     return bool(jit is not None and jit.compiling())
 
 
-class StopInterrupt(Exception):
+class StopInterrupt(PistonVibError):
     """A stop signal landed in an `interruptible()` computation: its result is abandoned."""
 
 

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import StreamOutput
 from piston_vib_ros import topics
@@ -70,7 +71,7 @@ OUTPUT_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable",
 _OUT_FIELDS = ("fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
 
 
-class ReplayError(Exception):
+class ReplayError(PistonVibError):
     """The input cannot be replayed (one line for the user; exit code 1, or 2 for a usage error)."""
 
     def __init__(self, message: str, exit_code: int = 1):

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from piston_vib_core.core_types import limit_problem
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.topics import BATCH_IN_FIELDS, BATCH_IN_FIELDS_WITH_PRESSURE
 
 FloatArray = NDArray[np.float64]
@@ -52,7 +53,7 @@ _MAX_ABS_T_S = 9.0e9  # int64 nanoseconds reach 9.2e9 s
 _LAYOUTS = {len(f): ",".join(f) for f in (BATCH_IN_FIELDS, BATCH_IN_FIELDS_WITH_PRESSURE)}
 
 
-class Rejected(Exception):
+class Rejected(PistonVibError):
     """A message that cannot be used: `reason` is a REJECT_REASONS key, `text` says why."""
 
     def __init__(self, reason: str, text: str):

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros import topics
 from piston_vib_ros.export.units import UNITS, UnitError, normalise, to_si
 
@@ -46,7 +47,7 @@ _TIME_NAMES = ("time", "t", "t_s", "timestamp", "zeit", "time_s")
 _SPEC = re.compile(r"^(?P<role>[A-Za-z_]+)=(?P<channel>.+?)(?:\[(?P<unit>[^\[\]]*)\])?$")
 
 
-class MeasurementError(Exception):
+class MeasurementError(PistonVibError):
     """A measurement file or mapping that cannot be used (one line for the user)."""
 
 

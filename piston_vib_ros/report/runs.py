@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.kpis import kpi_names
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping, load_preset
 from piston_vib_core.validity import ValidityMonitor
@@ -33,7 +34,7 @@ MAX_POINTS = 20_000  # per series of a recording, after decimation
 COARSE_DEG = 1.0  # sample spacing [deg CA] above which a figure says it cannot resolve a slap or a peak
 
 
-class RunError(Exception):
+class RunError(PistonVibError):
     """RUN cannot be reported (one line for the user)."""
 
 

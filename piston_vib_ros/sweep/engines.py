@@ -30,12 +30,13 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.sweep.cases import Case, CaseResult, CaseSettings, run_batch
 
 WORKER_MODULE = "piston_vib_ros.sweep.cases"
 
 
-class EngineError(Exception):
+class EngineError(PistonVibError):
     """The engine cannot go on (no scheduler, workers that cannot import the solver): one line."""
 
 

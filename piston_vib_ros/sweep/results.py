@@ -21,6 +21,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.kpis import kpi_names
 from piston_vib_ros.sweep.cases import Case, CaseResult
 from piston_vib_ros.sweep.spec import SweepSpec
@@ -28,7 +29,7 @@ from piston_vib_ros.sweep.spec import SweepSpec
 STATUS_COLUMNS = ("status", "reason", "seconds")
 
 
-class JournalError(Exception):
+class JournalError(PistonVibError):
     """results.csv cannot be used (foreign header, broken rows, unwritable): one line."""
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.sweep.cases import Case, CaseResult
 from piston_vib_ros.sweep.engines import Engine
 from piston_vib_ros.sweep.results import JournalError, ResultsJournal, columns, read_results, row_of
@@ -31,7 +32,7 @@ RESULTS_FILE = "results.csv"
 PLOTS_DIR = "plots"
 
 
-class SessionError(Exception):
+class SessionError(PistonVibError):
     """The folder cannot take this sweep: one line, and the exit code (2: the user's to fix)."""
 
     def __init__(self, message: str, exit_code: int = 2):

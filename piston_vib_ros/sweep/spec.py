@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import (
     DEFAULT_PRESET,
     DEFAULT_RPM,
@@ -75,7 +76,7 @@ DEFAULT_SAMPLES = 2000
 DEFAULT_PERIODS = 3
 
 
-class SpecError(ValueError):
+class SpecError(PistonVibError, ValueError):
     """A bad spec: one line naming the key and what is wrong."""
 
 

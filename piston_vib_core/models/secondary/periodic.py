@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...core_types import StreamInput, StreamOutput
 from ...cyclic import CycleExcitation, Measure, SteadyStateReport, SteadyStateRun, run_to_steady_state
+from ...errors import PistonVibWarning
 from .params import SecondaryParams
 from .stream import SecondaryStream
 
@@ -37,7 +38,7 @@ START_DEG = -360.0  # offline runs start here, at rest and centred
 _CLOSE_CHUNK = 16  # samples fed per call while closing a cycle block (any size gives the same block)
 
 
-class SecondarySteadyStateWarning(RuntimeWarning):
+class SecondarySteadyStateWarning(PistonVibWarning, RuntimeWarning):
     """The secondary model found no periodic steady state within max_cycles (the result is the last cycle)."""
 
 
