@@ -24,7 +24,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from piston_vib_ros.commands import CommandError
+from piston_vib_ros.commands import CommandError, Terminated
 
 if TYPE_CHECKING:  # the sweep package (and numpy, scipy) load only when the command runs
     from piston_vib_ros.sweep.engines import Engine
@@ -32,10 +32,6 @@ if TYPE_CHECKING:  # the sweep package (and numpy, scipy) load only when the com
 
 ADDRESS = re.compile(r"^([a-z0-9+]+://)?[^\s/:]+:\d+$|^[a-z]+://\[[0-9a-fA-F:]+\]:\d+$")
 HELP = "sweep parameters and operating points: many steady-state solves, results.csv and plots"
-
-
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread like KeyboardInterrupt is for SIGINT."""
 
 
 def _on_sigterm(signum: int, frame: FrameType | None) -> None:

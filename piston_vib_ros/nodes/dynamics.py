@@ -544,11 +544,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     # ---- recording --------------------------------------------------------------------------
 
     def _start_recording(self, path: str, in_qos: QoSProfile, out_qos: QoSProfile) -> None:
-        from piston_vib_ros.nodes.recording import Recorder, RecordingError
+        from piston_vib_ros.nodes.recording import Recorder, RecorderError
 
         try:
             recorder = Recorder(path, self._p("record_compression"), on_error=self._recording_failed)
-        except RecordingError as exc:
+        except RecorderError as exc:
             raise StartupError(f"record_path: {exc}") from None
         except (OSError, ValueError) as exc:
             raise StartupError(f"record_path: cannot record to {path}: {exc}") from None

@@ -7,7 +7,7 @@ callbacks). Topic names are the resolved ones (namespace included), as rosbag2 r
 The MCAP layout itself (schemas, QoS metadata, chunks, statistics) is `bag.writer`'s job.
 
 The path is checked when the recorder is made: a folder, a path under a file, a folder that
-cannot be created or written raise RecordingError at once (the node then refuses to start,
+cannot be created or written raise RecorderError at once (the node then refuses to start,
 exit code 2, as for any bad parameter). Missing parent folders are created. A write failure
 later (disk full, file removed) never stops the node: the writer keeps its `error`; this class
 reports it once through `on_error` (the node logs it and counts `record_errors`) and stops
@@ -20,8 +20,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from piston_vib_core.errors import PistonVibError
 
-class RecordingError(Exception):
+
+class RecorderError(PistonVibError):
     """The recording cannot start at this path (one line for the user)."""
 
 
@@ -38,15 +40,15 @@ class Recorder:
         self.messages = 0
         self._writer: Any = None
         if self.path.is_dir():
-            raise RecordingError(f"cannot record to {self.path}: it is a folder (give a file name, e.g. run.mcap)")
+            raise RecorderError(f"cannot record to {self.path}: it is a folder (give a file name, e.g. run.mcap)")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise RecordingError(f"cannot record to {self.path}: {exc.strerror}: {exc.filename}") from None
+            raise RecorderError(f"cannot record to {self.path}: {exc.strerror}: {exc.filename}") from None
         writer = BagWriter(str(self.path), compression=compression)
         if writer.error is not None:
             writer.abort()
-            raise RecordingError(str(writer.error))
+            raise RecorderError(str(writer.error))
         self._writer = writer
 
     @property
