@@ -49,7 +49,6 @@ from numpy.typing import ArrayLike, NDArray
 from piston_vib_core.kinematics import pin_position_m
 
 FloatArray = NDArray[np.float64]
-CYCLE_RAD = 4.0 * math.pi
 _TABLE_STEP_DEG = 0.05
 
 

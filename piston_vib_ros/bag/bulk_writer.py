@@ -192,9 +192,6 @@ class BulkWriter:
             if self._emit(record):
                 self._metadata_indexes.append(mr.MetadataIndex(offset=offset, length=len(record), name=name))
 
-    def channel_type(self, channel_id: int) -> str:
-        return self._channel_types[channel_id]
-
     # -- messages ---------------------------------------------------------------------------
     def _note(self, log_time: int) -> None:
         if self._chunk_start is None or log_time < self._chunk_start:

@@ -576,11 +576,6 @@ class BagReader:
             if len(table):
                 yield table
 
-    def verify(self) -> None:
-        """Read and check every chunk (raises BagError on the first problem)."""
-        for ref in self._chunks:
-            self._table(ref)
-
     def messages(self, topics: Iterable[str] | None = None, log_time_order: bool = True) -> Iterator[Message]:
         """Messages one by one (general path); in log-time order unless asked for file order."""
         ids = self.channel_ids(topics)

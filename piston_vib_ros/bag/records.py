@@ -26,7 +26,6 @@ MAGIC = b"\x89MCAP0\r\n"
 RECORD_PREFIX = 9  # opcode + uint64 length
 MESSAGE_HEADER = 22  # channel u16, sequence u32, log_time u64, publish_time u64
 _PREFIX = struct.Struct("<BQ")
-_MESSAGE = struct.Struct("<BQHIQQ")
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
 _FOOTER = struct.Struct("<BQQQI")
 FOOTER_SIZE = _FOOTER.size + len(MAGIC)  # footer record + magic at the end of a complete file
@@ -37,12 +36,6 @@ def encode(record: McapRecord) -> bytes:
     builder = RecordBuilder()
     record.write(builder)
     return bytes(builder.end())
-
-
-def message_record(channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes) -> bytes:
-    return (
-        _MESSAGE.pack(Opcode.MESSAGE, MESSAGE_HEADER + len(data), channel_id, sequence, log_time, publish_time) + data
-    )
 
 
 def chunk_record(

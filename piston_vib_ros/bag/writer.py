@@ -176,9 +176,6 @@ class BagWriter:
                     assert got == cid, "channel ids follow the library's numbering"
             return cid
 
-    def channel_type(self, channel_id: int) -> str:
-        return self._channels[channel_id].type_name
-
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """A Metadata record (name, string map), e.g. the run's parameters (replay/run_params.py).
 

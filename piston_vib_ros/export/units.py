@@ -76,7 +76,6 @@ UNITS: dict[str, dict[str, float]] = {
     },
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9},
 }
-SI_UNIT = {"angle": "rad", "speed": "rad/s", "torque": "N m", "pressure": "Pa", "time": "s"}
 
 
 class UnitError(PistonVibError, ValueError):

@@ -8,7 +8,6 @@ numpy are imported (stop_signals.py). `BenchSimulatorNode` can still be imported
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 from piston_vib_ros.nodes.stop_signals import StopRequest
 
@@ -31,14 +30,6 @@ def main(args: Sequence[str] | None = None) -> int:
     if stop.requested:  # stopped while importing
         return 0
     exit_now(run(BenchSimulatorNode, ["bench_simulator_node", *ros_args], name="bench_simulator_node", stop=stop))
-
-
-def __getattr__(name: str) -> Any:  # BenchSimulatorNode etc., imported only when asked for
-    if name.startswith("__"):  # import machinery probes (__path__, ...): never load the node for those
-        raise AttributeError(name)
-    from piston_vib_ros.nodes import bench_simulator
-
-    return getattr(bench_simulator, name)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -9,7 +9,6 @@ can still be imported from here.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 from piston_vib_ros.nodes.stop_signals import StopRequest
 
@@ -36,14 +35,6 @@ def main(args: Sequence[str] | None = None) -> int:
         return 0
     make_node = partial(DynamicsNode, command_line=command_line_names(name, ros_args))
     exit_now(run(make_node, ["piston_dynamics_node", *ros_args], name="piston_dynamics_node", stop=stop))
-
-
-def __getattr__(name: str) -> Any:  # DynamicsNode etc., imported only when asked for
-    if name.startswith("__"):  # import machinery probes (__path__, ...): never load the node for those
-        raise AttributeError(name)
-    from piston_vib_ros.nodes import dynamics
-
-    return getattr(dynamics, name)
 
 
 if __name__ == "__main__":  # pragma: no cover

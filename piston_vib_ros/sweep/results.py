@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import io
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -153,8 +153,3 @@ def read_results(path: Path) -> list[dict[str, str]]:
     """results.csv as a list of column -> text mappings (for plots and tests)."""
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
-
-
-def numeric_column(rows: Sequence[Mapping[str, str]], name: str) -> list[float]:
-    """A column as floats (nan where empty)."""
-    return [float(r[name]) if r[name] != "" else float("nan") for r in rows]

@@ -400,11 +400,3 @@ class CycleTracker:
     def pop_cycle_summaries(self) -> list[dict[str, Any]]:
         out, self._done = self._done, []
         return out
-
-    def open_summary(self) -> dict[str, Any] | None:
-        """The running block of the cycle in progress (not yet complete)."""
-        if self._open is None:
-            return None
-        o = _Open(**{**self._open.__dict__, "events": list(self._open.events)})
-        o.end_t = self._prev[0] if self._prev else o.start_t
-        return self._summary(o)

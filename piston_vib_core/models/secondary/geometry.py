@@ -63,10 +63,6 @@ class SkirtProfile:
         inside = np.nan_to_num(self._pchip(np.clip(z, z0, z1)))
         return np.asarray(np.where(z < z0, d0, np.where(z > z1, d1, inside)))
 
-    def max_drop_m(self) -> float:
-        z = np.linspace(0.0, self.length_m, 2001)
-        return float(self.drop_m(z).max())
-
 
 @dataclass(frozen=True)
 class SkirtGeometry:
@@ -95,10 +91,6 @@ class SkirtGeometry:
         )
 
     @property
-    def bottom_from_pin_m(self) -> float:
-        return self.top_from_pin_m - self.length_m
-
-    @property
     def full_circumference(self) -> bool:
         return self.arc_rad >= math.pi / 2 - 1e-12
 
@@ -122,9 +114,6 @@ class SkirtGeometry:
         w_b = np.asarray(z_m, dtype=float) / self.length_m
         e = np.asarray(e_top_m) * (1.0 - w_b) + np.asarray(e_bottom_m) * w_b
         return np.asarray(np.asarray(base_m) - e * np.cos(vt_rad))
-
-    def zeta_m(self, z_m: ArrayLike) -> FloatArray:
-        return np.asarray(self.top_from_pin_m - np.asarray(z_m, dtype=float))
 
 
 class FilmGrid:
@@ -239,15 +228,6 @@ class FilmGrid:
 
     def film_at_z_faces(self, e_top_m: float, e_bottom_m: float) -> FloatArray:
         return np.asarray(self.zf_base - e_top_m * self.zf_cw_t - e_bottom_m * self.zf_cw_b)
-
-
-def axis_film_m(
-    geom: SkirtGeometry, z_m: FloatArray, e_top_m: ArrayLike, e_bottom_m: ArrayLike, side: int
-) -> FloatArray:
-    """Film on the thrust (side = +1, vt = 0) or anti-thrust (side = -1, vt = pi) axis at z (broadcast)."""
-    w_b = z_m / geom.length_m
-    e = np.asarray(e_top_m)[..., None] * (1.0 - w_b) + np.asarray(e_bottom_m)[..., None] * w_b
-    return np.asarray(geom.clearance_m + geom.profile.drop_m(z_m) - side * e)
 
 
 def min_film_on_pad(
