@@ -94,21 +94,20 @@ _HOME = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_HOME})
-
-
 class _Package(types.ModuleType):
-    """This package's module type: importing the submodule `solve` leaves the public `solve` the function."""
+    """This package's module type: the public names load on first use, and importing the submodule
+    `solve` leaves the public `solve` the function."""
+
+    def __getattr__(self, name: str) -> Any:
+        home = _HOME.get(name)
+        if home is None:
+            raise AttributeError(f"module {self.__name__!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f"{self.__name__}.{home}"), name)
+        self.__dict__[name] = value
+        return value
+
+    def __dir__(self) -> list[str]:
+        return sorted({*self.__dict__, *_HOME})
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name in _HOME and isinstance(value, types.ModuleType):
