@@ -35,11 +35,43 @@ def fourier_coefficients(
     hold: str = "foh",
     force_end_n: float | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """(a, b), each of length harmonics + 1 (b[0] = 0), of the periodic interpolant of samples.
+    """The exact Fourier coefficients of the periodic interpolant of one period of samples (eq 33-34).
 
-    `t_s` must be non-decreasing and lie in [t_s[0], t_s[0] + period_s); a repeated time is a
-    jump in the force (zero-length segment). `force_end_n` is the force's left limit at
-    t_s[0] + period_s for a linear hold (default force_n[0]: no jump at the period's boundary).
+    Parameters
+    ----------
+    t_s : array_like, shape (n,)
+        Sample times [s], non-decreasing, within [t_s[0], t_s[0] + period_s); a repeated time is a
+        jump in the force (a zero-length segment).
+    force_n : array_like, shape (n,)
+        The force at those times [N].
+    period_s : float
+        The period tau [s].
+    harmonics : int
+        The number n of harmonics.
+    hold : {"foh", "zoh"}, default "foh"
+        The force between samples: linear ("foh", the last sample joined to `force_end_n`) or held.
+    force_end_n : float, optional
+        The force's left limit at t_s[0] + period_s for a linear hold [N] (None: force_n[0], no jump
+        at the period's boundary).
+
+    Returns
+    -------
+    a : ndarray, shape (harmonics + 1,)
+        Cosine coefficients [N], a[0] twice the mean.
+    b : ndarray, shape (harmonics + 1,)
+        Sine coefficients [N], b[0] = 0.
+
+    Raises
+    ------
+    ValueError
+        Empty or unequal inputs, an unknown `hold`, or times that decrease or span a period or more.
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
     t = np.asarray(t_s, dtype=float).reshape(-1)
     f = np.asarray(force_n, dtype=float).reshape(-1)
@@ -76,7 +108,40 @@ def fourier_coefficients(
 def fourier_response(
     system: SecondOrderSystem, a: ArrayLike, b: ArrayLike, period_s: float, t_s: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
-    """Eq 35: steady-state (x [m], v [m/s]) at `t_s` for a force with coefficients (a, b)."""
+    """The steady-state response to a force given by its Fourier coefficients (the source's eq 35, fixed).
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        The degree of freedom (m, c, k).
+    a : array_like, shape (n + 1,)
+        Cosine coefficients of the force [N] (`fourier_coefficients`).
+    b : array_like, shape (n + 1,)
+        Sine coefficients of the force [N].
+    period_s : float
+        The force's period [s].
+    t_s : array_like
+        Times [s], any shape.
+
+    Returns
+    -------
+    x : ndarray
+        Displacement [m] at `t_s`, its shape.
+    v : ndarray
+        Velocity [m/s] at `t_s`, its shape.
+
+    Raises
+    ------
+    ValueError
+        A force with a mean (a[0] != 0) on a system without stiffness (no periodic response).
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    """
     a_arr = np.asarray(a, dtype=float)
     b_arr = np.asarray(b, dtype=float)
     t = np.asarray(t_s, dtype=float)

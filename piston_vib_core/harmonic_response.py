@@ -46,7 +46,19 @@ ComplexArray = NDArray[np.complex128]
 
 @dataclass(frozen=True)
 class HarmonicPiece:
-    """F(t) = sum_k cos_n[k] cos(k w t) + sin_n[k] sin(k w t) for start_s <= t < end_s."""
+    """F(t) = sum_k cos_n[k] cos(k w t) + sin_n[k] sin(k w t) for start_s <= t < end_s.
+
+    Parameters
+    ----------
+    start_s : float
+        Start of the piece [s] (included).
+    end_s : float
+        End of the piece [s] (excluded), > start_s.
+    cos_n : tuple of float
+        Cosine amplitudes a_k [N], k = 0, 1, ... (w: the force's `omega_rad_s`).
+    sin_n : tuple of float, default ()
+        Sine amplitudes b_k [N] (missing ones are 0).
+    """
 
     start_s: float
     end_s: float
@@ -63,7 +75,29 @@ class HarmonicPiece:
 
 @dataclass(frozen=True)
 class PiecewiseHarmonicForce:
-    """A tau-periodic force made of `HarmonicPiece`s that tile [t0, t0 + period_s) [N, s]."""
+    """A tau-periodic force made of `HarmonicPiece`s that tile [t0, t0 + period_s); it may jump between pieces.
+
+    Parameters
+    ----------
+    period_s : float
+        The period tau [s], finite and > 0.
+    omega_rad_s : float
+        The pieces' base angular frequency w [rad/s] (the harmonics are k w).
+    pieces : tuple of HarmonicPiece
+        Contiguous pieces spanning exactly one period, in time order.
+
+    Raises
+    ------
+    ValueError
+        A period that is not finite and > 0, no pieces, gaps, empty pieces, or a span other than one period.
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    """
 
     period_s: float
     omega_rad_s: float
@@ -306,7 +340,37 @@ class HarmonicResponse:
 def periodic_response(
     system: SecondOrderSystem, force: PiecewiseHarmonicForce, t_s: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
-    """(x [m], v [m/s]) of the exact periodic steady state at times t_s [s]."""
+    """The exact periodic steady state of one DOF under a piecewise-harmonic force (no sampling, jumps exact).
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        The degree of freedom (m, c, k).
+    force : PiecewiseHarmonicForce
+        The periodic force (e.g. the source's step, `models.seed.step_forces`).
+    t_s : array_like, shape (n,)
+        Times [s], non-decreasing, anywhere on the periodic extension.
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+        Displacement [m] at `t_s`.
+    v : ndarray, shape (n,)
+        Velocity [m/s] at `t_s`.
+
+    Raises
+    ------
+    ValueError
+        Non-finite or decreasing times, or a system with no periodic steady state (a mode that does not
+        decay over the period: k = 0 or undamped).
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    """
     return HarmonicResponse(system, force).periodic(t_s)
 
 

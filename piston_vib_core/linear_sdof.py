@@ -49,7 +49,29 @@ _MODAL_MIN_BATCH = 64
 
 @dataclass(frozen=True)
 class SecondOrderSystem:
-    """m x'' + c x' + k x = f: mass [kg], damping [N s/m], stiffness [N/m]."""
+    """One linear degree of freedom, m x'' + c x' + k x = f (each DOF of the source's eq 32).
+
+    Parameters
+    ----------
+    mass_kg : float
+        m [kg], finite and > 0.
+    damping_n_s_per_m : float
+        c [N s/m], finite and >= 0.
+    stiffness_n_per_m : float
+        k [N/m], finite and >= 0 (0: no restoring force).
+
+    Raises
+    ------
+    ValueError
+        A value that is not finite or out of its range, naming the field.
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    """
 
     mass_kg: float
     damping_n_s_per_m: float
@@ -393,6 +415,22 @@ class StreamingSolver:
     forces [N], and returns (x [m], v [m/s]) at those times. The very first sample only sets the
     start: its output is the initial state. Splitting a stream into calls of any sizes gives the
     same result as one call (to rounding).
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        The degree of freedom (m, c, k).
+    hold : {"zoh", "foh"}, default "zoh"
+        The force between samples: held at the earlier sample's value ("zoh") or linear ("foh").
+    x0_m : float, default 0.0
+        Displacement at the first sample [m].
+    v0_m_per_s : float, default 0.0
+        Velocity at the first sample [m/s].
+
+    Raises
+    ------
+    ValueError
+        An unknown `hold`.
     """
 
     def __init__(self, system: SecondOrderSystem, hold: str = "zoh", x0_m: float = 0.0, v0_m_per_s: float = 0.0):
@@ -474,6 +512,27 @@ class StreamingSolver:
         return self.discretizer(h)
 
     def process(self, t_s: ArrayLike, force_n: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """The exact response at the next samples, continuing from the previous call's state.
+
+        Parameters
+        ----------
+        t_s : array_like, shape (n,)
+            Sample times [s], non-decreasing, not before the previous call's last sample.
+        force_n : array_like, shape (n,)
+            The force at those times [N] (held or linear between them, `hold`).
+
+        Returns
+        -------
+        x : ndarray, shape (n,)
+            Displacement [m] at `t_s` (the very first sample of a stream: the initial state).
+        v : ndarray, shape (n,)
+            Velocity [m/s] at `t_s`.
+
+        Raises
+        ------
+        ValueError
+            Unequal lengths, a NaN or Inf, or times going backwards (the state is left unchanged).
+        """
         t = np.asarray(t_s, dtype=float).reshape(-1)
         f = np.asarray(force_n, dtype=float).reshape(-1)
         if t.shape != f.shape:
@@ -536,12 +595,64 @@ def simulate(
     v0_m_per_s: float = 0.0,
     hold: str = "zoh",
 ) -> tuple[FloatArray, FloatArray]:
-    """Whole-array exact response: (x [m], v [m/s]) at `t_s`, starting from (x0, v0) at t_s[0]."""
+    """Whole-array exact response of one DOF, starting from (x0, v0) at t_s[0].
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        The degree of freedom (m, c, k).
+    t_s : array_like, shape (n,)
+        Sample times [s], non-decreasing.
+    force_n : array_like, shape (n,)
+        The force at those times [N].
+    x0_m : float, default 0.0
+        Displacement at t_s[0] [m].
+    v0_m_per_s : float, default 0.0
+        Velocity at t_s[0] [m/s].
+    hold : {"zoh", "foh"}, default "zoh"
+        The force between samples: held ("zoh") or linear ("foh").
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+        Displacement [m] at `t_s`.
+    v : ndarray, shape (n,)
+        Velocity [m/s] at `t_s`.
+
+    Raises
+    ------
+    ValueError
+        Unequal lengths, a NaN or Inf, times going backwards, or an unknown `hold`.
+
+    Examples
+    --------
+    >>> sys1 = SecondOrderSystem(1.0, 0.0, 1.0)  # wn = 1 rad/s, undamped
+    >>> x, v = simulate(sys1, [0.0, math.pi], [1.0, 1.0])  # a unit step from rest: x = 1 - cos t
+    >>> round(float(x[-1]), 12)
+    2.0
+    """
     return StreamingSolver(system, hold, x0_m, v0_m_per_s).process(t_s, force_n)
 
 
 def transition_matrix(system: SecondOrderSystem, h_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(Phi 2x2, Gamma0 2, Gamma1 2) for one step of `h_s` seconds."""
+    """The exact state transition of one step, z(t + h) = Phi z(t) + Gamma0 f_k + Gamma1 (f_k+1 - f_k) / h.
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        The degree of freedom (m, c, k); the state is z = [x [m], v [m/s]].
+    h_s : float
+        The step [s], >= 0.
+
+    Returns
+    -------
+    phi : ndarray, shape (2, 2)
+        expm(A h).
+    gamma0 : ndarray, shape (2,)
+        Response to a force held constant over the step, per N ([m/N], [m/(N s)]).
+    gamma1 : ndarray, shape (2,)
+        Response to a force rising linearly over the step, per N/s of slope ([m s/N], [m/N]).
+    """
     tr = Discretizer(system)(np.array([h_s]))
     return (
         np.array([[tr.p11[0], tr.p12[0]], [tr.p21[0], tr.p22[0]]]),

@@ -503,7 +503,24 @@ class PistonParams:
     The fields after `harmonics` belong to the `squeeze` model (the seed model ignores them);
     their defaults are docs/models.md's (full film, 1 um minimum film, 2e7 N/m and
     1000 N s/m contact, lumped rod, 1 bar crankcase). Construction validates every field; use
-    `replace()` to change some.
+    `replace()` to change some, `load_preset` or `load_params` to read a file.
+
+    Parameters
+    ----------
+    (every field, from `PARAM_SPECS`: its type, default, meaning and allowed values with the unit)
+
+    Raises
+    ------
+    ParameterError
+        A value of the wrong type or outside its range, or fields that contradict each other,
+        naming the key, the value and what is allowed.
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
 
     crank_radius_m: float = 0.025
@@ -718,6 +735,24 @@ PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PistonPa
 assert set(PARAM_NAMES) == set(PARAM_SPECS), "PARAM_SPECS and PistonParams disagree"
 
 
+def _parameters_section() -> str:
+    """PistonParams' numpydoc Parameters entries, one per field, from PARAM_SPECS (not written twice)."""
+    lines = []
+    for f in dataclasses.fields(PistonParams):
+        spec = PARAM_SPECS[f.name]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
+        kind = "str" if spec.choices else spec.kind.__name__
+        lines.append(f"    {f.name} : {kind}{', optional' if spec.optional else ''}, default {default!r}")
+        lines.append(f"        {spec.description[:1].upper()}{spec.description[1:]}; {spec.allowed()}.")
+    return "\n".join(lines)
+
+
+PistonParams.__doc__ = (PistonParams.__doc__ or "").replace(
+    "    (every field, from `PARAM_SPECS`: its type, default, meaning and allowed values with the unit)",
+    _parameters_section(),
+)
+
+
 def nearest_name(key: str, known: Iterable[str]) -> str | None:
     """The known name closest to a misspelled `key` (difflib), or None if nothing is close."""
     close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.6)
@@ -910,7 +945,45 @@ def load_params(path: str | Path, **overrides: Any) -> PistonParams:
 
 
 def load_preset(name: str = DEFAULT_PRESET, **overrides: Any) -> PistonParams:
-    """PistonParams of a named preset, e.g. `load_preset("seed_127cc", oil_temperature_c=80)`."""
+    """PistonParams of a named preset (piston_vib_core/presets/NAME.yaml).
+
+    Parameters
+    ----------
+    name : str, default DEFAULT_PRESET
+        The preset's name without .yaml, one of `list_presets()`: seed_127cc (the source paper's
+        case), moto_127cc (the same engine with a realistic clearance and oil), lu2018 (the
+        secondary model's validation case), ...
+    **overrides
+        Parameters applied on top of the preset's, by their canonical names (SI units), e.g.
+        ``oil_temperature_c=80``.
+
+    Returns
+    -------
+    PistonParams
+        The validated parameters.
+
+    Raises
+    ------
+    ParameterError
+        An unknown preset; an unknown key (`UnknownParameterError`, naming the nearest known one);
+        a value outside its range, naming the key.
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    .. [2] Lu, Y.J., Li, S., Wang, P., Liu, C., Zhang, Y., Mueller, N. (2018), "The analysis of
+           secondary motion and lubrication performance of piston considering the piston skirt
+           profile", Shock and Vibration 2018, 3240469.
+
+    Examples
+    --------
+    >>> p = load_preset("seed_127cc", oil_temperature_c=80)
+    >>> p.oil_temperature_c, p.clearance_m
+    (80.0, 0.0005)
+    """
     return load_params(preset_path(name), **overrides)
 
 

@@ -31,11 +31,36 @@ def periodic_steady_state(
     hold: str = "zoh",
     force_end_n: float | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """(x [m], v [m/s]) at `t_s` in steady state.
+    """The exact periodic steady state of one DOF under the periodic interpolant of sampled forces.
 
-    `t_s` is non-decreasing and spans less than one period from t_s[0]; a repeated time is a
-    zero-length step, which is how a jump in the force is given (left value, then right value).
-    `force_end_n`: the force just before t_s[0] + period_s (linear hold; default force_n[0], no jump).
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        The degree of freedom (m, c, k).
+    t_s : array_like, shape (n,)
+        Sample times [s] of one period, non-decreasing, spanning less than `period_s` from t_s[0]; a
+        repeated time is a zero-length step, which is how a jump is given (left value, then right value).
+    force_n : array_like, shape (n,)
+        The force at those times [N].
+    period_s : float
+        The period tau [s].
+    hold : {"zoh", "foh"}, default "zoh"
+        The force between samples: held ("zoh") or linear ("foh").
+    force_end_n : float, optional
+        The force just before t_s[0] + period_s for a linear hold [N] (None: force_n[0], no jump).
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+        Displacement [m] at `t_s`, repeating exactly from one period to the next.
+    v : ndarray, shape (n,)
+        Velocity [m/s] at `t_s`.
+
+    Raises
+    ------
+    ValueError
+        Empty or unequal inputs, times that decrease or span a period or more, or a system without a
+        periodic steady state at this period (undamped).
     """
     t = np.asarray(t_s, dtype=float).reshape(-1)
     f = np.asarray(force_n, dtype=float).reshape(-1)

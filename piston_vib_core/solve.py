@@ -67,17 +67,70 @@ def solve(
     rpm: float = DEFAULT_RPM,
     heat_release_j: float | None = None,
 ) -> Solution:
-    """Solve a model under the step or the engine excitation (see the module docstring).
+    """Solve a model under the step or the engine excitation (the module docstring has the methods).
 
-    params: PistonParams (default: the built-in seed_127cc values).
-    method: seed: "fourier" (default) | "exact" | "time"; squeeze: "time" (default) | "periodic".
-    harmonics: n for "fourier" (default params.harmonics).
-    periods: span of "time" in periods of the excitation. samples_per_period: samples per period (even).
-    model: "seed" | "squeeze" | "secondary". excitation: "step" (the source's, default for seed) or
-    "engine" (cylinder pressure and torque at `rpm`, the others' default; periods are 720 deg cycles).
-    heat_release_j: the engine excitation's load, the cylinder model's net heat release [J]
-    (None: the parameter heat_release_j; `engine_load` gives it for a target peak pressure or IMEP).
-    Returns a Solution with one period (fourier, exact, periodic) or `periods` periods (time).
+    Parameters
+    ----------
+    params : PistonParams, optional
+        The engine, piston and oil (SI units, `PARAM_SPECS`); None: the built-in seed_127cc values.
+    method : {"fourier", "exact", "time", "periodic"}, optional
+        seed: "fourier" (default under the step), "exact" (default under the engine) or "time";
+        squeeze and secondary: "time" (default) or "periodic". `MODEL_METHODS` lists each pair.
+    harmonics : int, optional
+        n for "fourier" (None: ``params.harmonics``).
+    periods : int, default 3
+        Span of "time" in periods of the excitation (>= 1).
+    samples_per_period : int, default 2000
+        Samples per period (even, >= 4).
+    model : {"seed", "squeeze", "secondary"}, default "seed"
+        Which model (`make_stream` says what each is).
+    excitation : {"step", "engine"}, optional
+        "step": the source's step reaction; "engine": cylinder pressure and torque at `rpm`, periods
+        of 720 deg. None: "step" for seed, "engine" for the others (secondary runs under "engine" only).
+    rpm : float, default DEFAULT_RPM (3000)
+        Crank speed of the engine excitation [rev/min].
+    heat_release_j : float, optional
+        The engine excitation's load: the cylinder model's net heat release [J] (None: the parameter
+        ``heat_release_j``; `engine_load` gives it for a target peak pressure or IMEP).
+
+    Returns
+    -------
+    Solution
+        Arrays of shape (n,) with n = `samples_per_period` (fourier, exact, periodic) or `periods` x
+        `samples_per_period` (time): ``t_s`` [s], ``theta_rad`` [rad], ``fx_n``, ``fy_n`` [N], ``x_m``,
+        ``y_m`` [m], ``vx_m_per_s``, ``vy_m_per_s`` [m/s], the model's ``extra`` outputs; ``info`` holds
+        the excitation, and for "periodic" the cycles it took and the final change (and, for secondary,
+        the last cycle's block).
+
+    Raises
+    ------
+    ValueError
+        An unknown model, method or excitation, a method the model does not have under that excitation,
+        `periods` < 1, `samples_per_period` odd or < 4, or `heat_release_j` under the step excitation.
+    ParameterError
+        A parameter set the model cannot run (a ValueError too), naming the key.
+
+    Warns
+    -----
+    SteadyStateWarning
+        "periodic" did not converge within ``params.max_cycles`` (the last cycle is returned).
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    .. [2] Lu, Y.J., Li, S., Wang, P., Liu, C., Zhang, Y., Mueller, N. (2018), "The analysis of
+           secondary motion and lubrication performance of piston considering the piston skirt
+           profile", Shock and Vibration 2018, 3240469.
+
+    Examples
+    --------
+    >>> import piston_vib_core as pv
+    >>> sol = pv.solve(pv.load_preset("seed_127cc"), method="exact")
+    >>> sol.x_m.shape
+    (2000,)
     """
     params = params or PistonParams()
     if model not in MODELS:

@@ -11,6 +11,7 @@ from typing import Any, Protocol
 from numpy.typing import ArrayLike
 
 from piston_vib_core.core_types import StepResult, StreamInput, StreamOutput
+from piston_vib_core.docstrings import stream_process_doc
 from piston_vib_core.models.seed import SeedStream
 from piston_vib_core.models.squeeze import SqueezeStream
 from piston_vib_core.params import PistonParams
@@ -42,6 +43,11 @@ class PistonStream(Protocol):
         omega_rad_s: ArrayLike | None = None,
         pressure_pa: ArrayLike | None = None,
     ) -> StreamOutput: ...
+
+    process.__doc__ = stream_process_doc(
+        "Feed samples, get the model's outputs at the same times (`make_stream` says which model).",
+        "the model's own outputs, named with their units (none for seed).",
+    )
 
     def reset(self) -> None: ...
 
@@ -78,11 +84,52 @@ def check_model_params(params: PistonParams, model: str) -> None:
 
 
 def make_stream(params: PistonParams, model: str = "seed", **options: object) -> PistonStream:
-    """A streaming solver of `model` ("seed", "squeeze" or "secondary") for `params`.
+    """A streaming solver of `model` for `params`: samples in, the model's outputs out.
 
-    Options: seed: SeedStream's; secondary: `cache_dir` (where its film table is cached) and
-    `tolerance_scale` (of the integrator's tolerances); squeeze: none. A parameter set that the
-    model cannot run raises ParameterError naming the key (`check_model_params`).
+    Parameters
+    ----------
+    params : PistonParams
+        The engine, piston and oil (SI units, `PARAM_SPECS`).
+    model : {"seed", "squeeze", "secondary"}, default "seed"
+        seed: the source paper's linear 2-DOF model; squeeze: the skirt's lateral motion on a
+        finite-length squeeze film with wall contact; secondary: lateral motion and tilt on a Reynolds
+        film with asperity contact and friction (docs/secondary.md).
+    **options
+        seed: `hold`, "foh" (force linear between samples, the default) or "zoh" (held); secondary:
+        `cache_dir` (str or Path: where the film table is cached) and `tolerance_scale` (float > 0:
+        scales the integrator's absolute tolerances); squeeze: none.
+
+    Returns
+    -------
+    PistonStream
+        Its `process(t_s, theta_rad, torque_n_m, omega_rad_s=None, pressure_pa=None)` returns a
+        `StreamOutput`; `reset()` starts again at rest; the seed and secondary streams' `step(...)` take one
+        sample in plain floats.
+
+    Raises
+    ------
+    ParameterError
+        A parameter set the model cannot run, naming the key (`check_model_params`).
+    ValueError
+        An unknown model, or an option the model does not take.
+
+    References
+    ----------
+    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
+           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
+           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
+           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
+    .. [2] Lu, Y.J., Li, S., Wang, P., Liu, C., Zhang, Y., Mueller, N. (2018), "The analysis of
+           secondary motion and lubrication performance of piston considering the piston skirt
+           profile", Shock and Vibration 2018, 3240469.
+
+    Examples
+    --------
+    >>> import piston_vib_core as pv
+    >>> stream = pv.make_stream(pv.load_preset("moto_127cc"), "squeeze")
+    >>> out = stream.process([0.0, 1e-4], [0.0, 0.0314], [0.0, 0.0], pressure_pa=[4e6, 4e6])
+    >>> out.x_m.shape
+    (2,)
     """
     if model == "seed":
         return SeedStream(params, **options)  # type: ignore[arg-type]

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core_types import StepResult, StreamInput, StreamOutput
+from ..docstrings import stream_process_doc
 from ..harmonic_response import HarmonicPiece, PiecewiseHarmonicForce
 from ..linear_sdof import SecondOrderSystem, StreamingSolver
 from ..params import PistonParams
@@ -247,6 +248,11 @@ class SeedStream:
         x, vx = self._sx.process(t, fx)
         y, vy = self._sy.process(t, fy)
         return StreamOutput(t, fx, fy, x, y, vx, vy)
+
+    process.__doc__ = stream_process_doc(
+        "The seed model's response: eq 25-31 forces from the torque (and pressure), eq 32 solved exactly.",
+        "none (`omega_rad_s` is not used: the seed's forces do not depend on the speed).",
+    )
 
     def step(
         self,

@@ -80,6 +80,7 @@ from numpy.typing import ArrayLike, NDArray
 from piston_vib_core.models.squeeze_film import FilmDamping
 
 from ..core_types import StreamInput, StreamOutput
+from ..docstrings import stream_process_doc
 from ..params import PistonParams
 from ..piston_forces import CrankTrainModel, PistonForces, forces_from_pressure, forces_from_torque
 
@@ -519,6 +520,14 @@ class SqueezeStream:
         }
         y = frc.kin.y_pin_m - self._y_offset
         return StreamOutput(t, fn, frc.pin_force_n, x, np.asarray(y), vx, frc.kin.v_pin_m_per_s, extra)
+
+    process.__doc__ = stream_process_doc(
+        "The squeeze model's response: exact crank-train forces, the skirt's lateral motion on the squeeze film.",
+        "`side_force_n` [N], `film_damping_n_s_per_m` [N s/m], `eccentricity` (x over the clearance), "
+        "`film_force_n` and `contact_force_n` [N], `gas_force_n` [N], `omega_rad_s` [rad/s]. Here `fx_n` is the "
+        "side force, `fy_n` the pin force along the bore, `x_m` the skirt's offset towards the thrust side and "
+        "`y_m` the pin's position from TDC (0 at TDC, -2 rc at BDC).",
+    )
 
 
 def contact_force_n(x_m: ArrayLike, v_m_per_s: ArrayLike, params: PistonParams) -> FloatArray:

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...core_types import StepResult, StreamInput, StreamOutput
+from ...docstrings import LU_2018, stream_process_doc
 from ...piston_forces import forces_from_torque
 from ..squeeze import CrankSpeed
 from .contact import ContactModel
@@ -444,6 +445,17 @@ class SecondaryStream:
             self.film.save()
         real = pts["real"]
         return self._outputs(t, theta, omega, np.asarray(recs), dets, drv, real)
+
+    process.__doc__ = stream_process_doc(
+        "The secondary model's response: the skirt's lateral motion and tilt on its Reynolds film and asperity "
+        "contact, driven by the slider-crank kinematics and the gas and inertia forces.",
+        "`EXTRA_KEYS` of this module, each name with its unit (`e_top_m`, `e_bottom_m`, `tilt_rad`, `h_min_m`, "
+        "`F_film_N`, `M_film_N_m`, `F_contact_N`, `F_friction_N`, `P_friction_W`, ...), plus the film solves "
+        "and integrator steps per sample. Here `fx_n` is the side force, `fy_n` the pin force, `x_m` the pin's "
+        "lateral offset, `y_m` the pin's position from TDC; `pop_events()` and `pop_cycle_summaries()` give the "
+        "slap events and the 720 deg cycle blocks.",
+        references=LU_2018 + " (the validation case, docs/secondary.md section 9)",
+    )
 
     # --- pieces -----------------------------------------------------------------------------------
     def _points(
