@@ -18,7 +18,7 @@ import functools
 import itertools
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -113,6 +113,9 @@ class ParamSpec:
     high_inclusive: bool = True
     choices: tuple[str, ...] = ()
     optional: bool = False
+    # A choice's spellings mapped onto its canonical one (raises KeyError for none of them), e.g.
+    # "sae 30" -> "SAE30"; None: the choice is taken as written.
+    normalize: Callable[[str], str] | None = None
 
     def allowed(self) -> str:
         if self.choices:
@@ -142,9 +145,9 @@ class ParamSpec:
         if self.choices:
             if not isinstance(value, str):
                 raise ParameterError(key, value, self.allowed())
-            if key == "oil_grade":
+            if self.normalize is not None:
                 try:
-                    return normalize_grade(value)
+                    return self.normalize(value)
                 except KeyError:
                     raise ParameterError(key, value, self.allowed()) from None
             if value not in self.choices:
@@ -247,7 +250,9 @@ PARAM_SPECS: dict[str, ParamSpec] = {
         low=0.0,
         high=1.0,
     ),
-    "oil_grade": ParamSpec("", "oil grade for the viscosity fit", kind=str, choices=tuple(sorted(OIL_GRADES))),
+    "oil_grade": ParamSpec(
+        "", "oil grade for the viscosity fit", kind=str, choices=tuple(sorted(OIL_GRADES)), normalize=normalize_grade
+    ),
     "oil_temperature_c": ParamSpec(
         "deg C", "oil temperature for the viscosity fit", low=TEMPERATURE_MIN_C, high=TEMPERATURE_MAX_C
     ),
