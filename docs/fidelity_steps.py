@@ -1,13 +1,13 @@
-"""Before/after figures of the model-fidelity changes, one change at a time (README, docs/models.md).
+"""How much each modelling choice moves the headline figures, one choice at a time (README, docs/models.md).
 
-The "before" choices are emulated with today's code (each is a parameter or a small override),
-so every step's effect on the headline figures is shown on its own:
-- the squeeze model on moto_127cc at 3000 rpm full load: (A) the old figures, third cycle from
-  rest with the old defaults (rod inertia of a uniform bar, 0.2 kg axial piston mass without
-  rings, combustion 50 % burned at TDC from BDC with one exponent 1.3 and 225 J); then,
-  cumulatively, (B) the periodic steady state, (C) the two-mass rod inertia, (D) one mass
-  bookkeeping (the 0.33 kg assembly axially too), (E) the new combustion defaults = today;
-- the source's step case (seed_127cc): the old sampled "exact" method against the exact one;
+Each simpler choice a model could make instead is set with the same code (a parameter or a small
+override), so every choice's effect is shown on its own:
+- the squeeze model on moto_127cc at 3000 rpm full load: (A) all the simpler choices, the third
+  cycle from rest (rod inertia of a uniform bar, 0.2 kg axial piston mass without rings,
+  combustion 50 % burned at TDC from BDC with one exponent 1.3 and 225 J); then, cumulatively,
+  (B) the periodic steady state, (C) the two-mass rod inertia, (D) one mass bookkeeping (the
+  0.33 kg assembly axially too), (E) the default combustion, i.e. every default;
+- the source's step case (seed_127cc): the step sampled (linear between samples) against the exact one;
 - the bench's torque fed alone: the side force it gives against the pressure-driven one;
 - the combustion figures of the default bench case: peak pressure, its angle, IMEP;
 - thermal clearance and shear thinning switched on (both are off by default).
@@ -35,7 +35,7 @@ from piston_vib_core.stream import make_stream
 
 MOTO = pv.load_preset("moto_127cc")
 SAMPLES = 2000
-OLD_COMBUSTION = CylinderPressureParams(
+SIMPLE_COMBUSTION = CylinderPressureParams(
     compression_exponent=1.3,
     expansion_exponent=1.3,
     intake_close_deg=-180.0,
@@ -77,16 +77,22 @@ def figures(out: pv.StreamOutput, theta: np.ndarray) -> str:
 
 
 def squeeze_steps() -> None:
-    print("squeeze on moto_127cc, 3000 rpm full load (cumulative changes):")
+    print("squeeze on moto_127cc, 3000 rpm full load (cumulative choices):")
     print("| step | cycles | peak abs(x) [um] | x range [um] | peak abs(FN) [N] | C(e) [N s/m] |")
     print("|---|---|---|---|---|---|")
     old = MOTO.replace(rod_inertia_cg_kg_m2=UNIFORM_BAR)
     steps = [
-        ("A old: third cycle from rest", old, OLD_COMBUSTION, 0.2, False),
-        ("B + periodic steady state", old, OLD_COMBUSTION, 0.2, True),
-        ("C + two-mass rod inertia (1.89e-3 instead of 6.56e-4 kg m^2)", MOTO, OLD_COMBUSTION, 0.2, True),
-        ("D + one mass bookkeeping (0.33 kg axially)", MOTO, OLD_COMBUSTION, None, True),
-        ("E + MBT burn, IVC, n_c/n_e, 280 J (= today)", MOTO, CylinderPressureParams(), None, True),
+        (
+            "A third cycle from rest, uniform-bar rod, 0.2 kg axially, burn centred at TDC",
+            old,
+            SIMPLE_COMBUSTION,
+            0.2,
+            False,
+        ),
+        ("B + periodic steady state", old, SIMPLE_COMBUSTION, 0.2, True),
+        ("C + two-mass rod inertia (1.89e-3 instead of 6.56e-4 kg m^2)", MOTO, SIMPLE_COMBUSTION, 0.2, True),
+        ("D + one mass bookkeeping (0.33 kg axially)", MOTO, SIMPLE_COMBUSTION, None, True),
+        ("E + MBT burn, IVC, n_c/n_e, 280 J (the defaults)", MOTO, CylinderPressureParams(), None, True),
     ]
     for name, params, cylinder, axial, periodic in steps:
         make, cycle = squeeze_case(params, cylinder, axial)
@@ -118,7 +124,7 @@ def squeeze_steps() -> None:
 def step_case() -> None:
     src = pv.load_preset("seed_127cc")
     new = pv.solve(src, method="exact")
-    # The old method: samples, linear between them, the period closed towards the first sample.
+    # The step sampled: linear between samples, the period closed towards the first sample.
     s = step_samples(src, SAMPLES)
     c = seed_coefficients(src)
     x_old, _ = pv.periodic_steady_state(c.system_x, s["t_s"], s["fx_n"], src.step_period_s, hold="foh")
@@ -127,7 +133,7 @@ def step_case() -> None:
     print("the source's step case (seed_127cc), exact periodic state:")
     print("| method | x mean [m] | x swing [um] | y mean [mm] | y swing [mm] | mean off, % of swing (x / y) |")
     print("|---|---|---|---|---|---|")
-    for name, x, y in (("old: sampled, ramped at t = 0", x_old, y_old), ("new: exact step", new.x_m, new.y_m)):
+    for name, x, y in (("sampled, ramped at t = 0", x_old, y_old), ("exact step", new.x_m, new.y_m)):
         off_x = (x.mean() - new.x_m.mean()) / np.ptp(new.x_m) * 100
         off_y = (y.mean() - new.y_m.mean()) / np.ptp(new.y_m) * 100
         print(
@@ -139,20 +145,20 @@ def step_case() -> None:
 
 def bench_torque() -> None:
     print("torque fed alone vs pressure: max |FN_torque - FN_pressure| over a cycle (moto_127cc, 3000 rpm):")
-    print("| speed variation | before [N] | before [% of peak] | now [N] | now [% of peak] |")
+    print("| speed variation | two-mass bench, rigid node [N] | [% of peak] | one crank train [N] | [% of peak] |")
     print("|---|---|---|---|---|")
     old_node = dataclasses.replace(
         CrankTrainModel.from_params(MOTO), piston_mass_kg=0.2, rod_inertia_cg_kg_m2=UNIFORM_BAR
     )
     cyl = CylinderPressureModel(
-        OLD_COMBUSTION.replace(bore_m=2 * MOTO.piston_radius_m, stroke_m=0.05, rod_length_m=MOTO.rod_length_m)
+        SIMPLE_COMBUSTION.replace(bore_m=2 * MOTO.piston_radius_m, stroke_m=0.05, rod_length_m=MOTO.rod_length_m)
     )
     for variation in (0.0, 0.1):
         motion = CrankMotion(3000.0, variation)
         t = np.arange(8000) * 2.5e-5
         theta, omega, alpha = motion.at(t)
         p = cyl.pressure_pa(theta)
-        # Before: the bench's two-mass torque (0.2 kg + j mr, no big-end term), the node's rigid rod.
+        # A bench on the two-mass torque (0.2 kg + j mr, no big-end term) against a node on the rigid rod.
         fp = pin_force_n((p - 1e5) * MOTO.piston_area_m2, theta, omega, 0.2 + 0.4 * 0.35, 0.025, 0.15, alpha)
         torque_old = torque_from_pin_force_n_m(fp, theta, 0.025, 0.15)
         ref = forces_from_pressure(old_node, theta, omega, p, alpha).side_force_n
@@ -177,7 +183,7 @@ def combustion() -> None:
     print("| combustion | peak [bar] | at [deg ATDC] | IMEP [bar] | motored peak [bar] |")
     print("|---|---|---|---|---|")
     geometry = {"bore_m": 2 * MOTO.piston_radius_m, "stroke_m": 2 * MOTO.crank_radius_m, "rod_length_m": 0.15}
-    for name, cyl in (("old", OLD_COMBUSTION), ("new", CylinderPressureParams())):
+    for name, cyl in (("burn centred at TDC, 225 J", SIMPLE_COMBUSTION), ("default", CylinderPressureParams())):
         fired = CylinderPressureModel(cyl.replace(**geometry))
         motored = CylinderPressureModel(cyl.replace(heat_release_j=0.0, **geometry))
         peak, at = fired.peak()
