@@ -8,8 +8,9 @@ Numpy and scipy only, no ROS. Three lines solve the source's case:
     0.32
 """
 
-# The public names load on first use (PEP 562), so that `piston_vib_core.errors`, which the command
-# line and the nodes' signal handling import before anything else, costs no numpy, scipy or numba.
+# The public names load on first use (`_Package` below), so that `piston_vib_core.errors`, which the
+# command line and the nodes' signal handling import before anything else, costs no numpy, scipy or
+# numba. The imports under TYPE_CHECKING are for type checkers; `_HOME` is where each name lives.
 from __future__ import annotations
 
 import importlib
