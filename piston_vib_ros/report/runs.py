@@ -27,11 +27,11 @@ from piston_vib_core.kpis import kpi_names
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping, load_preset
 from piston_vib_core.validity import ValidityMonitor
 from piston_vib_ros import topics
-from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, time_gaps, with_gaps
+from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, with_gaps
 from piston_vib_ros.report.units import engineering, label
+from piston_vib_ros.resolution import coarse_note, gap_note, sample_spacing_deg, time_gaps
 
 MAX_POINTS = 20_000  # per series of a recording, after decimation
-COARSE_DEG = 1.0  # sample spacing [deg CA] above which a figure says it cannot resolve a slap or a peak
 
 
 class RunError(PistonVibError):
@@ -158,13 +158,6 @@ def _validity(values: Mapping[str, Any], model: str, x: F64, y: F64, engine: boo
     return [text] if text else []
 
 
-def _coarse_note(deg_per_sample: float) -> str:
-    if deg_per_sample <= COARSE_DEG:
-        return ""
-    return (f"{deg_per_sample:.3g} deg CA per sample: too coarse to resolve a slap or the side-force peak "
-            f"(finer than {COARSE_DEG:g} deg is needed)")  # fmt: skip
-
-
 # -- solve folder -------------------------------------------------------------------------------------
 
 _OUTPUT_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -196,7 +189,7 @@ def solve_report(folder: Path, preset: str | None) -> Report:
     cols = {k: v[last] for k, v in columns.items()}
     x, wraps = cycle_axis(cols["theta_rad"])
     spacing = float(np.median(np.diff(deg_all))) if deg_all.size > 1 else 0.0
-    note = _coarse_note(spacing)
+    note = coarse_note(spacing)
     events = summary.get("slap_events") or (summary.get("cycle") or {}).get("slap_events") or []
     slap_x = [float(ev["crank_deg"]) % 720.0 for ev in events if "crank_deg" in ev]
     xl = "crank angle [deg CA]"
@@ -287,11 +280,66 @@ def sweep_report(folder: Path, preset: str | None) -> Report:
         if vals:
             table.rows.append([f"{k} min / max", f"{min(vals) * factor:.6g} / {max(vals) * factor:.6g}", unit, ""])
     report.tables.append(table)
+    if (folder / "sobol.csv").is_file():
+        _sobol_part(report, folder / "sobol.csv")
     base = spec.get("params") or spec.get("set") or {}
     if isinstance(base, dict) and base:
         report.tables.append(params_table(base, preset or str(spec.get("preset") or DEFAULT_PRESET)))
     report.tables.append(versions_table())
     return report
+
+
+def _sobol_part(report: Report, path: Path) -> None:
+    """A saltelli sweep's Sobol indices: a bar figure per KPI (S1 and ST with their 95 % intervals), a table."""
+    from piston_vib_ros.sweep.sobol import SOBOL_COLUMNS, read_sobol
+
+    try:
+        records = read_sobol(path)
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        raise RunError(f"{path}: unreadable ({exc})") from None
+    if records and list(records[0]) != list(SOBOL_COLUMNS):
+        raise RunError(f"{path}: not a table of Sobol indices (columns {', '.join(SOBOL_COLUMNS)})")
+    by_kpi: dict[str, list[dict[str, str]]] = {}
+    for r in records:
+        by_kpi.setdefault(r.get("kpi", ""), []).append(r)
+    for kpi, rs in by_kpi.items():
+        if any(r.get("note") for r in rs):
+            continue
+        names = [r["quantity"] for r in rs]
+        traces = [
+            Trace(
+                index,
+                np.arange(len(rs), dtype=float),
+                np.array([_num(r[index]) for r in rs]),
+                mode="bars",
+                categories=names,
+                error=np.array([_num(r[f"{index}_conf"]) for r in rs]),
+            )
+            for index in ("S1", "ST")
+        ]
+        report.figures.append(Figure(f"Sobol indices of {kpi} (first order S1, total ST; 95 % intervals)",
+                                     "varied quantity", "index [1]", traces))  # fmt: skip
+    report.tables.append(
+        Table(
+            "Sobol indices (first order S1, total ST, +- half-width of the 95 % interval)",
+            ["KPI", "quantity", "S1", "ST", "note"],
+            [
+                [
+                    r.get("kpi", ""),
+                    r.get("quantity", ""),
+                    _pm(r.get("S1"), r.get("S1_conf")),
+                    _pm(r.get("ST"), r.get("ST_conf")),
+                    r.get("note", ""),
+                ]
+                for r in records
+            ],
+        )
+    )
+
+
+def _pm(value: Any, conf: Any) -> str:
+    v, c = _num(value), _num(conf)
+    return f"{v:.3f} +- {c:.3f}" if math.isfinite(v) else ""
 
 
 def _num(text: Any) -> float:
@@ -336,6 +384,7 @@ def recording_report(path: Path, preset: str | None) -> Report:
         extremes = {"x_m": 0.0, "y_m": 0.0}
         last_cycle: tuple[list[str], F64] | None = None
         summaries: list[dict[str, float]] = []
+        spacings: list[float] = []  # crank angle between samples [deg], per joint-state chunk
         slaps: list[dict[str, float]] = []
         tables = {m: TopicTable(t, rec.topics[t].type_name) for m, t in by_meaning.items()}
         wanted = {t: m for m, t in by_meaning.items()}
@@ -352,6 +401,8 @@ def recording_report(path: Path, preset: str | None) -> Report:
                     continue
                 rows = tables[meaning].rows(chunk)
                 n = len(rows)
+                if meaning == topics.JOINT_STATE_TOPIC and "theta_rad" in rows.values and n > 1:
+                    spacings.append(sample_spacing_deg(np.degrees(rows.values["theta_rad"])))  # before decimation
                 if meaning == topics.DISPLACEMENT_TOPIC:
                     for k in extremes:
                         if k in rows.values and n:
@@ -375,6 +426,8 @@ def recording_report(path: Path, preset: str | None) -> Report:
             + f" (at most {MAX_POINTS} points per series; the file holds them all)"
         )
     xl = "time [s]"
+    finite = [d for d in spacings if math.isfinite(d)]
+    spacing = float(np.median(finite)) if finite else math.nan
     for meaning, names in _SERIES_TOPICS.items():
         if meaning not in kept or "t" not in kept[meaning]:
             continue
@@ -388,7 +441,7 @@ def recording_report(path: Path, preset: str | None) -> Report:
             names = ("pressure_pa",)
         title = ("Input: " if meaning in topics.INPUT_TOPICS else "Output: ") + by_meaning[meaning]
         gaps = time_gaps(t)
-        note = f"{int(gaps.sum())} gap(s) in the data, drawn as gaps" if gaps.any() else ""
+        note = "; ".join(n for n in (gap_note(t, gaps), coarse_note(spacing)) if n)
         fig = _figure(title, xl, [n for n in names if n != "theta_rad"], t, cols, breaks=gaps, note=note)
         if fig is not None:
             report.figures.append(fig)
@@ -400,7 +453,7 @@ def recording_report(path: Path, preset: str | None) -> Report:
             slap_x = [float(ev["crank_deg"]) % 720.0 for ev in slaps if "crank_deg" in ev]
             for title, names in _OUTPUT_GROUPS:
                 fig = _figure(f"Last cycle ({topics.CYCLE_TOPIC}): {title}", "crank angle [deg CA]", names, x, cyc,
-                              events_x=slap_x)  # fmt: skip
+                              events_x=slap_x, note=coarse_note(sample_spacing_deg(x)))  # fmt: skip
                 if fig is not None:
                     report.figures.append(fig)
     report.tables.append(slap_table(slaps))
