@@ -73,9 +73,6 @@ class RecordingFile:
     def message_count(self) -> int:
         return self._message_count
 
-    def channel_type(self, channel_id: int) -> str:
-        return self._types[channel_id]
-
     def _record_error(self, exc: OSError) -> None:
         """Keep the first I/O failure as one line and stop writing."""
         if self.error is None:
