@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+from piston_vib_core.errors import PistonVibError
+
 # suffix -> unit; longest suffixes first so "_m_per_s" wins over "_s"
 _LABEL_SUFFIXES = (
     ("_rad_per_s2", "rad/s^2"),
@@ -74,10 +76,9 @@ UNITS: dict[str, dict[str, float]] = {
     },
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9},
 }
-SI_UNIT = {"angle": "rad", "speed": "rad/s", "torque": "N m", "pressure": "Pa", "time": "s"}
 
 
-class UnitError(ValueError):
+class UnitError(PistonVibError, ValueError):
     """A unit that is not one of the known spellings of the quantity's units."""
 
 
