@@ -1,7 +1,8 @@
 """Build an FMI 2.0 co-simulation FMU of the core with pythonfmu (imported here only).
 
-The FMU holds, in its resources folder: the slave (export/fmu_slave.py), pythonfmu's Python
-side (its builder puts it there), piston_vib_core's sources (so the target needs neither
+The FMU holds, in its resources folder: the slave (export/fmu_slave.py) and what makes its host
+exit cleanly (export/fmu_exit.py), pythonfmu's Python side (its builder puts it there),
+piston_vib_core's sources (so the target needs neither
 piston_vib nor pythonfmu installed) and `piston_vib_fmu.json` (model and parameters, which
 are also the parameters' start values in modelDescription.xml). pythonfmu's binary for
 linux64 and win64 calls into the Python of the process that loads it (a Python host such as
@@ -21,6 +22,7 @@ from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import MODELS
 
 SLAVE = Path(__file__).with_name("fmu_slave.py")
+EXIT = Path(__file__).with_name("fmu_exit.py")  # imported by the slave, beside it in the FMU
 EXCITATIONS = ("inputs", "engine")  # fmu_slave.EXCITATIONS (the slave is not importable here: pythonfmu)
 
 
@@ -67,6 +69,7 @@ def build_fmu(
         src.mkdir()
         script = src / SLAVE.name
         shutil.copy2(SLAVE, script)
+        shutil.copy2(EXIT, src / EXIT.name)
         config = src / "piston_vib_fmu.json"
         values = params.to_dict()
         config.write_text(
@@ -85,12 +88,15 @@ def build_fmu(
         shutil.copytree(core, src / core.name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         path_before = list(sys.path)
         try:
-            built = FmuBuilder.build_FMU(script, dest=work / "PistonVib.fmu", project_files=[src / core.name, config])
+            built = FmuBuilder.build_FMU(
+                script, dest=work / "PistonVib.fmu", project_files=[src / core.name, src / EXIT.name, config]
+            )
         except Exception as exc:  # pythonfmu reports problems as assorted exceptions
             raise FmuError(f"pythonfmu could not build the FMU: {exc}") from None
         finally:
             sys.path[:] = path_before  # the builder puts the script's folder on sys.path
-            sys.modules.pop(script.stem, None)
+            for name in (script.stem, EXIT.stem):  # imported from the temporary folder
+                sys.modules.pop(name, None)
         part = out.with_name(out.name + ".part")
         try:
             shutil.copyfile(built, part)

@@ -1,9 +1,10 @@
 """The FMU's model: piston_vib's streaming core as an FMI 2.0 co-simulation slave (pythonfmu).
 
-This file runs inside the FMU, on the target: it imports only pythonfmu (carried in the FMU)
-and piston_vib_core (its sources are in the FMU's resources folder), so the target needs a
-Python 3 with numpy and scipy, not piston_vib. `piston-vib fmu` copies it, with the core and
-`piston_vib_fmu.json` (model, parameters, excitation, the cycle metrics' names), into the FMU.
+This file runs inside the FMU, on the target: it imports only pythonfmu (carried in the FMU),
+piston_vib_core (its sources are in the FMU's resources folder) and `fmu_exit` (beside it: the
+host's clean exit), so the target needs a Python 3 with numpy and scipy, not piston_vib.
+`piston-vib fmu` copies it, with those and `piston_vib_fmu.json` (model, parameters, excitation,
+the cycle metrics' names), into the FMU.
 
 Variables (docs/fmu.md lists them per model; test/test_fmu.py checks the list against the FMUs):
 - inputs (excitation "inputs", the default): theta_rad (crank angle, wrapped or unwrapped),
@@ -44,6 +45,8 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 _HERE = os.path.dirname(os.path.abspath(__file__))
 if _HERE not in sys.path:
     sys.path.insert(0, _HERE)  # the core next to this file (the FMU's resources) comes first
+
+from fmu_exit import binary_path, release_at_exit  # noqa: E402  (next to this file, as the core)
 
 from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation  # noqa: E402
 from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
@@ -219,6 +222,8 @@ class PistonVib(Fmi2Slave):
 
     def __init__(self, **kwargs: Any):
         super().__init__(**kwargs)
+        if self.resources:  # in a host, not in the build: the binary's state released before the host exits
+            release_at_exit(binary_path(self.resources, str(self.modelName)))  # modelIdentifier
         with open(os.path.join(self.resources or _HERE, CONFIG), encoding="utf-8") as f:
             config = json.load(f)
         self.model = str(config["model"])

@@ -1,0 +1,63 @@
+"""Inside the FMU: let the host process exit cleanly, by releasing pythonfmu's interpreter state in time.
+
+The FMU's binary (pythonfmu 0.7.0's `binaries/linux64/<model>.so`) keeps its interpreter state in
+a `static std::shared_ptr<PyState>` and resets that pointer a second time from the library's ELF
+destructor (`onLibraryUnload` -> the exported `finalizePythonInterpreter()`). The library is never
+unloaded by `dlclose` (its STB_GNU_UNIQUE symbols make it NODELETE), so both run in the host's
+`exit()`: first the C++ static destructor of the shared_ptr frees the state's control block, then
+`_dl_fini` calls the ELF destructor, which reads the stale pointer and decrements a counter inside
+the freed block. That write lands in glibc's free lists (then a later free aborts with "corrupted
+double-linked list", SIGABRT) or in whatever reused the block, depending on the allocations around
+it: an abort in some runs only, after the simulation's results are complete.
+
+`release_at_exit` registers, once per binary, a Python `atexit` handler that calls
+`finalizePythonInterpreter()` itself. Python's exit handlers run in `Py_FinalizeEx`, before
+`exit()`: the pointer is emptied while its storage is alive, and both later resets find it empty.
+By then the host makes no more FMI calls, and the binary's helper thread has ended (in a Python
+host it only checks that Python is initialised), so the reset only joins that ended thread.
+
+Not done where the binary started the interpreter itself (a host without Python of its own, the
+interpreter then runs on the binary's helper thread and is finalised from that state's own
+destructor), nor on Windows (the DLL's `DllMain` resets the pointer before its static destructors
+run): this file imports only the standard library (it runs on the target).
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import os
+import sys
+import threading
+
+_registered: set[str] = set()
+
+
+def binary_path(resources: str, model_identifier: str) -> str:
+    """The FMU's Linux binary next to its resources folder (`<fmu>/binaries/linux64/<id>.so`)."""
+    root = os.path.dirname(os.path.normpath(resources))
+    return os.path.join(root, "binaries", "linux64", model_identifier + ".so")
+
+
+def release_at_exit(binary: str) -> bool:
+    """Reset `binary`'s interpreter state at the host interpreter's exit; False where that is not
+    done (not Linux, no such file: the build, which runs the slave outside an FMU)."""
+    if not sys.platform.startswith("linux") or not os.path.isfile(binary):
+        return False
+    if binary not in _registered:
+        _registered.add(binary)
+        atexit.register(_release, binary)
+    return True
+
+
+def _release(binary: str) -> None:
+    if threading.get_native_id() != os.getpid():
+        return  # not the process's main thread: the interpreter belongs to the binary's helper thread
+    try:
+        lib = ctypes.CDLL(binary, mode=os.RTLD_NOLOAD)  # the copy the host loaded, never a second one
+    except OSError:
+        return  # not loaded (any more): nothing to reset
+    reset = getattr(lib, "finalizePythonInterpreter", None)
+    if reset is not None:
+        reset.restype = None
+        reset()
