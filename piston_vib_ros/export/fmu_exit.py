@@ -10,6 +10,13 @@ the freed block. That write lands in glibc's free lists (then a later free abort
 double-linked list", SIGABRT) or in whatever reused the block, depending on the allocations around
 it: an abort in some runs only, after the simulation's results are complete.
 
+The same binary also releases the instance twice after a failed call: when a slave method raises,
+its error path drops its references to the slave's class, the slave and the slave's log list, and
+`fmi2FreeInstance` (the one call FMI allows after the fmi2Fatal it returns) drops them again, then
+reads the log list the collector may have freed meanwhile (a crash in `clearLogBuffer`).
+`error_path_references` takes those three references before the exception leaves the slave, so
+the binary's second release is the balanced one (without that call, they are only kept).
+
 `release_at_exit` registers, once per binary, a Python `atexit` handler that calls
 `finalizePythonInterpreter()` itself. Python's exit handlers run in `Py_FinalizeEx`, before
 `exit()`: the pointer is emptied while its storage is alive, and both later resets find it empty.
@@ -25,10 +32,13 @@ run): this file imports only the standard library (it runs on the target).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import os
 import sys
 import threading
+from collections.abc import Iterator
+from typing import Any
 
 _registered: set[str] = set()
 
@@ -61,3 +71,17 @@ def _release(binary: str) -> None:
     if reset is not None:
         reset.restype = None
         reset()
+
+
+@contextlib.contextmanager
+def error_path_references(slave: Any) -> Iterator[None]:
+    """Around an FMI call's work on a constructed slave: if it raises, first take one reference each
+    to the slave's class, the slave and its log list, the ones the binary's error path releases
+    before fmi2FreeInstance releases them again (not around __init__: a failed construction is
+    released once)."""
+    try:
+        yield
+    except BaseException:
+        for obj in (type(slave), slave, slave.log_queue):
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+        raise

@@ -46,7 +46,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 if _HERE not in sys.path:
     sys.path.insert(0, _HERE)  # the core next to this file (the FMU's resources) comes first
 
-from fmu_exit import binary_path, release_at_exit  # noqa: E402  (next to this file, as the core)
+from fmu_exit import binary_path, error_path_references, release_at_exit  # noqa: E402  (next to this file, as the core)
 
 from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation  # noqa: E402
 from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
@@ -354,6 +354,10 @@ class PistonVib(Fmi2Slave):
 
     # --- simulation --------------------------------------------------------------------------------
     def exit_initialization_mode(self) -> None:
+        with error_path_references(self):
+            self._build_model()
+
+    def _build_model(self) -> None:
         values = dict(self._fixed)
         for name in self._param_names:
             value = getattr(self, name)
@@ -380,7 +384,11 @@ class PistonVib(Fmi2Slave):
         return float(i["theta_rad"]), float(i["torque_n_m"]), omega, pressure
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        t = current_time + step_size
+        with error_path_references(self):
+            self._step(current_time + step_size)
+        return True
+
+    def _step(self, t: float) -> None:
         theta, torque, omega, pressure = self._sample(t)
         step = getattr(self._stream, "step", None)
         if step is not None:
@@ -402,7 +410,6 @@ class PistonVib(Fmi2Slave):
                 row = cycle_row(blocks[-1])
                 for name in self._cycle_fields:
                     outputs[CYCLE_PREFIX + name] = row[name]
-        return True
 
 
 def cycle_row(block: dict[str, Any]) -> dict[str, float]:
