@@ -12,10 +12,9 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
+import shutil
 import subprocess
 import sys
-import warnings
 import zipfile
 from pathlib import Path
 
@@ -112,17 +111,10 @@ def _simulate_proc(
 def _simulate(
     py: Path, fmu: Path, rec: np.ndarray, start_values: dict, tmp: Path, *span: float
 ) -> tuple[np.ndarray, str]:
-    """The FMU's outputs (a structured array: time and every output by name) and the core it ran.
-
-    The known abort at the host's exit (docs/fmu.md: SIGABRT with glibc's "corrupted double-linked
-    list", after the results are complete) is reported as a warning here, the results compared as
-    usual; the exit itself is what test_the_host_exits_cleanly_40_runs_... checks."""
+    """The FMU's outputs (a structured array: time and every output by name) and the core it ran;
+    the host must have exited 0 (an abort at its exit is a negative exit code)."""
     proc = _simulate_proc(py, fmu, rec, start_values, tmp, *span)
-    known_abort = proc.returncode == -signal.SIGABRT and proc.stderr.rstrip().endswith("corrupted double-linked list")
-    if known_abort and (tmp / "out.npy").exists() and '"core"' in proc.stdout:
-        warnings.warn("the FMU host aborted at exit after complete results (known issue, docs/fmu.md)", stacklevel=2)
-    else:
-        assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.returncode == 0, proc.stderr[-3000:]
     return np.load(tmp / "out.npy"), json.loads(proc.stdout.strip().splitlines()[-1])["core"]
 
 
@@ -416,11 +408,6 @@ def test_fmu_with_the_engine_excitation_equals_the_core(target_python: Path, tmp
 # --- a clean exit of the host, whatever its thread settings ----------------------------------------
 
 
-@pytest.mark.xfail(
-    reason="known issue (docs/fmu.md): the host aborts at exit in some runs, after complete results; "
-    "one BLAS thread (in the host, at the FMU's import) or every OpenBLAS pool stopped in terminate did not stop it",
-    strict=False,
-)
 @pytest.mark.timeout(1500)
 def test_the_host_exits_cleanly_40_runs_with_default_blas_threads(target_python: Path, tmp_path: Path) -> None:
     fmu = _build(tmp_path, "squeeze", pressure=True)
@@ -433,3 +420,98 @@ def test_the_host_exits_cleanly_40_runs_with_default_blas_threads(target_python:
         assert proc.returncode >= 0, f"run {len(codes)}: signal {-proc.returncode}: {proc.stderr[-1500:]}"
         assert proc.returncode == 0, proc.stderr[-3000:]
     assert codes == [0] * 40
+
+
+# At exit, pythonfmu's binary frees its interpreter state (a static shared_ptr's destructor) and
+# then resets that pointer again from its ELF destructor (`_dl_fini` -> finalizePythonInterpreter),
+# writing into the freed block (docs/fmu.md). The FMU resets it itself at the host's Python exit
+# (export/fmu_exit.py): seen from a debugger, that reset finds the state alive, and the ELF
+# destructor's finds it empty. Deterministic, where the abort it prevents comes in some runs only.
+_GDB = """set pagination off
+set breakpoint pending on
+set print thread-events off
+break finalizePythonInterpreter
+commands
+silent
+printf "RESET state=%#lx\\n", *(long*)((char*)&'(anonymous namespace)::pyState' + 8)
+bt 2
+continue
+end
+run
+"""
+
+
+@pytest.mark.timeout(900)
+def test_the_binarys_interpreter_state_is_released_before_its_destructors_run(
+    target_python: Path, tmp_path: Path
+) -> None:
+    gdb = shutil.which("gdb")
+    if gdb is None:
+        pytest.skip("gdb is not installed")
+    fmu = _build(tmp_path, "squeeze", pressure=True)
+    rec = _inputs(True)[:21]
+    np.save(tmp_path / "inputs.npy", rec)
+    (tmp_path / "gdb.cmd").write_text(_GDB)
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    args = [str(fmu), str(tmp_path / "inputs.npy"), "{}", str(tmp_path / "out.npy")]
+    proc = subprocess.run(
+        [gdb, "-nx", "-batch", "-x", str(tmp_path / "gdb.cmd"), "--args", str(target_python), "-c", _SIMULATE, *args],
+        capture_output=True, text=True, cwd=run_dir, env=_target_env(), timeout=900, check=False,
+    )  # fmt: skip
+    out = proc.stdout + proc.stderr
+    if "ptrace: Operation not permitted" in out:
+        pytest.skip("gdb may not trace processes here")
+    assert "exited normally" in out, out[-3000:]
+    assert (tmp_path / "out.npy").exists()
+    resets = []  # (state pointer, caller) of each call of finalizePythonInterpreter
+    lines = out.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("RESET state="):
+            caller = next((x for x in lines[i + 1 : i + 4] if x.startswith("#1")), "")
+            resets.append((int(line.split("=", 1)[1], 16), caller))
+    assert len(resets) == 2, out[-3000:]
+    (ours, ours_caller), (elf, elf_caller) = resets
+    assert ours != 0 and "_dl_call_fini" not in ours_caller  # the FMU's own reset: the state alive
+    assert elf == 0 and "_dl_call_fini" in elf_caller  # the binary's ELF destructor: nothing left to free
+
+
+# After a failed call (here: an invalid parameter at fmi2ExitInitializationMode, which returns
+# fmi2Fatal), FMI allows one more call, fmi2FreeInstance. pythonfmu's error path has released the
+# slave's class, the slave and its log list already and fmi2FreeInstance releases them again; the
+# FMU takes those references before the exception leaves it (export/fmu_exit.py). Python's debug
+# allocator fills freed objects, so a second release of a freed object crashes here every time.
+_FREE_AFTER_FATAL = """
+import gc, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+md = read_model_description(sys.argv[1])
+vr = {v.name: v.valueReference for v in md.modelVariables}
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]),
+                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bad")
+fmu.instantiate()
+fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode()
+fmu.setReal([vr["crank_radius_m"]], [5.0])
+try:
+    fmu.exitInitializationMode()
+except FMICallException as exc:
+    print("status", exc.status)
+gc.collect()  # what the error path left to the collector is collected
+fmu.freeInstance()
+gc.collect()
+print("freed")
+"""
+
+
+def test_freeing_the_instance_after_a_failed_initialisation_is_clean(target_python: Path, tmp_path: Path) -> None:
+    fmu = _build(tmp_path, "squeeze")
+    env = {**_target_env(), "PYTHONMALLOC": "debug"}
+    proc = subprocess.run(
+        [str(target_python), "-c", _FREE_AFTER_FATAL, str(fmu)],
+        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
+    assert proc.stdout.split() == ["status", "4", "freed"]  # fmi2Fatal, then a clean free and exit
