@@ -1,32 +1,31 @@
-"""Inside the FMU: let the host process exit cleanly, by releasing pythonfmu's interpreter state in time.
+"""Inside the FMU: the host's clean exit, around two defects of pythonfmu 0.7.0's binary.
 
-The FMU's binary (pythonfmu 0.7.0's `binaries/linux64/<model>.so`) keeps its interpreter state in
-a `static std::shared_ptr<PyState>` and resets that pointer a second time from the library's ELF
+This file runs on the target, beside the slave, and imports only the standard library.
+
+At exit: the binary (`binaries/linux64/<model>.so`) keeps its interpreter state in a
+`static std::shared_ptr<PyState>` and resets that pointer a second time from the library's ELF
 destructor (`onLibraryUnload` -> the exported `finalizePythonInterpreter()`). The library is never
 unloaded by `dlclose` (its STB_GNU_UNIQUE symbols make it NODELETE), so both run in the host's
 `exit()`: first the C++ static destructor of the shared_ptr frees the state's control block, then
 `_dl_fini` calls the ELF destructor, which reads the stale pointer and decrements a counter inside
 the freed block. That write lands in glibc's free lists (then a later free aborts with "corrupted
 double-linked list", SIGABRT) or in whatever reused the block, depending on the allocations around
-it: an abort in some runs only, after the simulation's results are complete.
+it: an abort in some runs only, after the simulation's results are complete. `release_at_exit`
+registers, once per binary, a Python `atexit` handler that calls `finalizePythonInterpreter()`
+itself: Python's exit handlers run in `Py_FinalizeEx`, before `exit()`, so the pointer is emptied
+while its storage is alive and both later resets find it empty. By then the host makes no more FMI
+calls, and the binary's helper thread has ended (in a Python host it only checks that Python is
+initialised), so the reset only joins that ended thread. Not done where the binary started the
+interpreter itself (a host without Python of its own: the interpreter then runs on the binary's
+helper thread and is finalised from the state's destructor), nor outside Linux (on Windows the
+DLL's `DllMain` makes the reset; not tried).
 
-The same binary also releases the instance twice after a failed call: when a slave method raises,
-its error path drops its references to the slave's class, the slave and the slave's log list, and
-`fmi2FreeInstance` (the one call FMI allows after the fmi2Fatal it returns) drops them again, then
-reads the log list the collector may have freed meanwhile (a crash in `clearLogBuffer`).
-`error_path_references` takes those three references before the exception leaves the slave, so
-the binary's second release is the balanced one (without that call, they are only kept).
-
-`release_at_exit` registers, once per binary, a Python `atexit` handler that calls
-`finalizePythonInterpreter()` itself. Python's exit handlers run in `Py_FinalizeEx`, before
-`exit()`: the pointer is emptied while its storage is alive, and both later resets find it empty.
-By then the host makes no more FMI calls, and the binary's helper thread has ended (in a Python
-host it only checks that Python is initialised), so the reset only joins that ended thread.
-
-Not done where the binary started the interpreter itself (a host without Python of its own, the
-interpreter then runs on the binary's helper thread and is finalised from that state's own
-destructor), nor on Windows (the DLL's `DllMain` resets the pointer before its static destructors
-run): this file imports only the standard library (it runs on the target).
+After a failed call: when a slave method raises, the binary's error path drops its references to
+the slave's class, the slave and the slave's log list, and `fmi2FreeInstance` (the one call FMI
+allows after the fmi2Fatal it returns) drops them again, after reading the log list the garbage
+collector may have freed meanwhile (a crash in `clearLogBuffer`). `error_path_references` takes
+those three references before the exception leaves the slave, so the binary's second release is
+the balanced one (a host that never frees the instance only keeps them).
 """
 
 from __future__ import annotations
