@@ -27,7 +27,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import piston_vib_core as pv
-from piston_vib_core.linear_sdof import SecondOrderSystem, StreamingSolver
+from piston_vib_core.linear.linear_sdof import SecondOrderSystem, StreamingSolver
 
 M, C, K, F0, X0 = 0.2, 0.484, 49.3, 5.0, 1e-3
 

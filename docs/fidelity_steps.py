@@ -25,12 +25,12 @@ import numpy as np
 
 import piston_vib_core as pv
 from piston_vib_core.cyclic import CycleExcitation, lateral_change_ratio, run_to_steady_state
-from piston_vib_core.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
-from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
-from piston_vib_core.kinematics import pin_force_n, torque_from_pin_force_n_m
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
+from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation
+from piston_vib_core.engine.kinematics import pin_force_n, torque_from_pin_force_n_m
+from piston_vib_core.engine.piston_forces import CrankTrainModel, forces_from_pressure, forces_from_torque
 from piston_vib_core.models.seed import seed_coefficients, step_samples
 from piston_vib_core.models.squeeze import SqueezeStream
-from piston_vib_core.piston_forces import CrankTrainModel, forces_from_pressure, forces_from_torque
 from piston_vib_core.stream import make_stream
 
 MOTO = pv.load_preset("moto_127cc")

@@ -25,9 +25,10 @@ if TYPE_CHECKING:
 
     from piston_vib_core.core_types import StreamOutput
     from piston_vib_core.cyclic import CycleExcitation, SteadyStateReport, lateral_change_ratio, run_to_steady_state
-    from piston_vib_core.fourier import fourier_coefficients, fourier_response
-    from piston_vib_core.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce, periodic_response
-    from piston_vib_core.linear_sdof import SecondOrderSystem, StreamingSolver, simulate, transition_matrix
+    from piston_vib_core.linear.fourier import fourier_coefficients, fourier_response
+    from piston_vib_core.linear.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce, periodic_response
+    from piston_vib_core.linear.linear_sdof import SecondOrderSystem, StreamingSolver, simulate, transition_matrix
+    from piston_vib_core.linear.periodic import periodic_steady_state
     from piston_vib_core.models.seed import (
         SeedCoefficients,
         rod_angle_rad,
@@ -47,8 +48,7 @@ if TYPE_CHECKING:
         load_params,
         load_preset,
     )
-    from piston_vib_core.periodic import periodic_steady_state
-    from piston_vib_core.solution import Solution
+    from piston_vib_core.results.solution import Solution
     from piston_vib_core.solve import METHODS, solve
     from piston_vib_core.stream import MODELS, PistonStream, make_stream
     from piston_vib_core.viscosity import OIL_GRADES, oil_viscosity_pa_s
@@ -59,15 +59,15 @@ _HOME = {
     "SteadyStateReport": "cyclic",
     "lateral_change_ratio": "cyclic",
     "run_to_steady_state": "cyclic",
-    "fourier_coefficients": "fourier",
-    "fourier_response": "fourier",
-    "HarmonicPiece": "harmonic_response",
-    "PiecewiseHarmonicForce": "harmonic_response",
-    "periodic_response": "harmonic_response",
-    "SecondOrderSystem": "linear_sdof",
-    "StreamingSolver": "linear_sdof",
-    "simulate": "linear_sdof",
-    "transition_matrix": "linear_sdof",
+    "fourier_coefficients": "linear.fourier",
+    "fourier_response": "linear.fourier",
+    "HarmonicPiece": "linear.harmonic_response",
+    "PiecewiseHarmonicForce": "linear.harmonic_response",
+    "periodic_response": "linear.harmonic_response",
+    "SecondOrderSystem": "linear.linear_sdof",
+    "StreamingSolver": "linear.linear_sdof",
+    "simulate": "linear.linear_sdof",
+    "transition_matrix": "linear.linear_sdof",
     "SeedCoefficients": "models.seed",
     "rod_angle_rad": "models.seed",
     "seed_coefficients": "models.seed",
@@ -83,8 +83,8 @@ _HOME = {
     "list_presets": "params",
     "load_params": "params",
     "load_preset": "params",
-    "periodic_steady_state": "periodic",
-    "Solution": "solution",
+    "periodic_steady_state": "linear.periodic",
+    "Solution": "results.solution",
     "METHODS": "solve",
     "solve": "solve",
     "MODELS": "stream",

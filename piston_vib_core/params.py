@@ -34,7 +34,7 @@ from piston_vib_core.core_types import (
     SKIRT_PROFILES,
     VISCOSITY_SHEAR_MODELS,
 )
-from piston_vib_core.cylinder_pressure import CylinderPressureParams
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureParams
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.viscosity import (
     OIL_GRADES,

@@ -33,12 +33,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from piston_vib_core.fourier import fourier_response
-from piston_vib_core.harmonic_response import HarmonicResponse
+from piston_vib_core.linear.fourier import fourier_response
+from piston_vib_core.linear.harmonic_response import HarmonicResponse
+from piston_vib_core.linear.periodic import periodic_steady_state
 from piston_vib_core.models.seed import seed_coefficients, seed_forces, step_forces
 from piston_vib_core.params import DEFAULT_RPM, PistonParams
-from piston_vib_core.periodic import periodic_steady_state
-from piston_vib_core.solution import CSV_HEADER, Solution
+from piston_vib_core.results.solution import CSV_HEADER, Solution
 from piston_vib_core.time_domain import engine_excitation, solve_periodic, solve_time_domain
 
 FloatArray = NDArray[np.float64]

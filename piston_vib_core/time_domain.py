@@ -29,14 +29,14 @@ import numpy as np
 
 from piston_vib_core.core_types import FloatArray, StreamInput, StreamOutput
 from piston_vib_core.cyclic import CycleExcitation, Measure, lateral_change_ratio, run_to_steady_state
-from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
+from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation
+from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_for_side_force
 from piston_vib_core.errors import PistonVibWarning
 from piston_vib_core.models.seed import seed_coefficients, step_forces
 from piston_vib_core.models.squeeze import SqueezeStream
 from piston_vib_core.models.squeeze_film import c0_long_bearing_n_s_per_m, c0_short_bearing_n_s_per_m
 from piston_vib_core.params import PistonParams
-from piston_vib_core.piston_forces import CrankTrainModel, torque_for_side_force
-from piston_vib_core.solution import Solution
+from piston_vib_core.results.solution import Solution
 from piston_vib_core.stream import PistonStream, make_stream
 
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import piston_vib_core as pv
-from piston_vib_core.kinematics import pin_acceleration_m_per_s2, rod_angle_rad
+from piston_vib_core.engine.kinematics import pin_acceleration_m_per_s2, rod_angle_rad
+from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
 from piston_vib_core.models.seed import seed_forces, step_reaction_n
 from piston_vib_core.params import PistonParams
-from piston_vib_core.piston_forces import CrankTrainModel, torque_from_pressure
 from piston_vib_core.stream import make_stream
 from piston_vib_ros.nodes.bench_signals import BenchSignals, CrankMotion
 

@@ -78,7 +78,7 @@ def test_fmu_refuses_a_setting_its_model_never_reads(tmp_path: Path, subprocess_
 
 
 def test_an_imep_in_the_models_jump_is_refused_not_marked_ok() -> None:
-    from piston_vib_core.engine_load import engine_cylinder_params, heat_release_for_imep, imep_pa
+    from piston_vib_core.engine.load import engine_cylinder_params, heat_release_for_imep, imep_pa
 
     cyl = engine_cylinder_params(pv_preset("moto_127cc"))
     motored = imep_pa(cyl.replace(heat_release_j=0.0))

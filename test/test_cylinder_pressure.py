@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from piston_vib_core.cylinder_pressure import CylinderPressureModel, CylinderPressureParams, cycle_angle_deg
-from piston_vib_core.kinematics import pin_position_m
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel, CylinderPressureParams, cycle_angle_deg
+from piston_vib_core.engine.kinematics import pin_position_m
 
 DEG = np.arange(-360.0, 360.0, 0.01)
 

@@ -245,7 +245,7 @@ def test_live_recording_exports_to_mdf4_csv_and_mat_value_by_value(live_recordin
             assert_equal_floats(np.array(body[2 + k], float), cols[name], f"csv {topic} {name}")
     params_yaml = (outs["csv"] / "parameters.yaml").read_text()
     from piston_vib_core.params import from_mapping
-    from piston_vib_ros.nodes.settings import read_engine_params
+    from piston_vib_ros.settings import read_engine_params
 
     physical, node_only = read_engine_params(outs["csv"] / "parameters.yaml")  # as --params reads it
     assert from_mapping(physical).mass_lateral_kg == 0.33 and node_only["model"] == "seed"

@@ -390,7 +390,7 @@ def test_fmu_driven_by_a_table_of_bench_signals_equals_replay(target_python: Pat
 
 
 def test_fmu_with_the_engine_excitation_equals_the_core(target_python: Path, tmp_path: Path) -> None:
-    from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
+    from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation
 
     fmu = _build(tmp_path, "squeeze", "engine")
     settings = {"rpm": 2400.0, "speed_variation": 0.04, "fired": True}

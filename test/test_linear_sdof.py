@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from piston_vib_core.linear_sdof import SecondOrderSystem, StreamingSolver, simulate, transition_matrix
+from piston_vib_core.linear.linear_sdof import SecondOrderSystem, StreamingSolver, simulate, transition_matrix
 
 
 def free_response(m: float, c: float, k: float, x0: float, v0: float, t: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import Marker as RosMarker
 from visualization_msgs.msg import MarkerArray
 
-from piston_vib_core.kinematics import pin_position_m
+from piston_vib_core.engine.kinematics import pin_position_m
 from piston_vib_core.params import load_preset
 from piston_vib_ros import topics
 from piston_vib_ros.demo.synthetic import write_joint_state_bag
@@ -53,8 +53,8 @@ def joint_state(stamp: int, theta: float, torque: float, omega: float) -> object
 
 def fired_cycles(step_deg: float = 2.0, rpm: float = 3000.0) -> dict[str, np.ndarray]:
     """Two fired cycles of the secondary preset at `step_deg` per sample: torque from the cylinder pressure."""
-    from piston_vib_core.cylinder_pressure import CylinderPressureModel
-    from piston_vib_core.piston_forces import CrankTrainModel, torque_from_pressure
+    from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
+    from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
 
     p = load_preset("moto_127cc", **SECONDARY)
     n = round(2 * 720 / step_deg)

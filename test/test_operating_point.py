@@ -83,7 +83,7 @@ def test_a_sweep_runs_at_the_presets_speed_unless_it_sets_one(tmp_path: Path) ->
 
 def test_the_operating_point_is_one_table_shared_by_the_simulator_and_the_sweep() -> None:
     from piston_vib_core.params import OPERATING_POINT_SPECS
-    from piston_vib_ros.nodes.settings import SIMULATOR
+    from piston_vib_ros.settings import SIMULATOR
     from piston_vib_ros.sweep.quantities import OPERATING_SPECS
 
     for name in OPERATING_POINT_NAMES:

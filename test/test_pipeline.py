@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import piston_vib_core as pv
+from piston_vib_core.results.validity import WARNING_PREFIX
 from piston_vib_core.stream import make_stream
-from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 
 SEED = pv.PistonParams()

@@ -88,7 +88,7 @@ def test_sweep_folder_report(tmp_path: Path, subprocess_env: dict[str, str]) -> 
     assert proc.returncode == 0, proc.stderr
     page = out.read_text()
     assert_self_contained(page)
-    from piston_vib_core.kpis import MODEL_KPIS
+    from piston_vib_core.results.kpis import MODEL_KPIS
 
     assert figures(page) == len(MODEL_KPIS["squeeze"]) * 2  # each KPI against each varied quantity
     assert "Failed cases (2 of 4)" in page and page.count("crank_radius_m") >= 2

@@ -9,6 +9,7 @@ import pytest
 from test_secondary_common import engine_samples, geometry_g
 
 import piston_vib_core as pv
+from piston_vib_core.engine.piston_forces import CrankTrainModel, forces_from_pressure, forces_from_torque, kinematics
 from piston_vib_core.models.secondary.dynamics import (
     MassProperties,
     crank_train,
@@ -21,7 +22,6 @@ from piston_vib_core.models.secondary.point_drive import PointDrive
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
 from piston_vib_core.models.squeeze import SqueezeStream
-from piston_vib_core.piston_forces import CrankTrainModel, forces_from_pressure, forces_from_torque, kinematics
 
 
 def test_kinematics_with_pin_offset_against_finite_differences() -> None:

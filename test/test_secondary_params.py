@@ -95,7 +95,7 @@ def test_presets_carry_the_documented_values() -> None:
     peak, at_deg = lu2018_pressure_model().peak()
     assert peak == pytest.approx(LU2018_PEAK_PRESSURE_PA, rel=1e-4) and at_deg == pytest.approx(11.5, abs=0.1)
     motored = pv.load_preset("lu2018", heat_release_j=0.0).cylinder_params()
-    from piston_vib_core.cylinder_pressure import CylinderPressureModel
+    from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
 
     assert CylinderPressureModel(motored).peak()[0] == pytest.approx(9.165e6, rel=1e-3)  # motored TDC
     moto = moto_127cc_params()

@@ -24,10 +24,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from piston_vib_core.cylinder_pressure import CylinderPressureModel
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
+from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
 from piston_vib_core.models.secondary.stream import STEP_OUTPUTS
 from piston_vib_core.params import load_preset
-from piston_vib_core.piston_forces import CrankTrainModel, torque_from_pressure
 from piston_vib_core.stream import make_stream
 from piston_vib_ros import topics
 from piston_vib_ros.nodes import ros_params
@@ -252,7 +252,7 @@ def test_cli_solve_secondary_periodic_writes_its_columns_block_and_figure(
 def test_a_tiny_secondary_sweep(tmp_path: Path, subprocess_env: dict[str, str]) -> None:
     from sweep_util import environ, read_table, run_sweep, write_spec
 
-    from piston_vib_core.kpis import MODEL_KPIS
+    from piston_vib_core.results.kpis import MODEL_KPIS
 
     spec = {"preset": "moto_127cc", "model": "secondary", "method": "periodic", "samples": 360,
             "set": {**CHANGES, "max_cycles": 6}, "vary": {"clearance_m": [22e-6, 30e-6]}}  # fmt: skip

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from test_secondary_common import TABLE_DIR, engine_samples
 
+from piston_vib_core.engine.piston_forces import forces_from_torque, torque_from_pressure
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
 from piston_vib_core.models.secondary.stream import EXTRA_KEYS, STEP_OUTPUTS, SecondaryStream
-from piston_vib_core.piston_forces import forces_from_torque, torque_from_pressure
 
 MOTO_P = moto_127cc_pressure_model().pressure_pa
 REQUIRED = ("e_top_m", "e_bottom_m", "tilt_rad", "h_min_m", "F_film_N", "M_film_N_m", "F_contact_N",

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import piston_vib_core as pv
-from piston_vib_core import kinematics as kin_mod
-from piston_vib_core.piston_forces import (
+from piston_vib_core.engine import kinematics as kin_mod
+from piston_vib_core.engine.piston_forces import (
     CrankTrainModel,
     forces_from_pressure,
     forces_from_torque,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import piston_vib_core as pv
-from piston_vib_core.linear_sdof import SecondOrderSystem, simulate
+from piston_vib_core.linear.linear_sdof import SecondOrderSystem, simulate
 from piston_vib_core.models.squeeze import EXTRA_KEYS, SqueezeStream
 from piston_vib_core.params import ParameterError, from_mapping
 from piston_vib_core.stream import MODELS, make_stream

@@ -20,7 +20,7 @@ import pytest
 from scipy.integrate import IntegrationWarning, quad
 
 import piston_vib_core as pv
-from piston_vib_core.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce, response_from_rest
+from piston_vib_core.linear.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce, response_from_rest
 from piston_vib_core.models.seed import cos_phi_series, seed_coefficients, step_forces
 
 SEED = pv.load_preset("seed_127cc")

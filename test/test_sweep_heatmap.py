@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from piston_vib_core.kpis import kpi_names
+from piston_vib_core.results.kpis import kpi_names
 from piston_vib_ros.sweep import plots
 from piston_vib_ros.sweep.sampling import plan
 from piston_vib_ros.sweep.spec import parse_spec

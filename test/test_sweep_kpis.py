@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 import piston_vib_core as pv
-from piston_vib_core.engine_load import (
+from piston_vib_core.engine.load import (
     engine_cylinder_params,
     heat_release_for_imep,
     heat_release_for_peak_pressure,
     imep_pa,
     peak_pressure_pa,
 )
-from piston_vib_core.kpis import MODEL_KPIS, kpis
+from piston_vib_core.results.kpis import MODEL_KPIS, kpis
 from piston_vib_core.time_domain import engine_excitation
 from piston_vib_ros.sweep.cases import Case, CaseSettings, run_case
 

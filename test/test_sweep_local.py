@@ -12,7 +12,7 @@ import yaml
 from sweep_util import environ, read_table, run_sweep, write_spec
 
 import piston_vib_core as pv
-from piston_vib_core.kpis import MODEL_KPIS, kpis
+from piston_vib_core.results.kpis import MODEL_KPIS, kpis
 
 pytestmark = pytest.mark.slow
 

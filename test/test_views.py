@@ -190,7 +190,7 @@ def test_rviz_config_shows_the_markers_in_their_frame() -> None:
     publishes them, and the fixed frame their default frame, so no TF is needed."""
     import yaml
 
-    from piston_vib_ros.nodes.settings import DYNAMICS
+    from piston_vib_ros.settings import DYNAMICS
 
     config = yaml.safe_load((VIEWS / "piston_vib.rviz").read_text())
     manager = config["Visualization Manager"]

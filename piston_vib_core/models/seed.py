@@ -23,10 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from piston_vib_core.linear.harmonic_response import HarmonicPiece, PiecewiseHarmonicForce
+from piston_vib_core.linear.linear_sdof import SecondOrderSystem, StreamingSolver
+
 from ..core_types import StepResult, StreamInput, StreamOutput
 from ..docstrings import stream_process_doc
-from ..harmonic_response import HarmonicPiece, PiecewiseHarmonicForce
-from ..linear_sdof import SecondOrderSystem, StreamingSolver
 from ..params import PistonParams
 
 FloatArray = NDArray[np.float64]

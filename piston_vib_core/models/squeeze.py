@@ -75,13 +75,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from piston_vib_core.engine.piston_forces import CrankTrainModel, PistonForces, forces_from_pressure, forces_from_torque
 from piston_vib_core.models import squeeze_kernel as sk
 from piston_vib_core.models.squeeze_film import FilmDamping
 
 from ..core_types import StreamInput, StreamOutput
 from ..docstrings import stream_process_doc
 from ..params import PistonParams
-from ..piston_forces import CrankTrainModel, PistonForces, forces_from_pressure, forces_from_torque
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi

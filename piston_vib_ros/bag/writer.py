@@ -142,7 +142,7 @@ class BagWriter(RecordingFile):
             return cid
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        """A Metadata record (name, string map), e.g. the run's parameters (replay/run_params.py).
+        """A Metadata record (name, string map), e.g. the run's parameters (bag/run_params.py).
 
         The open chunk is closed first, so the record lies between chunks and a streaming reader
         of a cut-off file still finds it; the library indexes it in the summary.

@@ -47,7 +47,7 @@ def check_options(args: argparse.Namespace) -> None:
     import math
 
     from piston_vib_core.params import ParameterError
-    from piston_vib_ros.nodes.settings import SIMULATOR
+    from piston_vib_ros.settings import SIMULATOR
 
     try:
         SIMULATOR["rate_hz"].spec.check("--rate", args.rate)  # the simulator's own rule

@@ -135,8 +135,8 @@ def _secondary_cycle(bag: BagReader, namespace: str, name: str) -> Any:
     """The secondary model's figure data (plots/secondary.py) if the file has piston/secondary, else None."""
     import json
 
+    from piston_vib_ros.bag.run_params import PARAMS_METADATA
     from piston_vib_ros.plots.secondary import read_secondary_topics, recording_cycle
-    from piston_vib_ros.replay.run_params import PARAMS_METADATA
 
     columns, summaries = read_secondary_topics(bag, namespace)
     if not columns:

@@ -19,8 +19,8 @@ import sys
 from pathlib import Path
 
 from piston_vib_core.params import ParameterError
+from piston_vib_core.results.validity import WARNING_PREFIX
 from piston_vib_core.stream import MODELS
-from piston_vib_core.validity import WARNING_PREFIX
 from piston_vib_ros import topics
 from piston_vib_ros.bag import BagError
 from piston_vib_ros.commands import EXIT_FAILURE, EXIT_USAGE, CommandError
@@ -32,7 +32,7 @@ from piston_vib_ros.commands.replay_options import (
     measurement_input,
 )
 from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
-from piston_vib_ros.nodes.settings import DYNAMICS, PAIRING_SETTINGS, pairing_settings
+from piston_vib_ros.settings import DYNAMICS, PAIRING_SETTINGS, pairing_settings
 
 MARKER_OPTIONS = ("marker_rate_hz", "marker_magnification", "marker_frame_id")  # the node's settings
 HELP = "recompute a recorded run with new parameters into a new MCAP file"

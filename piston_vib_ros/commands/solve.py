@@ -50,10 +50,10 @@ from piston_vib_core.params import (
     preset_path,
     read_param_file,
 )
-from piston_vib_core.solution import Solution
+from piston_vib_core.results.solution import Solution
+from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_core.solve import EXCITATIONS, METHODS, MODEL_METHODS, MODELS, solve
 from piston_vib_core.time_domain import SteadyStateWarning
-from piston_vib_core.validity import ValidityMonitor
 from piston_vib_ros.commands import CommandError
 from piston_vib_ros.commands.outputs import OutputError, OutputSet
 
@@ -79,7 +79,7 @@ def params_from_args(args: argparse.Namespace) -> PistonParams:
     sections); the nodes' own settings in it (model, rpm, ...) are not parameters of the
     engine: a note on stderr says they are not used here. Unknown keys are errors.
     """
-    from piston_vib_ros.nodes.settings import read_engine_params  # no rclpy in there
+    from piston_vib_ros.settings import read_engine_params  # no rclpy in there
 
     overrides = parse_overrides(args.overrides)
     if args.params is not None:
@@ -100,7 +100,7 @@ def speed_from_args(args: argparse.Namespace) -> tuple[float, str]:
     if getattr(args, "rpm", None) is not None:
         return float(args.rpm), "--rpm"
     if args.params is not None:
-        from piston_vib_ros.nodes.settings import DYNAMICS_NODE
+        from piston_vib_ros.settings import DYNAMICS_NODE
 
         stated, where = operating_point(args.params, DYNAMICS_NODE), f"--params {args.params}"
     else:

@@ -7,7 +7,7 @@ after it are left out, their count and largest impact are columns of the row), J
 crank joint becomes theta_rad, omega_rad_s, torque_n_m (the batch input's
 names), Vector3Stamped and WrenchStamped get the names their topic means (`piston/displacement`
 x_m, y_m, z_m; `piston/velocity` vx_m_per_s, ...; `piston/wrench` Fx_N ... Tz_N_m). Units follow
-from the names' suffixes (export/units.py). Any other type is flattened: every numeric field
+from the names' suffixes (units.py). Any other type is flattened: every numeric field
 by its path (`status.level`), a fixed list element by index; DiagnosticArray by status name and
 key (`piston_dynamics: dynamics/samples_accepted`), numeric values only.
 
@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from piston_vib_ros import topics
 from piston_vib_ros.export.source import Group, TopicChunk
-from piston_vib_ros.export.units import unit_of_label
+from piston_vib_ros.units import unit_of_label
 
 F64 = NDArray[np.float64]
 _VECTOR_NAMES = {

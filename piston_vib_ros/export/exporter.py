@@ -20,10 +20,10 @@ from typing import Any, TypeVar
 import numpy as np
 
 from piston_vib_ros import topics as contract
+from piston_vib_ros.bag.run_params import parse_params_metadata
 from piston_vib_ros.export.columns import TopicTable
 from piston_vib_ros.export.source import Recording, RecordingError
 from piston_vib_ros.export.writers import FORMATS, ExportError, RunDescription, make_sink, table_key
-from piston_vib_ros.replay.run_params import parse_params_metadata
 
 T = TypeVar("T")
 

@@ -48,7 +48,7 @@ if _HERE not in sys.path:
 
 from fmu_exit import binary_path, error_path_references, release_at_exit  # noqa: E402  (next to this file, as the core)
 
-from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation  # noqa: E402
+from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation  # noqa: E402
 from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
 from piston_vib_core.stream import make_stream  # noqa: E402
 

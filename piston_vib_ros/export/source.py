@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from piston_vib_core.errors import PistonVibError
 from piston_vib_ros.bag import BagError, BagReader, cdr
-from piston_vib_ros.replay.run_params import PARAMS_METADATA
+from piston_vib_ros.bag.run_params import PARAMS_METADATA
 
 
 class RecordingError(PistonVibError):

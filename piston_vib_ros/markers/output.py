@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from piston_vib_core.params import PistonParams
 from piston_vib_ros.markers.cdr import MarkerArrayEncoder, encode_marker_array
 from piston_vib_ros.markers.scene import MarkerThrottle, PistonScene, PistonState
-from piston_vib_ros.nodes.settings import DYNAMICS
+from piston_vib_ros.settings import DYNAMICS
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.cylinder_pressure import CylinderPressureParams
-from piston_vib_core.engine_excitation import CrankMotion, EngineExcitation
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureParams
+from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation
 from piston_vib_core.models.seed import equivalent_torque_n_m, step_reaction_n
 from piston_vib_core.params import PistonParams
 

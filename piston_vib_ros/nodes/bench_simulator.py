@@ -60,8 +60,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from piston_vib_ros import topics
-from piston_vib_ros.nodes import ros_params, settings
+from piston_vib_ros import settings, topics
+from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.nodes.bench_signals import BenchSignals, CrankMotion
 from piston_vib_ros.nodes.messages import stamp_msg, to_float64_array
 from piston_vib_ros.nodes.node_main import StartupError

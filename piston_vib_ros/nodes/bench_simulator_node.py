@@ -17,7 +17,7 @@ def main(args: Sequence[str] | None = None) -> int:
     code of --help or a usage error; once the node ran, the process ends here (node_main.exit_now)."""
     stop = StopRequest().install()
     from piston_vib_ros.nodes.node_cli import preflight
-    from piston_vib_ros.nodes.settings import SIMULATOR_NODE as name
+    from piston_vib_ros.settings import SIMULATOR_NODE as name
 
     code, ros_args = preflight(
         "bench_simulator_node", name, args

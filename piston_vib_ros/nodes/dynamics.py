@@ -100,11 +100,12 @@ from std_msgs.msg import Float64, Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from piston_vib_core.params import PARAM_SPECS, ParameterError, PistonParams
+from piston_vib_core.results.validity import WARNING_PREFIX
 from piston_vib_core.stream import check_model_params
-from piston_vib_core.validity import WARNING_PREFIX
-from piston_vib_ros import topics
+from piston_vib_ros import settings, topics
+from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
-from piston_vib_ros.nodes import ros_params, settings
+from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
@@ -114,7 +115,6 @@ from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
 from piston_vib_ros.replay.inputs import Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.pressure_pairing import UNPAIRED
-from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
 NODE_NAME = settings.DYNAMICS_NODE

@@ -18,7 +18,7 @@ def main(args: Sequence[str] | None = None) -> int:
     code of --help or a usage error; once the node ran, the process ends here (node_main.exit_now)."""
     stop = StopRequest().install()
     from piston_vib_ros.nodes.node_cli import preflight
-    from piston_vib_ros.nodes.settings import DYNAMICS_NODE as name
+    from piston_vib_ros.settings import DYNAMICS_NODE as name
 
     code, ros_args = preflight(
         "piston_dynamics_node", name, args

@@ -18,8 +18,8 @@ from typing import Any
 
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, nearest_name
-from piston_vib_ros.nodes import settings
-from piston_vib_ros.nodes.settings import Setting
+from piston_vib_ros import settings
+from piston_vib_ros.settings import Setting
 
 
 class LaunchArgumentError(PistonVibError, ValueError):

@@ -21,8 +21,7 @@ import sys
 from collections.abc import Iterator, Sequence
 
 from piston_vib_core.params import PARAM_SPECS, ParameterError, parse_override
-from piston_vib_ros import topics
-from piston_vib_ros.nodes import settings
+from piston_vib_ros import settings, topics
 from piston_vib_ros.nodes.ros_args import RosArgsError, check_ros_args
 
 USAGE_EXIT, OK_EXIT = 2, 0

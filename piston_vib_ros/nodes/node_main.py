@@ -47,8 +47,8 @@ from rclpy.task import Future
 
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import ParameterError
-from piston_vib_ros.nodes.settings import EXECUTORS
 from piston_vib_ros.nodes.stop_signals import StopRequest
+from piston_vib_ros.settings import EXECUTORS
 
 __all__ = ["EXECUTORS", "StartupError", "exit_now", "make_executor", "run"]
 SPIN_SLICE_S = 0.25

@@ -65,7 +65,7 @@ class Recorder:
         self._channels[topic] = self._writer.add_channel(topic, type_name, profiles)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        """An MCAP metadata record (e.g. the run's parameters, replay/run_params.py)."""
+        """An MCAP metadata record (e.g. the run's parameters, bag/run_params.py)."""
         if self.active:
             self._writer.add_metadata(name, data)
 

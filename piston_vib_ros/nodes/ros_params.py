@@ -46,8 +46,8 @@ from piston_vib_core.params import (
     from_mapping,
     nearest_name,
 )
-from piston_vib_ros.nodes import settings
-from piston_vib_ros.nodes.settings import DERIVED, Setting
+from piston_vib_ros import settings
+from piston_vib_ros.settings import DERIVED, Setting
 
 _ROS_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,

@@ -95,7 +95,7 @@ def _draw(cycle: SecondaryCycle, path: Path) -> None:
 
 def solution_cycle(sol: Any) -> SecondaryCycle:
     """The figure's data from a secondary `Solution` (its last period: the KPI window)."""
-    from piston_vib_core.kpis import kpi_window
+    from piston_vib_core.results.kpis import kpi_window
 
     w = kpi_window(sol)
     x = sol.extra

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from piston_vib_core.solution import Solution
-from piston_vib_core.validity import ValidityMonitor
+from piston_vib_core.results.solution import Solution
+from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_ros.plots import style
 
 

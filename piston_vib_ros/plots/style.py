@@ -27,7 +27,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.validity import format_length
+from piston_vib_core.results.validity import format_length
 from piston_vib_ros.resolution import coarse_note, sample_spacing_deg  # noqa: F401  (sample_spacing_deg: re-exported)
 
 FIGSIZE = (13.0, 9.0)

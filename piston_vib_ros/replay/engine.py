@@ -49,6 +49,7 @@ from piston_vib_ros.bag import BagReader, BulkWriter, part_path
 from piston_vib_ros.bag.cdr import gather_rows
 from piston_vib_ros.bag.qos import parse_profiles
 from piston_vib_ros.bag.records import MessageTable
+from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
 from piston_vib_ros.replay.bulk_inputs import (
     KIND_BATCH,
@@ -63,7 +64,6 @@ from piston_vib_ros.replay.cycle_records import CycleRecords
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
 from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
-from piston_vib_ros.replay.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, CycleSummaryEncoder, SecondaryEncoder
 
 # What the node's publishers offer (dynamics_node: reliable, keep_last, qos_depth default 1000);

@@ -8,7 +8,7 @@ pressure_pa optional, t_s names the time channel (default: the MDF master of the
 channel group; in CSV the column named time, t, t_s, timestamp or Zeit, else the first one).
 A unit in brackets overrides the file's; without either the value is refused (except time,
 which is then seconds), so a trace in degrees is never taken for radians. Known units:
-export/units.py (deg, rad, rpm, rad/s, bar, Pa, kPa, MPa, N m, N*m, ...).
+units.py (deg, rad, rpm, rad/s, bar, Pa, kPa, MPa, N m, N*m, ...).
 
 MDF4 (asammdf, imported only here): channels by name (`NAME@GROUP` picks one of several
 of the same name); physical values; a channel on another time base than the angle's is
@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from piston_vib_core.errors import PistonVibError
 from piston_vib_ros import topics
-from piston_vib_ros.export.units import UNITS, UnitError, normalise, to_si
+from piston_vib_ros.units import UNITS, UnitError, normalise, to_si
 
 ROLES = {"theta_rad": "angle", "omega_rad_s": "speed", "torque_n_m": "torque", "pressure_pa": "pressure", "t_s": "time"}
 REQUIRED = ("theta_rad", "torque_n_m")

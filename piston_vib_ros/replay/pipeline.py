@@ -21,7 +21,7 @@ Nothing invalid ever reaches the model, so its outputs are always finite. The ti
 written once (`_verdict`, `_start_run`); the one-sample path (`process_one`) and the array path
 (`process`) both apply them.
 
-A run that leaves the model's range of validity (piston_vib_core.validity: the seed model
+A run that leaves the model's range of validity (piston_vib_core.results.validity: the seed model
 beyond the clearance or the stroke, or fed cylinder pressure) adds one event starting with
 `validity.WARNING_PREFIX`, once per parameter set: the node logs it as a warning, replay prints it.
 """
@@ -40,8 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from piston_vib_core.core_types import in_limits, limit_problem
 from piston_vib_core.params import PistonParams
+from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_core.stream import PistonStream, StreamOutput, make_stream
-from piston_vib_core.validity import ValidityMonitor
 
 DROP_REASONS = ("non_finite", "out_of_range", "stamp_not_increasing")
 

@@ -42,7 +42,7 @@ _MAX_HELD_PRESSURES = 65_536  # a bound whatever the stamps do; pruning keeps fa
 
 @dataclass(frozen=True, slots=True)
 class PairingSettings:
-    """The pairing's parameters (the dynamics node's `pressure_*` settings, nodes/settings.py)."""
+    """The pairing's parameters (the dynamics node's `pressure_*` settings, settings.py)."""
 
     tolerance_s: float = 0.05  # nearest pressure, one side: half a period of a 10 Hz stream
     max_gap_s: float = 0.1  # bracketing pressures interpolated: streams down to 10 Hz

@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.kpis import kpi_names
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping, load_preset
-from piston_vib_core.validity import ValidityMonitor
+from piston_vib_core.results.kpis import kpi_names
+from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_ros import topics
 from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, with_gaps
 from piston_vib_ros.report.units import engineering, label
@@ -225,8 +225,8 @@ def solve_report(folder: Path, preset: str | None) -> Report:
 
 
 def _engine_inputs(params: Mapping[str, Any], theta: F64, rpm: float) -> dict[str, F64]:
-    from piston_vib_core.cylinder_pressure import CylinderPressureModel
-    from piston_vib_core.piston_forces import CrankTrainModel, torque_from_pressure
+    from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
+    from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
 
     try:
         p = from_mapping(dict(params))
@@ -361,9 +361,9 @@ _SERIES_TOPICS: dict[str, tuple[str, ...]] = {
 
 
 def recording_report(path: Path, preset: str | None) -> Report:
+    from piston_vib_ros.bag.run_params import parse_params_metadata
     from piston_vib_ros.export.columns import TopicTable
     from piston_vib_ros.export.source import Recording, RecordingError
-    from piston_vib_ros.replay.run_params import parse_params_metadata
 
     try:
         rec = Recording(path)

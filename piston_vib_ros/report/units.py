@@ -1,13 +1,13 @@
 """Engineering units for figures and tables (um, bar, kN, deg CA, mJ); files keep SI and the SI names.
 
-The SI unit of a name comes from its suffix (export/units.py, `unit_of_label`, or `kpis.KPI_UNITS`);
+The SI unit of a name comes from its suffix (units.py, `unit_of_label`, or `kpis.KPI_UNITS`);
 `engineering(name)` gives the unit a reader expects on a page and the factor from SI to it.
 """
 
 from __future__ import annotations
 
-from piston_vib_core.kpis import KPI_UNITS
-from piston_vib_ros.export.units import unit_of_label
+from piston_vib_core.results.kpis import KPI_UNITS
+from piston_vib_ros.units import unit_of_label
 
 # SI unit -> (unit on the page, factor from SI)
 _ENGINEERING = {

@@ -16,10 +16,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from piston_vib_core.engine_load import engine_cylinder_params, heat_release_for_imep, heat_release_for_peak_pressure
-from piston_vib_core.kpis import kpis
+from piston_vib_core.engine.load import engine_cylinder_params, heat_release_for_imep, heat_release_for_peak_pressure
 from piston_vib_core.params import PARAM_NAMES, ParameterError, from_mapping
-from piston_vib_core.solution import Solution
+from piston_vib_core.results.kpis import kpis
+from piston_vib_core.results.solution import Solution
 from piston_vib_core.solve import MODEL_METHODS, solve
 from piston_vib_core.solve import MODELS as CORE_MODELS
 

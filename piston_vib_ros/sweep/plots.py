@@ -23,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from piston_vib_core.kpis import KPI_HIGHER_IS_WORSE, KPI_UNITS, kpi_names
+from piston_vib_core.results.kpis import KPI_HIGHER_IS_WORSE, KPI_UNITS, kpi_names
 from piston_vib_ros.sweep.cases import Case
 from piston_vib_ros.sweep.quantities import is_numeric, spec_of
 from piston_vib_ros.sweep.spec import Axis, SweepSpec

@@ -3,7 +3,7 @@
 The operating point is `rpm` (the engine excitation's constant speed) and the load, given as
 one of `peak_pressure_pa` (the cycle's peak cylinder pressure) or `imep_pa` (its net indicated
 mean effective pressure): the single-zone cylinder model's heat release is solved for the
-target (`piston_vib_core.engine_load.heat_release_for_peak_pressure` / `_for_imep`).
+target (`piston_vib_core.engine.load.heat_release_for_peak_pressure` / `_for_imep`).
 Both apply to the engine excitation only.
 """
 

@@ -2,7 +2,7 @@
 
 One row per case: `case` (its index in the plan), `key` (stable key of its values), a column
 per varied quantity under its own name, `heat_release_j` when the load is a quantity, the
-model's KPIs (names with units, `piston_vib_core.kpis`), `status` (ok | failed), `reason` (why
+model's KPIs (names with units, `piston_vib_core.results.kpis`), `status` (ok | failed), `reason` (why
 it failed; for an ok case the solver's warnings), `seconds` (solve time of the case on its
 worker). Floats are written as repr(), so they read back bit for bit.
 
@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.kpis import kpi_names
+from piston_vib_core.results.kpis import kpi_names
 from piston_vib_ros.sweep.cases import Case, CaseResult
 from piston_vib_ros.sweep.spec import SweepSpec
 

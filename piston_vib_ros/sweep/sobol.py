@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from piston_vib_core.kpis import kpi_names
+from piston_vib_core.results.kpis import kpi_names
 from piston_vib_ros.sweep.cases import case_key
 from piston_vib_ros.sweep.sampling import saltelli_points
 from piston_vib_ros.sweep.spec import SweepSpec

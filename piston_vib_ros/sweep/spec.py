@@ -253,7 +253,7 @@ def _base_params(data: Mapping[str, Any], folder: Path) -> tuple[dict[str, str],
                 raise SpecError(f"params={data['params']!r}: must be a file name")
             path = Path(data["params"])
             path = path if path.is_absolute() else folder / path
-            from piston_vib_ros.nodes.settings import DYNAMICS_NODE, read_engine_params  # as --params reads it
+            from piston_vib_ros.settings import DYNAMICS_NODE, read_engine_params  # as --params reads it
 
             base = from_mapping(read_engine_params(path)[0]).to_dict()
             return {"params": str(path)}, base, operating_point(path, DYNAMICS_NODE)

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...piston_forces import CrankTrainModel, kinematics, rod_cg_acceleration
+from piston_vib_core.engine.piston_forces import CrankTrainModel, kinematics, rod_cg_acceleration
+
 from .params import SecondaryParams
 
 FloatArray = NDArray[np.float64]

@@ -17,8 +17,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.engine.piston_forces import CrankTrainModel
+
 from ..._jit import kernel
-from ...piston_forces import CrankTrainModel
 from .dynamics import MassProperties
 from .params import SecondaryParams
 

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ...cylinder_pressure import CylinderPressureModel
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
+
 from ...params import load_preset
 from .params import SecondaryParams
 

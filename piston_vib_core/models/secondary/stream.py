@@ -30,9 +30,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from piston_vib_core.engine.piston_forces import forces_from_torque
+
 from ...core_types import StepResult, StreamInput, StreamOutput
 from ...docstrings import LU_2018, stream_process_doc
-from ...piston_forces import forces_from_torque
 from ..squeeze import CrankSpeed
 from .contact import ContactModel
 from .cycle import CycleInputs, CycleTracker

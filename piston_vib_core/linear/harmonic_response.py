@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from piston_vib_core.linear_sdof import Discretizer, SecondOrderSystem
+from piston_vib_core.linear.linear_sdof import Discretizer, SecondOrderSystem
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.linear_sdof import SecondOrderSystem, StreamingSolver, transition_matrix
+from piston_vib_core.linear.linear_sdof import SecondOrderSystem, StreamingSolver, transition_matrix
 
 FloatArray = NDArray[np.float64]
 

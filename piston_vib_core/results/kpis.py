@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from piston_vib_core.solution import Solution
+    from piston_vib_core.results.solution import Solution
 
 KPI_UNITS: dict[str, str] = {
     "side_force_max_abs_n": "N",

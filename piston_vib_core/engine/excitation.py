@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
+from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
 from piston_vib_core.params import PistonParams
-from piston_vib_core.piston_forces import CrankTrainModel, torque_from_pressure
 
 FloatArray = NDArray[np.float64]
 

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from .core_types import FloatArray
-from .kpis import kpi_window_s, kpis
-from .params import PistonParams
+from piston_vib_core.core_types import FloatArray
+from piston_vib_core.params import PistonParams
+from piston_vib_core.results.kpis import kpi_window_s, kpis
 
 CSV_HEADER = ("t_s", "theta_rad", "Fx_N", "Fy_N", "x_m", "y_m")
 
@@ -54,7 +54,7 @@ class Solution:
         }
 
     def kpis(self) -> dict[str, float]:
-        """The model's KPIs over one steady-state period (`piston_vib_core.kpis`)."""
+        """The model's KPIs over one steady-state period (`piston_vib_core.results.kpis`)."""
         return kpis(self)
 
     def summary(self) -> dict[str, Any]:

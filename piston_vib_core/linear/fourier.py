@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.linear_sdof import SecondOrderSystem
+from piston_vib_core.linear.linear_sdof import SecondOrderSystem
 
 FloatArray = NDArray[np.float64]
 

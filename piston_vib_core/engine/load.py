@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 from scipy.optimize import brentq
 
-from piston_vib_core.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
+from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel, CylinderPressureParams
 from piston_vib_core.params import PistonParams
 
 GRID_STEP_DEG = 0.05

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.kinematics import pin_position_m
+from piston_vib_core.engine.kinematics import pin_position_m
 
 FloatArray = NDArray[np.float64]
 _TABLE_STEP_DEG = 0.05

@@ -1,0 +1,1 @@
+"""A solved case and what is read from it: the solution's arrays and files, KPIs, validity warnings."""
