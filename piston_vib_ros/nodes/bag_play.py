@@ -72,7 +72,7 @@ def play(
 
     from piston_vib_ros.bag.qos import parse_profiles
     from piston_vib_ros.nodes.graph_io import UnknownType, message_class, offer_qos
-    from piston_vib_ros.nodes.node_main import _is_shutdown_error
+    from piston_vib_ros.nodes.node_main import is_shutdown_error
 
     outcome = PlayOutcome()
     if stop.requested:
@@ -136,7 +136,7 @@ def play(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:
-        if not _is_shutdown_error(exc, context):
+        if not is_shutdown_error(exc, context):
             raise
     finally:
         outcome.stopped_by_signal = stop.requested

@@ -109,7 +109,7 @@ def record(
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from piston_vib_ros.nodes.node_main import _is_shutdown_error
+    from piston_vib_ros.nodes.node_main import is_shutdown_error
 
     outcome = RecordOutcome()
     if stop.requested:
@@ -154,7 +154,7 @@ def record(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:
-        if not _is_shutdown_error(exc, context):
+        if not is_shutdown_error(exc, context):
             raise
     finally:
         if executor is not None:

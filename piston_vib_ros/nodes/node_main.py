@@ -85,7 +85,8 @@ def make_executor(kind: str, context: Any = None) -> Executor:
     raise StartupError(f"executor={kind!r}: one of {', '.join(EXECUTORS)}")
 
 
-def _is_shutdown_error(exc: BaseException, context: Any) -> bool:
+def is_shutdown_error(exc: BaseException, context: Any) -> bool:
+    """Whether `exc` is rclpy's error for a context already shut down (a stop signal, not a failure)."""
     return isinstance(exc, _rclpy.RCLError) and ("context is not valid" in str(exc) or not context.ok())
 
 
@@ -139,7 +140,7 @@ def run(
         print(f"{name}: error: {exc}", file=sys.stderr)
         code = 2
     except _rclpy.RCLError as exc:
-        if not _is_shutdown_error(exc, rclpy.get_default_context()):
+        if not is_shutdown_error(exc, rclpy.get_default_context()):
             raise
     finally:
         try:

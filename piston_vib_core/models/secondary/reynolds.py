@@ -110,7 +110,8 @@ class ReynoldsSolver:
             np.bincount(g.zf_q, flux, minlength=g.n) - np.bincount(g.zf_p, flux, minlength=g.n), dtype=float
         )
 
-    def _diag(self, gv: FloatArray, gz: FloatArray) -> FloatArray:
+    def diagonal(self, gv: FloatArray, gz: FloatArray) -> FloatArray:
+        """The diagonal of K from the face conductances gv (circumferential) and gz (axial)."""
         g = self.grid
         n = g.n
         return np.asarray(
@@ -141,7 +142,7 @@ class ReynoldsSolver:
         ab[0, g.zf_q] = -gz * (free[g.zf_p] & free[g.zf_q])
         return ab
 
-    def _solve_free(
+    def solve_free(
         self, diag: FloatArray, gv: FloatArray, gz: FloatArray, free: BoolArray, rhs: FloatArray
     ) -> FloatArray:
         """K x = rhs on the free nodes (x = 0 elsewhere): one LAPACK pbsv call (banded Cholesky)."""
@@ -185,7 +186,7 @@ class ReynoldsSolver:
         self.stats["calls"] += 1
         g = self.grid
         hn, hz, hv, gv, gz = self.conductances(e_t, e_b)
-        diag = self._diag(gv, gz)
+        diag = self.diagonal(gv, gz)
         jfo = self.cavitation == "jfo"
         f_u = self.wedge_basis(hz, theta if jfo else None, 1.0 if u >= 0.0 else -1.0)
         cols = [v_t * self._bt + v_b * self._bb + u * f_u]
@@ -200,7 +201,7 @@ class ReynoldsSolver:
         if self.cavitation in ("none", "gumbel"):
             if self.cavitation == "none" and adjoint is not None:
                 cols += [adjoint[:, k] for k in range(n_adj)]
-            x = self._solve_free(diag, gv, gz, ~fixed, np.column_stack(cols))
+            x = self.solve_free(diag, gv, gz, ~fixed, np.column_stack(cols))
             self.stats["solves"] += 1
             nb = 3 if basis else 0
             bas = x[:, 1 : 1 + nb] if basis else np.zeros((g.n, 0))
@@ -210,7 +211,7 @@ class ReynoldsSolver:
             pos = x[:, 0] > 0.0
             adj = None
             if adjoint is not None:
-                adj = self._solve_free(diag, gv, gz, ~fixed, np.where(pos[:, None], adjoint, 0.0))
+                adj = self.solve_free(diag, gv, gz, ~fixed, np.where(pos[:, None], adjoint, 0.0))
                 self.stats["solves"] += 1
             p = np.where(pos, x[:, 0], 0.0)
             return made(
@@ -231,7 +232,7 @@ class ReynoldsSolver:
         scale_f = float(np.abs(f0).max()) or 1.0
         for _ in range(MAX_ACTIVE_SET_ITERATIONS):
             free = ~(forced | cav)
-            x = self._solve_free(diag, gv, gz, free, rhs)
+            x = self.solve_free(diag, gv, gz, free, rhs)
             solves += 1
             p = x[:, 0]
             scale_p = float(np.abs(p).max()) or 1.0

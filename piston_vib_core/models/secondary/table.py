@@ -187,7 +187,7 @@ class NodeStore:
         et, eb = self.coords.eps_of(np.array(self.u_nodes[iu]), np.array(self.psi_nodes[ip]))
         solver, g = self.solver, self.grid
         _, hz, _, gv, gz = solver.conductances(float(et) * c, float(eb) * c)
-        diag = solver._diag(gv, gz)
+        diag = solver.diagonal(gv, gz)
         f_u = solver.wedge_basis(hz)
         rhs = np.column_stack([solver._bt, solver._bb, f_u])
         cf = hz * g.zf_width
@@ -196,7 +196,7 @@ class NodeStore:
         wc = np.bincount(g.zf_q, cc, minlength=g.n) - np.bincount(g.zf_p, cc, minlength=g.n)
         ws = self._w_static
         w = np.stack([ws[0], ws[1], wf, wc, ws[2], ws[3]])
-        x = solver._solve_free(diag, gv, gz, ~g.fixed, rhs)
+        x = solver.solve_free(diag, gv, gz, ~g.fixed, rhs)
         self.solves += 1
         st = (diag, gv, gz, rhs, w, x)
         if len(self._states) >= self.MAX_STATES:
@@ -226,7 +226,7 @@ class NodeStore:
             cav = ~fixed & ~(p > 0.0)
             for _ in range(60):
                 free = ~(fixed | cav)
-                pp = solver._solve_free(diag, gv, gz, free, f0[:, None])[:, 0]
+                pp = solver.solve_free(diag, gv, gz, free, f0[:, None])[:, 0]
                 self.solves += 1
                 mult = solver.apply(pp, diag, gv, gz) - f0
                 tol_p = 1e-13 * (float(np.abs(pp).max()) or 1.0)
