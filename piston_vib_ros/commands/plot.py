@@ -6,7 +6,7 @@ every sample over the engine cycle: 720 deg about the firing TDC when the file h
 pressure, else 360 deg, or --cycle-deg; one line per cycle coloured by cycle number, and the
 mean cycle) and DIR/<name>_cycles.png (the view of combustion analysis: the cycles binned over
 crank angle, 0..cycle, overlaid, and the mean cycle), from piston/cycle when the file has it,
-else binned here the same way (replay/cycles.py; --cycle-deg, --cycle-offset-deg,
+else binned here the same way (plots/matching.py; --cycle-deg, --cycle-offset-deg,
 --cycle-resolution-deg). Outputs are read from piston/wrench and piston/displacement (stamped;
 matched to the inputs by stamp) or from piston/batch. `--preset/--params` name the engine of
 the run: its clearance is drawn on x. The drawing is piston_vib_ros.plots' (recording.py,
@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from piston_vib_core.core_types import in_limits
 from piston_vib_ros import topics
 from piston_vib_ros.bag import BagError, BagReader, cdr, open_bag
 from piston_vib_ros.bag.arrays import float64_arrays
@@ -35,6 +34,7 @@ from piston_vib_ros.commands.outputs import OutputError, OutputSet
 from piston_vib_ros.commands.replay_options import add_cycle_arguments, cycle_settings
 from piston_vib_ros.commands.solve import add_param_arguments
 from piston_vib_ros.plots.cycles import plot_cycles_table
+from piston_vib_ros.plots.matching import CYCLE_FIELDS, bin_cycles, match_inputs
 from piston_vib_ros.plots.recording import RecordedRun, plot_cycles, plot_time
 
 HELP = "PNG plots of forces and displacements against time and crank angle"
@@ -197,45 +197,26 @@ def run(args: argparse.Namespace) -> int:
     out_dir = args.out or args.file.parent
     stem = args.file.name.removesuffix(".part").removesuffix(".mcap")
     run_data = RecordedRun(args.file.name, data["stamp_ns"], data["fx"], data["fy"], data["x"], data["y"])
-    # crank angle (and pressure) of each output: the input sample with the same stamp
-    order = np.argsort(in_stamp, kind="stable")
-    in_stamp, in_theta, in_pressure = in_stamp[order], in_theta[order], in_pressure[order]
-    pos = np.minimum(np.searchsorted(in_stamp, data["stamp_ns"]), max(in_stamp.size - 1, 0))
-    ok = in_stamp[pos] == data["stamp_ns"] if in_stamp.size else np.zeros(data["stamp_ns"].size, bool)
-    ok &= in_limits("theta_rad", in_theta[pos]) if in_stamp.size else ok  # a glitched angle: one bad sample
-    has_pressure = bool(ok.any() and np.isfinite(in_pressure[pos[ok]]).any())
+    matched = match_inputs(run_data, in_stamp, in_theta, in_pressure)
     if args.cycle_deg is None:
-        args.cycle_deg = 720.0 if has_pressure else 360.0
+        args.cycle_deg = 720.0 if matched.has_pressure else 360.0
     settings = cycle_settings(args)
     written = [out_dir / f"{stem}_time.png"]
     notes = []
-    if not cycles and ok.sum() >= 2 and settings.enabled:  # no piston/cycle in the file: bin here, the same way
-        from piston_vib_ros.replay.cycles import CycleBinner
-
-        binner = CycleBinner(settings, max_gap_s=0.5)
-        done = binner.add(data["stamp_ns"][ok], in_theta[pos[ok]], [data[k][ok] for k in ("fx", "fy", "x", "y")])
-        cycle_fields = ("crank_deg", "t_s", "Fx_N", "Fy_N", "x_m", "y_m")
-        cycles = [c.table for c in done]
+    if not cycles and matched.samples >= 2 and settings.enabled:  # no piston/cycle in the file: bin here
+        cycle_fields, cycles = CYCLE_FIELDS, bin_cycles(settings, matched)
         cycle_source = f"binned from the outputs ({settings.resolution_deg:g} deg bins)"
     else:
         cycle_source = f"{topics.CYCLE_TOPIC}"
     try:
         with OutputSet(out_dir) as outputs:
             plot_time(run_data, outputs.path(written[0].name), clearance)
-            if ok.sum() >= 2:
-                matched = RecordedRun(
-                    args.file.name,
-                    run_data.stamp_ns[ok],
-                    run_data.fx_n[ok],
-                    run_data.fy_n[ok],
-                    run_data.x_m[ok],
-                    run_data.y_m[ok],
-                    in_theta[pos[ok]],
-                    in_pressure[pos[ok]],
-                )
-                how = "four-stroke: the file has cylinder pressure" if has_pressure else "no cylinder pressure"
+            if matched.samples >= 2:
+                how = "four-stroke: the file has cylinder pressure" if matched.has_pressure else "no cylinder pressure"
                 written.append(out_dir / f"{stem}_crank_angle.png")
-                notes.append(plot_cycles(matched, outputs.path(written[-1].name), settings.cycle_deg, clearance, how))
+                notes.append(
+                    plot_cycles(matched.run, outputs.path(written[-1].name), settings.cycle_deg, clearance, how)
+                )
             else:
                 notes.append("no crank inputs matching the outputs' stamps in the file: no crank-angle plot")
             if cycles:
