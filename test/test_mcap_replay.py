@@ -28,7 +28,7 @@ from piston_vib_ros.demo.synthetic import write_joint_state_bag
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.engine import find_inputs, replay_file
-from piston_vib_ros.replay.inputs import InputAssembler, Rejected
+from piston_vib_ros.replay.inputs import NOTED, InputAssembler, Rejected
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
 
@@ -109,7 +109,7 @@ def node_reference(
                 for topic, m in zip(SAMPLE_TOPICS, SampleMessages(frame_id).fill_row(stamp, o, i), strict=True):
                     out.setdefault("/" + topic, []).append(plain(m))
     solve_singles(asm.finish())  # as replay at the end of the file
-    dropped.update({k: v for k, v in asm.counters.items() if k != "stamped_on_arrival"})
+    dropped.update({k: v for k, v in asm.counters.items() if k not in NOTED})
     return out, dropped
 
 

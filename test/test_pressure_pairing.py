@@ -214,3 +214,17 @@ def test_a_stopping_node_lets_the_waiting_samples_go_uncounted_here() -> None:
     f.put(js(T0 + MS))
     assert f.asm.pairing.drop_waiting() == 1
     assert f.asm.pairing.waiting == 0 and f.unpaired == 0
+
+
+def test_a_pressure_stream_that_falls_silent_is_counted_not_hidden() -> None:
+    from piston_vib_ros.replay.pressure_pairing import STREAM_SILENT
+
+    f = Feed()
+    f.put(js(T0))  # before any pressure: the model's, not counted (no stream yet)
+    assert f.asm.counters[STREAM_SILENT] == 0
+    f.put(pressure(T0 + MS, p_of(T0 + MS)))
+    f.put(js(T0 + MS))
+    f.wait(int(TIGHT.wait_s * 1e9) + MS)  # the pressure source stops for longer than the wait
+    got = f.put(js(T0 + 60 * MS)) + f.put(js(T0 + 61 * MS))
+    assert got == [(T0 + 60 * MS, None), (T0 + 61 * MS, None)]  # solved with the model's pressure
+    assert f.asm.counters[STREAM_SILENT] == 2 and f.unpaired == 0

@@ -112,7 +112,7 @@ from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
-from piston_vib_ros.replay.inputs import Handler, InputAssembler, Rejected, Sample, Samples
+from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.pressure_pairing import UNPAIRED
 from piston_vib_ros.sweep.quantities import not_read_from_inputs
@@ -619,7 +619,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         merged: dict[str, int] = dict(self.counters)
         merged["input_gaps"], merged["samples_missing"] = self._stamp_gaps.gaps, self._stamp_gaps.missing
         for key, value in self.assembler.counters.items():
-            merged[key if key == "stamped_on_arrival" else f"dropped.{key}"] = value
+            merged[key if key in NOTED else f"dropped.{key}"] = value
         for key, value in self.pipeline.counters.items():
             merged[_PIPELINE_COUNTERS.get(key, f"dropped.{key}")] = value
         return merged

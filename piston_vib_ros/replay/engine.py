@@ -62,6 +62,7 @@ from piston_vib_ros.replay.bulk_inputs import (
 from piston_vib_ros.replay.bulk_outputs import BatchEncoder, SampleEncoder
 from piston_vib_ros.replay.cycle_records import CycleRecords
 from piston_vib_ros.replay.cycles import CycleSettings
+from piston_vib_ros.replay.inputs import NOTED
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
 from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
 from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, CycleSummaryEncoder, SecondaryEncoder
@@ -467,7 +468,7 @@ class ReplayEngine:
             if self.writer.error is not None:
                 raise ReplayError(self.writer.error)
         for reason, count in self.assembler.counters.items():
-            if reason != "stamped_on_arrival":
+            if reason not in NOTED:
                 self.report.dropped[reason] += count
         self.report.seconds = time.perf_counter() - t0
         return self.report

@@ -41,7 +41,13 @@ from numpy.typing import NDArray
 from piston_vib_core.core_types import limit_problem
 from piston_vib_core.errors import PistonVibError
 from piston_vib_ros import topics
-from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, UNPAIRED, PairingSettings, PressurePairing
+from piston_vib_ros.replay.pressure_pairing import (
+    DEFAULT_PAIRING,
+    STREAM_SILENT,
+    UNPAIRED,
+    PairingSettings,
+    PressurePairing,
+)
 from piston_vib_ros.topics import BATCH_IN_FIELDS, BATCH_IN_FIELDS_WITH_PRESSURE
 
 FloatArray = NDArray[np.float64]
@@ -57,6 +63,8 @@ REJECT_REASONS = (
     "batch_ragged",  # data length is not rows x fields
     "batch_layout",  # missing/wrong dims, unknown field count or labels
 )
+# Counters that note how a solved sample was taken, not a drop.
+NOTED = ("stamped_on_arrival", STREAM_SILENT)
 _MAX_ABS_T_S = 9.0e9  # int64 nanoseconds reach 9.2e9 s
 _LAYOUTS = {len(f): ",".join(f) for f in (BATCH_IN_FIELDS, BATCH_IN_FIELDS_WITH_PRESSURE)}
 

@@ -15,7 +15,8 @@ only (so replay, feeding the messages of a file at their log time, decides the s
   the model's.
 - While no pressure has arrived for `wait_s` (none yet, or the stream stopped) and no sample
   waits, a sample goes on at once without pressure: the model's cylinder pressure, as without
-  a pressure topic.
+  a pressure topic. When a pressure stream had been seen, each such sample is counted
+  `pressure_stream_silent` (solved, not dropped).
 - `finish` (end of a recording) decides every waiting sample as if its wait were over;
   `drop_waiting` (a node stopping) lets them go uncounted here, for the caller to count.
 
@@ -37,6 +38,9 @@ from numpy.typing import NDArray
 P = TypeVar("P")
 
 UNPAIRED = "pressure_unpaired"
+# Samples solved with the model's pressure because a pressure stream seen before has been silent
+# for longer than the wait: counted (not a drop), so that a stopped pressure source is visible.
+STREAM_SILENT = "pressure_stream_silent"
 _MAX_HELD_PRESSURES = 65_536  # a bound whatever the stamps do; pruning keeps far fewer
 
 
@@ -105,6 +109,8 @@ class PressurePairing(Generic[P]):
         """Queue a crank sample; returns the samples that leave now (this one or earlier ones)."""
         out = self.expire(arrival_ns)
         if not self._waiting and not self.streaming(arrival_ns):
+            if self._last_arrival_ns is not None:
+                self.counters[STREAM_SILENT] += 1
             return [*out, (payload, None)]
         self._waiting.append(_Waiting(stamp_ns, arrival_ns + round(self.settings.wait_s * 1e9), payload))
         out += self._release(arrival_ns, force=len(self._waiting) - self.settings.max_waiting)
