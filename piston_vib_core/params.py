@@ -1,8 +1,8 @@
 """Engine and oil parameters: one validated dataclass, YAML presets, one-by-one overrides.
 
-Every field carries its SI unit in its name. `PARAM_SPECS` holds, per field, the unit, a
-description and the allowed range; it is the single source for validation here and for the
-ROS parameter descriptors in `piston_vib_ros`.
+Every field carries its SI unit in its name, and its default and spec (unit, description,
+allowed range) where it is declared (`param`); `PARAM_SPECS`, read from the fields, is the single
+source for validation here and for the ROS parameter descriptors in `piston_vib_ros`.
 
 Presets are YAML files in `piston_vib_core/presets/` (the repository's `config/` points there).
 A preset may be a plain mapping of canonical names, or a ROS 2 params file
@@ -218,273 +218,17 @@ def _nonneg(unit: str, description: str, **kw: Any) -> ParamSpec:
     return ParamSpec(unit, description, low=0.0, **kw)
 
 
-PARAM_SPECS: dict[str, ParamSpec] = {
-    "crank_radius_m": _pos("m", "crank radius rc (half the stroke)", high=1.0),
-    "rod_length_m": _pos("m", "connecting-rod length L, pin to pin; must exceed the crank radius", high=5.0),
-    "piston_radius_m": _pos("m", "piston radius r (half the bore)", high=1.0),
-    "skirt_length_m": _pos("m", "skirt length l (axial length of the oil film)", high=1.0),
-    "clearance_m": _pos(
-        "m",
-        "skirt-liner clearance d (radial, running); seed source: 0.5 mm. Null: derived from clearance_cold_m "
-        "(needs it; a value given with clearance_cold_m must equal the derived one)",
-        high=0.01,
-        optional=True,
-    ),
-    "mass_lateral_kg": _pos(
-        "kg",
-        "M: the piston assembly (piston + pin + rings): its lateral mass in every model, and its axial mass in "
-        "the physical ones (squeeze, the crank train, the bench simulator)",
-        high=100.0,
-    ),
-    "mass_reciprocating_kg": _pos(
-        "kg",
-        "mp of the seed model's y equation (eq 32; the source's piston + pin without rings); the physical "
-        "models do not use it (their axial mass is mass_lateral_kg)",
-        high=100.0,
-    ),
-    "rod_mass_kg": _nonneg("kg", "connecting-rod mass mr", high=100.0),
-    "crank_inertia_kg_m2": _nonneg("kg m^2", "crankshaft inertia Ic (not used by the seed's eq 32)", high=100.0),
-    "rod_mass_ratio": ParamSpec(
-        "",
-        "j: share of rod mass lumped at the small end = rod CG distance from the big end / L (source: 0.4)",
-        low=0.0,
-        high=1.0,
-    ),
-    "oil_grade": ParamSpec(
-        "", "oil grade for the viscosity fit", kind=str, choices=tuple(sorted(OIL_GRADES)), normalize=normalize_grade
-    ),
-    "oil_temperature_c": ParamSpec(
-        "deg C", "oil temperature for the viscosity fit", low=TEMPERATURE_MIN_C, high=TEMPERATURE_MAX_C
-    ),
-    "viscosity_pa_s": _pos(
-        "Pa s", "dynamic viscosity override (null: from oil grade and temperature)", high=10.0, optional=True
-    ),
-    "step_force_n": ParamSpec("N", "F0: amplitude of the step excitation", low=-1e7, high=1e7),
-    "step_period_s": _pos("s", "tau: period of the step excitation (one crank revolution)", high=1e3),
-    "stiffness_ref_displacement_m": _pos("m", "y in eq 4, k = R F / y^2 (source: the stroke 2 rc)", high=1.0),
-    "stiffness_angle_rad": ParamSpec(
-        "rad", "alpha in eq 5-6 (kx = k sin alpha, ky = k cos alpha); default asin(rc/L)", low=0.0, high=math.pi / 2
-    ),
-    "stiffness_x_n_per_m": _nonneg("N/m", "kx override (null: eq 4-6)", high=1e12, optional=True),
-    "stiffness_y_n_per_m": _nonneg("N/m", "ky override (null: eq 4-6)", high=1e12, optional=True),
-    "harmonics": ParamSpec("", "n: Fourier harmonics of eq 35", kind=int, low=1, high=100000),
-    # The `squeeze` model (docs/models.md); the seed model ignores these.
-    "film_model": ParamSpec(
-        "", "squeeze film: full (360 deg) or half (cavitated, negative pressure cut)", kind=str, choices=FILM_MODELS
-    ),
-    "film_eccentricity_model": ParamSpec(
-        "",
-        "eccentricity factor C(e)/C0: finite (Reynolds solved for this l/R) or short (closed form)",
-        kind=str,
-        choices=ECCENTRICITY_MODELS,
-    ),
-    "film_min_thickness_m": _pos(
-        "m", "film thickness below which the film factor is held (roughness; mixed lubrication)", high=1e-3
-    ),
-    "contact_stiffness_n_per_m": _pos("N/m", "penalty stiffness of skirt-liner contact (|x| > clearance)", high=1e12),
-    "contact_damping_n_s_per_m": _nonneg("N s/m", "damping of skirt-liner contact while it is compressed", high=1e9),
-    "side_force_model": ParamSpec(
-        "",
-        "side force: lumped (two-mass rod) or rigid_rod (with the rod's rotary inertia)",
-        kind=str,
-        choices=SIDE_FORCE_MODELS,
-    ),
-    "rod_inertia_cg_kg_m2": _nonneg(
-        "kg m^2",
-        "rod moment of inertia about its CG (null: the two-mass value mr j (1 - j) L^2, consistent with the "
-        "rod's mass split)",
-        high=100.0,
-        optional=True,
-    ),
-    "crankcase_pressure_pa": _nonneg("Pa", "pressure under the piston; gas force = (p - this) * area", high=1e8),
-    "dead_centre_window_rad": _pos(
-        "rad", "half-width of the TDC/BDC zone where the pin force from torque is regularised", high=0.5
-    ),
-    # Periodic steady state of the streaming physical models (solve(..., method="periodic")).
-    "periodic_tol_ratio": _pos(
-        "",
-        "periodic steady state: stop when the lateral motion changes by at most this share of the clearance from "
-        "one cycle to the next (squeeze: x; secondary: both skirt ends, e_top and e_bottom)",
-        high=1.0,
-    ),
-    "max_cycles": ParamSpec(
-        "", "periodic steady state: most cycles to run before giving up", kind=int, low=2, high=1e5
-    ),
-    # Thermal clearance (off while clearance_cold_m is null): running = cold + R (a_l dT_l - a_p dT_p).
-    "clearance_cold_m": _pos(
-        "m",
-        "radial skirt-liner clearance cold, at thermal_reference_temperature_c (null: off, clearance_m is the "
-        "running clearance)",
-        high=0.01,
-        optional=True,
-    ),
-    "piston_temperature_c": ParamSpec("deg C", "piston skirt temperature (thermal clearance)", low=-50.0, high=500.0),
-    "liner_temperature_c": ParamSpec(
-        "deg C", "liner temperature at the skirt (thermal clearance)", low=-50.0, high=500.0
-    ),
-    "piston_expansion_per_k": _nonneg(
-        "1/K", "linear expansion coefficient of the piston skirt (Al-Si alloy about 21e-6)", high=1e-3
-    ),
-    "liner_expansion_per_k": _nonneg(
-        "1/K", "linear expansion coefficient of the liner (grey cast iron about 11e-6)", high=1e-3
-    ),
-    "thermal_reference_temperature_c": ParamSpec(
-        "deg C", "temperature at which clearance_cold_m holds", low=-50.0, high=100.0
-    ),
-    # Shear thinning of the oil in the squeeze model's film (off: newtonian).
-    "viscosity_shear_model": ParamSpec(
-        "",
-        "oil viscosity vs shear rate: newtonian (the low-shear value) or cross (Cross law down to the HTHS value)",
-        kind=str,
-        choices=VISCOSITY_SHEAR_MODELS,
-    ),
-    "viscosity_hths_pa_s": _pos(
-        "Pa s",
-        "high-temperature high-shear viscosity at 150 C and 1e6 1/s (null: the grade's SAE J300 minimum)",
-        high=1.0,
-        optional=True,
-    ),
-    "shear_thinning_critical_rate_per_s": _pos(
-        "1/s",
-        "Cross law: shear rate of half the thinning at 150 C (shifted with viscosity at other temperatures)",
-        high=1e10,
-    ),
-    "shear_thinning_exponent": _pos("", "Cross law exponent m", high=2.0),
-}
+def param(default: Any, spec: ParamSpec, group: str = "") -> Any:
+    """A `PistonParams` field: its default and its spec (unit, meaning, allowed range) in one place.
 
-# The engine excitation's cylinder (cylinder_pressure.CylinderPressureParams without the geometry, which
-# comes from the crank train above): what `solve --excitation engine`, the bench simulator and a sweep's
-# load quantities all use. Angles in deg after the firing TDC (negative before it), as the model's.
-COMBUSTION_SPECS: dict[str, ParamSpec] = {
-    "compression_ratio": ParamSpec("", "geometric compression ratio", low=1.0, low_inclusive=False, high=100.0),
-    "compression_exponent": ParamSpec("", "polytropic exponent of compression", low=1.0, low_inclusive=False, high=2.0),
-    "expansion_exponent": ParamSpec(
-        "", "polytropic exponent of the burned gas' expansion", low=1.0, low_inclusive=False, high=2.0
-    ),
-    "intake_pressure_pa": _nonneg(
-        "Pa", "cylinder pressure through intake and at intake valve closing (absolute)", high=1e8
-    ),
-    "exhaust_pressure_pa": _nonneg("Pa", "cylinder pressure through the exhaust stroke (absolute)", high=1e8),
-    "heat_release_j": _nonneg("J", "net heat release per cycle (0: motored); the load", high=1e7),
-    "intake_close_deg": ParamSpec(
-        "deg", "intake valve closing: compression starts here", low=-180.0, high=0.0, high_inclusive=False
-    ),
-    "burn_start_deg": ParamSpec("deg", "start of the Wiebe burn", low=-180.0, high=360.0),
-    "burn_duration_deg": _pos("deg", "Wiebe burn duration", high=360.0),
-    "wiebe_a": _pos("", "Wiebe efficiency factor a", high=100.0),
-    "wiebe_m": _nonneg("", "Wiebe form factor m (the exponent is m + 1)", high=20.0),
-    "exhaust_open_deg": _pos("deg", "exhaust valve opening: blowdown starts here", high=360.0),
-    "blowdown_deg": _pos("deg", "blowdown to the exhaust pressure lasts this long", high=360.0),
-}
-COMBUSTION_NAMES: tuple[str, ...] = tuple(COMBUSTION_SPECS)
+    `group`: "combustion" for the engine excitation's cylinder (cylinder_pressure.CylinderPressureParams
+    without the geometry, which comes from the crank train: what `solve --excitation engine`, the bench
+    simulator and a sweep's load quantities use; angles in deg after the firing TDC), "secondary" for the
+    `secondary` model's own (docs/secondary.md, section 2: the other models do not read them, the model
+    checks their geometry against the rest when it is built), "" for the others.
+    """
+    return field(default=default, metadata={"spec": spec, "group": group})
 
-# The `secondary` model (docs/secondary.md, section 2): piston tilt and lateral motion on a Reynolds
-# skirt film. The other models do not read these; the model checks their geometry against the rest
-# (models/secondary/params.py) when it is built.
-SECONDARY_SPECS: dict[str, ParamSpec] = {
-    "pin_offset_m": ParamSpec("m", "pin axis from the piston axis, + towards thrust (d_p)", low=-0.1, high=0.1),
-    "cg_offset_lateral_m": ParamSpec(
-        "m", "piston CG from the piston axis, + towards thrust (X_g; xi_g = X_g - d_p)", low=-0.1, high=0.1
-    ),
-    "cg_offset_axial_m": ParamSpec("m", "piston CG above the pin axis (zeta_g)", low=-1.0, high=1.0),
-    "skirt_top_from_pin_m": _nonneg(
-        "m", "skirt top edge above the pin axis (zeta_t); the pin lies on the skirt: <= skirt_length_m", high=1.0
-    ),
-    "piston_inertia_kg_m2": _pos(
-        "kg m^2", "piston moment of inertia about its CG, axis parallel to the pin", high=10.0
-    ),
-    "skirt_profile": ParamSpec("", "axial skirt profile: barrel, table or none", kind=str, choices=SKIRT_PROFILES),
-    "skirt_barrel_crown_from_top_m": _nonneg(
-        "m", "barrel profile: distance of the largest diameter from the skirt top edge (s_c)", high=1.0
-    ),
-    "skirt_barrel_drop_top_m": _nonneg("m", "barrel profile: radial drop at the skirt top edge (d_t)", high=1e-3),
-    "skirt_barrel_drop_bottom_m": _nonneg("m", "barrel profile: radial drop at the skirt bottom edge (d_b)", high=1e-3),
-    "skirt_profile_table": ParamSpec(
-        "m",
-        "table profile: [[z_m, drop_m], ...] from the skirt top (PCHIP between the points); as a ROS parameter the "
-        "flat list z0, d0, z1, d1, ...",
-        kind=list,
-        optional=True,
-    ),
-    "skirt_ovality_m": ParamSpec("m", "diametral ovality D(thrust axis) - D(pin axis) (D_ov)", low=-1e-3, high=1e-3),
-    "skirt_arc_rad": ParamSpec(
-        "rad",
-        "half-angle of each skirt pad about the thrust and anti-thrust axes; pi/2 = full circumference",
-        low=0.0,
-        low_inclusive=False,
-        high=math.pi / 2,
-    ),
-    "oil_film_inlet_m": _pos(
-        "m", "oil layer met by the skirt's inlet edge (jfo only); null = fully flooded", high=1e-3, optional=True
-    ),
-    "cavitation_model": ParamSpec(
-        "",
-        "film cavitation: reynolds (Swift-Stieber), gumbel (half-Sommerfeld), jfo (mass conserving), none (tests)",
-        kind=str,
-        choices=CAVITATION_MODELS,
-    ),
-    "surface_roughness_m": _pos("m", "combined RMS roughness sigma = sqrt(s1^2 + s2^2)", high=1e-4),
-    "asperity_eta_beta_sigma": _pos("", "Greenwood-Tripp: summit density x summit radius x sigma", high=1.0),
-    "asperity_sigma_over_beta": _pos("", "Greenwood-Tripp: sigma / summit radius", high=1.0),
-    "composite_modulus_pa": _pos("Pa", "composite modulus E*, 1/E* = (1-nu1^2)/E1 + (1-nu2^2)/E2", high=1e13),
-    "boundary_friction_coeff": _nonneg("", "asperity (boundary) friction coefficient mu_b", high=2.0),
-    "asperity_f52": ParamSpec(
-        "", "Greenwood-Tripp F5/2: power_fit (4.4086e-5 (4 - l)^6.804) or exact", kind=str, choices=F52_MODELS
-    ),
-    "friction_reg_speed_m_s": _pos(
-        "m/s", "speed of the tanh regularisation of sign(U) in boundary friction", high=10.0
-    ),
-    "rod_lateral_inertia": ParamSpec("", "include the rod's added lateral mass I_B / L^2 at the pin", kind=bool),
-    "tilt_locked": ParamSpec("", "hold the tilt at 0 (one DOF: lateral translation only)", kind=bool),
-    "grid_circumferential": ParamSpec(
-        "", "film grid: nodes across each pad's arc (odd, >= 3)", kind=int, low=3, high=1001
-    ),
-    "grid_axial": ParamSpec("", "film grid: nodes along the skirt (>= 3)", kind=int, low=3, high=2001),
-    "slap_arrival_gap_ratio": _pos(
-        "", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0
-    ),
-    "integrator_tolerance_scale": ParamSpec(
-        "",
-        "scales the integrator's absolute tolerances (1: 1e-4 c on e_p, 1e-4 c / l_s on the tilt, times omega on "
-        "the rates); the same for solve and the live node; other values for convergence studies",
-        low=0.0,
-        low_inclusive=False,
-        high=1000.0,
-    ),
-    "integrator_max_step_deg": ParamSpec(
-        "deg",
-        "longest integrator step in crank angle (virtual points between coarser samples); 0.5 resolves the "
-        "drive; the same for solve and the live node",
-        low=0.0,
-        low_inclusive=False,
-        high=30.0,
-    ),
-    "film_solver": ParamSpec(
-        "",
-        "film forces: direct (Reynolds at every step) or table (tabulated once per geometry, cached on disk; the "
-        "faster)",
-        kind=str,
-        choices=FILM_SOLVERS,
-    ),
-    # Test-only switches (verification cases); the defaults are the physical model.
-    "film_wedge": ParamSpec("", "test switch: keep the sliding (wedge) term of the Reynolds equation", kind=bool),
-    "film_flow": ParamSpec(
-        "", "test switch: both, axial_only or circumferential_only pressure flow", kind=str, choices=FILM_FLOWS
-    ),
-    "skirt_friction_in_dynamics": ParamSpec(
-        "", "test switch: skirt friction acts on the secondary motion (false: output only)", kind=bool
-    ),
-    "external_force_n": ParamSpec(
-        "N", "test load: constant lateral force at the pin, + towards thrust", low=-1e7, high=1e7
-    ),
-    "external_moment_n_m": ParamSpec(
-        "N m", "test load: constant moment about the pin, + in the tilt sense", low=-1e6, high=1e6
-    ),
-}
-SECONDARY_NAMES: tuple[str, ...] = tuple(SECONDARY_SPECS)
-assert not (set(COMBUSTION_SPECS) | set(SECONDARY_SPECS)) & set(PARAM_SPECS), "a parameter is specified twice"
-PARAM_SPECS.update(COMBUSTION_SPECS)
-PARAM_SPECS.update(SECONDARY_SPECS)
 
 OPERATING_POINT_SPECS: dict[str, ParamSpec] = {
     "rpm": ParamSpec(
@@ -496,7 +240,6 @@ OPERATING_POINT_SPECS: dict[str, ParamSpec] = {
     ),
 }
 OPERATING_POINT_NAMES: tuple[str, ...] = tuple(OPERATING_POINT_SPECS)
-assert not set(OPERATING_POINT_SPECS) & set(PARAM_SPECS), "an operating point is also a parameter"
 
 
 @dataclass(frozen=True)
@@ -528,97 +271,443 @@ class PistonParams:
            solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
 
-    crank_radius_m: float = 0.025
-    rod_length_m: float = 0.15
-    piston_radius_m: float = 0.02845
-    skirt_length_m: float = 0.030
-    clearance_m: float = 0.5e-3  # after construction always the running clearance (derived with clearance_cold_m)
-    mass_lateral_kg: float = 0.33
-    mass_reciprocating_kg: float = 0.2
-    rod_mass_kg: float = 0.35
-    crank_inertia_kg_m2: float = 1.3e-3
-    rod_mass_ratio: float = 0.4
-    oil_grade: str = "SAE30"
-    oil_temperature_c: float = 40.0
-    viscosity_pa_s: float | None = None
-    step_force_n: float = 5.0
-    step_period_s: float = 0.1
-    stiffness_ref_displacement_m: float = 0.05
-    stiffness_angle_rad: float = field(default=math.asin(0.025 / 0.15))
-    stiffness_x_n_per_m: float | None = None
-    stiffness_y_n_per_m: float | None = None
-    harmonics: int = 10
-    film_model: str = "full"
-    film_eccentricity_model: str = "finite"
-    film_min_thickness_m: float = 1e-6
-    contact_stiffness_n_per_m: float = 2e7
-    contact_damping_n_s_per_m: float = 1000.0
-    side_force_model: str = "lumped"
-    rod_inertia_cg_kg_m2: float | None = None
-    crankcase_pressure_pa: float = 1.0e5
-    dead_centre_window_rad: float = 0.035
-    periodic_tol_ratio: float = 1e-4
-    max_cycles: int = 200
-    clearance_cold_m: float | None = None
-    piston_temperature_c: float = 150.0
-    liner_temperature_c: float = 110.0
-    piston_expansion_per_k: float = 21e-6
-    liner_expansion_per_k: float = 11e-6
-    thermal_reference_temperature_c: float = 20.0
-    viscosity_shear_model: str = "newtonian"
-    viscosity_hths_pa_s: float | None = None
-    shear_thinning_critical_rate_per_s: float = 1e6
-    shear_thinning_exponent: float = 1.0
+    crank_radius_m: float = param(0.025, _pos("m", "crank radius rc (half the stroke)", high=1.0))
+    rod_length_m: float = param(
+        0.15, _pos("m", "connecting-rod length L, pin to pin; must exceed the crank radius", high=5.0)
+    )
+    piston_radius_m: float = param(0.02845, _pos("m", "piston radius r (half the bore)", high=1.0))
+    skirt_length_m: float = param(0.030, _pos("m", "skirt length l (axial length of the oil film)", high=1.0))
+    clearance_m: float = param(
+        0.5e-3,
+        _pos(
+            "m",
+            "skirt-liner clearance d (radial, running); seed source: 0.5 mm. Null: derived from clearance_cold_m "
+            "(needs it; a value given with clearance_cold_m must equal the derived one)",
+            high=0.01,
+            optional=True,
+        ),
+    )  # after construction always the running clearance (derived with clearance_cold_m)
+    mass_lateral_kg: float = param(
+        0.33,
+        _pos(
+            "kg",
+            "M: the piston assembly (piston + pin + rings): its lateral mass in every model, and its axial mass in "
+            "the physical ones (squeeze, the crank train, the bench simulator)",
+            high=100.0,
+        ),
+    )
+    mass_reciprocating_kg: float = param(
+        0.2,
+        _pos(
+            "kg",
+            "mp of the seed model's y equation (eq 32; the source's piston + pin without rings); the physical "
+            "models do not use it (their axial mass is mass_lateral_kg)",
+            high=100.0,
+        ),
+    )
+    rod_mass_kg: float = param(0.35, _nonneg("kg", "connecting-rod mass mr", high=100.0))
+    crank_inertia_kg_m2: float = param(
+        1.3e-3, _nonneg("kg m^2", "crankshaft inertia Ic (not used by the seed's eq 32)", high=100.0)
+    )
+    rod_mass_ratio: float = param(
+        0.4,
+        ParamSpec(
+            "",
+            "j: share of rod mass lumped at the small end = rod CG distance from the big end / L (source: 0.4)",
+            low=0.0,
+            high=1.0,
+        ),
+    )
+    oil_grade: str = param(
+        "SAE30",
+        ParamSpec(
+            "",
+            "oil grade for the viscosity fit",
+            kind=str,
+            choices=tuple(sorted(OIL_GRADES)),
+            normalize=normalize_grade,
+        ),
+    )
+    oil_temperature_c: float = param(
+        40.0, ParamSpec("deg C", "oil temperature for the viscosity fit", low=TEMPERATURE_MIN_C, high=TEMPERATURE_MAX_C)
+    )
+    viscosity_pa_s: float | None = param(
+        None,
+        _pos("Pa s", "dynamic viscosity override (null: from oil grade and temperature)", high=10.0, optional=True),
+    )
+    step_force_n: float = param(5.0, ParamSpec("N", "F0: amplitude of the step excitation", low=-1e7, high=1e7))
+    step_period_s: float = param(0.1, _pos("s", "tau: period of the step excitation (one crank revolution)", high=1e3))
+    stiffness_ref_displacement_m: float = param(
+        0.05, _pos("m", "y in eq 4, k = R F / y^2 (source: the stroke 2 rc)", high=1.0)
+    )
+    stiffness_angle_rad: float = param(
+        math.asin(0.025 / 0.15),
+        ParamSpec(
+            "rad", "alpha in eq 5-6 (kx = k sin alpha, ky = k cos alpha); default asin(rc/L)", low=0.0, high=math.pi / 2
+        ),
+    )
+    stiffness_x_n_per_m: float | None = param(
+        None, _nonneg("N/m", "kx override (null: eq 4-6)", high=1e12, optional=True)
+    )
+    stiffness_y_n_per_m: float | None = param(
+        None, _nonneg("N/m", "ky override (null: eq 4-6)", high=1e12, optional=True)
+    )
+    harmonics: int = param(10, ParamSpec("", "n: Fourier harmonics of eq 35", kind=int, low=1, high=100000))
+    # The `squeeze` model (docs/models.md); the seed model ignores these.
+    film_model: str = param(
+        "full",
+        ParamSpec(
+            "", "squeeze film: full (360 deg) or half (cavitated, negative pressure cut)", kind=str, choices=FILM_MODELS
+        ),
+    )
+    film_eccentricity_model: str = param(
+        "finite",
+        ParamSpec(
+            "",
+            "eccentricity factor C(e)/C0: finite (Reynolds solved for this l/R) or short (closed form)",
+            kind=str,
+            choices=ECCENTRICITY_MODELS,
+        ),
+    )
+    film_min_thickness_m: float = param(
+        1e-6, _pos("m", "film thickness below which the film factor is held (roughness; mixed lubrication)", high=1e-3)
+    )
+    contact_stiffness_n_per_m: float = param(
+        2e7, _pos("N/m", "penalty stiffness of skirt-liner contact (|x| > clearance)", high=1e12)
+    )
+    contact_damping_n_s_per_m: float = param(
+        1000.0, _nonneg("N s/m", "damping of skirt-liner contact while it is compressed", high=1e9)
+    )
+    side_force_model: str = param(
+        "lumped",
+        ParamSpec(
+            "",
+            "side force: lumped (two-mass rod) or rigid_rod (with the rod's rotary inertia)",
+            kind=str,
+            choices=SIDE_FORCE_MODELS,
+        ),
+    )
+    rod_inertia_cg_kg_m2: float | None = param(
+        None,
+        _nonneg(
+            "kg m^2",
+            "rod moment of inertia about its CG (null: the two-mass value mr j (1 - j) L^2, consistent with the "
+            "rod's mass split)",
+            high=100.0,
+            optional=True,
+        ),
+    )
+    crankcase_pressure_pa: float = param(
+        1.0e5, _nonneg("Pa", "pressure under the piston; gas force = (p - this) * area", high=1e8)
+    )
+    dead_centre_window_rad: float = param(
+        0.035, _pos("rad", "half-width of the TDC/BDC zone where the pin force from torque is regularised", high=0.5)
+    )
+    # Periodic steady state of the streaming physical models (solve(..., method="periodic")).
+    periodic_tol_ratio: float = param(
+        1e-4,
+        _pos(
+            "",
+            "periodic steady state: stop when the lateral motion changes by at most this share of the clearance from "
+            "one cycle to the next (squeeze: x; secondary: both skirt ends, e_top and e_bottom)",
+            high=1.0,
+        ),
+    )
+    max_cycles: int = param(
+        200, ParamSpec("", "periodic steady state: most cycles to run before giving up", kind=int, low=2, high=1e5)
+    )
+    # Thermal clearance (off while clearance_cold_m is null): running = cold + R (a_l dT_l - a_p dT_p).
+    clearance_cold_m: float | None = param(
+        None,
+        _pos(
+            "m",
+            "radial skirt-liner clearance cold, at thermal_reference_temperature_c (null: off, clearance_m is the "
+            "running clearance)",
+            high=0.01,
+            optional=True,
+        ),
+    )
+    piston_temperature_c: float = param(
+        150.0, ParamSpec("deg C", "piston skirt temperature (thermal clearance)", low=-50.0, high=500.0)
+    )
+    liner_temperature_c: float = param(
+        110.0, ParamSpec("deg C", "liner temperature at the skirt (thermal clearance)", low=-50.0, high=500.0)
+    )
+    piston_expansion_per_k: float = param(
+        21e-6, _nonneg("1/K", "linear expansion coefficient of the piston skirt (Al-Si alloy about 21e-6)", high=1e-3)
+    )
+    liner_expansion_per_k: float = param(
+        11e-6, _nonneg("1/K", "linear expansion coefficient of the liner (grey cast iron about 11e-6)", high=1e-3)
+    )
+    thermal_reference_temperature_c: float = param(
+        20.0, ParamSpec("deg C", "temperature at which clearance_cold_m holds", low=-50.0, high=100.0)
+    )
+    # Shear thinning of the oil in the squeeze model's film (off: newtonian).
+    viscosity_shear_model: str = param(
+        "newtonian",
+        ParamSpec(
+            "",
+            "oil viscosity vs shear rate: newtonian (the low-shear value) or cross (Cross law down to the HTHS value)",
+            kind=str,
+            choices=VISCOSITY_SHEAR_MODELS,
+        ),
+    )
+    viscosity_hths_pa_s: float | None = param(
+        None,
+        _pos(
+            "Pa s",
+            "high-temperature high-shear viscosity at 150 C and 1e6 1/s (null: the grade's SAE J300 minimum)",
+            high=1.0,
+            optional=True,
+        ),
+    )
+    shear_thinning_critical_rate_per_s: float = param(
+        1e6,
+        _pos(
+            "1/s",
+            "Cross law: shear rate of half the thinning at 150 C (shifted with viscosity at other temperatures)",
+            high=1e10,
+        ),
+    )
+    shear_thinning_exponent: float = param(1.0, _pos("", "Cross law exponent m", high=2.0))
     # The engine excitation's cylinder: the single-zone model's defaults (cylinder_pressure.py).
-    compression_ratio: float = 9.0
-    compression_exponent: float = 1.32
-    expansion_exponent: float = 1.26
-    intake_pressure_pa: float = 1.0e5
-    exhaust_pressure_pa: float = 1.05e5
-    heat_release_j: float = 280.0
-    intake_close_deg: float = -145.0
-    burn_start_deg: float = -17.0
-    burn_duration_deg: float = 50.0
-    wiebe_a: float = 5.0
-    wiebe_m: float = 2.0
-    exhaust_open_deg: float = 130.0
-    blowdown_deg: float = 70.0
+    compression_ratio: float = param(
+        9.0, ParamSpec("", "geometric compression ratio", low=1.0, low_inclusive=False, high=100.0), group="combustion"
+    )
+    compression_exponent: float = param(
+        1.32,
+        ParamSpec("", "polytropic exponent of compression", low=1.0, low_inclusive=False, high=2.0),
+        group="combustion",
+    )
+    expansion_exponent: float = param(
+        1.26,
+        ParamSpec("", "polytropic exponent of the burned gas' expansion", low=1.0, low_inclusive=False, high=2.0),
+        group="combustion",
+    )
+    intake_pressure_pa: float = param(
+        1.0e5,
+        _nonneg("Pa", "cylinder pressure through intake and at intake valve closing (absolute)", high=1e8),
+        group="combustion",
+    )
+    exhaust_pressure_pa: float = param(
+        1.05e5, _nonneg("Pa", "cylinder pressure through the exhaust stroke (absolute)", high=1e8), group="combustion"
+    )
+    heat_release_j: float = param(
+        280.0, _nonneg("J", "net heat release per cycle (0: motored); the load", high=1e7), group="combustion"
+    )
+    intake_close_deg: float = param(
+        -145.0,
+        ParamSpec("deg", "intake valve closing: compression starts here", low=-180.0, high=0.0, high_inclusive=False),
+        group="combustion",
+    )
+    burn_start_deg: float = param(
+        -17.0, ParamSpec("deg", "start of the Wiebe burn", low=-180.0, high=360.0), group="combustion"
+    )
+    burn_duration_deg: float = param(50.0, _pos("deg", "Wiebe burn duration", high=360.0), group="combustion")
+    wiebe_a: float = param(5.0, _pos("", "Wiebe efficiency factor a", high=100.0), group="combustion")
+    wiebe_m: float = param(
+        2.0, _nonneg("", "Wiebe form factor m (the exponent is m + 1)", high=20.0), group="combustion"
+    )
+    exhaust_open_deg: float = param(
+        130.0, _pos("deg", "exhaust valve opening: blowdown starts here", high=360.0), group="combustion"
+    )
+    blowdown_deg: float = param(
+        70.0, _pos("deg", "blowdown to the exhaust pressure lasts this long", high=360.0), group="combustion"
+    )
     # The secondary model (docs/secondary.md, section 2): the source's piston (the 127 cc engine's
     # assumptions); presets set their own.
-    pin_offset_m: float = 0.0
-    cg_offset_lateral_m: float = 0.0
-    cg_offset_axial_m: float = 0.004
-    skirt_top_from_pin_m: float = 0.012
-    piston_inertia_kg_m2: float = 1.3e-4
-    skirt_profile: str = "barrel"
-    skirt_barrel_crown_from_top_m: float = 0.0165
-    skirt_barrel_drop_top_m: float = 20e-6
-    skirt_barrel_drop_bottom_m: float = 10e-6
-    skirt_profile_table: ProfileTable | None = None
-    skirt_ovality_m: float = 0.0
-    skirt_arc_rad: float = 0.873
-    oil_film_inlet_m: float | None = None
-    cavitation_model: str = "reynolds"
-    surface_roughness_m: float = 0.5e-6
-    asperity_eta_beta_sigma: float = 0.04
-    asperity_sigma_over_beta: float = 1e-3
-    composite_modulus_pa: float = 4.7e10
-    boundary_friction_coeff: float = 0.1
-    asperity_f52: str = "power_fit"
-    friction_reg_speed_m_s: float = 0.01
-    rod_lateral_inertia: bool = True
-    tilt_locked: bool = False
-    grid_circumferential: int = 17
-    grid_axial: int = 25
-    slap_arrival_gap_ratio: float = 0.5
-    integrator_tolerance_scale: float = 1.0
-    integrator_max_step_deg: float = 0.5
-    film_solver: str = "direct"
-    film_wedge: bool = True
-    film_flow: str = "both"
-    skirt_friction_in_dynamics: bool = True
-    external_force_n: float = 0.0
-    external_moment_n_m: float = 0.0
+    pin_offset_m: float = param(
+        0.0,
+        ParamSpec("m", "pin axis from the piston axis, + towards thrust (d_p)", low=-0.1, high=0.1),
+        group="secondary",
+    )
+    cg_offset_lateral_m: float = param(
+        0.0,
+        ParamSpec("m", "piston CG from the piston axis, + towards thrust (X_g; xi_g = X_g - d_p)", low=-0.1, high=0.1),
+        group="secondary",
+    )
+    cg_offset_axial_m: float = param(
+        0.004, ParamSpec("m", "piston CG above the pin axis (zeta_g)", low=-1.0, high=1.0), group="secondary"
+    )
+    skirt_top_from_pin_m: float = param(
+        0.012,
+        _nonneg(
+            "m", "skirt top edge above the pin axis (zeta_t); the pin lies on the skirt: <= skirt_length_m", high=1.0
+        ),
+        group="secondary",
+    )
+    piston_inertia_kg_m2: float = param(
+        1.3e-4,
+        _pos("kg m^2", "piston moment of inertia about its CG, axis parallel to the pin", high=10.0),
+        group="secondary",
+    )
+    skirt_profile: str = param(
+        "barrel",
+        ParamSpec("", "axial skirt profile: barrel, table or none", kind=str, choices=SKIRT_PROFILES),
+        group="secondary",
+    )
+    skirt_barrel_crown_from_top_m: float = param(
+        0.0165,
+        _nonneg("m", "barrel profile: distance of the largest diameter from the skirt top edge (s_c)", high=1.0),
+        group="secondary",
+    )
+    skirt_barrel_drop_top_m: float = param(
+        20e-6, _nonneg("m", "barrel profile: radial drop at the skirt top edge (d_t)", high=1e-3), group="secondary"
+    )
+    skirt_barrel_drop_bottom_m: float = param(
+        10e-6, _nonneg("m", "barrel profile: radial drop at the skirt bottom edge (d_b)", high=1e-3), group="secondary"
+    )
+    skirt_profile_table: ProfileTable | None = param(  # noqa: RUF009 - a field specifier, as field()
+        None,
+        ParamSpec(
+            "m",
+            "table profile: [[z_m, drop_m], ...] from the skirt top (PCHIP between the points); as a ROS parameter the "
+            "flat list z0, d0, z1, d1, ...",
+            kind=list,
+            optional=True,
+        ),
+        group="secondary",
+    )
+    skirt_ovality_m: float = param(
+        0.0,
+        ParamSpec("m", "diametral ovality D(thrust axis) - D(pin axis) (D_ov)", low=-1e-3, high=1e-3),
+        group="secondary",
+    )
+    skirt_arc_rad: float = param(
+        0.873,
+        ParamSpec(
+            "rad",
+            "half-angle of each skirt pad about the thrust and anti-thrust axes; pi/2 = full circumference",
+            low=0.0,
+            low_inclusive=False,
+            high=math.pi / 2,
+        ),
+        group="secondary",
+    )
+    oil_film_inlet_m: float | None = param(
+        None,
+        _pos("m", "oil layer met by the skirt's inlet edge (jfo only); null = fully flooded", high=1e-3, optional=True),
+        group="secondary",
+    )
+    cavitation_model: str = param(
+        "reynolds",
+        ParamSpec(
+            "",
+            "film cavitation: reynolds (Swift-Stieber), gumbel (half-Sommerfeld), jfo (mass conserving), none (tests)",
+            kind=str,
+            choices=CAVITATION_MODELS,
+        ),
+        group="secondary",
+    )
+    surface_roughness_m: float = param(
+        0.5e-6, _pos("m", "combined RMS roughness sigma = sqrt(s1^2 + s2^2)", high=1e-4), group="secondary"
+    )
+    asperity_eta_beta_sigma: float = param(
+        0.04, _pos("", "Greenwood-Tripp: summit density x summit radius x sigma", high=1.0), group="secondary"
+    )
+    asperity_sigma_over_beta: float = param(
+        1e-3, _pos("", "Greenwood-Tripp: sigma / summit radius", high=1.0), group="secondary"
+    )
+    composite_modulus_pa: float = param(
+        4.7e10, _pos("Pa", "composite modulus E*, 1/E* = (1-nu1^2)/E1 + (1-nu2^2)/E2", high=1e13), group="secondary"
+    )
+    boundary_friction_coeff: float = param(
+        0.1, _nonneg("", "asperity (boundary) friction coefficient mu_b", high=2.0), group="secondary"
+    )
+    asperity_f52: str = param(
+        "power_fit",
+        ParamSpec(
+            "", "Greenwood-Tripp F5/2: power_fit (4.4086e-5 (4 - l)^6.804) or exact", kind=str, choices=F52_MODELS
+        ),
+        group="secondary",
+    )
+    friction_reg_speed_m_s: float = param(
+        0.01,
+        _pos("m/s", "speed of the tanh regularisation of sign(U) in boundary friction", high=10.0),
+        group="secondary",
+    )
+    rod_lateral_inertia: bool = param(
+        True, ParamSpec("", "include the rod's added lateral mass I_B / L^2 at the pin", kind=bool), group="secondary"
+    )
+    tilt_locked: bool = param(
+        False, ParamSpec("", "hold the tilt at 0 (one DOF: lateral translation only)", kind=bool), group="secondary"
+    )
+    grid_circumferential: int = param(
+        17,
+        ParamSpec("", "film grid: nodes across each pad's arc (odd, >= 3)", kind=int, low=3, high=1001),
+        group="secondary",
+    )
+    grid_axial: int = param(
+        25, ParamSpec("", "film grid: nodes along the skirt (>= 3)", kind=int, low=3, high=2001), group="secondary"
+    )
+    slap_arrival_gap_ratio: float = param(
+        0.5,
+        _pos("", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0),
+        group="secondary",
+    )
+    integrator_tolerance_scale: float = param(
+        1.0,
+        ParamSpec(
+            "",
+            "scales the integrator's absolute tolerances (1: 1e-4 c on e_p, 1e-4 c / l_s on the tilt, times omega on "
+            "the rates); the same for solve and the live node; other values for convergence studies",
+            low=0.0,
+            low_inclusive=False,
+            high=1000.0,
+        ),
+        group="secondary",
+    )
+    integrator_max_step_deg: float = param(
+        0.5,
+        ParamSpec(
+            "deg",
+            "longest integrator step in crank angle (virtual points between coarser samples); 0.5 resolves the "
+            "drive; the same for solve and the live node",
+            low=0.0,
+            low_inclusive=False,
+            high=30.0,
+        ),
+        group="secondary",
+    )
+    film_solver: str = param(
+        "direct",
+        ParamSpec(
+            "",
+            "film forces: direct (Reynolds at every step) or table (tabulated once per geometry, cached on disk; the "
+            "faster)",
+            kind=str,
+            choices=FILM_SOLVERS,
+        ),
+        group="secondary",
+    )
+    # Test-only switches (verification cases); the defaults are the physical model.
+    film_wedge: bool = param(
+        True,
+        ParamSpec("", "test switch: keep the sliding (wedge) term of the Reynolds equation", kind=bool),
+        group="secondary",
+    )
+    film_flow: str = param(
+        "both",
+        ParamSpec(
+            "", "test switch: both, axial_only or circumferential_only pressure flow", kind=str, choices=FILM_FLOWS
+        ),
+        group="secondary",
+    )
+    skirt_friction_in_dynamics: bool = param(
+        True,
+        ParamSpec("", "test switch: skirt friction acts on the secondary motion (false: output only)", kind=bool),
+        group="secondary",
+    )
+    external_force_n: float = param(
+        0.0,
+        ParamSpec("N", "test load: constant lateral force at the pin, + towards thrust", low=-1e7, high=1e7),
+        group="secondary",
+    )
+    external_moment_n_m: float = param(
+        0.0,
+        ParamSpec("N m", "test load: constant moment about the pin, + in the tilt sense", low=-1e6, high=1e6),
+        group="secondary",
+    )
 
     def __post_init__(self) -> None:
         given_clearance = self.clearance_m
@@ -736,8 +825,18 @@ class PistonParams:
         return out
 
 
-PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PistonParams))
-assert set(PARAM_NAMES) == set(PARAM_SPECS), "PARAM_SPECS and PistonParams disagree"
+# The parameter table, read from the fields (each spec written once, beside its default).
+PARAM_SPECS: dict[str, ParamSpec] = {f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams)}
+PARAM_NAMES: tuple[str, ...] = tuple(PARAM_SPECS)
+COMBUSTION_SPECS: dict[str, ParamSpec] = {
+    f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams) if f.metadata["group"] == "combustion"
+}
+COMBUSTION_NAMES: tuple[str, ...] = tuple(COMBUSTION_SPECS)
+SECONDARY_SPECS: dict[str, ParamSpec] = {
+    f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams) if f.metadata["group"] == "secondary"
+}
+SECONDARY_NAMES: tuple[str, ...] = tuple(SECONDARY_SPECS)
+assert not set(OPERATING_POINT_SPECS) & set(PARAM_SPECS), "an operating point is also a parameter"
 
 
 def _parameters_section() -> str:
