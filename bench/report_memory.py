@@ -8,9 +8,9 @@ fresh wrapper process per run, so one run's peak never hides in another's). The 
 file chunk by chunk and keeps at most MAX_POINTS points per series: its peak must not grow with the
 file (target: a 1 GB file under 500 MB).
 
-    .venv/bin/python bench/report_memory.py [--sizes-mb 100 1000] [--dir DIR]
+    .venv/bin/python bench/report_memory.py [--sizes-mb 100 1000] [--dir DIR] [--quick]
 
-Ends with: RESULT sizes_mb=... rss_mb=... seconds=... growth_mb_per_gb=...
+Ends with: RESULT sizes_mb=... rss_mb=... seconds=... growth_mb_per_gb=... largest_rss_mb=...
 """
 
 from __future__ import annotations
@@ -62,7 +62,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes-mb", type=float, nargs="+", default=[100.0, 1000.0])
     ap.add_argument("--dir", type=Path, default=None, help="where the recordings go (default: a temporary folder)")
+    ap.add_argument("--quick", action="store_true", help="5 and 20 MB: checks the script works, not the numbers")
     args = ap.parse_args()
+    if args.quick:
+        args.sizes_mb = [5.0, 20.0]
     rows = []
     with tempfile.TemporaryDirectory(dir=args.dir) as tmp:
         for size in args.sizes_mb:
@@ -82,7 +85,7 @@ def main() -> int:
         "RESULT sizes_mb=" + ",".join(f"{r[0]:.0f}" for r in rows)
         + " rss_mb=" + ",".join(f"{r[1]:.1f}" for r in rows)
         + " seconds=" + ",".join(f"{r[2]:.1f}" for r in rows)
-        + f" growth_mb_per_gb={growth:.1f}"
+        + f" growth_mb_per_gb={growth:.1f} largest_rss_mb={big_rss:.1f}"
     )  # fmt: skip
     return 0
 

@@ -26,6 +26,7 @@ ORDER = (
     "secondary_throughput.py",
     "replay_throughput.py",
     "export_throughput.py",
+    "report_memory.py",
     "sweep_throughput.py",
     "node_latency.py",
     "soak.py",
@@ -46,6 +47,7 @@ TARGETS: dict[str, tuple[Target, ...]] = {
         ("batched_samples_per_s", ">=", 500_000.0),
     ),
     "soak.py": (("rss_growth_pct", "<", 10.0), ("lost", "<=", 0.0)),
+    "report_memory.py": (("largest_rss_mb", "<", 500.0),),
 }
 _OPS = {">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": operator.lt}
 
