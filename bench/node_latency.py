@@ -189,7 +189,7 @@ def configure_node(model: str, overrides: list[str]) -> None:
     """NODE_ARGS for --model / --set; for secondary, the tabulated film, its table built first."""
     if model == "seed" and not overrides:
         return
-    from piston_vib_core.params import load_preset, parse_override, preset_path
+    from piston_vib_core.params_files import load_preset, parse_override, preset_path
 
     values: dict[str, object] = dict(SECONDARY_NODE) if model == "secondary" else {}
     values.update(dict(parse_override(text) for text in overrides))
@@ -226,7 +226,7 @@ def marker_build_cost() -> tuple[float, float]:
     solve path: pipeline.process_one of the seed model and its four messages serialised), medians of 5."""
     from rclpy.serialization import serialize_message
 
-    from piston_vib_core.params import load_preset
+    from piston_vib_core.params_files import load_preset
     from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
     from piston_vib_ros.nodes.messages import SampleMessages
     from piston_vib_ros.replay.pipeline import DynamicsPipeline

@@ -44,10 +44,8 @@ if TYPE_CHECKING:
         ParameterError,
         PistonParams,
         from_mapping,
-        list_presets,
-        load_params,
-        load_preset,
     )
+    from piston_vib_core.params_files import list_presets, load_params, load_preset
     from piston_vib_core.results.solution import Solution
     from piston_vib_core.solve import METHODS, solve
     from piston_vib_core.stream import MODELS, PistonStream, make_stream
@@ -80,9 +78,9 @@ _HOME = {
     "ParameterError": "params",
     "PistonParams": "params",
     "from_mapping": "params",
-    "list_presets": "params",
-    "load_params": "params",
-    "load_preset": "params",
+    "list_presets": "params_files",
+    "load_params": "params_files",
+    "load_preset": "params_files",
     "periodic_steady_state": "linear.periodic",
     "Solution": "results.solution",
     "METHODS": "solve",

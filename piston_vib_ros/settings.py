@@ -265,7 +265,7 @@ def read_engine_params(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]
     """(physical parameters, the nodes' own settings) of a parameter file, read as the dynamics
     node reads a ROS params file (its `/**` and `piston_dynamics` sections): what `--params FILE`
     means for solve, replay, plot and sweep. Unknown keys raise UnknownParameterError."""
-    from piston_vib_core.params import split_param_file
+    from piston_vib_core.params_files import split_param_file
 
     return split_param_file(path, DYNAMICS_NODE, ALL_NODE_KEYS)
 

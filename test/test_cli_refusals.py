@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from piston_vib_core.params import ParameterError, parse_override, parse_overrides, read_yaml_mapping
+from piston_vib_core.params import ParameterError
+from piston_vib_core.params_files import parse_override, parse_overrides, read_yaml_mapping
 
 EXE = Path(sys.prefix) / "bin" / "piston-vib"
 REPO = Path(__file__).resolve().parent.parent
@@ -91,7 +92,7 @@ def test_an_imep_in_the_models_jump_is_refused_not_marked_ok() -> None:
 
 
 def pv_preset(name: str):
-    from piston_vib_core.params import load_preset
+    from piston_vib_core.params_files import load_preset
 
     return load_preset(name)
 

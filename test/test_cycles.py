@@ -18,7 +18,7 @@ from mcap_util import assert_one_line_error, read_mcap_ros2, run_cli
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from piston_vib_core.params import load_preset
+from piston_vib_core.params_files import load_preset
 from piston_vib_ros import topics
 from piston_vib_ros.replay.cycles import CycleBinner, CycleSettings
 from piston_vib_ros.replay.engine import replay_file

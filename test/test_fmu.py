@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from mcap_util import REPO, assert_one_line_error, read_mcap_ros2, run_cli
 
-from piston_vib_core.params import load_preset
+from piston_vib_core.params_files import load_preset
 from piston_vib_core.stream import make_stream
 from piston_vib_ros import topics
 

@@ -8,7 +8,8 @@ from typing import Any
 
 import pytest
 
-from piston_vib_core.params import DEFAULT_PRESET, preset_path
+from piston_vib_core.params import DEFAULT_PRESET
+from piston_vib_core.params_files import preset_path
 
 REPO = Path(__file__).resolve().parent.parent
 LAUNCH = REPO / "launch" / "bench.launch.py"

@@ -14,7 +14,7 @@ from visualization_msgs.msg import Marker as RosMarker
 from visualization_msgs.msg import MarkerArray
 
 from piston_vib_core.engine.kinematics import pin_position_m
-from piston_vib_core.params import load_preset
+from piston_vib_core.params_files import load_preset
 from piston_vib_ros import topics
 from piston_vib_ros.demo.synthetic import write_joint_state_bag
 from piston_vib_ros.markers.cdr import encode_marker_array

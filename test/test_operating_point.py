@@ -9,15 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from piston_vib_core.params import (
-    DEFAULT_RPM,
-    OPERATING_POINT_NAMES,
-    ParameterError,
-    list_presets,
-    load_preset,
-    preset_operating_point,
-    preset_path,
-)
+from piston_vib_core.params import DEFAULT_RPM, OPERATING_POINT_NAMES, ParameterError
+from piston_vib_core.params_files import list_presets, load_preset, preset_operating_point, preset_path
 from piston_vib_ros.sweep.spec import SpecError, parse_spec
 
 EXE = Path(sys.prefix) / "bin" / "piston-vib"

@@ -8,14 +8,8 @@ from pathlib import Path
 import pytest
 
 import piston_vib_core as pv
-from piston_vib_core.params import (
-    ParameterError,
-    UnknownParameterError,
-    from_mapping,
-    load_params,
-    parse_override,
-    read_param_file,
-)
+from piston_vib_core.params import ParameterError, UnknownParameterError, from_mapping
+from piston_vib_core.params_files import load_params, parse_override, read_param_file
 from piston_vib_core.viscosity import oil_viscosity_pa_s
 
 REPO = Path(__file__).resolve().parent.parent

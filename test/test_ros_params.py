@@ -10,7 +10,8 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
-from piston_vib_core.params import PARAM_NAMES, PARAM_SPECS, PistonParams, list_presets, load_preset, preset_path
+from piston_vib_core.params import PARAM_NAMES, PARAM_SPECS, PistonParams
+from piston_vib_core.params_files import list_presets, load_preset, preset_path
 from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.nodes.dynamics import DynamicsNode
 

@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
 from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
 from piston_vib_core.models.secondary.stream import STEP_OUTPUTS
-from piston_vib_core.params import load_preset
+from piston_vib_core.params_files import load_preset
 from piston_vib_core.stream import make_stream
 from piston_vib_ros import topics
 from piston_vib_ros.nodes import ros_params

@@ -20,7 +20,7 @@ import pytest
 from piston_vib_core import _jit
 from piston_vib_core.models import squeeze_kernel as sk
 from piston_vib_core.models.squeeze import SqueezeStream
-from piston_vib_core.params import load_preset
+from piston_vib_core.params_files import load_preset
 
 # A fast crossing on thin oil (slaps on both sides every revolution), with shear thinning so the
 # viscosity-scale path runs too; one call for the whole run, and the same run in uneven chunks.

@@ -39,17 +39,8 @@ import warnings
 from collections.abc import Collection
 from pathlib import Path
 
-from piston_vib_core.params import (
-    DEFAULT_PRESET,
-    DEFAULT_RPM,
-    OPERATING_POINT_SPECS,
-    PistonParams,
-    from_mapping,
-    operating_point,
-    parse_overrides,
-    preset_path,
-    read_param_file,
-)
+from piston_vib_core.params import DEFAULT_PRESET, DEFAULT_RPM, OPERATING_POINT_SPECS, PistonParams, from_mapping
+from piston_vib_core.params_files import operating_point, parse_overrides, preset_path, read_param_file
 from piston_vib_core.results.solution import Solution
 from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_core.solve import EXCITATIONS, METHODS, MODEL_METHODS, MODELS, solve

@@ -40,7 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from piston_vib_core.params import DEFAULT_PRESET, preset_path
+from piston_vib_core.params import DEFAULT_PRESET
+from piston_vib_core.params_files import preset_path
 from piston_vib_ros import topics
 
 # The demo's topics live here (share/piston_vib_ros/views name them); runs stay apart by ROS_DOMAIN_ID.

@@ -20,7 +20,8 @@ from __future__ import annotations
 import sys
 from collections.abc import Iterator, Sequence
 
-from piston_vib_core.params import PARAM_SPECS, ParameterError, parse_override
+from piston_vib_core.params import PARAM_SPECS, ParameterError
+from piston_vib_core.params_files import parse_override
 from piston_vib_ros import settings, topics
 from piston_vib_ros.nodes.ros_args import RosArgsError, check_ros_args
 

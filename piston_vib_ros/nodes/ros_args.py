@@ -45,7 +45,8 @@ def check_ros_args(args: Sequence[str] | None) -> None:
 def params_file_problem(path: str) -> str | None:
     """Why rcl could not use `path` as a params file (one line naming it), or None. Only the
     form is checked; which keys apply to a node is checked once the node exists."""
-    from piston_vib_core.params import ParameterError, is_ros_form, read_yaml_mapping, ros_param_sections
+    from piston_vib_core.params import ParameterError
+    from piston_vib_core.params_files import is_ros_form, read_yaml_mapping, ros_param_sections
 
     try:
         data = read_yaml_mapping(path)

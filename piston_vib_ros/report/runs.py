@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping, load_preset
+from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping
+from piston_vib_core.params_files import load_preset
 from piston_vib_core.results.kpis import kpi_names
 from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_ros import topics

@@ -33,17 +33,8 @@ import numpy as np
 import yaml
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.params import (
-    DEFAULT_PRESET,
-    DEFAULT_RPM,
-    PARAM_NAMES,
-    ParameterError,
-    from_mapping,
-    operating_point,
-    preset_path,
-    read_param_file,
-    yaml_loader,
-)
+from piston_vib_core.params import DEFAULT_PRESET, DEFAULT_RPM, PARAM_NAMES, ParameterError, from_mapping
+from piston_vib_core.params_files import operating_point, preset_path, read_param_file, yaml_loader
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings, solve_method_for
 from piston_vib_ros.sweep.quantities import (

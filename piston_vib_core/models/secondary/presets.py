@@ -19,7 +19,7 @@ import numpy as np
 
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
 
-from ...params import load_preset
+from ...params_files import load_preset
 from .params import SecondaryParams
 
 LU2018_RPM = 1680.0
