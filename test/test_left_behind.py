@@ -19,8 +19,9 @@ from sweep_util import SLOW_SPEC, data_rows, environ, gone, run_sweep, start_swe
 pytestmark = pytest.mark.slow
 
 EXE = Path(sys.prefix) / "bin" / "piston-vib"
-# slower cases than SLOW_SPEC's (about 10x): the sweep is still running while the test acts on it
-LONG_SPEC = {**SLOW_SPEC, "samples": 10000}
+# slower cases than SLOW_SPEC's (200x the samples: about 0.5 s each with the compiled squeeze kernel, so
+# 120 cases on 2 workers take about 30 s): the sweep is still running while the test acts on it
+LONG_SPEC = {**SLOW_SPEC, "samples": 200_000}
 
 
 def test_a_sigkilled_sweep_leaves_no_process_and_a_second_one_on_its_folder_is_refused(

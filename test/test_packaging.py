@@ -148,6 +148,8 @@ def _third_party_imports(*folders: str) -> set[str]:
         "test_graph_processes",
         "_bench_source",
         "_echo_node",
+        "test_plots",  # helpers of the figure tests, shared with test_figure_resolution
+        "fmu_exit",  # export/fmu_exit.py, imported by the FMU's slave beside it in the FMU's resources
     }
     return {n for n in names if n not in sys.stdlib_module_names and n not in local}
 

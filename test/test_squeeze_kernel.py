@@ -28,7 +28,7 @@ CASE = r"""
 import json, math, sys
 import numpy as np
 from piston_vib_core.models.squeeze import SqueezeStream
-from piston_vib_core.params import load_preset
+from piston_vib_core.params_files import load_preset
 
 params = load_preset("moto_127cc").replace(
     viscosity_pa_s=1e-4, side_force_model="lumped", contact_damping_n_s_per_m=50.0
