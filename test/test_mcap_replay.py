@@ -461,3 +461,91 @@ def test_pressure_at_one_fortieth_of_the_crank_rate_is_interpolated_in_replay(tm
     expected = by_stamp_reference(n, np.interp(stamps - stamps[0], stamps[known] - stamps[0], pres[known]))
     # after the last pressure (sample 360) the samples take it (within pressure_tolerance_s, 50 ms)
     np.testing.assert_allclose(forces(read_rosbags(dst)), expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+def random_recording(path: Path, seed: int, n: int = 400) -> None:
+    """`n` input messages of every kind in random order with random faults (the bulk path and the
+    message-by-message path must agree on any stream, not only on the scripted ones above):
+    JointState valid or with a wrong joint, lengths that disagree, a zero stamp, a stamp back in
+    time, NaN or absurd values, no velocity; angle/torque pairs and lone torques; pressures
+    stamped near a sample, unstamped, NaN or negative; batches with and without pressure or with
+    a bad layout; gaps and stale partners from a fraction of a millisecond to a second; chunks of a random size."""
+    rng = np.random.default_rng(seed)
+    t = PRESSURE_T0
+    stamp = t
+    with BagWriter(path, chunk_size=int(rng.integers(512, 16384))) as w:
+        ids = {s: w.add_channel("/bench/" + s, topics.INPUT_TOPICS[s]) for s in CLASSES}
+        for _ in range(n):
+            t += int(
+                rng.choice([200_000, 1_000_000, 3_000_000, 300_000_000, 900_000_000], p=[0.44, 0.44, 0.07, 0.03, 0.02])
+            )
+            stamp += int(rng.integers(200_000, 2_000_000))
+            theta = float(rng.uniform(0.0, 4 * math.pi))
+            torque = float(rng.normal() * 30)
+            roll = rng.random()
+            if roll < 0.45:
+                fault = rng.random()
+                if fault < 0.04:
+                    msg = js(stamp, theta, torque, names=("other",))
+                elif fault < 0.08:
+                    msg = js(stamp, theta, torque)
+                    msg.effort = []
+                elif fault < 0.12:
+                    msg = js(0, theta, torque)
+                elif fault < 0.16:
+                    msg = js(stamp - int(rng.integers(1, 50_000_000)), theta, torque)
+                elif fault < 0.2:
+                    msg = js(stamp, float(rng.choice([math.nan, math.inf, 1e20])), torque)
+                elif fault < 0.23:
+                    msg = js(stamp, theta, float(rng.choice([math.nan, 1e308])))
+                elif fault < 0.3:
+                    msg = js(stamp, theta, torque, omega=None, names=("x", "crank"))
+                else:
+                    msg = js(stamp, theta, torque)
+                w.write(ids[topics.JOINT_STATE_TOPIC], wire_bytes(msg), t)
+            elif roll < 0.6:
+                if rng.random() < 0.8:
+                    w.write(ids[topics.ANGLE_TOPIC], wire_bytes(Float64(data=theta)), t)
+                    t += int(
+                        rng.choice([rng.integers(1, 3_000_000), rng.integers(100_000_000, 700_000_000)], p=[0.9, 0.1])
+                    )
+                w.write(ids[topics.TORQUE_TOPIC], wire_bytes(Float64(data=torque)), t)
+            elif roll < 0.95:
+                value = float(rng.choice([1e5 + rng.uniform(0, 5e6), math.nan, -1e9], p=[0.9, 0.05, 0.05]))
+                p = FluidPressure(fluid_pressure=value)
+                if rng.random() < 0.8:  # stamped near the latest sample, before or after it
+                    near = stamp + int(rng.integers(-3_000_000, 3_000_000))
+                    p.header.stamp.sec, p.header.stamp.nanosec = divmod(near, 1_000_000_000)
+                w.write(ids[topics.PRESSURE_TOPIC], wire_bytes(p), t)
+            else:
+                kind = rng.random()
+                t0 = stamp * 1e-9 + 1e-3
+                if kind < 0.2:
+                    msg = batch(t0, int(rng.integers(1, 30)), label="t,a,b,c")
+                else:
+                    msg = batch(t0, int(rng.integers(1, 30)), with_pressure=kind > 0.6)
+                stamp += int((msg.layout.dim[0].size + 1) * 1e5)
+                w.write(ids[topics.BATCH_TOPIC], wire_bytes(msg), t)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_input_streams_equal_the_node_logic(tmp_path: Path, seed: int) -> None:
+    """replay's bulk assembly (bulk_inputs) against InputAssembler message by message, on random
+    streams: the same samples solved, the same outputs, the same counts of every reason."""
+    src, dst = tmp_path / "random.mcap", tmp_path / "out.mcap"
+    random_recording(src, seed)
+    pairing = (
+        DEFAULT_PAIRING
+        if seed % 2
+        else PairingSettings(tolerance_s=0.001, max_gap_s=0.004, wait_s=0.002, max_waiting=3)
+    )
+    report = replay_file(src, dst, load_preset(), cycles=NO_CYCLES, pairing=pairing)
+    ref, ref_dropped = node_reference(src, pairing=pairing)
+    assert sum(ref_dropped.values()) > 0 and report.accepted > 50  # faults and solved samples both
+    assert dict(report.dropped) == dict(ref_dropped)
+    got = read_rosbags(dst)
+    outs = {t: [m for _, m in v] for t, v in got.items() if "piston/" in t and not t.endswith(topics.MARKERS_TOPIC)}
+    ref = {"/bench" + t: v for t, v in ref.items()}
+    assert sorted(outs) == sorted(ref)
+    for topic in ref:
+        assert_messages_close(outs[topic], ref[topic])
