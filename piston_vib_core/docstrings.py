@@ -5,6 +5,12 @@ Imports nothing of the package, so every module can use it.
 
 from __future__ import annotations
 
+import textwrap
+from collections.abc import Callable
+from typing import TypeVar
+
+_Documented = TypeVar("_Documented")
+
 # The seed model's source (README.md, "The `seed` model"); "the source" in the code and docs is this paper.
 SOURCE_PAPER = (
     '"Modeling, design and analysis of automotive engine piston lubrication and damping system": a 127 cc '
@@ -49,12 +55,40 @@ ValueError
     Inputs of unequal length or not one-dimensional, a NaN or Inf, a value beyond what an engine gives
     (`core_types.INPUT_LIMITS`), or times going backwards.
 
-References
-----------
 {references}
 """
 
 
-def stream_process_doc(summary: str, extra: str, references: str = SOURCE_PAPER) -> str:
+def references_section(*papers: str) -> str:
+    """A numpydoc References section citing `papers` ([1], [2], ... in that order), unindented."""
+    lines = ["References", "----------"]
+    for number, paper in enumerate(papers, 1):
+        first, *rest = textwrap.wrap(paper, 92)
+        lines.append(f".. [{number}] {first}")
+        lines.extend("       " + line for line in rest)
+    return "\n".join(lines)
+
+
+def cites(*papers: str) -> Callable[[_Documented], _Documented]:
+    """Decorator: adds the References section citing `papers` to the object's docstring (numpydoc's
+    place: before Examples, else at the end)."""
+
+    def add(obj: _Documented) -> _Documented:
+        doc = (obj.__doc__ or "").rstrip()
+        body = [line for line in doc.expandtabs().splitlines()[1:] if line.strip()]
+        pad = " " * min((len(line) - len(line.lstrip()) for line in body), default=0)
+        section = textwrap.indent(references_section(*papers), pad)
+        examples = f"\n{pad}Examples\n{pad}--------\n"
+        if examples in doc:
+            before, after = doc.split(examples, 1)
+            obj.__doc__ = f"{before.rstrip()}\n\n{section}\n{examples}{after}\n{pad}"
+        else:
+            obj.__doc__ = f"{doc}\n\n{section}\n{pad}"
+        return obj
+
+    return add
+
+
+def stream_process_doc(summary: str, extra: str, papers: tuple[str, ...] = (SOURCE_PAPER,)) -> str:
     """The numpydoc docstring of a stream's `process`: its one-line `summary`, its `extra` outputs."""
-    return _PROCESS.format(summary=summary, extra=extra, references=references)
+    return _PROCESS.format(summary=summary, extra=extra, references=references_section(*papers))

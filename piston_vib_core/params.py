@@ -31,6 +31,7 @@ from piston_vib_core.core_types import (
     SKIRT_PROFILES,
     VISCOSITY_SHEAR_MODELS,
 )
+from piston_vib_core.docstrings import SOURCE_PAPER, cites
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureParams
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.viscosity import (
@@ -203,6 +204,7 @@ OPERATING_POINT_SPECS: dict[str, ParamSpec] = {
 OPERATING_POINT_NAMES: tuple[str, ...] = tuple(OPERATING_POINT_SPECS)
 
 
+@cites(SOURCE_PAPER)
 @dataclass(frozen=True)
 class PistonParams:
     """Engine, piston and oil parameters (SI units in the names).
@@ -223,13 +225,6 @@ class PistonParams:
     ParameterError
         A value of the wrong type or outside its range, or fields that contradict each other,
         naming the key, the value and what is allowed.
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
 
     crank_radius_m: float = param(0.025, _pos("m", "crank radius rc (half the stroke)", high=1.0))

@@ -17,6 +17,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from piston_vib_core.docstrings import LU_2018, SOURCE_PAPER, cites
 from piston_vib_core.params import (
     DEFAULT_PRESET,
     OPERATING_POINT_NAMES,
@@ -222,6 +223,7 @@ def load_params(path: str | Path, **overrides: Any) -> PistonParams:
     return from_mapping(values)
 
 
+@cites(SOURCE_PAPER, LU_2018)
 def load_preset(name: str = DEFAULT_PRESET, **overrides: Any) -> PistonParams:
     """PistonParams of a named preset (piston_vib_core/presets/NAME.yaml).
 
@@ -245,16 +247,6 @@ def load_preset(name: str = DEFAULT_PRESET, **overrides: Any) -> PistonParams:
     ParameterError
         An unknown preset; an unknown key (`UnknownParameterError`, naming the nearest known one);
         a value outside its range, naming the key.
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
-    .. [2] Lu, Y.J., Li, S., Wang, P., Liu, C., Zhang, Y., Mueller, N. (2018), "The analysis of
-           secondary motion and lubrication performance of piston considering the piston skirt
-           profile", Shock and Vibration 2018, 3240469.
 
     Examples
     --------

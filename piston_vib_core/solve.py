@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from piston_vib_core.docstrings import LU_2018, SOURCE_PAPER, cites
 from piston_vib_core.linear.fourier import fourier_response
 from piston_vib_core.linear.harmonic_response import HarmonicResponse
 from piston_vib_core.linear.periodic import periodic_steady_state
@@ -55,6 +56,7 @@ MODEL_METHODS: dict[tuple[str, str], tuple[str, ...]] = {
 }
 
 
+@cites(SOURCE_PAPER, LU_2018)
 def solve(
     params: PistonParams | None = None,
     *,
@@ -114,16 +116,6 @@ def solve(
     -----
     SteadyStateWarning
         "periodic" did not converge within ``params.max_cycles`` (the last cycle is returned).
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
-    .. [2] Lu, Y.J., Li, S., Wang, P., Liu, C., Zhang, Y., Mueller, N. (2018), "The analysis of
-           secondary motion and lubrication performance of piston considering the piston skirt
-           profile", Shock and Vibration 2018, 3240469.
 
     Examples
     --------

@@ -11,7 +11,7 @@ from typing import Any, Protocol
 from numpy.typing import ArrayLike
 
 from piston_vib_core.core_types import StepResult, StreamInput, StreamOutput
-from piston_vib_core.docstrings import stream_process_doc
+from piston_vib_core.docstrings import LU_2018, SOURCE_PAPER, cites, stream_process_doc
 from piston_vib_core.models.seed import SeedStream
 from piston_vib_core.models.squeeze import SqueezeStream
 from piston_vib_core.params import PistonParams
@@ -83,6 +83,7 @@ def check_model_params(params: PistonParams, model: str) -> None:
         raise ValueError(f"unknown model {model!r}; known: {', '.join(MODELS)}")
 
 
+@cites(SOURCE_PAPER, LU_2018)
 def make_stream(params: PistonParams, model: str = "seed", **options: object) -> PistonStream:
     """A streaming solver of `model` for `params`: samples in, the model's outputs out.
 
@@ -112,16 +113,6 @@ def make_stream(params: PistonParams, model: str = "seed", **options: object) ->
         A parameter set the model cannot run, naming the key (`check_model_params`).
     ValueError
         An unknown model, or an option the model does not take.
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
-    .. [2] Lu, Y.J., Li, S., Wang, P., Liu, C., Zhang, Y., Mueller, N. (2018), "The analysis of
-           secondary motion and lubrication performance of piston considering the piston skirt
-           profile", Shock and Vibration 2018, 3240469.
 
     Examples
     --------

@@ -129,3 +129,14 @@ def test_pydoc_reads_as_a_reference() -> None:
     assert "__getattr__" not in text  # the lazy loading is not part of the reference
     solve_doc = text[text.index("solve(params") :]
     assert "Parameters" in solve_doc[:4000] and "Returns" in solve_doc[:6000]
+
+
+def test_each_paper_is_written_once() -> None:
+    """The citations are assembled from docstrings.py (`cites`), not copied into each docstring."""
+    from pathlib import Path
+
+    root = Path(pv.__file__).parent
+    for paper in (SOURCE_PAPER, LU_2018):
+        words = " ".join(paper.split()[3:9])  # a run of words from inside the citation
+        holders = [p.relative_to(root).as_posix() for p in root.rglob("*.py") if words in _flat(p.read_text())]
+        assert holders == ["docstrings.py"], (words, holders)

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from piston_vib_core.docstrings import SOURCE_PAPER, cites
 from piston_vib_core.linear.linear_sdof import SecondOrderSystem
 
 FloatArray = NDArray[np.float64]
@@ -27,6 +28,7 @@ FloatArray = NDArray[np.float64]
 _CHUNK = 1 << 22  # harmonics x segments evaluated at once, bounds memory
 
 
+@cites(SOURCE_PAPER)
 def fourier_coefficients(
     t_s: ArrayLike,
     force_n: ArrayLike,
@@ -65,13 +67,6 @@ def fourier_coefficients(
     ------
     ValueError
         Empty or unequal inputs, an unknown `hold`, or times that decrease or span a period or more.
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
     t = np.asarray(t_s, dtype=float).reshape(-1)
     f = np.asarray(force_n, dtype=float).reshape(-1)
@@ -105,6 +100,7 @@ def fourier_coefficients(
     return a, b
 
 
+@cites(SOURCE_PAPER)
 def fourier_response(
     system: SecondOrderSystem, a: ArrayLike, b: ArrayLike, period_s: float, t_s: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
@@ -134,13 +130,6 @@ def fourier_response(
     ------
     ValueError
         A force with a mean (a[0] != 0) on a system without stiffness (no periodic response).
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
     a_arr = np.asarray(a, dtype=float)
     b_arr = np.asarray(b, dtype=float)

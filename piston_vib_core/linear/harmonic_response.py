@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
+from piston_vib_core.docstrings import SOURCE_PAPER, cites
 from piston_vib_core.linear.linear_sdof import Discretizer, SecondOrderSystem
 
 FloatArray = NDArray[np.float64]
@@ -73,6 +74,7 @@ class HarmonicPiece:
         return np.pad(a, (0, size - a.size)), np.pad(b, (0, size - b.size))
 
 
+@cites(SOURCE_PAPER)
 @dataclass(frozen=True)
 class PiecewiseHarmonicForce:
     """A tau-periodic force made of `HarmonicPiece`s that tile [t0, t0 + period_s); it may jump between pieces.
@@ -90,13 +92,6 @@ class PiecewiseHarmonicForce:
     ------
     ValueError
         A period that is not finite and > 0, no pieces, gaps, empty pieces, or a span other than one period.
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
 
     period_s: float
@@ -337,6 +332,7 @@ class HarmonicResponse:
         return self.response(t, x0, v0, start_s=start)
 
 
+@cites(SOURCE_PAPER)
 def periodic_response(
     system: SecondOrderSystem, force: PiecewiseHarmonicForce, t_s: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
@@ -363,13 +359,6 @@ def periodic_response(
     ValueError
         Non-finite or decreasing times, or a system with no periodic steady state (a mode that does not
         decay over the period: k = 0 or undamped).
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
     return HarmonicResponse(system, force).periodic(t_s)
 

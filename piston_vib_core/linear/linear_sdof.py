@@ -34,6 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 from scipy.signal import lfilter
 
+from piston_vib_core.docstrings import SOURCE_PAPER, cites
+
 FloatArray = NDArray[np.float64]
 
 HOLDS = ("zoh", "foh")
@@ -47,6 +49,7 @@ _UNIFORM_RTOL = 1e-9
 _MODAL_MIN_BATCH = 64
 
 
+@cites(SOURCE_PAPER)
 @dataclass(frozen=True)
 class SecondOrderSystem:
     """One linear degree of freedom, m x'' + c x' + k x = f (each DOF of the source's eq 32).
@@ -64,13 +67,6 @@ class SecondOrderSystem:
     ------
     ValueError
         A value that is not finite or out of its range, naming the field.
-
-    References
-    ----------
-    .. [1] "Modeling, design and analysis of automotive engine piston lubrication and damping
-           system": a 127 cc motorcycle piston as two uncoupled linear oscillators, lateral and
-           along the bore, with squeeze-film damping from SAE 30 oil and a work-energy stiffness,
-           solved by Fourier series (its eqs 1-35, Tables 1-3, Figs. 13 and 14).
     """
 
     mass_kg: float

@@ -455,7 +455,7 @@ class SecondaryStream:
         "and integrator steps per sample. Here `fx_n` is the side force, `fy_n` the pin force, `x_m` the pin's "
         "lateral offset, `y_m` the pin's position from TDC; `pop_events()` and `pop_cycle_summaries()` give the "
         "slap events and the 720 deg cycle blocks.",
-        references=LU_2018 + " (the validation case, docs/secondary.md section 9)",
+        papers=(LU_2018 + " (the validation case, docs/secondary.md section 9)",),
     )
 
     # --- pieces -----------------------------------------------------------------------------------
