@@ -145,3 +145,28 @@ class StreamInput:
             raise ValueError(f"sample time {t[0]!r} is before the previous sample {last_s!r}")
         if t.size > 1 and np.any(np.diff(t) < 0):
             raise ValueError("sample times go backwards within the batch")
+
+
+# The `secondary` model's per-sample outputs its `step()` leaves in `last_outputs`, in order: the live
+# node's piston/secondary row after t_s (piston_vib_ros.topics.SECONDARY_FIELDS) and the FMU's outputs.
+SECONDARY_STEP_OUTPUTS = (
+    "crank_angle_deg",
+    "e_top_m",
+    "e_bottom_m",
+    "tilt_rad",
+    "e_top_rate_m_per_s",
+    "e_bottom_rate_m_per_s",
+    "tilt_rate_rad_per_s",
+    "F_side_N",
+    "F_pin_N",
+    "F_film_N",
+    "M_film_N_m",
+    "F_contact_N",
+    "M_contact_N_m",
+    "p_contact_max_Pa",
+    "F_friction_N",
+    "M_friction_N_m",
+    "P_friction_W",
+    "h_min_m",
+    "K_s_J",
+)

@@ -11,6 +11,8 @@ Float64 pairs). The solver works in float seconds relative to the first sample o
 
 from __future__ import annotations
 
+from piston_vib_core.core_types import SECONDARY_STEP_OUTPUTS
+
 # Inputs
 JOINT_STATE_TOPIC = "crank/joint_state"  # sensor_msgs/msg/JointState: position=theta [rad],
 #   velocity=omega [rad/s] (optional: empty list), effort=torque [N m]; joint chosen by name.
@@ -63,28 +65,7 @@ CYCLE_BINS_LABEL = "bins"
 # then the secondary model's per-sample outputs (SI, units in the names; e = lateral displacement of a skirt
 # end, + towards thrust; tilt + when the crown moves towards thrust; forces on the piston, + towards thrust;
 # the friction force along the bore, + away from the crank; h_min the thinnest film, < 0 in asperity contact).
-SECONDARY_FIELDS = (
-    "t_s",
-    "crank_angle_deg",
-    "e_top_m",
-    "e_bottom_m",
-    "tilt_rad",
-    "e_top_rate_m_per_s",
-    "e_bottom_rate_m_per_s",
-    "tilt_rate_rad_per_s",
-    "F_side_N",
-    "F_pin_N",
-    "F_film_N",
-    "M_film_N_m",
-    "F_contact_N",
-    "M_contact_N_m",
-    "p_contact_max_Pa",
-    "F_friction_N",
-    "M_friction_N_m",
-    "P_friction_W",
-    "h_min_m",
-    "K_s_J",
-)
+SECONDARY_FIELDS = ("t_s", *SECONDARY_STEP_OUTPUTS)
 SECONDARY_LABEL = ",".join(SECONDARY_FIELDS)
 # piston/cycle_summary: data = one row of CYCLE_SUMMARY_FIELDS (dims 0 and 1: a 1 x F table, so any reader of
 # 2-dim layouts gets the block), then the cycle's slap events, E rows of SLAP_EVENT_FIELDS (dims 2 and 3,

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from piston_vib_core.engine.piston_forces import forces_from_torque
 
-from ...core_types import StepResult, StreamInput, StreamOutput
+from ...core_types import SECONDARY_STEP_OUTPUTS, StepResult, StreamInput, StreamOutput
 from ...docstrings import LU_2018, stream_process_doc
 from ..squeeze import CrankSpeed
 from .contact import ContactModel
@@ -104,28 +104,8 @@ EXTRA_KEYS = (
     "film_solves",
     "integrator_steps",
 )
-# What `step()` leaves in `last_outputs` (the live node's piston/secondary row, topics.SECONDARY_FIELDS).
-STEP_OUTPUTS = (
-    "crank_angle_deg",
-    "e_top_m",
-    "e_bottom_m",
-    "tilt_rad",
-    "e_top_rate_m_per_s",
-    "e_bottom_rate_m_per_s",
-    "tilt_rate_rad_per_s",
-    "F_side_N",
-    "F_pin_N",
-    "F_film_N",
-    "M_film_N_m",
-    "F_contact_N",
-    "M_contact_N_m",
-    "p_contact_max_Pa",
-    "F_friction_N",
-    "M_friction_N_m",
-    "P_friction_W",
-    "h_min_m",
-    "K_s_J",
-)
+# What `step()` leaves in `last_outputs` (the live node's piston/secondary row): core_types' list.
+STEP_OUTPUTS = SECONDARY_STEP_OUTPUTS
 
 
 class SecondaryStream:
