@@ -80,6 +80,21 @@ def cli(*args: str, env: dict[str, str] | None = None, timeout: float = 120) -> 
     )
 
 
+def replayed_recording(folder: Path, samples: int) -> Path:
+    """`folder`/r.mcap: `samples` crank inputs (1 kHz, 18 deg per sample, 5 N m) replayed from a CSV by
+    the real executable (no ROS graph needed); the recording the command-line tests work on."""
+    csv = folder / "in.csv"
+    csv.write_text("time,angle,torque\n" + "".join(f"{i / 1000!r},{i * 18.0 % 720!r},5.0\n" for i in range(samples)))
+    out = folder / "r.mcap"
+    res = subprocess.run(
+        [str(Path(sys.prefix) / "bin" / "piston-vib"), "replay", "--input", str(csv), "--map", "theta_rad=angle[deg]",
+         "torque_n_m=torque[N m]", "-o", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return out
+
+
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
     """`piston-vib ARGS` in this process (cli.main, as the entry point calls it), output captured.
 

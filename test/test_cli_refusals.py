@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from mcap_util import replayed_recording
 
 from piston_vib_core.params import ParameterError
 from piston_vib_core.params_files import parse_override, parse_overrides, read_yaml_mapping
@@ -123,17 +124,7 @@ def test_demo_refuses_what_it_cannot_run(
 @pytest.fixture(scope="module")
 def small_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A recording of crank inputs under /bench (replay of a tiny CSV: no ROS graph needed)."""
-    folder = tmp_path_factory.mktemp("rec")
-    csv = folder / "in.csv"
-    csv.write_text("time,angle,torque\n" + "".join(f"{i / 1000!r},{i * 18.0 % 720!r},5.0\n" for i in range(200)))
-    out = folder / "r.mcap"
-    res = subprocess.run(
-        [str(EXE), "replay", "--input", str(csv), "--map", "theta_rad=angle[deg]", "torque_n_m=torque[N m]",
-         "-o", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=120, check=False,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    return out
+    return replayed_recording(tmp_path_factory.mktemp("rec"), 200)
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from mcap_util import replayed_recording
 from sweep_util import SLOW_SPEC, data_rows, environ, gone, run_sweep, start_sweep, stop, wait_for, write_spec
 
 pytestmark = pytest.mark.slow
@@ -97,17 +98,7 @@ def fill(folder: Path) -> None:
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    folder = tmp_path_factory.mktemp("rec")
-    csv = folder / "in.csv"
-    csv.write_text("time,angle,torque\n" + "".join(f"{i / 1000!r},{i * 18.0 % 720!r},5.0\n" for i in range(3000)))
-    out = folder / "r.mcap"
-    res = subprocess.run(
-        [str(EXE), "replay", "--input", str(csv), "--map", "theta_rad=angle[deg]", "torque_n_m=torque[N m]",
-         "-o", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=120, check=False,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    return out
+    return replayed_recording(tmp_path_factory.mktemp("rec"), 3000)
 
 
 @pytest.mark.parametrize("fmt", ["mf4", "mat"])

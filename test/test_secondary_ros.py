@@ -108,7 +108,7 @@ def test_node_publishes_the_secondary_topics_and_counts_slaps(secondary_node: Ha
     got = np.array([list(m.data) for m in msgs])
     np.testing.assert_allclose(got[:, 0], samples()["stamp_ns"] * 1e-9, rtol=0, atol=1e-6)
     np.testing.assert_allclose(got[:, 1:], rows_ref, rtol=1e-9, atol=1e-12 * np.abs(rows_ref).max())
-    assert topics.SECONDARY_FIELDS == ("t_s", *STEP_OUTPUTS)  # one list (core_types), with the stamp first
+    assert ("t_s", *STEP_OUTPUTS) == topics.SECONDARY_FIELDS  # one list (core_types), with the stamp first
     # one complete cycle block (-360 .. 360 deg), with the core's events
     assert len(blocks_ref) == 1 and len(events_ref) >= 1
     (summary_msg,) = h.outputs[topics.CYCLE_SUMMARY_TOPIC]
