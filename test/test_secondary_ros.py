@@ -249,6 +249,7 @@ def test_cli_solve_secondary_periodic_writes_its_columns_block_and_figure(
         assert bad.returncode == 2 and len(lines) == 1 and fragment in lines[0], bad.stderr
 
 
+@pytest.mark.timeout(900)
 def test_a_tiny_secondary_sweep(tmp_path: Path, subprocess_env: dict[str, str]) -> None:
     from sweep_util import environ, read_table, run_sweep, write_spec
 
@@ -257,7 +258,9 @@ def test_a_tiny_secondary_sweep(tmp_path: Path, subprocess_env: dict[str, str]) 
     spec = {"preset": "moto_127cc", "model": "secondary", "method": "periodic", "samples": 360,
             "set": {**CHANGES, "max_cycles": 6}, "vary": {"clearance_m": [22e-6, 30e-6]}}  # fmt: skip
     out = tmp_path / "out"
-    res = run_sweep(write_spec(tmp_path, spec), out, "--workers", "2", env=environ(subprocess_env))
+    # two periodic secondary cases, each worker compiling or loading the kernels: minutes on a loaded
+    # machine, so the deadline is for a hang, not a speed
+    res = run_sweep(write_spec(tmp_path, spec), out, "--workers", "2", env=environ(subprocess_env), timeout_s=600)
     assert res.returncode == 0, res.stderr
     header, rows = read_table(out / "results.csv")
     assert header == ["case", "key", "clearance_m", *MODEL_KPIS["secondary"], "status", "reason", "seconds"]
