@@ -112,7 +112,10 @@ def main() -> int:
                     flush=True,
                 )
                 if rc != 0:
+                    log = tmp / f"{w}_{i + 1}.log"
+                    log.write_text(out)
                     print("\n".join(out.strip().splitlines()[-30:]), flush=True)
+                    print(f"(the whole output of this run: {log})", flush=True)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
