@@ -35,7 +35,7 @@ $(COLCON_STAMP): requirements/colcon.txt
 	$(COLCON_VENV)/bin/python -m pip install --quiet -r requirements/colcon.txt
 	touch $(COLCON_STAMP)
 
-# Headless Chromium for test/test_report_browser.py (Debian's package); skipped there when it cannot be had.
+# Headless Chromium for test/ros/report/test_report_browser.py (Debian's package); skipped there when it cannot be had.
 browser:
 	@if command -v chromium >/dev/null 2>&1; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \

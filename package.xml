@@ -45,7 +45,7 @@
   <test_depend>python3-psutil</test_depend>
   <test_depend>python3-rosbags</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
-  <!-- test/test_fmu.py: the FMU's modelDescription.xml against the FMI 2.0 schema -->
+  <!-- test/ros/export/test_fmu.py: the FMU's modelDescription.xml against the FMI 2.0 schema -->
   <test_depend>python3-lxml</test_depend>
 
   <export>

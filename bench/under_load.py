@@ -59,7 +59,7 @@ def demo_cmd(out_dir: Path, quick: bool) -> list[str]:
 
 
 def graph_cmd(quick: bool) -> list[str]:
-    target = "test/test_launch_file.py" if quick else "test"
+    target = "test/ros/nodes/test_launch_file.py" if quick else "test"
     return [PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "ros", target]
 
 

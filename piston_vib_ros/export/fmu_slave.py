@@ -6,7 +6,7 @@ host's clean exit), so the target needs a Python 3 with numpy and scipy, not pis
 `piston-vib fmu` copies it, with those and `piston_vib_fmu.json` (model, parameters, excitation,
 the cycle metrics' names), into the FMU.
 
-Variables (docs/fmu.md lists them per model; test/test_fmu.py checks the list against the FMUs):
+Variables (docs/fmu.md lists them per model; test/ros/export/test_fmu.py checks the list against the FMUs):
 - inputs (excitation "inputs", the default): theta_rad (crank angle, wrapped or unwrapped),
   omega_rad_s (crank speed), torque_n_m (crank torque), pressure_pa (cylinder pressure); with
   excitation "engine" there are none: the core's engine excitation (`EngineExcitation`: crank

@@ -15,7 +15,7 @@ from piston_vib_core.params_files import list_presets, load_preset, preset_path
 from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.nodes.dynamics import DynamicsNode
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[3]
 
 
 def test_every_field_has_a_descriptor_with_unit_range_and_rule() -> None:

@@ -25,7 +25,7 @@ from piston_vib_ros import topics
 from piston_vib_ros.demo.graph import DEMO_NAMESPACE
 from piston_vib_ros.nodes.dynamics import NODE_NAME
 
-VIEWS = Path(__file__).resolve().parent.parent / "views"
+VIEWS = Path(__file__).resolve().parents[2] / "views"
 STATUS_NAME = f"{DEMO_NAMESPACE}/{NODE_NAME}: dynamics"
 HARDWARE_ID = "piston_vib"
 PUBLISHED = {f"{DEMO_NAMESPACE}/{t}": ty for t, ty in topics.OUTPUT_TOPICS.items()}

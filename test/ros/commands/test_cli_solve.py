@@ -16,7 +16,7 @@ import pytest
 
 import piston_vib_core as pv
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[3]
 EXE = Path(sys.prefix) / "bin" / "piston-vib"
 
 

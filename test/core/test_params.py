@@ -12,7 +12,7 @@ from piston_vib_core.params import ParameterError, UnknownParameterError, from_m
 from piston_vib_core.params_files import load_params, parse_override, read_param_file
 from piston_vib_core.viscosity import oil_viscosity_pa_s
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_preset_equals_documented_defaults() -> None:

@@ -230,7 +230,7 @@ def test_unreadable_or_broken_spec_files(tmp_path: Path) -> None:
 
 
 def test_the_documented_example_spec_is_valid() -> None:
-    example = load_spec(Path(__file__).resolve().parent.parent / "docs" / "sweep_example.yaml")
+    example = load_spec(Path(__file__).resolve().parents[3] / "docs" / "sweep_example.yaml")
     cases = plan(example)
     assert len(cases) == 45 and example.varied == ("rpm", "peak_pressure_pa", "clearance_m")
     assert example.has_load and example.settings.fixed == {}

@@ -14,7 +14,7 @@ from piston_vib_core.params import ParameterError
 from piston_vib_core.params_files import parse_override, parse_overrides, read_yaml_mapping
 
 EXE = Path(sys.prefix) / "bin" / "piston-vib"
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[3]
 
 
 def run(env: dict[str, str], *args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:

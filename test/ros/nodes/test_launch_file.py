@@ -11,7 +11,7 @@ import pytest
 from piston_vib_core.params import DEFAULT_PRESET
 from piston_vib_core.params_files import preset_path
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[3]
 LAUNCH = REPO / "launch" / "bench.launch.py"
 
 

@@ -27,7 +27,7 @@ from piston_vib_ros.demo.graph import run_demo
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 BIN = Path(sys.prefix) / "bin"
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[3]
 PRESET = REPO / "config" / "seed_127cc.yaml"
 # A deadline for a process to start and match (imports alone took 25 s at load 15 on 2 cores).
 STARTUP_S = 120.0
