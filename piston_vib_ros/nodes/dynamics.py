@@ -103,14 +103,16 @@ from piston_vib_core.params import PARAM_SPECS, ParameterError, PistonParams
 from piston_vib_core.results.validity import WARNING_PREFIX
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros import settings, topics
+from piston_vib_ros.bag import cdr
 from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
 from piston_vib_ros.nodes import ros_params
-from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, SampleMessages, batch_message, cycle_message
+from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, batch_message, cycle_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
+from piston_vib_ros.replay.bulk_outputs import SampleBytes
 from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
 from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
@@ -208,7 +210,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             raise StartupError(f"model {self._p('model')}: {exc}") from None
         unread = self._check_not_read(set(command_line))
         self.executor_kind = self._p("executor")
-        self._messages = SampleMessages(self._p("frame_id"))
+        self._sample_bytes = SampleBytes(self._p("frame_id"))  # published and recorded as they are
         self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
         pairing = settings.pairing_settings({name: self._p(name) for name in settings.PAIRING_SETTINGS})
         self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"), pairing)
@@ -331,7 +333,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if "joint_name" in names:
             self.assembler.joint_name = self._p("joint_name")
         if "frame_id" in names:
-            self._messages.frame_id = self._p("frame_id")
+            self._sample_bytes = SampleBytes(self._p("frame_id"))
         if "max_gap_s" in names:
             self.pipeline.max_gap_s = float(self._p("max_gap_s"))
             self.assembler.stale_after_s = float(self._p("max_gap_s"))
@@ -356,6 +358,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def _make_callback(self, topic: str, msg_type: type, handler: Handler) -> Callable[[bytes], None]:
         received = f"received.{topic}"
+        decode: Callable[[bytes], Any] = (
+            cdr.decode_joint_state  # the crank samples: read directly, a fraction of rclpy's cost
+            if msg_type is JointState
+            else lambda raw: deserialize_message(raw, msg_type)
+        )
 
         def callback(raw: bytes) -> None:
             if self.stop_request is not None and self.stop_request.requested:
@@ -369,9 +376,13 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 self._recorder.write(self._subs[topic].topic_name, raw, now)
             unpaired = self.assembler.counters[UNPAIRED]
             try:
-                samples = handler(deserialize_message(raw, msg_type), now)
+                samples = handler(decode(raw), now)
             except Rejected as exc:
                 self._warnings.warn(exc.reason, exc.text)
+                return
+            except cdr.CdrError as exc:  # bytes that are not the topic's type (typed DDS never delivers them)
+                self.counters["malformed"] += 1
+                self._warnings.warn("malformed", f"a {topic} message dropped: {exc}")
                 return
             self._warn_unpaired(unpaired)
             if samples is None:
@@ -445,10 +456,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 self._non_finite_output(1)
                 return
             extra = row
-        for pub, topic, msg in zip(
-            self._sample_pubs, SAMPLE_TOPICS, self._messages.fill(s.stamp_ns, *out), strict=True
+        for pub, topic, data in zip(
+            self._sample_pubs, SAMPLE_TOPICS, self._sample_bytes.encode(s.stamp_ns, *out), strict=True
         ):
-            self._publish(pub, topic, msg)
+            self._publish_bytes(pub, topic, data)
         if extra:
             self._secondary.publish_one(s.stamp_ns, extra)
         if self._markers.enabled and self._markers.due(s.stamp_ns):  # after the outputs: off their path
@@ -557,10 +568,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self._publish(pub, topic, msg)
 
     def _publish(self, pub: Any, topic: str, msg: Any) -> None:
-        pub.publish(msg)
+        self._publish_bytes(pub, topic, serialize_message(msg))
+
+    def _publish_bytes(self, pub: Any, topic: str, data: bytes) -> None:
+        """Publish a serialised message (rclpy sends the bytes as they are) and record the same bytes."""
+        pub.publish(data)
         self.counters[f"published.{topic}"] += 1
         if self._recorder is not None:
-            self._recorder.write(pub.topic_name, serialize_message(msg), self._now_ns())
+            self._recorder.write(pub.topic_name, data, self._now_ns())
 
     def _event(self, text: str) -> None:
         if text.startswith(WARNING_PREFIX):  # once per parameter set (the pipeline's monitor)

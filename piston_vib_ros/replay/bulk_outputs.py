@@ -1,4 +1,5 @@
-"""The dynamics node's output messages for many samples at once, as ready MCAP records (no rclpy).
+"""The dynamics node's output messages as bytes (no rclpy): for many samples at once as ready MCAP
+records (replay), and for one sample as the serialised messages the live node publishes (SampleBytes).
 
 The layouts are the ones nodes/messages.py builds, declared here field by field with the CDR
 codec's layout builders (bag/cdr.py):
@@ -16,6 +17,7 @@ is a test, not an rclpy import at run time.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,6 +151,45 @@ class SampleEncoder:
                     view[key] = _column(src.elements[0], out)
                 else:
                     view[key] = np.column_stack([np.broadcast_to(_column(e, out), sec.shape) for e in src.elements])
+
+
+_STRUCT_CODE = {"<f8": "d", "<i4": "i", "<u4": "I"}
+
+
+class SampleBytes:
+    """One sample's four messages as CDR bytes, in topics.SAMPLE_TOPICS order: what the live node
+    publishes (rclpy sends bytes as they are) and records, the same layouts as SampleEncoder's.
+
+    Packing the values into a copy of each layout's template takes a few microseconds; building
+    rclpy messages and letting rclpy convert them on publish took about 100 us per message
+    (`bench/node_latency.py` prints both in its in-process line).
+    """
+
+    def __init__(self, frame_id: str):
+        self.frame_id = frame_id
+        # per message: (template, [(offset, packer, element sources)])
+        self._plans: list[tuple[bytes, list[tuple[int, struct.Struct, tuple[str | float, ...]]]]] = []
+        for layout, sources in sample_layouts(frame_id):
+            packs = []
+            for src in sources:
+                offset, dtype, count = layout.values[src.name]
+                packs.append((offset, struct.Struct("<" + _STRUCT_CODE[dtype] * count), tuple(src.elements)))
+            self._plans.append((bytes(layout.template), packs))
+
+    def encode(
+        self, stamp_ns: int, fx_n: float, fy_n: float, x_m: float, y_m: float, vx_m_per_s: float, vy_m_per_s: float
+    ) -> list[bytes]:
+        """(force, wrench, displacement, velocity) of one sample as serialised messages."""
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        values = {"sec": sec, "nanosec": nanosec, "fx_n": fx_n, "fy_n": fy_n, "x_m": x_m, "y_m": y_m,
+                  "vx_m_per_s": vx_m_per_s, "vy_m_per_s": vy_m_per_s}  # fmt: skip
+        out = []
+        for template, packs in self._plans:
+            buf = bytearray(template)
+            for offset, packer, elements in packs:
+                packer.pack_into(buf, offset, *[values[e] if isinstance(e, str) else e for e in elements])
+            out.append(bytes(buf))
+        return out
 
 
 def _column(source: str | float, out: StreamOutput) -> NDArray[np.float64] | float:

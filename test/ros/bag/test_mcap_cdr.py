@@ -261,3 +261,54 @@ print("OK")
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 0 and proc.stdout.strip().endswith("OK"), proc.stderr
+
+
+@pytest.mark.parametrize("frame_id", ["", "cylinder", "a_much_longer_frame_id_7"])
+def test_the_nodes_sample_bytes_are_rclpys_messages(frame_id: str) -> None:
+    """SampleBytes (what the live node publishes and records) deserialise, in rclpy, to messages.py's
+    messages of the same sample, and carry their bytes but CDR padding."""
+    from piston_vib_ros.nodes.messages import SampleMessages
+    from piston_vib_ros.replay.bulk_outputs import SampleBytes, sample_layouts
+
+    rng = np.random.default_rng(11)
+    ours, ref = SampleBytes(frame_id), SampleMessages(frame_id)
+    layouts = [layout for layout, _ in sample_layouts(frame_id)]
+    for _ in range(40):
+        stamp = 1_700_000_000_000_000_000 + int(rng.integers(0, 10**12))
+        values = (rng.normal(size=6) * 10.0 ** rng.integers(-9, 4, 6)).tolist()
+        for data, msg, layout in zip(ours.encode(stamp, *values), ref.fill(stamp, *values), layouts, strict=True):
+            assert plain(deserialize_message(data, type(msg))) == plain(msg)
+            theirs = np.frombuffer(bytes(serialize_message(msg)), np.uint8)[: len(data)]
+            meaningful = np.asarray(layout.structural) | _value_bytes(layout)
+            assert np.array_equal(np.frombuffer(data, np.uint8)[meaningful], theirs[meaningful])
+
+
+def test_decode_joint_state_reads_what_rclpy_deserialises() -> None:
+    """cdr.decode_joint_state (the live node's reader of crank samples) against rclpy, on random
+    JointStates: several joints, empty and unequal lists, non-ASCII names, any stamp; and bytes
+    that are no JointState are a CdrError, not a crash."""
+
+    def wire_bytes(msg: JointState) -> bytes:  # as a subscription receives it (no spare bytes at the end)
+        data = bytes(serialize_message(msg))
+        return data[: cdr.parse_layout(cdr.JOINT_STATE, data).trimmed().size]
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(0, 2**31)), int(rng.integers(0, 10**9))
+        m.header.frame_id = rng.choice(["", "base", "bänk_7"])
+        n = int(rng.integers(0, 4))
+        m.name = [str(rng.choice(["crank", "x", "wéll", ""])) for _ in range(n)]
+        sizes = [int(rng.choice([0, n, n + 1])) for _ in range(3)]
+        m.position, m.velocity, m.effort = (rng.normal(size=k).tolist() for k in sizes)
+        data = wire_bytes(m) if rng.random() < 0.5 else bytes(serialize_message(m))
+        got = cdr.decode_joint_state(data)
+        want = deserialize_message(data, JointState)
+        assert (got.header.stamp.sec, got.header.stamp.nanosec) == (want.header.stamp.sec, want.header.stamp.nanosec)
+        assert got.header.frame_id == want.header.frame_id and got.name == list(want.name)
+        for field in ("position", "velocity", "effort"):
+            assert list(getattr(got, field)) == list(getattr(want, field)), field
+    good = wire_bytes(m)
+    for bad in (b"", b"\x00\x01\x00\x00", good[:-3], good + bytes(40), b"\x01" + good[1:]):
+        with pytest.raises(cdr.CdrError):
+            cdr.decode_joint_state(bad)
