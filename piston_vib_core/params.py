@@ -16,6 +16,7 @@ import dataclasses
 import difflib
 import itertools
 import math
+import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -77,10 +78,16 @@ class ParamSpec:
     # A choice's spellings mapped onto its canonical one (raises KeyError for none of them), e.g.
     # "sae 30" -> "SAE30"; None: the choice is taken as written.
     normalize: Callable[[str], str] | None = None
+    # A free-form text parameter (kind str, no choices): what it must look like; `normalize` turns
+    # any accepted spelling (a YAML list too) into the canonical text or raises ValueError.
+    form: str = ""
 
     def allowed(self) -> str:
         if self.choices:
             return "one of " + ", ".join(self.choices)
+        if self.form:
+            unit = f" [{self.unit}]" if self.unit else ""
+            return self.form + unit + (", or null for the derived value" if self.optional else "")
         if self.kind is list:
             return PAIRS_ALLOWED + (", or null" if self.optional else "")
         if self.kind is int:
@@ -103,6 +110,12 @@ class ParamSpec:
         """Return `value` coerced to the field's type, or raise ParameterError."""
         if value is None and self.optional:
             return None
+        if self.form:
+            assert self.normalize is not None, "a free-form parameter needs its normalizer"
+            try:
+                return self.normalize(value)
+            except (TypeError, ValueError):
+                raise ParameterError(key, value, self.allowed()) from None
         if self.choices:
             if not isinstance(value, str):
                 raise ParameterError(key, value, self.allowed())
@@ -189,6 +202,50 @@ def param(default: Any, spec: ParamSpec, group: str = "") -> Any:
     checks their geometry against the rest when it is built), "" for the others.
     """
     return field(default=default, metadata={"spec": spec, "group": group})
+
+
+LAYOUTS = ("inline", "v", "boxer")
+MAX_CYLINDERS = 16
+PITCH_PER_BORE = 1.2  # the derived cylinder pitch: bore spacing of 1.15-1.3 bores is usual
+# A per-cylinder override: "cylinder_K.NAME" (a ROS params file's nested `cylinder_K: {NAME: ...}`
+# flattens to it, `--set cylinder_3.clearance_m=60e-6` writes it).
+CYLINDER_KEY = re.compile(r"^cylinder_(\d+)\.(.+)$")
+
+
+def _numbers(value: Any, separators: str) -> list[Any]:
+    """The items of a list, or of a text split at `separators` (parsed as numbers)."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return [value]
+    if isinstance(value, str):
+        items: list[Any] = [t for t in re.split(f"[{separators}\\s]+", value.strip()) if t]
+        return [float(t) for t in items]
+    if isinstance(value, (bytes, Mapping)) or not isinstance(value, Sequence):
+        raise TypeError("not a list")
+    return list(value)
+
+
+def normalize_firing_order(value: Any) -> str:
+    """A firing order as a list or text (1-3-4-2, 1,3,4,2, "1 3 4 2") -> "1-3-4-2" (numbers >= 1; that it
+    is a permutation of the cylinders is checked with `cylinders`)."""
+    items = _numbers(value, "-,")
+    if not items:
+        raise ValueError("empty")
+    out = []
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, (int, float)) or not float(item).is_integer() or item < 1:
+            raise ValueError("not a cylinder number")
+        out.append(str(int(item)))
+    return "-".join(out)
+
+
+def normalize_throws(value: Any) -> str:
+    """Crank throw angles as a list or text (0,180,180,0) -> "0,180,180,0" (finite numbers)."""
+    items = _numbers(value, ",")
+    if not items:
+        raise ValueError("empty")
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in items):
+        raise ValueError("not a number")
+    return ",".join(f"{float(v):.15g}" for v in items)
 
 
 OPERATING_POINT_SPECS: dict[str, ParamSpec] = {
@@ -314,6 +371,67 @@ class PistonParams:
         None, _nonneg("N/m", "ky override (null: eq 4-6)", high=1e12, optional=True)
     )
     harmonics: int = param(10, ParamSpec("", "n: Fourier harmonics of eq 35", kind=int, low=1, high=100000))
+    # The engine: how many cylinders of this piston, rod and film, and how they sit on the crank
+    # (docs/engine.md; `engine.cylinder_layout`). One cylinder is the single-cylinder case.
+    cylinders: int = param(
+        1, ParamSpec("", "number of cylinders (1: a single, the others ignore the engine settings)", kind=int, low=1,
+                     high=MAX_CYLINDERS), group="engine"
+    )  # fmt: skip
+    layout: str = param(
+        "inline",
+        ParamSpec("", "cylinder arrangement: inline, v (two banks) or boxer (opposed)", kind=str, choices=LAYOUTS),
+        group="engine",
+    )
+    bank_angle_deg: float | None = param(
+        None,
+        ParamSpec(
+            "deg",
+            "v layout only: angle between the banks (odd cylinders at +half, even at -half of it from the bisector)",
+            low=0.0,
+            low_inclusive=False,
+            high=180.0,
+            high_inclusive=False,
+            optional=True,
+        ),
+        group="engine",
+    )
+    firing_order: str | None = param(
+        None,
+        ParamSpec(
+            "",
+            "the cylinders in firing order, each once, e.g. 1-3-4-2 (a list [1, 3, 4, 2] is read as well); null: "
+            "1-2-...-N",
+            kind=str,
+            form="cylinder numbers 1..cylinders each once, joined by - (e.g. 1-3-4-2)",
+            normalize=normalize_firing_order,
+            optional=True,
+        ),
+        group="engine",
+    )
+    crank_throw_deg: str | None = param(
+        None,
+        ParamSpec(
+            "deg",
+            "crank pin angle of each cylinder's throw after cylinder 1's, in the sense of rotation, e.g. 0,180,180,0 "
+            "(a list is read as well); null: the even-firing throws of the layout and firing order",
+            kind=str,
+            form="one finite angle per cylinder, joined by , (e.g. 0,180,180,0)",
+            normalize=normalize_throws,
+            optional=True,
+        ),
+        group="engine",
+    )
+    cylinder_pitch_m: float | None = param(
+        None,
+        _pos(
+            "m",
+            "distance between neighbouring cylinders (v, boxer: between rows of two) along the crank axis; null: "
+            f"{PITCH_PER_BORE:g} x the bore",
+            high=10.0,
+            optional=True,
+        ),
+        group="engine",
+    )
     # The `squeeze` model (docs/models.md); the seed model ignores these.
     film_model: str = param(
         "full",
@@ -670,10 +788,14 @@ class PistonParams:
         group="secondary",
     )
 
+    # Per-cylinder overrides, ((cylinder, name, value), ...) sorted: given as "cylinder_K.NAME" keys
+    # (`from_mapping`, `to_dict`); not in PARAM_SPECS (a parameter of one cylinder, not of the engine).
+    cylinder_overrides: tuple[tuple[int, str, Any], ...] = field(default=(), metadata={"spec": None, "group": ""})
+
     def __post_init__(self) -> None:
         given_clearance = self.clearance_m
-        for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, PARAM_SPECS[f.name].check(f.name, getattr(self, f.name)))
+        for name, spec in PARAM_SPECS.items():
+            object.__setattr__(self, name, spec.check(name, getattr(self, name)))
         if self.clearance_cold_m is None:
             if self.clearance_m is None:
                 raise ParameterError("clearance_m", None, "null (derived) needs clearance_cold_m")
@@ -717,6 +839,61 @@ class PistonParams:
             key = str(exc).split("=", 1)[0]
             key = key if key in COMBUSTION_SPECS else "burn_start_deg"
             raise ParameterError(key, getattr(self, key), str(exc).split(": ", 1)[-1]) from None
+        self._check_engine()
+
+    def _check_engine(self) -> None:
+        """The engine description's own rules and every per-cylinder override (one line each)."""
+        n = self.cylinders
+        if self.layout == "v" and self.bank_angle_deg is None:
+            raise ParameterError("bank_angle_deg", None, "layout=v needs the angle between its banks")
+        if self.layout != "v" and self.bank_angle_deg is not None:
+            raise ParameterError(
+                "bank_angle_deg", self.bank_angle_deg, f"applies to layout=v only (this is {self.layout})"
+            )
+        if self.layout != "inline" and n < 2:
+            raise ParameterError("layout", self.layout, "a v or boxer engine needs cylinders >= 2")
+        if self.firing_order is not None:
+            order = [int(c) for c in self.firing_order.split("-")]
+            if sorted(order) != list(range(1, n + 1)):
+                raise ParameterError(
+                    "firing_order", self.firing_order, f"must name each of the cylinders 1..{n} exactly once"
+                )
+        if self.crank_throw_deg is not None and len(self.crank_throw_deg.split(",")) != n:
+            raise ParameterError("crank_throw_deg", self.crank_throw_deg, f"needs one angle per cylinder ({n})")
+        overrides = []
+        for item in self.cylinder_overrides:
+            k, name, value = item
+            key = f"cylinder_{k}.{name}"
+            if not 1 <= k <= n:
+                raise ParameterError(key, value, f"no cylinder {k}: cylinders={n}")
+            if name not in PARAM_SPECS:
+                raise UnknownParameterError(key, value, [f"cylinder_{k}.{p}" for p in CYLINDER_PARAM_NAMES])
+            if name not in CYLINDER_PARAM_NAMES:
+                raise ParameterError(key, value, "an engine parameter: the same for every cylinder")
+            overrides.append((k, name, _checked_override(key, name, value)))
+        keys = [(k, name) for k, name, _ in overrides]
+        if len(set(keys)) != len(keys):
+            k, name = next(x for x in keys if keys.count(x) > 1)
+            raise ParameterError(f"cylinder_{k}.{name}", None, "given twice")
+        object.__setattr__(self, "cylinder_overrides", tuple(sorted(overrides, key=lambda o: (o[0], o[1]))))
+        for k in sorted({k for k, _, _ in overrides}):
+            self.cylinder(k)  # the cylinder's own parameters must hold together too
+
+    def cylinder(self, k: int) -> PistonParams:
+        """Cylinder `k`'s own parameters (1-based): this engine's piston, rod and film with its overrides,
+        as a single cylinder (the engine settings at their defaults), so `solve` runs it as one."""
+        if not 1 <= k <= self.cylinders:
+            raise ParameterError("cylinder", k, f"no cylinder {k}: cylinders={self.cylinders}")
+        single: dict[str, Any] = {name: None for name in ENGINE_NAMES} | {"cylinders": 1, "layout": "inline"}
+        own = {name: value for c, name, value in self.cylinder_overrides if c == k}
+        base = dataclasses.replace(self, cylinder_overrides=(), **single) if self.cylinders > 1 or own else self
+        if not own:
+            return base
+        prefix = f"cylinder_{k}."
+        try:
+            return from_mapping(own, base=base)
+        except ParameterError as exc:
+            raise ParameterError(prefix + exc.key, exc.value, exc.allowed) from None
 
     def cylinder_params(self) -> CylinderPressureParams:
         """The engine excitation's cylinder: the combustion settings above on this crank train's geometry."""
@@ -781,14 +958,26 @@ class PistonParams:
     def to_dict(self) -> dict[str, Any]:
         """Field -> value, plain YAML/JSON types (the profile table as a list of [z_m, drop_m] lists)."""
         out = dataclasses.asdict(self)
+        del out["cylinder_overrides"]
         if self.skirt_profile_table is not None:
             out["skirt_profile_table"] = [list(pair) for pair in self.skirt_profile_table]
+        for k, name, value in self.cylinder_overrides:
+            plain = [list(pair) for pair in value] if name == "skirt_profile_table" and value is not None else value
+            out[f"cylinder_{k}.{name}"] = plain
         return out
 
 
 # The parameter table, read from the fields (each spec written once, beside its default).
-PARAM_SPECS: dict[str, ParamSpec] = {f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams)}
+PARAM_SPECS: dict[str, ParamSpec] = {
+    f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams) if f.metadata["spec"] is not None
+}
 PARAM_NAMES: tuple[str, ...] = tuple(PARAM_SPECS)
+ENGINE_SPECS: dict[str, ParamSpec] = {
+    f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams) if f.metadata["group"] == "engine"
+}
+ENGINE_NAMES: tuple[str, ...] = tuple(ENGINE_SPECS)
+# What a per-cylinder override may change: everything but the engine description.
+CYLINDER_PARAM_NAMES: tuple[str, ...] = tuple(name for name in PARAM_NAMES if name not in ENGINE_SPECS)
 COMBUSTION_SPECS: dict[str, ParamSpec] = {
     f.name: f.metadata["spec"] for f in dataclasses.fields(PistonParams) if f.metadata["group"] == "combustion"
 }
@@ -804,6 +993,13 @@ def _parameters_section() -> str:
     """PistonParams' numpydoc Parameters entries, one per field, from PARAM_SPECS (not written twice)."""
     lines = []
     for f in dataclasses.fields(PistonParams):
+        if f.name == "cylinder_overrides":
+            lines.append("    cylinder_overrides : tuple of (int, str, value), default ()")
+            lines.append(
+                "        Per-cylinder values of the other parameters, (cylinder, name, value); written as keys "
+                "cylinder_K.NAME in a mapping, a params file or --set (docs/engine.md)."
+            )
+            continue
         spec = PARAM_SPECS[f.name]
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
         kind = "str" if spec.choices else spec.kind.__name__
@@ -837,11 +1033,18 @@ class UnknownParameterError(ParameterError):
 
 def from_mapping(values: Mapping[str, Any], base: PistonParams | None = None) -> PistonParams:
     """PistonParams from `base` (default: the dataclass defaults) with `values` applied."""
-    unknown = sorted(set(values) - set(PARAM_NAMES))
+    values = flatten_cylinder_keys(values)
+    unknown = sorted(k for k in set(values) - set(PARAM_NAMES) if not CYLINDER_KEY.match(k))
     if unknown:
         raise UnknownParameterError(unknown[0], values[unknown[0]], PARAM_NAMES)
     merged = (base or PistonParams()).to_dict()
     merged.update(values)
+    overrides = []
+    for key in [k for k in merged if CYLINDER_KEY.match(k)]:
+        match = CYLINDER_KEY.match(key)
+        assert match is not None
+        overrides.append((int(match.group(1)), match.group(2), merged.pop(key)))
+    merged["cylinder_overrides"] = tuple(overrides)
     # With a cold clearance the running one is derived: re-derive it unless given in `values`;
     # a running clearance given alone switches the thermal clearance off.
     if merged.get("clearance_cold_m") is not None and "clearance_m" not in values:
@@ -849,3 +1052,22 @@ def from_mapping(values: Mapping[str, Any], base: PistonParams | None = None) ->
     elif values.get("clearance_m") is not None and "clearance_cold_m" not in values:
         merged["clearance_cold_m"] = None
     return PistonParams(**merged)
+
+
+def flatten_cylinder_keys(values: Mapping[str, Any]) -> dict[str, Any]:
+    """`cylinder_K: {NAME: value}` (a plain YAML file's nesting) -> `cylinder_K.NAME: value`; other keys kept."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, Mapping) and re.fullmatch(r"cylinder_\d+", str(key)):
+            out.update({f"{key}.{name}": v for name, v in value.items()})
+        else:
+            out[key] = value
+    return out
+
+
+def _checked_override(key: str, name: str, value: Any) -> Any:
+    """An override's value checked by parameter `name`'s spec, its error naming `key` (the override's full name)."""
+    try:
+        return PARAM_SPECS[name].check(name, value)
+    except ParameterError as exc:
+        raise ParameterError(key, exc.value, exc.allowed) from None

@@ -3,7 +3,9 @@
 A preset is a YAML file in `piston_vib_core/presets/` (the repository's `config/` points there): a
 plain mapping of canonical names (`params.PARAM_SPECS`), or a ROS 2 params file (`/**:
 ros__parameters: {...}` or `<node>: ros__parameters: {...}`), so the same file serves `load_preset()`
-and `--ros-args --params-file`. It may state its source's operating point (`params.OPERATING_POINT_SPECS`).
+and `--ros-args --params-file`. It may state its source's operating point (`params.OPERATING_POINT_SPECS`),
+build on another preset (`base_preset: NAME`) and give per-cylinder overrides (`cylinder_K.NAME: value`,
+or nested `cylinder_K: {NAME: value}`).
 YAML is read with 1.2 number rules and a key given twice is an error; PyYAML is imported on first use
 (the solver itself needs only numpy and scipy).
 """
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from piston_vib_core.params import (
+    CYLINDER_KEY,
     DEFAULT_PRESET,
     OPERATING_POINT_NAMES,
     OPERATING_POINT_SPECS,
@@ -25,10 +28,14 @@ from piston_vib_core.params import (
     ParameterError,
     PistonParams,
     UnknownParameterError,
+    flatten_cylinder_keys,
     from_mapping,
 )
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
+# A preset may build on another: `base_preset: NAME` takes NAME's values (operating point too), the
+# file's own on top (a multi-cylinder preset of a single's piston, without copying it).
+BASE_PRESET_KEY = "base_preset"
 
 
 @functools.cache
@@ -182,14 +189,20 @@ def split_param_file(
         for params in used:
             values.update(params)
     else:
-        values = dict(data)
+        values = flatten_cylinder_keys(data)
+    if BASE_PRESET_KEY in values:  # this file's values on top of another preset's
+        base = values.pop(BASE_PRESET_KEY)
+        if not isinstance(base, str) or base == Path(path).stem:
+            raise ParameterError(BASE_PRESET_KEY, base, "the name of another preset")
+        base_physical, base_others = split_param_file(preset_path(base), node_name, other_keys)
+        values = {**base_physical, **base_others, **values}
     others = set(other_keys) | set(OPERATING_POINT_NAMES)
     known = set(PARAM_NAMES) | others
     for key, value in values.items():
-        if str(key) not in known:
+        if str(key) not in known and not CYLINDER_KEY.match(str(key)):
             raise UnknownParameterError(str(key), value, known)
-    physical = {k: v for k, v in values.items() if k in PARAM_NAMES}
-    return physical, {k: v for k, v in values.items() if k not in PARAM_NAMES}
+    physical = {k: v for k, v in values.items() if k in PARAM_NAMES or CYLINDER_KEY.match(str(k))}
+    return physical, {k: v for k, v in values.items() if k not in physical}
 
 
 def preset_path(name: str) -> Path:

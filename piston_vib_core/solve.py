@@ -96,6 +96,9 @@ def solve(
     Returns
     -------
     Solution
+        An engine (``params.cylinders`` > 1, docs/engine.md): its first cylinder's Solution with ``engine``
+        set (`EngineResult`: every cylinder's Solution, the shaking forces and moments, the reaction torque
+        and the side-force sum over one 720 deg cycle; `engine_solve` says how). A single cylinder:
         Arrays of shape (n,) with n = `samples_per_period` (fourier, exact, periodic) or `periods` x
         `samples_per_period` (time): ``t_s`` [s], ``theta_rad`` [rad], ``fx_n``, ``fy_n`` [N], ``x_m``,
         ``y_m`` [m], ``vx_m_per_s``, ``vy_m_per_s`` [m/s], the model's ``extra`` outputs; ``info`` holds
@@ -133,6 +136,23 @@ def solve(
     (2000,)
     """
     params = params or PistonParams()
+    if params.cylinders > 1:  # an engine: each cylinder through this function, then the block
+        from piston_vib_core.engine_solve import solve_engine
+
+        if excitation is None:
+            excitation = "engine"
+        return solve_engine(
+            params,
+            solve,
+            model=model,
+            excitation=excitation,
+            rpm=rpm,
+            method=method,
+            harmonics=harmonics,
+            periods=periods,
+            samples_per_period=samples_per_period,
+            heat_release_j=heat_release_j,
+        )
     if model not in MODELS:
         raise ValueError(f"model={model!r}: must be one of {', '.join(MODELS)}")
     if excitation is None:

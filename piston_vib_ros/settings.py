@@ -318,6 +318,8 @@ def _check_physical(name: str, value: Any) -> Any:
         if value is None or (not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0):
             return []
         return [float(x) for pair in spec.check(name, value) for x in pair]
+    if spec.form:  # free text: "" for null (ros_params.py)
+        return "" if value in (None, "") else spec.check(name, value)
     if spec.optional and isinstance(value, (int, float)) and not isinstance(value, bool) and value == DERIVED:
         return DERIVED
     checked = spec.check(name, value)

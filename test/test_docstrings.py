@@ -98,7 +98,13 @@ def test_class_documents_its_parameters(name: str) -> None:
 def test_every_parameter_field_has_its_unit_and_default() -> None:
     """PistonParams' Parameters come from PARAM_SPECS: each field with its default and allowed values."""
     body = _sections(pv.PistonParams.__doc__ or "")["Parameters"]
+    # The one field that is no parameter of its own (per-cylinder values of the others) is documented too.
+    outside = [f.name for f in dataclasses.fields(pv.PistonParams) if f.name not in pv.PARAM_SPECS]
+    assert outside == ["cylinder_overrides"]
+    assert re.search(r"^cylinder_overrides : [^\n]*, default \(\)\n.*cylinder_K\.NAME", body, re.M)
     for f in dataclasses.fields(pv.PistonParams):
+        if f.name not in pv.PARAM_SPECS:
+            continue
         spec = pv.PARAM_SPECS[f.name]
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
         match = re.search(rf"^{f.name} : [^\n]*, default ([^\n]+)\n(.+)$", body, re.M)

@@ -107,6 +107,11 @@ class CrankTrainModel:
         return self.piston_mass_kg + self.rod_mass_ratio * self.rod_mass_kg
 
     @property
+    def rotating_mass_kg(self) -> float:
+        """(1 - j) mr: the lumped model's mass at the crank pin."""
+        return (1.0 - self.rod_mass_ratio) * self.rod_mass_kg
+
+    @property
     def two_mass_inertia_kg_m2(self) -> float:
         """mr l_a l_b: the CG inertia the lumped rod implies."""
         j, ln = self.rod_mass_ratio, self.rod_length_m
@@ -179,15 +184,20 @@ def _offset_kinematics(
     return Kinematics(s, c, sp, cp, y, -lever * w, a, lever, phi_dot, phi_ddot, w, al)
 
 
-def rod_cg_acceleration(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, FloatArray]:
-    """(x, y) acceleration of the rod's CG [m/s^2]: G = (1 - j) B + j A on the rigid rod, so
-    a_G = (1 - j) a_B + j a_A with the crank pin's a_B and the piston pin's a_A = (0, a)."""
-    rc, j = model.crank_radius_m, model.rod_mass_ratio
+def crank_pin_acceleration(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, FloatArray]:
+    """(x, y) acceleration of the crank pin B = (-rc sin theta, rc cos theta) [m/s^2]."""
+    rc = model.crank_radius_m
     s, c = k.sin_theta, k.cos_theta
     w2 = k.omega_rad_s * k.omega_rad_s
     alpha = k.alpha_rad_s2
-    abx = -rc * (c * alpha - s * w2)
-    aby = -rc * (s * alpha + c * w2)
+    return -rc * (c * alpha - s * w2), -rc * (s * alpha + c * w2)
+
+
+def rod_cg_acceleration(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, FloatArray]:
+    """(x, y) acceleration of the rod's CG [m/s^2]: G = (1 - j) B + j A on the rigid rod, so
+    a_G = (1 - j) a_B + j a_A with the crank pin's a_B and the piston pin's a_A = (0, a)."""
+    j = model.rod_mass_ratio
+    abx, aby = crank_pin_acceleration(model, k)
     return (1.0 - j) * abx, (1.0 - j) * aby + j * k.a_pin_m_per_s2
 
 

@@ -5,13 +5,16 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from piston_vib_core.core_types import FloatArray
 from piston_vib_core.params import PistonParams
 from piston_vib_core.results.kpis import kpi_window_s, kpis
+
+if TYPE_CHECKING:
+    from piston_vib_core.results.engine_solution import EngineResult
 
 CSV_HEADER = ("t_s", "theta_rad", "Fx_N", "Fy_N", "x_m", "y_m")
 
@@ -35,6 +38,9 @@ class Solution:
     info: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, FloatArray] = field(default_factory=dict)  # model-specific per-sample outputs
     csv_extra: tuple[str, ...] = ()  # keys of `extra` written to the CSV after the six columns
+    # An engine of several cylinders (`engine_solve`): this is its first cylinder's solution, `engine`
+    # holds every cylinder's and the engine-level outputs; None for a single cylinder.
+    engine: EngineResult | None = None
 
     def peaks(self) -> dict[str, float]:
         def at_max(values: FloatArray) -> float:
@@ -58,7 +64,19 @@ class Solution:
         return kpis(self)
 
     def summary(self) -> dict[str, Any]:
-        """What `piston-vib solve` writes to summary.json; `kpis` are the columns of a sweep's results."""
+        """What `piston-vib solve` writes to summary.json; `kpis` are the columns of a sweep's results.
+
+        An engine's: its parameters, the `engine` block (`EngineResult.summary`: peaks and RMS of the
+        engine outputs, each cylinder's KPIs) and the run's info; each cylinder's own summary is its
+        Solution's in `engine.cylinders`."""
+        if self.engine is not None:
+            return {
+                "model": self.model,
+                "method": self.method,
+                "params": self.engine.params.to_dict(),
+                "engine": self.engine.summary(),
+                **{k: v for k, v in self.info.items() if k not in ("slap_events", "cycle")},
+            }
         return {
             "model": self.model,
             "method": self.method,

@@ -32,6 +32,7 @@ class OutputSet:
     def __init__(self, folder: Path):
         self.folder = Path(folder)
         self._pending: dict[Path, Path] = {}  # temporary -> final
+        self._made: list[Path] = []  # subfolders this set created, parents first
 
     def __enter__(self) -> OutputSet:
         try:
@@ -49,9 +50,20 @@ class OutputSet:
         return self
 
     def path(self, name: str) -> Path:
-        """Where to write the file that will be `folder/name`."""
+        """Where to write the file that will be `folder/name` (`name` may lie in a subfolder, `cylinder_2/x.csv`:
+        made here, removed again if the set is discarded and it stays empty)."""
         final = self.folder / name
-        temp = self.folder / f".{name}.partial-{os.getpid()}"
+        for parent in reversed(final.relative_to(self.folder).parents[:-1]):
+            made = self.folder / parent
+            if not made.is_dir():
+                try:
+                    made.mkdir()
+                except OSError as exc:
+                    raise OutputError(
+                        f"cannot write to {made}: cannot create the folder ({exc.strerror or exc})"
+                    ) from None
+                self._made.append(made)
+        temp = final.parent / f".{final.name}.partial-{os.getpid()}"
         self._pending[temp] = final
         return temp
 
@@ -89,3 +101,7 @@ class OutputSet:
             with contextlib.suppress(OSError):
                 temp.unlink()
         self._pending.clear()
+        for made in reversed(self._made):  # the subfolders it made, if nothing else is in them
+            with contextlib.suppress(OSError):
+                made.rmdir()
+        self._made.clear()

@@ -28,6 +28,13 @@ tilt_rad, h_min_m, F_film_N, M_film_N_m, F_contact_N, F_friction_N, P_friction_W
 its `cycle` block (slap_events, transverse_kinetic_energy_j, friction_loss_j, fmep_pa, min_film_m,
 min_film_crank_deg, max_contact_pressure_pa, max_tilt_rad, cycles_used, ...), solution.png the
 skirt ends, tilt, side force and friction over the last cycle with the slaps marked.
+
+An engine of several cylinders (`cylinders` > 1, docs/engine.md; e.g. --preset lu2018_i4) runs under
+the engine excitation with any model: it writes DIR/cylinder_K/solution.csv for each cylinder (as a
+single-cylinder solve of it writes solution.csv), DIR/engine.csv (t_s, theta_rad, F_shake_x_N,
+F_shake_y_N, F_shake_z_N, M_shake_x_N_m, M_shake_y_N_m, M_shake_z_N_m, T_reaction_N_m, F_side_sum_N
+over one 720 deg cycle) and DIR/summary.json with its `engine` block (peak and RMS of each, each
+cylinder's KPIs, the cylinder that slaps hardest); no figure yet.
 """
 
 from __future__ import annotations
@@ -229,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
             excitation=excitation,
             rpm=rpm,
         )
+    if sol.engine is not None:
+        return _write_engine(sol, args.out)
     warning = ValidityMonitor(params, sol.model).update(sol.x_m, sol.y_m, excitation == "engine")
     from piston_vib_ros.plots.solution import plot_solution
 
@@ -256,6 +265,52 @@ def run(args: argparse.Namespace) -> int:
             f"piston-vib solve: error: no periodic steady state after {report['cycles']} cycles (max_cycles): the "
             f"last change {report['change']:.3g} exceeds periodic_tol_ratio {report['tolerance']:.3g}; the files "
             "hold the last cycle",
+            file=sys.stderr,
+        )
+        return NOT_CONVERGED_EXIT
+    return 0
+
+
+def _write_engine(sol: Solution, out: Path) -> int:
+    """An engine's files: DIR/engine.csv, DIR/cylinder_K/solution.csv and DIR/summary.json, all or none."""
+    engine = sol.engine
+    assert engine is not None
+    names = ["engine.csv", *(f"cylinder_{k}/solution.csv" for k in range(1, len(engine.cylinders) + 1)), "summary.json"]
+    try:
+        with OutputSet(out) as outputs:
+            engine.write_csv(outputs.path("engine.csv"))
+            for k, cylinder in enumerate(engine.cylinders, start=1):
+                cylinder.write_csv(outputs.path(f"cylinder_{k}/solution.csv"))
+            outputs.path("summary.json").write_text(json.dumps(sol.summary(), indent=2) + "\n")
+    except OutputError as exc:
+        raise CommandError(str(exc), exit_code=1) from None
+    block = engine.summary()
+    peak = block["peak"]
+    print(
+        f"engine: {block['cylinders']} cylinders, {block['layout']}, firing {'-'.join(map(str, block['firing_order']))}"
+        f" (throws {', '.join(f'{v:g}' for v in block['crank_throw_deg'])} deg); {sol.model}/{sol.method}"
+    )
+    print(
+        "peak over the cycle: |F_shake| x/y/z "
+        + " / ".join(f"{peak[f'F_shake_{a}_N']:.4g}" for a in "xyz")
+        + " N, |M_shake| x/y/z "
+        + " / ".join(f"{peak[f'M_shake_{a}_N_m']:.4g}" for a in "xyz")
+        + f" N m, |T_reaction| {peak['T_reaction_N_m']:.4g} N m, |F_side_sum| {peak['F_side_sum_N']:.4g} N"
+    )
+    if block["hardest_slap_cylinder"] is not None:
+        print(f"hardest slap: cylinder {block['hardest_slap_cylinder']} (by {block['hardest_slap_by']})")
+    for k, cylinder in enumerate(engine.cylinders, start=1):
+        warning = ValidityMonitor(cylinder.params, cylinder.model).update(cylinder.x_m, cylinder.y_m, True)
+        if warning:
+            print(f"warning: cylinder {k}: {warning}", file=sys.stderr)
+    print("wrote " + ", ".join(str(out / name) for name in names))
+    stuck = [
+        k for k, c in enumerate(engine.cylinders, start=1) if not c.info.get("periodic", {}).get("converged", True)
+    ]
+    if stuck:
+        print(
+            f"piston-vib solve: error: no periodic steady state within max_cycles for cylinder(s) "
+            f"{', '.join(map(str, stuck))}; the files hold the last cycle",
             file=sys.stderr,
         )
         return NOT_CONVERGED_EXIT

@@ -236,7 +236,7 @@ class PistonVib(Fmi2Slave):
         self._fixed: dict[str, Any] = {}  # list-valued parameters: no FMI type holds them, fixed at build
         for name, value in config["params"].items():
             spec = PARAM_SPECS[name]
-            if spec.kind is list:
+            if spec.kind is list or spec.form:  # lists and free text (firing order, throws): fixed at build
                 self._fixed[name] = value
                 continue
             var: Any

@@ -72,7 +72,10 @@ def descriptor(name: str, read_only: bool = False) -> ParameterDescriptor:
             read_only=read_only,
             dynamic_typing=True,
         )
-    if spec.optional:
+    if spec.optional and spec.form:  # free text: "" = null
+        text += '; "" = derived'
+        constraints += ' (ROS: "" selects the derived value)'
+    elif spec.optional:
         text += f"; {DERIVED:g} = derived"
         constraints += f" (ROS: {DERIVED:g} selects the derived value)"
     desc = ParameterDescriptor(
@@ -118,6 +121,8 @@ def to_ros_value(name: str, value: Any) -> Any:
     spec = PARAM_SPECS[name]
     if spec.kind is list:
         return [] if value is None else [float(v) for pair in value for v in pair]
+    if spec.form:  # free text (a firing order, throw angles): "" = null
+        return "" if value is None else str(value)
     if value is None and spec.optional:
         return DERIVED
     if spec.kind is float:
@@ -132,6 +137,8 @@ def from_ros_value(name: str, value: Any) -> Any:
         if value is None or (not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0):
             return None
         return value if isinstance(value, str) else list(value)
+    if spec.form:
+        return None if value in (None, "") else value
     if spec.optional and (value is None or (isinstance(value, float) and value == DERIVED)):
         return None
     return value

@@ -1,0 +1,110 @@
+"""What the engine block feels from its cylinders: shaking forces and moments, reaction torque, side forces.
+
+In the engine frame of `cylinder_layout` (x along the crank axis, z along the cylinder axis of an
+inline engine, the bisector of a V's or a boxer's banks), at every sample, from each cylinder's exact
+slider-crank kinematics (`piston_forces.kinematics`, all orders, not the first two harmonics):
+
+- the masses of the two-mass rod (`piston_forces.CrankTrainModel`): the reciprocating mass
+  m_rec = piston assembly + j mr at the piston pin A_c = x_c e_x + d_p u_c + y_pin v_c, the rotating
+  mass (1 - j) mr at the crank pin B_c = x_c e_x + rc (cos theta_c v_c - sin theta_c u_c), v_c the
+  cylinder's axis, u_c its thrust side, d_p its pin offset (the secondary model's; 0 for the others);
+- shaking force F = sum over cylinders of -m_rec a_A - m_rot a_B (the inertia forces the moving masses
+  put on the block);
+- shaking moment about the block point (x = 0 on the crank axis) M = sum of A_c x (-m_rec a_A) +
+  B_c x (-m_rot a_B);
+- reaction torque on the block T_reaction = -sum of the cylinders' crank torques T_c (gas and inertia,
+  + driving the crank): what the block feels about the crank axis while the crank delivers them;
+- F_side_sum = the sum of the cylinders' side forces, each + towards its own thrust side.
+
+Not included (docs/engine.md): the crankshaft's own unbalance (its counterweights are taken to balance
+its webs and pins only), balance shafts, the rod's rotary inertia beyond the two-mass rod, the
+crankshaft's inertia torque under a speed variation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from piston_vib_core.engine.cylinder_layout import CylinderLayout
+from piston_vib_core.engine.piston_forces import CrankTrainModel, crank_pin_acceleration, kinematics
+
+FloatArray = NDArray[np.float64]
+
+# engine.csv's columns, in order (t_s and theta_rad first).
+ENGINE_COLUMNS: tuple[str, ...] = (
+    "t_s",
+    "theta_rad",
+    "F_shake_x_N",
+    "F_shake_y_N",
+    "F_shake_z_N",
+    "M_shake_x_N_m",
+    "M_shake_y_N_m",
+    "M_shake_z_N_m",
+    "T_reaction_N_m",
+    "F_side_sum_N",
+)
+OUTPUT_COLUMNS: tuple[str, ...] = ENGINE_COLUMNS[2:]
+
+
+def cylinder_crank_angle_rad(layout: CylinderLayout, c: int, theta_rad: ArrayLike) -> FloatArray:
+    """theta_c: cylinder c's crank angle from its own top dead centre, at engine crank angle theta [rad]."""
+    return np.asarray(theta_rad, dtype=float) + np.radians(layout.crank_offset_deg[c - 1])
+
+
+def cylinder_cycle_angle_rad(layout: CylinderLayout, c: int, theta_rad: ArrayLike) -> FloatArray:
+    """psi_c = theta - phi_c: cylinder c's cycle angle from its firing TDC (its pressure's angle) [rad]."""
+    return np.asarray(theta_rad, dtype=float) - np.radians(layout.firing_phase_deg[c - 1])
+
+
+def inertia_loads(
+    layout: CylinderLayout,
+    crank_trains: Sequence[CrankTrainModel],
+    theta_rad: ArrayLike,
+    omega_rad_s: ArrayLike,
+    alpha_rad_s2: ArrayLike = 0.0,
+) -> tuple[FloatArray, FloatArray]:
+    """(F, M), each (n, 3) [N, N m]: the shaking force and moment of the moving masses (module docstring)."""
+    theta = np.asarray(theta_rad, dtype=float)
+    force = np.zeros((theta.size, 3))
+    moment = np.zeros((theta.size, 3))
+    for c, crank in enumerate(crank_trains, start=1):
+        k = kinematics(crank, cylinder_crank_angle_rad(layout, c, theta), omega_rad_s, alpha_rad_s2)
+        v, u = layout.axis(c), layout.lateral(c)
+        along = np.array([layout.x_m[c - 1], 0.0, 0.0])
+        pin = along + crank.pin_offset_m * u + k.y_pin_m[:, None] * v
+        f_rec = -crank.reciprocating_mass_kg * k.a_pin_m_per_s2[:, None] * v
+        abu, abv = crank_pin_acceleration(crank, k)  # in the cylinder's (lateral, axial) frame
+        rc = crank.crank_radius_m
+        big_end = along + rc * (k.cos_theta[:, None] * v - k.sin_theta[:, None] * u)
+        f_rot = -crank.rotating_mass_kg * (abu[:, None] * u + abv[:, None] * v)
+        force += f_rec + f_rot
+        moment += np.cross(pin, f_rec) + np.cross(big_end, f_rot)
+    return force, moment
+
+
+def engine_outputs(
+    layout: CylinderLayout,
+    crank_trains: Sequence[CrankTrainModel],
+    t_s: ArrayLike,
+    theta_rad: ArrayLike,
+    omega_rad_s: ArrayLike,
+    torques_n_m: Sequence[ArrayLike],
+    side_forces_n: Sequence[ArrayLike],
+) -> dict[str, FloatArray]:
+    """engine.csv's columns (`ENGINE_COLUMNS`) at the engine's samples; `torques_n_m` and `side_forces_n`
+    hold each cylinder's crank torque and side force at those samples."""
+    force, moment = inertia_loads(layout, crank_trains, theta_rad, omega_rad_s)
+    out: dict[str, FloatArray] = {
+        "t_s": np.asarray(t_s, dtype=float),
+        "theta_rad": np.asarray(theta_rad, dtype=float),
+    }
+    for i, axis in enumerate("xyz"):
+        out[f"F_shake_{axis}_N"] = np.ascontiguousarray(force[:, i])
+    for i, axis in enumerate("xyz"):
+        out[f"M_shake_{axis}_N_m"] = np.ascontiguousarray(moment[:, i])
+    out["T_reaction_N_m"] = -np.sum([np.asarray(t, dtype=float) for t in torques_n_m], axis=0)
+    out["F_side_sum_N"] = np.sum([np.asarray(f, dtype=float) for f in side_forces_n], axis=0)
+    return out
