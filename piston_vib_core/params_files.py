@@ -4,7 +4,7 @@ A preset is a YAML file in `piston_vib_core/presets/` (the repository's `config/
 plain mapping of canonical names (`params.PARAM_SPECS`), or a ROS 2 params file (`/**:
 ros__parameters: {...}` or `<node>: ros__parameters: {...}`), so the same file serves `load_preset()`
 and `--ros-args --params-file`. It may state its source's operating point (`params.OPERATING_POINT_SPECS`),
-build on another preset (`base_preset: NAME`) and give per-cylinder overrides (`cylinder_K.NAME: value`,
+and give per-cylinder overrides (`cylinder_K.NAME: value`,
 or nested `cylinder_K: {NAME: value}`).
 YAML is read with 1.2 number rules and a key given twice is an error; PyYAML is imported on first use
 (the solver itself needs only numpy and scipy).
@@ -33,9 +33,6 @@ from piston_vib_core.params import (
 )
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
-# A preset may build on another: `base_preset: NAME` takes NAME's values (operating point too), the
-# file's own on top (a multi-cylinder preset of a single's piston, without copying it).
-BASE_PRESET_KEY = "base_preset"
 
 
 @functools.cache
@@ -190,12 +187,6 @@ def split_param_file(
             values.update(params)
     else:
         values = flatten_cylinder_keys(data)
-    if BASE_PRESET_KEY in values:  # this file's values on top of another preset's
-        base = values.pop(BASE_PRESET_KEY)
-        if not isinstance(base, str) or base == Path(path).stem:
-            raise ParameterError(BASE_PRESET_KEY, base, "the name of another preset")
-        base_physical, base_others = split_param_file(preset_path(base), node_name, other_keys)
-        values = {**base_physical, **base_others, **values}
     others = set(other_keys) | set(OPERATING_POINT_NAMES)
     known = set(PARAM_NAMES) | others
     for key, value in values.items():

@@ -156,7 +156,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def check_options(args: argparse.Namespace) -> tuple[str, str]:
     """(method, excitation) the options select; CommandError for a value out of bounds or an
     option that does not apply to them (it would be ignored otherwise)."""
-    excitation = args.excitation or ("step" if args.model == "seed" else "engine")
+    # An engine of several cylinders runs on its pressures: the engine excitation for every model.
+    excitation = args.excitation or (
+        "step" if args.model == "seed" and not getattr(args, "engine", False) else "engine"
+    )
     allowed = MODEL_METHODS.get((args.model, excitation))
     if allowed is None:
         raise CommandError(f"--excitation {excitation}: the {args.model} model runs under the engine excitation only")
@@ -207,8 +210,13 @@ def check_overrides(overrides: list[str], ignored: Collection[str], where: str) 
 
 
 def run(args: argparse.Namespace) -> int:
+    from piston_vib_core.params import ParameterError
     from piston_vib_ros.sweep.quantities import not_read
 
+    try:
+        args.engine = params_from_args(args).cylinders > 1
+    except ParameterError:
+        args.engine = False  # the same error is raised below, where the parameters are read
     method, excitation = check_options(args)
     where = f"the {args.model} model under the {excitation} excitation ({method})"
     check_overrides(args.overrides, not_read(args.model, excitation, method), where)
@@ -226,16 +234,21 @@ def run(args: argparse.Namespace) -> int:
         )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SteadyStateWarning)  # reported below, in one line
-        sol = solve(
-            params,
-            method=method,
-            harmonics=args.harmonics,
-            periods=args.periods or DEFAULT_PERIODS,
-            samples_per_period=args.samples,
-            model=args.model,
-            excitation=excitation,
-            rpm=rpm,
-        )
+        try:
+            sol = solve(
+                params,
+                method=method,
+                harmonics=args.harmonics,
+                periods=args.periods or DEFAULT_PERIODS,
+                samples_per_period=args.samples,
+                model=args.model,
+                excitation=excitation,
+                rpm=rpm,
+            )
+        except ValueError as exc:
+            if not args.engine or isinstance(exc, ParameterError):
+                raise
+            raise CommandError(str(exc)) from None  # the engine's own refusals (--excitation step, --samples)
     if sol.engine is not None:
         return _write_engine(sol, args.out)
     warning = ValidityMonitor(params, sol.model).update(sol.x_m, sol.y_m, excitation == "engine")
