@@ -96,14 +96,14 @@ def solve(
     Returns
     -------
     Solution
-        An engine (``params.cylinders`` > 1, docs/engine.md): its first cylinder's Solution with ``engine``
-        set (`EngineResult`: every cylinder's Solution, the shaking forces and moments, the reaction torque
-        and the side-force sum over one 720 deg cycle; `engine_solve` says how). A single cylinder:
         Arrays of shape (n,) with n = `samples_per_period` (fourier, exact, periodic) or `periods` x
         `samples_per_period` (time): ``t_s`` [s], ``theta_rad`` [rad], ``fx_n``, ``fy_n`` [N], ``x_m``,
         ``y_m`` [m], ``vx_m_per_s``, ``vy_m_per_s`` [m/s], the model's ``extra`` outputs; ``info`` holds
         the excitation, and for "periodic" the cycles it took and the final change (and, for secondary,
-        the last cycle's block).
+        the last cycle's block). An engine (``params.cylinders`` > 1, docs/engine.md): its first
+        cylinder's Solution with ``engine`` set (`EngineResult`: every cylinder's Solution, the shaking
+        forces and moments, the reaction torque and the side-force sum over one 720 deg cycle;
+        `engine_solve` says how); it runs under the engine excitation only.
 
     Raises
     ------

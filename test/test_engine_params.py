@@ -151,3 +151,27 @@ def test_cli_refuses_a_bad_firing_order_in_one_line(tmp_path: Path, subprocess_e
         "exactly once"
     ]
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ({"preset": "lu2018_i4", "vary": {"clearance_m": [4e-5, 5e-5]}}, "cylinders: a sweep solves one cylinder"),
+        (
+            {"preset": "seed_127cc", "excitation": "engine", "vary": {"cylinders": [1, 2]}},
+            "cylinders: a sweep solves one cylinder",
+        ),
+    ],
+)
+def test_a_sweep_refuses_an_engine_rather_than_report_one_cylinder(spec: dict, message: str) -> None:
+    from piston_vib_ros.sweep.spec import SpecError, parse_spec
+
+    with pytest.raises(SpecError, match=message):
+        parse_spec(spec, Path("."))
+
+
+def test_replay_and_the_live_node_count_the_engine_description_as_not_read() -> None:
+    from piston_vib_ros.sweep.quantities import not_read_from_inputs
+
+    for model in ("seed", "squeeze", "secondary"):
+        assert set(ENGINE_NAMES) <= not_read_from_inputs(model)

@@ -20,6 +20,8 @@ if TYPE_CHECKING:
 
 # The KPI that ranks the cylinders' slap (the models that have it: squeeze, secondary).
 SLAP_KPI = "transverse_kinetic_energy_j"
+# A cylinder's own info in the engine block: the secondary's cycle block, squeeze's slap events, a periodic report.
+CYLINDER_INFO = ("cycle", "slap_events", "periodic", "film_failures")
 
 
 @dataclass
@@ -40,8 +42,14 @@ class EngineResult:
         rms = {name: float(np.sqrt(np.mean(self.outputs[name] ** 2))) for name in OUTPUT_COLUMNS}
         kpis = [sol.kpis() for sol in self.cylinders]
         per_cylinder = [
-            {"cylinder": k, "params_overridden": _overridden(self.params, k), "kpis": values}
-            for k, values in enumerate(kpis, start=1)
+            {
+                "cylinder": k,
+                "params_overridden": _overridden(self.params, k),
+                "kpis": values,
+                # its model's own cycle metrics and convergence, where it has them
+                **{key: sol.info[key] for key in CYLINDER_INFO if key in sol.info},
+            }
+            for k, (sol, values) in enumerate(zip(self.cylinders, kpis, strict=True), start=1)
         ]
         slap = [values.get(SLAP_KPI, math.nan) for values in kpis]
         hardest = None

@@ -17,6 +17,8 @@ if TYPE_CHECKING:
     from piston_vib_core.results.engine_solution import EngineResult
 
 CSV_HEADER = ("t_s", "theta_rad", "Fx_N", "Fy_N", "x_m", "y_m")
+# What an engine's summary keeps of the run's info (the same for every cylinder).
+RUN_INFO = ("excitation", "rpm", "periods", "samples_per_period", "heat_release_j")
 
 
 @dataclass
@@ -75,7 +77,7 @@ class Solution:
                 "method": self.method,
                 "params": self.engine.params.to_dict(),
                 "engine": self.engine.summary(),
-                **{k: v for k, v in self.info.items() if k not in ("slap_events", "cycle")},
+                **{k: v for k, v in self.info.items() if k in RUN_INFO},  # the rest is per cylinder
             }
         return {
             "model": self.model,

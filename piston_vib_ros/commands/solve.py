@@ -213,14 +213,19 @@ def run(args: argparse.Namespace) -> int:
     from piston_vib_core.params import ParameterError
     from piston_vib_ros.sweep.quantities import not_read
 
+    # The parameters first (an engine of several cylinders changes the default excitation), their
+    # error raised after the options' as ever.
+    params: PistonParams | None = None
     try:
-        args.engine = params_from_args(args).cylinders > 1
-    except ParameterError:
-        args.engine = False  # the same error is raised below, where the parameters are read
+        params = params_from_args(args)
+    except ParameterError as exc:
+        refused = exc
+    args.engine = params is not None and params.cylinders > 1
     method, excitation = check_options(args)
     where = f"the {args.model} model under the {excitation} excitation ({method})"
     check_overrides(args.overrides, not_read(args.model, excitation, method), where)
-    params = params_from_args(args)
+    if params is None:
+        raise refused
     if excitation == "engine":
         rpm, where_rpm = speed_from_args(args)
         print(f"speed: {rpm:g} rpm ({where_rpm})")

@@ -14,6 +14,7 @@ from typing import Any
 
 from piston_vib_core.params import (
     COMBUSTION_NAMES,
+    ENGINE_NAMES,
     OPERATING_POINT_SPECS,
     PARAM_NAMES,
     PARAM_SPECS,
@@ -102,8 +103,9 @@ def not_read(model: str, excitation: str, method: str) -> set[str]:
 def not_read_from_inputs(model: str) -> set[str]:
     """The parameters `model` never reads when the crank inputs come from outside (replay of a
     recording, the live dynamics node): the engine's operating point and cylinder model are in
-    the inputs, so the combustion settings are not read either."""
-    return not_read(model, "engine", "replay") | set(COMBUSTION_NAMES)
+    the inputs, so the combustion settings are not read either; nor the engine description
+    (cylinders, layout, ...: replay and the node serve one cylinder, docs/engine.md)."""
+    return not_read(model, "engine", "replay") | set(COMBUSTION_NAMES) | set(ENGINE_NAMES)
 
 
 # The load given as a design quantity replaces the cylinder's heat release: not both.

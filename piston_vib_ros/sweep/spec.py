@@ -33,7 +33,14 @@ import numpy as np
 import yaml
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.params import DEFAULT_PRESET, DEFAULT_RPM, PARAM_NAMES, ParameterError, from_mapping
+from piston_vib_core.params import (
+    DEFAULT_PRESET,
+    DEFAULT_RPM,
+    ENGINE_NAMES,
+    PARAM_NAMES,
+    ParameterError,
+    from_mapping,
+)
 from piston_vib_core.params_files import operating_point, preset_path, read_param_file, yaml_loader
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings, solve_method_for
@@ -329,6 +336,12 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         ).to_dict()
     except ParameterError as exc:
         raise SpecError(f"set: {exc}") from None
+    engine = [name for name in named if name in ENGINE_NAMES]
+    if engine or from_mapping(base).cylinders > 1:  # its row would be one cylinder's KPIs: refused, not misread
+        raise SpecError(
+            f"{(engine or ['cylinders'])[0]}: a sweep solves one cylinder; an engine of several is solved by "
+            "piston-vib solve (docs/engine.md)"
+        )
     try:  # the model's own rules (the secondary's skirt geometry), before any case runs
         check_model_params(from_mapping(base), model)
     except ParameterError as exc:
