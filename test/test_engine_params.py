@@ -175,3 +175,20 @@ def test_replay_and_the_live_node_count_the_engine_description_as_not_read() -> 
 
     for model in ("seed", "squeeze", "secondary"):
         assert set(ENGINE_NAMES) <= not_read_from_inputs(model)
+
+
+def test_fmu_refuses_an_engine_of_several_cylinders_in_one_line(tmp_path: Path, subprocess_env: dict[str, str]) -> None:
+    out = tmp_path / "engine.fmu"
+    res = subprocess.run(
+        [str(EXE), "fmu", "-o", str(out), "--preset", "lu2018_i4"],
+        capture_output=True,
+        text=True,
+        env=subprocess_env,
+        timeout=300,
+    )
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "piston-vib fmu: error: cylinders=4: an FMU serves one cylinder; an engine of several is solved by "
+        "piston-vib solve (docs/engine.md)"
+    ]
+    assert not out.exists()

@@ -20,7 +20,7 @@ from pathlib import Path
 from piston_vib_core.params import COMBUSTION_NAMES
 from piston_vib_core.stream import MODELS
 from piston_vib_ros.commands import CommandError
-from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
+from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args, single_cylinder
 
 HELP = "FMI 2.0 co-simulation FMU of the model (pythonfmu)"
 
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         # as replay: the FMU's inputs are the excitation, so the engine's cylinder model is not read
         ignored |= set(COMBUSTION_NAMES)
     check_overrides(args.overrides, ignored, f"the {args.model} model's FMU (excitation {args.excitation})")
-    params = params_from_args(args)
+    params = single_cylinder(params_from_args(args), "an FMU")
     try:
         out = build_fmu(
             args.output, params, args.model, use_pressure_input=args.use_pressure_input, excitation=args.excitation

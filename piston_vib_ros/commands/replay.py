@@ -31,7 +31,7 @@ from piston_vib_ros.commands.replay_options import (
     cycle_settings,
     measurement_input,
 )
-from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
+from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args, single_cylinder
 from piston_vib_ros.settings import DYNAMICS, PAIRING_SETTINGS, pairing_settings
 
 MARKER_OPTIONS = ("marker_rate_hz", "marker_magnification", "marker_frame_id")  # the node's settings
@@ -71,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
     # the recorded inputs are the excitation: the engine's operating point and cylinder model are not read
     ignored = not_read_from_inputs(args.model)
     check_overrides(args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)")
-    params = params_from_args(args)
+    params = single_cylinder(params_from_args(args), "replay")
     from piston_vib_ros.markers.output import MarkerSettings
 
     try:

@@ -92,6 +92,17 @@ def params_from_args(args: argparse.Namespace) -> PistonParams:
     return from_mapping(values)
 
 
+def single_cylinder(params: PistonParams, what: str) -> PistonParams:
+    """`params` if they are one cylinder's; CommandError for an engine of several, which `what` (a command
+    that serves one cylinder: replay, fmu) would otherwise run as its first cylinder without a word."""
+    if params.cylinders > 1:
+        raise CommandError(
+            f"cylinders={params.cylinders}: {what} serves one cylinder; an engine of several is solved by "
+            "piston-vib solve (docs/engine.md)"
+        )
+    return params
+
+
 def speed_from_args(args: argparse.Namespace) -> tuple[float, str]:
     """(engine speed [rpm], where it came from): --rpm, else the operating point the preset or
     --params file states, else DEFAULT_RPM (the file states none). ParameterError if the file's is invalid."""
