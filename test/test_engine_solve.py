@@ -160,3 +160,21 @@ def test_cli_writes_the_engine_files(tmp_path: Path, subprocess_env: dict[str, s
     assert set(summary["engine"]["peak"]) == set(ENGINE_COLUMNS[2:]) == set(summary["engine"]["rms"])
     single = (out / "cylinder_1" / "solution.csv").read_text().splitlines()
     assert single[0] == "t_s,theta_rad,Fx_N,Fy_N,x_m,y_m" and len(single) == 721
+
+
+@pytest.mark.slow
+def test_the_cylinder_with_the_widest_clearance_is_named_the_hardest_slapper() -> None:
+    """The secondary model (the squeeze model does not slap on these engines): lu2018_i4 with cylinder 3 at
+    80 um instead of 50 um; its slaps carry the most transverse kinetic energy, and summary.json says so."""
+    p = load_preset("lu2018_i4", **{"cylinder_3.clearance_m": 80e-6})
+    sol = pv.solve(p, model="secondary", method="time", periods=1, rpm=1680.0, samples_per_period=720)
+    assert sol.engine is not None
+    block = sol.summary()["engine"]
+    energy = [c.kpis()["transverse_kinetic_energy_j"] for c in sol.engine.cylinders]
+    assert energy[2] > 2 * max(energy[0], energy[1], energy[3]) > 0.0
+    assert energy[0] == energy[1] == energy[3]  # equal cylinders: one solve, the same slaps
+    assert (block["hardest_slap_cylinder"], block["hardest_slap_tied_with"]) == (3, [])
+    assert block["hardest_slap_by"] == "transverse_kinetic_energy_j"
+    cycle = block["per_cylinder"][2]["cycle"]  # the model's own cycle block, per cylinder
+    assert len(cycle["slap_events"]) == block["per_cylinder"][2]["kpis"]["slap_count"] > 0
+    json.dumps(block)

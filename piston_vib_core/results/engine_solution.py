@@ -52,9 +52,10 @@ class EngineResult:
             for k, (sol, values) in enumerate(zip(self.cylinders, kpis, strict=True), start=1)
         ]
         slap = [values.get(SLAP_KPI, math.nan) for values in kpis]
-        hardest = None
+        hardest, tied = None, []
         if all(math.isfinite(v) for v in slap) and max(slap) > 0.0:  # the cylinder whose slaps carry the most energy
-            hardest = 1 + int(np.argmax(np.asarray(slap, dtype=float)))
+            top = [k for k, v in enumerate(slap, start=1) if v == max(slap)]
+            hardest, tied = top[0], top[1:]
         lay = self.layout
         return {
             "cylinders": lay.cylinders,
@@ -71,6 +72,7 @@ class EngineResult:
             "per_cylinder": per_cylinder,
             "hardest_slap_cylinder": hardest,
             "hardest_slap_by": SLAP_KPI if hardest is not None else None,
+            "hardest_slap_tied_with": tied,  # cylinders with the same energy (equal cylinders slap alike)
         }
 
     def write_csv(self, path: str | Path) -> None:

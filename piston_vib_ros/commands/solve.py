@@ -327,7 +327,9 @@ def _write_engine(sol: Solution, out: Path) -> int:
         + f" N m, |T_reaction| {peak['T_reaction_N_m']:.4g} N m, |F_side_sum| {peak['F_side_sum_N']:.4g} N"
     )
     if block["hardest_slap_cylinder"] is not None:
-        print(f"hardest slap: cylinder {block['hardest_slap_cylinder']} (by {block['hardest_slap_by']})")
+        tied = block["hardest_slap_tied_with"]
+        also = f", tied with {', '.join(map(str, tied))}" if tied else ""
+        print(f"hardest slap: cylinder {block['hardest_slap_cylinder']} (by {block['hardest_slap_by']}{also})")
     for k, cylinder in enumerate(engine.cylinders, start=1):
         warning = ValidityMonitor(cylinder.params, cylinder.model).update(cylinder.x_m, cylinder.y_m, True)
         if warning:
