@@ -44,9 +44,27 @@ def solve_engine(
 ) -> Solution:
     """Every cylinder of `params` through `single` (the core's `solve`) and the engine block (module docstring).
 
-    Returns the first cylinder's Solution with `engine` set (an `EngineResult`: every cylinder's Solution
-    and the engine-level outputs). ValueError for the step excitation (an engine runs on its pressures)
-    or `samples_per_period` that puts a firing phase between samples.
+    Parameters
+    ----------
+    params : PistonParams
+        The engine: its description (cylinders, layout, ...) and the per-cylinder overrides.
+    single : callable
+        The single-cylinder solve, `piston_vib_core.solve.solve`.
+    model, excitation, rpm, **options
+        As `solve` takes them (`options`: method, harmonics, periods, samples_per_period,
+        heat_release_j), the same for every cylinder.
+
+    Returns
+    -------
+    Solution
+        The first cylinder's, with ``engine`` set (an `EngineResult`: every cylinder's Solution and the
+        engine-level outputs over one 720 deg cycle).
+
+    Raises
+    ------
+    ValueError
+        The step excitation (an engine runs on its pressures), a `samples_per_period` that puts a
+        firing phase between samples, or what `single` raises for a cylinder.
     """
     if excitation != "engine":
         raise ValueError(

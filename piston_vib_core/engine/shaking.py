@@ -66,7 +66,22 @@ def inertia_loads(
     omega_rad_s: ArrayLike,
     alpha_rad_s2: ArrayLike = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
-    """(F, M), each (n, 3) [N, N m]: the shaking force and moment of the moving masses (module docstring)."""
+    """The shaking force and moment of the moving masses at each sample (module docstring).
+
+    Parameters
+    ----------
+    layout : CylinderLayout
+        Where the cylinders sit and how their cranks are phased.
+    crank_trains : sequence of CrankTrainModel
+        Each cylinder's geometry and masses, in cylinder order.
+    theta_rad, omega_rad_s, alpha_rad_s2 : array_like
+        The engine's crank angle [rad] (0 at the first firing's TDC), speed [rad/s], acceleration [rad/s^2].
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        F [N] and M [N m] about the block point, each of shape (n, 3), x/y/z in the engine frame.
+    """
     theta = np.asarray(theta_rad, dtype=float)
     force = np.zeros((theta.size, 3))
     moment = np.zeros((theta.size, 3))
