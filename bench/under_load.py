@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -50,7 +51,19 @@ def run_once(cmd: list[str], timeout_s: float, domain: int) -> tuple[int, float,
         proc.kill()
         out, _ = proc.communicate()
         return -9, time.monotonic() - t0, out
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM of this script: the run in progress ends with it
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        raise
     return proc.returncode, time.monotonic() - t0, out
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def demo_cmd(out_dir: Path, quick: bool) -> list[str]:
@@ -91,6 +104,7 @@ def main() -> int:
         ap.error(f"--what: {', '.join(unknown) or 'nothing'} is not one of demo, graph")
     if args.runs < 1 or args.hogs < 0:
         ap.error("--runs must be >= 1 and --hogs >= 0")
+    signal.signal(signal.SIGTERM, _interrupt)  # as Ctrl-C: the hogs and the run in progress are ended
     limit_s = args.runs * (("demo" in what) * DEMO_TIMEOUT_S + ("graph" in what) * GRAPH_TIMEOUT_S)
     hogs = start_hogs(args.hogs, limit_s)
     tally: dict[str, list[int]] = {w: [] for w in what}
