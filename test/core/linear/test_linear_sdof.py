@@ -112,6 +112,7 @@ def test_streaming_in_chunks_equals_one_call(hold: str) -> None:
 
 @pytest.mark.parametrize("mck", [(0.33, 4.6e4, 8.33), (0.2, 0.48, 49.3), (1.0, 2.0, 1.0), (0.5, 300.0, 2e3)])
 @pytest.mark.parametrize("hold", ["zoh", "foh"])
+@pytest.mark.slow
 def test_uniform_batches_equal_sample_by_sample(mck: tuple[float, float, float], hold: str) -> None:
     """Uniform batches take the modal IIR path; single samples take the state-space step."""
     sys = SecondOrderSystem(*mck)
@@ -153,7 +154,7 @@ def test_invalid_system_rejected(kw: dict[str, float]) -> None:
         SecondOrderSystem(**base)
 
 
-def test_a_million_samples_is_well_under_a_second() -> None:
+def test_a_million_samples_in_one_call_are_the_step_response() -> None:
     """Not a timing test (bench/ does that): proves the vectorised path handles 1e6 samples."""
     sys = SecondOrderSystem(0.2, 0.48, 49.3)
     t = uneven_times(1_000_000, 100.0, seed=6)

@@ -77,6 +77,7 @@ def test_short_bearing_half_films_add_up_to_the_full_film() -> None:
     assert short_bearing_half_factor(0.0, True) == pytest.approx(0.5, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_finite_factor_tends_to_the_short_bearing_factor_for_short_skirts() -> None:
     curve = finite_factor_curve(0.02)
     e = np.array([0.2, 0.5, 0.8, 0.9])
@@ -86,6 +87,7 @@ def test_finite_factor_tends_to_the_short_bearing_factor_for_short_skirts() -> N
     )
 
 
+@pytest.mark.slow
 def test_finite_factor_tends_to_the_long_bearing_factor_for_long_skirts() -> None:
     # End leakage makes a finite skirt softer than the long bearing by O(R / l) at moderate e.
     e = np.array([0.2, 0.5, 0.8])

@@ -110,6 +110,7 @@ def test_exact_is_the_closed_form_periodic_response_of_the_source_case() -> None
         {"stiffness_y_n_per_m": 0.29},  # y within 10 % of critical damping: the state-form path
     ],
 )
+@pytest.mark.slow
 def test_exact_on_other_periods_forces_masses_and_rods(changes: dict[str, float]) -> None:
     params = SEED.replace(**changes)
     sol = pv.solve(params, method="exact", samples_per_period=400)

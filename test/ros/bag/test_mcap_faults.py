@@ -63,6 +63,7 @@ def assert_no_output(out: Path) -> None:
     assert not part_path(out).exists(), "a failed replay left its .part file"
 
 
+@pytest.mark.slow
 def test_empty_file(tmp_path: Path) -> None:
     (tmp_path / "empty.mcap").write_bytes(b"")
     assert_one_line_error(cli("info", str(tmp_path / "empty.mcap")), "empty file")
@@ -82,6 +83,7 @@ def test_not_an_mcap_file(tmp_path: Path, content: bytes) -> None:
 
 
 @pytest.mark.parametrize("where", ["header", "middle", "before_footer"])
+@pytest.mark.slow
 def test_truncated_file(tmp_path: Path, recording: Path, where: str) -> None:
     size = recording.stat().st_size
     cut = {"header": 12, "middle": size // 2, "before_footer": size - 5}[where]
@@ -198,6 +200,7 @@ WRITER = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_the_complete_chunks_readable(tmp_path: Path) -> None:
     """A writer killed mid-recording: the .part file holds every message up to the last
     complete chunk; our info/replay (--recover) and mcap's streaming reader read them."""

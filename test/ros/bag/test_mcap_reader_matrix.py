@@ -28,6 +28,9 @@ from piston_vib_ros.bag import BagReader, BagWriter, message_schema
 from piston_vib_ros.bag.cdr import encode_messages, float64_layout, joint_state_layout
 from piston_vib_ros.replay.engine import replay_file
 
+# every MCAP layout variant written and read by three readers: not in `make quick`
+pytestmark = pytest.mark.slow
+
 N = 240  # JointState messages per file (24 ms at 10 kHz), plus 40 Float64 and 10 JSON
 INDEXES = {
     "all": IndexType.ALL,

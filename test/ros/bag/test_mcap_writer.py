@@ -76,6 +76,7 @@ def write_sample(path: Path, compression: str = "none", n: int = 600) -> dict[st
 
 
 @pytest.mark.parametrize("compression", ["none", "zstd"])
+@pytest.mark.slow
 def test_independent_readers_decode_what_was_written(tmp_path: Path, compression: str) -> None:
     path = tmp_path / "run.mcap"
     written = write_sample(path, compression)
@@ -132,6 +133,7 @@ def test_layout_matches_rosbag2(tmp_path: Path) -> None:
     assert topics_meta["/piston/force"]["message_count"] == len(written["/piston/force"])
 
 
+@pytest.mark.slow
 def test_bulk_writer_records(tmp_path: Path) -> None:
     path = tmp_path / "bulk.mcap"
     layout = joint_state_layout("", ["crank"], 1, 1, 1)
@@ -180,6 +182,7 @@ def test_unwritable_path_sets_error_and_never_raises(tmp_path: Path, where: str)
     assert not path.exists() and not part_path(path).exists()
 
 
+@pytest.mark.slow
 def test_file_size_limit_is_an_error_not_a_crash(tmp_path: Path) -> None:
     """A real write failure: RLIMIT_FSIZE makes the kernel refuse the write (EFBIG), as a full
     disk would (ENOSPC). The writer reports it, keeps the complete chunks, and stays usable."""

@@ -9,6 +9,9 @@ import pytest
 
 from piston_vib_ros.commands import CommandError, run_step
 
+# whole commands run as steps: not in `make quick`
+pytestmark = pytest.mark.slow
+
 
 def test_a_step_runs_the_command_and_returns_its_exit_code(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     handler = signal.getsignal(signal.SIGINT)

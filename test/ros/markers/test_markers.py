@@ -226,6 +226,7 @@ def test_replay_records_rate_limited_markers_at_the_models_displacement(tmp_path
             assert named["cylinder0/pin"]["pose"]["position"]["z"] == pytest.approx(z_pin, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_replay_markers_off_and_bad_marker_options(tmp_path: Path) -> None:
     src = tmp_path / "in.mcap"
     write_joint_state_bag(src, 500, rate_hz=5000)
@@ -368,6 +369,7 @@ def test_node_markers_off(ros_context: object, ros_namespace: str) -> None:
 
 
 @pytest.mark.parametrize("model", ["seed", "secondary"])
+@pytest.mark.slow
 def test_the_cached_encoder_gives_the_reference_bytes_on_random_states(model: str) -> None:
     """MarkerArrayEncoder (the node's: constant bytes kept, the moving fields rewritten in place) against
     encode_marker_array (every field laid out anew), byte for byte, over random states: the text's length

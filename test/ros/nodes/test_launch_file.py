@@ -153,7 +153,8 @@ def test_a_bad_argument_is_one_line_naming_it(given: dict[str, str], text: str) 
     message = str(info.value)
     assert message.startswith(text) and "\n" not in message, message
     if "preset" in given:
-        assert "known: lu2018, moto_127cc, seed_127cc" in message
+        known = ", ".join(sorted(p.stem for p in (REPO / "config").glob("*.yaml")))  # every preset shipped
+        assert f"known: {known}" in message and "lu2018" in known
 
 
 def test_the_nodes_refuse_what_the_launch_arguments_refuse(subprocess_env: dict[str, str], ros_namespace: str) -> None:

@@ -35,6 +35,7 @@ def test_the_rule() -> None:
 
 
 @pytest.mark.parametrize(("rate_hz", "coarse"), [(1000.0, True), (36000.0, False)])  # 18 and 0.5 deg per sample
+@pytest.mark.slow
 def test_recording_figures(rate_hz: float, coarse: bool) -> None:
     run = four_stroke_run(rate_hz=rate_hz, seconds=0.2)
     for fig in (time_figure(run), cycle_figure(run, 720)[0]):

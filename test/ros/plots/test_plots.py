@@ -23,6 +23,9 @@ from piston_vib_ros.plots import style
 from piston_vib_ros.plots.recording import RecordedRun, cycle_angles, cycle_figure, plot_cycles, time_figure
 from piston_vib_ros.plots.solution import plot_solution, solution_figure
 
+# figures drawn with matplotlib from real runs: not in `make quick`
+pytestmark = pytest.mark.slow
+
 EPOCH_NS = 1_797_000_000_000_000_000
 
 

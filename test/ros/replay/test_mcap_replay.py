@@ -32,6 +32,9 @@ from piston_vib_ros.replay.inputs import NOTED, InputAssembler, Rejected
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
 
+# replays of whole recordings against the node's logic message by message: not in `make quick`
+pytestmark = pytest.mark.slow
+
 CLASSES = {
     topics.JOINT_STATE_TOPIC: JointState,
     topics.ANGLE_TOPIC: Float64,

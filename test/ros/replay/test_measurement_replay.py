@@ -19,6 +19,9 @@ from piston_vib_core.params_files import load_preset
 from piston_vib_core.stream import make_stream
 from piston_vib_ros import topics
 
+# measurement files (MDF4, CSV) replayed whole: not in `make quick`
+pytestmark = pytest.mark.slow
+
 RATE_HZ = 20_000.0
 N = 4000
 

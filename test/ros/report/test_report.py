@@ -16,6 +16,9 @@ from piston_vib_ros.report.content import fmt
 from piston_vib_ros.report.runs import MAX_POINTS
 from piston_vib_ros.report.units import engineering
 
+# HTML reports built with plotly from real runs: not in `make quick`
+pytestmark = pytest.mark.slow
+
 SWEEP = {
     "preset": "moto_127cc",
     "model": "squeeze",

@@ -13,6 +13,9 @@ from piston_vib_ros.sweep import plots
 from piston_vib_ros.sweep.sampling import plan
 from piston_vib_ros.sweep.spec import parse_spec
 
+# heat maps drawn and their labels measured on big grids: not in `make quick`
+pytestmark = pytest.mark.slow
+
 
 def _figure(na: int, nb: int, scale: float) -> tuple[Any, list[Any]]:
     spec = parse_spec({"method": "exact", "vary": {"step_force_n": {"from": 1.0, "to": 10.0, "count": na},

@@ -57,6 +57,7 @@ def _contact(**kw: object) -> tuple[ContactModel, float, float]:
     return ct, p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
 
 
+@pytest.mark.slow
 def test_c2_static_tilt_against_a_pure_moment() -> None:
     ct, zt, zb = _contact()
     c, sigma = 50e-6, 0.54e-6

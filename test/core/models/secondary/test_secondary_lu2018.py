@@ -114,6 +114,7 @@ def test_d_energy_balance_over_a_converged_cycle() -> None:
     assert w["film"] < 0.0 and abs(sum(w.values())) < 1e-3 * sum(abs(v) for v in w.values())
 
 
+@pytest.mark.slow
 def test_jfo_flooded_is_the_swift_stieber_film_and_a_thin_inlet_layer_starves_it() -> None:
     base = {"grid_circumferential": 9, "grid_axial": 13}
     state = (0.4 * C, -0.6 * C, 0.004, -0.002, 8.0)

@@ -165,6 +165,7 @@ def test_torque_input_derives_the_gas_force_as_the_core_does() -> None:
     np.testing.assert_allclose(out.extra["F_gas_N"][far], exact[far], rtol=0.005, atol=1e-3 * exact.max())
 
 
+@pytest.mark.slow
 def test_wrapped_angle_input_and_derived_speed() -> None:
     p = moto_127cc_params()
     e = _window(80, start=-10.0)

@@ -51,6 +51,7 @@ def test_cycle_acceptance_against_the_direct_solver(preset: str) -> None:
     assert b.cycle["min_film_m"] == pytest.approx(a.cycle["min_film_m"], rel=0.10)
 
 
+@pytest.mark.slow
 def test_nodes_are_the_direct_solution_and_random_states_are_close() -> None:
     p = lu2018_params()
     direct = DirectFilm(p)
@@ -105,6 +106,7 @@ def test_scalar_lookup_equals_the_vectorised_one_and_its_jacobians_are_the_inter
         )
 
 
+@pytest.mark.slow
 def test_cache_is_keyed_reused_and_never_trusted_when_it_does_not_match(tmp_path: Path) -> None:
     p = moto_127cc_params(film_solver="table")
     state = (0.3e-5, -0.2e-5, 0.004, -0.001, 5.0)
