@@ -31,10 +31,13 @@ from piston_vib_core.models.secondary.presets import (
 )
 
 OUT = Path(__file__).resolve().parent / "figures"
+# the slap figures of docs/secondary.md sections 8-10 are those of the traverse_peak metric (section 7)
+METRIC: dict[str, Any] = {"slap_metric": "traverse_peak"}
 
 
 def lu(cache: str, **kw: Any) -> PeriodicResult:
-    return periodic_steady_state_secondary(lu2018_params(**kw), LU2018_RPM, lu2018_pressure_pa, 1440, cache_dir=cache)
+    p = lu2018_params(**{**METRIC, **kw})
+    return periodic_steady_state_secondary(p, LU2018_RPM, lu2018_pressure_pa, 1440, cache_dir=cache)
 
 
 def summary(res: PeriodicResult, c: float = 50e-6) -> dict[str, Any]:
@@ -185,11 +188,11 @@ def main() -> None:
     numbers["lu2018_crossings"] = {k: crossings(rey.samples, k) for k in ("e_top_m", "e_bottom_m", "tilt_rad")}
     rey_t = lu(cache, film_solver="table")
     pm = moto_127cc_pressure_model().pressure_pa
-    moto = [periodic_steady_state_secondary(moto_127cc_params(**kw), 3000.0, pm, 1440, cache_dir=cache)
+    moto = [periodic_steady_state_secondary(moto_127cc_params(**METRIC, **kw), 3000.0, pm, 1440, cache_dir=cache)
             for kw in ({}, {"film_solver": "table"})]  # fmt: skip
     numbers["moto_127cc"] = summary(moto[0], 22e-6)
     numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t), "moto_127cc": (moto[0], moto[1])})  # type: ignore[dict-item]
-    m6 = {cav: periodic_steady_state_secondary(moto_127cc_params(cavitation_model=cav), 6000.0, pm, 1440)
+    m6 = {cav: periodic_steady_state_secondary(moto_127cc_params(**METRIC, cavitation_model=cav), 6000.0, pm, 1440)
           for cav in ("gumbel", "reynolds")}  # fmt: skip
     numbers["moto_6000rpm"] = {
         cav: {"max_abs_side_force_n": float(np.abs(r.samples["F_side_N"]).max()),

@@ -32,6 +32,7 @@ CAVITATION_MODELS = ("reynolds", "gumbel", "jfo", "none")
 F52_MODELS = ("power_fit", "exact")
 FILM_FLOWS = ("both", "axial_only", "circumferential_only")
 FILM_SOLVERS = ("direct", "table")
+SLAP_METRICS = ("impact", "traverse_peak")
 
 StepResult = tuple[float, float, float, float, float, float]  # fx, fy, x, y, vx, vy of one sample
 

@@ -29,6 +29,7 @@ from piston_vib_core.core_types import (
     FILM_SOLVERS,
     SIDE_FORCE_MODELS,
     SKIRT_PROFILES,
+    SLAP_METRICS,
     VISCOSITY_SHEAR_MODELS,
 )
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureParams
@@ -604,6 +605,18 @@ class PistonParams:
     slap_arrival_gap_ratio: float = param(
         0.5,
         _pos("", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0),
+        group="secondary",
+    )
+    slap_metric: str = param(
+        "impact",
+        ParamSpec(
+            "",
+            "slap events: impact (velocity and effective-mass energy when the end's film falls to "
+            "slap_arrival_gap_ratio x clearance_m, located between samples) or traverse_peak (the peak speed of "
+            "each crossing that ends on a thin film)",
+            kind=str,
+            choices=SLAP_METRICS,
+        ),
         group="secondary",
     )
     integrator_tolerance_scale: float = param(

@@ -38,14 +38,18 @@ def geometry_g(**overrides: Any) -> SecondaryParams:
 
 
 @functools.lru_cache(maxsize=8)
-def lu_periodic(film_solver: str = "direct", cavitation: str = "reynolds") -> PeriodicResult:
-    p = lu2018_params(film_solver=film_solver, cavitation_model=cavitation)
+def lu_periodic(
+    film_solver: str = "direct", cavitation: str = "reynolds", slap_metric: str = "impact"
+) -> PeriodicResult:
+    p = lu2018_params(film_solver=film_solver, cavitation_model=cavitation, slap_metric=slap_metric)
     return periodic_steady_state_secondary(p, LU2018_RPM, lu2018_pressure_pa, 1440, cache_dir=TABLE_DIR)
 
 
 @functools.lru_cache(maxsize=8)
-def moto_periodic(film_solver: str = "direct", cavitation: str = "reynolds") -> PeriodicResult:
-    p = moto_127cc_params(film_solver=film_solver, cavitation_model=cavitation)
+def moto_periodic(
+    film_solver: str = "direct", cavitation: str = "reynolds", slap_metric: str = "impact"
+) -> PeriodicResult:
+    p = moto_127cc_params(film_solver=film_solver, cavitation_model=cavitation, slap_metric=slap_metric)
     pm = moto_127cc_pressure_model()
     return periodic_steady_state_secondary(p, MOTO_RPM, pm.pressure_pa, 1440, cache_dir=TABLE_DIR)
 

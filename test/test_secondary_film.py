@@ -174,7 +174,7 @@ def test_doubling_the_grid_moves_film_outputs_by_less_than_one_percent_of_their_
     """
     from piston_vib_core.models.secondary.presets import lu2018_params
 
-    res = lu_periodic("direct")
+    res = lu_periodic("direct", slap_metric="traverse_peak")  # the run test_secondary_lu2018 shares
     s = res.samples
     base = DirectFilm(lu2018_params())
     fine = DirectFilm(lu2018_params(grid_circumferential=33, grid_axial=49))

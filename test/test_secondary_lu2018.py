@@ -33,7 +33,7 @@ def _crossings(s: dict[str, np.ndarray], key: str, lo: float, hi: float, up: boo
 
 @pytest.mark.slow
 def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
-    res = lu_periodic("direct")
+    res = lu_periodic("direct", slap_metric="traverse_peak")
     s = res.samples
     assert res.converged and res.cycles_used <= 4
     # late compression on the anti-thrust side; the crown end crosses to thrust just after firing TDC
@@ -59,7 +59,7 @@ def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
 
 @pytest.mark.slow
 def test_lu2018_slap_forces_film_and_friction_within_the_reference_bands() -> None:
-    res = lu_periodic("direct")
+    res = lu_periodic("direct", slap_metric="traverse_peak")
     s, cy = res.samples, res.cycle
     main = max(cy["slap_events"], key=lambda ev: ev["kinetic_energy_j"])
     assert (main["end"], main["side"]) == ("top", "thrust")
@@ -94,7 +94,7 @@ def _works(s: dict[str, np.ndarray]) -> dict[str, float]:
 
 @pytest.mark.slow
 def test_d_energy_balance_over_a_converged_cycle() -> None:
-    w = _works(lu_periodic("direct").samples)
+    w = _works(lu_periodic("direct", slap_metric="traverse_peak").samples)
     total = sum(abs(v) for v in w.values())
     assert abs(sum(w.values())) < 1e-3 * total and w["contact"] == 0.0
     # thin oil: the skirt meets the liner; the asperity force is conservative

@@ -49,6 +49,7 @@ NEW_NAMES = [
     "grid_circumferential",
     "grid_axial",
     "slap_arrival_gap_ratio",
+    "slap_metric",
     "integrator_tolerance_scale",
     "integrator_max_step_deg",
     "film_solver",

@@ -35,7 +35,7 @@ SMALL = TableResolution(8, 8, 6)
 @pytest.mark.slow
 def test_cycle_acceptance_against_the_direct_solver(preset: str) -> None:
     run = lu_periodic if preset == "lu2018" else moto_periodic
-    a, b = run("direct"), run("table")
+    a, b = run("direct", slap_metric="traverse_peak"), run("table", slap_metric="traverse_peak")  # section 6.4's
     assert a.converged and b.converged
     c = (lu2018_params() if preset == "lu2018" else moto_127cc_params()).clearance_m
     for key in ("e_top_m", "e_bottom_m"):

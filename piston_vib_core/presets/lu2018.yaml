@@ -80,6 +80,7 @@
     grid_circumferential: 17
     grid_axial: 25
     slap_arrival_gap_ratio: 0.5
+    slap_metric: impact
     film_solver: direct
     # Periodic steady state: both skirt ends repeat within 1e-4 of the clearance
     periodic_tol_ratio: 1.0e-4

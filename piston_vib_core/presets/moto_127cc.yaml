@@ -105,4 +105,5 @@
     grid_circumferential: 17
     grid_axial: 25
     slap_arrival_gap_ratio: 0.5
+    slap_metric: impact
     film_solver: direct          # table: the tabulated film (built once, cached on disk)

@@ -38,6 +38,9 @@ class FilmDetails:
     max_pressure_pa: float
     floor_share: float  # share of the skirt area where h < h_floor (h_f clipped)
     solves: int
+    # each pad's part of F_h and M_h (thrust, anti-thrust): the film's power on the lateral motion per pad
+    pad_force_n: tuple[float, float] = (0.0, 0.0)
+    pad_moment_n_m: tuple[float, float] = (0.0, 0.0)
 
 
 class FilmIntegrals:
@@ -51,6 +54,10 @@ class FilmIntegrals:
         self.w_thrust = g.weight * g.thrust_share
         self.w_anti = g.weight * (1.0 - g.thrust_share)
         self.w_fm = np.column_stack([self.w_force, self.w_moment])
+        share = g.thrust_share
+        self.w_pads = np.column_stack(
+            [self.w_force * share, self.w_force * (1.0 - share), self.w_moment * share, self.w_moment * (1.0 - share)]
+        )
 
     def force_moment(self, p: FloatArray) -> tuple[float, float]:
         fm = p @ self.w_fm
@@ -176,6 +183,7 @@ class DirectFilm:
         p = sol.pressure_pa
         ff, cf = viscous_friction(self.grid, sol, self.mu, self._rates1[2])
         floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
+        pads = (p @ self.integrals.w_pads).tolist()
         return FilmDetails(
             float(p @ self.integrals.w_thrust),
             float(p @ self.integrals.w_anti),
@@ -184,4 +192,6 @@ class DirectFilm:
             float(p.max()),
             floor,
             sol.solves,
+            (pads[0], pads[1]),
+            (pads[2], pads[3]),
         )

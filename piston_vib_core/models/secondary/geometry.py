@@ -253,3 +253,37 @@ def min_film_on_pad(
     phi = np.arccos(np.clip(np.take_along_axis(cphi, k[..., None], axis=-1)[..., 0], -1.0, 1.0))
     vt = phi if side > 0 else math.pi + phi
     return np.asarray(hmin), np.asarray(vt), np.asarray(z_m[k])
+
+
+def end_band_film(
+    geom: SkirtGeometry,
+    rest_m: FloatArray,
+    w_bottom: FloatArray,
+    e_top_m: ArrayLike,
+    e_bottom_m: ArrayLike,
+    v_top_m_per_s: ArrayLike,
+    v_bottom_m_per_s: ArrayLike,
+    side: int,
+) -> tuple[FloatArray, FloatArray]:
+    """(h_min [m], dh_min/dt [m/s]) over a pad (side +1 thrust, -1 anti-thrust) and an axial band of z
+    samples, per state (vectorised: any leading shape; the same arithmetic for one state and for many).
+
+    rest_m = c + f_p(z) and w_bottom = z / l_s at the band's z samples. The film's rate at the minimum is
+    the rate at its place (the minimum moves, but h is stationary there along the band and the arc):
+    dh/dt = -s (e_t' (1 - w) + e_b' w) cos(phi).
+    """
+    e_t = np.asarray(e_top_m, dtype=float)[..., None]
+    e_b = np.asarray(e_bottom_m, dtype=float)[..., None]
+    se = side * (e_t * (1.0 - w_bottom) + e_b * w_bottom)
+    dov = geom.ovality_m
+    if dov < 0.0:
+        cphi = np.clip(se / (-dov), math.cos(geom.arc_rad), 1.0)
+        h = rest_m - se * cphi + 0.5 * dov * (1.0 - cphi * cphi)
+    else:
+        cphi = np.ones_like(se)
+        h = rest_m - se
+    k = np.argmin(h, axis=-1)[..., None]
+    w = w_bottom[k[..., 0]]
+    v = np.asarray(v_top_m_per_s, dtype=float) * (1.0 - w) + np.asarray(v_bottom_m_per_s, dtype=float) * w
+    c_k = np.take_along_axis(cphi, k, axis=-1)[..., 0]
+    return np.take_along_axis(h, k, axis=-1)[..., 0], -side * v * c_k

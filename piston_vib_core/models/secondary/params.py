@@ -115,6 +115,7 @@ class SecondaryParams:
     grid_circumferential: int
     grid_axial: int
     slap_arrival_gap_ratio: float
+    slap_metric: str
     integrator_tolerance_scale: float
     integrator_max_step_deg: float
     film_solver: str

@@ -39,7 +39,7 @@ from .contact import ContactModel
 from .cycle import CycleInputs, CycleTracker
 from .dynamics import MassProperties, crank_train, drive_terms, primary_kinematics, rod_lateral_mass_kg
 from .film import DirectFilm
-from .geometry import FilmGrid, SkirtGeometry, min_film_on_pad
+from .geometry import FilmGrid, SkirtGeometry, end_band_film, min_film_on_pad
 from .integrator import RECORD_FIELDS, SecondaryIntegrator
 from .params import SecondaryParams
 from .point_drive import PointDrive
@@ -47,6 +47,7 @@ from .point_drive import PointDrive
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to the cache
+END_BAND_RATIO = 0.1  # an end's film for the impact metric: the band within 10 % of l_s from that end
 
 
 def unsaved_table_nodes(film: Any) -> int:
@@ -188,6 +189,7 @@ class SecondaryStream:
             params.slap_arrival_gap_ratio,
             (self.mass.impact_mass_kg(zt), self.mass.impact_mass_kg(zb)),
             params.displacement_m3,
+            metric=params.slap_metric,
         )
         self._m_rl = rod_lateral_mass_kg(params)
         self._point_drive = PointDrive(params, self.mass, self.kin_crank, self.crank)
@@ -206,6 +208,12 @@ class SecondaryStream:
         self._sides = np.array([[1.0], [-1.0]])
         self._n_top = int(self._z_top.size)  # z_all[:n_top]: top edge .. pin
         self._i_pin = int(zs.size - self._z_bottom.size)  # z_all[i_pin:]: pin .. bottom edge
+        # the end bands of the impact metric: rest shape and bottom weight at their z samples
+        band = END_BAND_RATIO * params.skirt_length_m
+        self._bands = tuple(
+            (self._a_all[sel], self._w_b_all[sel])
+            for sel in (zs <= band * (1.0 + 1e-12), zs >= params.skirt_length_m - band * (1.0 + 1e-12))
+        )
         self.reset()
 
     # --- protocol ---------------------------------------------------------------------------------
@@ -290,13 +298,15 @@ class SecondaryStream:
         n = len(ts)
         rec = np.zeros(n, dtype=bool)
         rec[-1] = True
-        recs, _ = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, None)
+        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, getattr(self.film, "details", None))
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         k = n - 1
         drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))
-        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive)
+        last_det: Any = dets[-1] if dets else None
+        pads = (last_det.pad_force_n, last_det.pad_moment_n_m) if last_det is not None else None
+        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive, pads)
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
@@ -355,7 +365,31 @@ class SecondaryStream:
         bottom_t, bottom_a = h[:, self._i_pin :].min(axis=1).tolist()
         return best, ((top_t, top_a), (bottom_t, bottom_a))
 
-    def _outputs_one(self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...]) -> StepResult:
+    def _impact_inputs(
+        self, et: Any, eb: Any, vt: Any, vbt: Any
+    ) -> tuple[tuple[tuple[Any, Any], tuple[Any, Any]], tuple[tuple[Any, Any], tuple[Any, Any]]]:
+        """The end bands' films and rates, [end][side] (side 0 thrust, 1 anti-thrust): arrays or floats."""
+        films = []
+        rates = []
+        for rest, w_b in self._bands:
+            both = [end_band_film(self.geom, rest, w_b, et, eb, vt, vbt, side) for side in (+1, -1)]
+            films.append((both[0][0], both[1][0]))
+            rates.append((both[0][1], both[1][1]))
+        return (films[0], films[1]), (rates[0], rates[1])
+
+    @staticmethod
+    def _pad_powers(pads: Any, f_film: Any, m_film: Any, ve: Any, vb: Any) -> tuple[Any, Any]:
+        """-(F_s e_p' + M_s beta') per pad (thrust, anti); without the pads' parts (the table film holds the
+        whole film only) the whole film's power for both."""
+        if pads is None:
+            whole = -(f_film * ve + m_film * vb)
+            return whole, whole
+        (f_t, f_a), (m_t, m_a) = pads
+        return -(f_t * ve + m_t * vb), -(f_a * ve + m_a * vb)
+
+    def _outputs_one(
+        self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...], pads: Any = None
+    ) -> StepResult:
         p = self.params
         zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
         c = p.clearance_m
@@ -380,7 +414,14 @@ class SecondaryStream:
                 pc_max = res.max_pressure_pa
         angle = self._cycle_angle_one(theta)
         pf_v, pf_b = -ffv * u, -ffb * u
-        self.cycles.update_one(t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b))
+        bands, rates = self._impact_inputs(et, eb, vt, vbt)
+        f_bands = tuple(tuple(float(x) for x in side) for side in bands)
+        f_rates = tuple(tuple(float(x) for x in side) for side in rates)
+        powers = self._pad_powers(pads, r[_R["f_film"]], r[_R["m_film"]], ve, vb)
+        self.cycles.update_one(
+            t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b),
+            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers,  # type: ignore[arg-type]
+        )  # fmt: skip
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
             et,
@@ -571,6 +612,14 @@ class SecondaryStream:
             solves = np.zeros(n)
         angles = self._cycle_angles(theta)
         pf_v, pf_b = -ffv * u, -ffb * u
+        bands, rates = self._impact_inputs(et, eb, vt, vbt)
+        pads = None
+        if dets:
+            pads = (
+                (np.array([d.pad_force_n[0] for d in dets]), np.array([d.pad_force_n[1] for d in dets])),
+                (np.array([d.pad_moment_n_m[0] for d in dets]), np.array([d.pad_moment_n_m[1] for d in dets])),
+            )
+        powers = self._pad_powers(pads, r[:, _R["f_film"]], r[:, _R["m_film"]], ve, vb)
         self.cycles.update(
             CycleInputs(
                 t,
@@ -589,6 +638,10 @@ class SecondaryStream:
                 et / c,
                 eb / c,
                 b,
+                (ae + zt * ab, ae + zb * ab),
+                bands,
+                rates,
+                powers,
             )
         )
         extra = {
