@@ -133,3 +133,28 @@ def test_jfo_flooded_is_the_swift_stieber_film_and_a_thin_inlet_layer_starves_it
     assert abs(load[0][0]) < 0.5 * abs(load[1][0])  # the starved film carries far less
     assert starved.details().friction_viscous_n > flooded.details().friction_viscous_n  # less oil, less shear (F < 0)
     assert np.all(np.isfinite(starved.theta)) and math.isfinite(load[0][0])
+
+
+@pytest.mark.slow
+def test_lu2018_impact_metric_the_main_crossing_reaches_the_wall_late_and_slow() -> None:
+    """`slap_metric: impact` on the same motion: the main crossing (top end onto thrust after firing TDC) is
+    listed with the traverse peak's speed, but its film reaches g_s c only some 40 deg later, at a tenth of
+    that speed; TKE is the impacts' energy (docs/secondary.md section 9)."""
+    tp = lu_periodic("direct", slap_metric="traverse_peak").cycle
+    im = lu_periodic("direct", slap_metric="impact").cycle
+    assert im["crossings"] == tp["crossings"] and len(im["crossings"]) >= 3  # the metric does not move the piston
+    main_tp = max(tp["slap_events"], key=lambda ev: ev["kinetic_energy_j"])
+    (main,) = [x for x in im["crossings"] if (x["end"], x["side"]) == ("top", "thrust") and -30 < x["crank_deg"] < 60]
+    assert main["peak_velocity_m_per_s"] == main_tp["impact_velocity_m_per_s"] and main["impact"]
+    assert main["peak_kinetic_energy_j"] >= main_tp["kinetic_energy_j"] * 0.5
+    assert main["approach_dissipation_j"] > 0.0
+    (ev,) = [e for e in im["slap_events"] if e["crossing_crank_deg"] == main["crank_deg"]]
+    assert ev["crank_deg"] == main["impact_crank_deg"] and ev["crank_deg"] > main_tp["crank_deg"] + 20.0
+    assert 0.0 < ev["impact_velocity_m_per_s"] < 0.2 * main["peak_velocity_m_per_s"]
+    assert ev["film_at_arrival_m"] == pytest.approx(0.5 * C, rel=1e-9)
+    assert im["transverse_kinetic_energy_j"] == pytest.approx(sum(e["kinetic_energy_j"] for e in im["slap_events"]))
+    assert im["transverse_kinetic_energy_j"] < 0.1 * tp["transverse_kinetic_energy_j"]
+    assert all(
+        x["impact"] == any((e["crossing_crank_deg"], e["end"]) == (x["crank_deg"], x["end"]) for e in im["slap_events"])
+        for x in im["crossings"]
+    )
