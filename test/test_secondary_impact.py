@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_secondary_common import engine_samples
+from test_secondary_common import TABLE_DIR, engine_samples
 
 from piston_vib_core.models.secondary.cycle import CycleInputs, CycleTracker, first_at_or_below, hermite
 from piston_vib_core.models.secondary.geometry import min_film_on_pad
@@ -299,3 +299,24 @@ def test_traverse_peak_is_the_sample_resolved_rule_on_the_stream_outputs() -> No
     for g, w in zip(sorted(got), sorted(want), strict=True):
         assert g[1:3] == w[1:3] and g[3:] == w[3:]  # the same samples' values, to the bit
         assert g[0] == pytest.approx(w[0], abs=1e-9)  # the angle (math.degrees against numpy's)
+
+
+@pytest.mark.slow
+def test_stream_with_the_film_table_counts_both_pads_in_the_approach_dissipation() -> None:
+    """The film table holds the whole film's force and moment: its D is the whole film's power over the
+    crossing (trapezoid on the same samples); crossings and impacts are found as with the direct film."""
+    p = moto_127cc_params(film_solver="table", **SMALL_GRID)
+    e = engine_samples(3000.0, 740.0, 2.0, MOTO_P, start_deg=-360.0)
+    s = SecondaryStream(p, cache_dir=TABLE_DIR)
+    out = s.process(e["t"], e["theta"], np.zeros(e["t"].size), e["omega"], e["pressure"])
+    (block,) = s.pop_cycle_summaries()
+    x = out.extra
+    film_power = -(x["F_film_N"] * x["e_pin_rate_m_per_s"] + x["M_film_N_m"] * x["tilt_rate_rad_per_s"])
+    assert len(block["crossings"]) >= 2
+    for cr in block["crossings"]:
+        i0 = int(np.flatnonzero(out.t_s == cr["t_s"])[0])
+        i1 = int(np.flatnonzero(out.t_s == cr["end_t_s"])[0])
+        whole = float(np.trapezoid(film_power[i0 : i1 + 1], out.t_s[i0 : i1 + 1]))
+        assert cr["approach_dissipation_j"] == pytest.approx(whole, rel=1e-9, abs=1e-15)
+    impacts = sorted((x["crank_deg"], x["end"]) for x in block["crossings"] if x["impact"])
+    assert sorted((e["crossing_crank_deg"], e["end"]) for e in block["slap_events"]) == impacts
