@@ -607,6 +607,19 @@ class PistonParams:
         _pos("", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0),
         group="secondary",
     )
+    pin_friction_coefficient: float = param(
+        0.0,
+        _nonneg(
+            "",
+            "pin bearing friction coefficient mu_pin: a moment mu_pin |F_pin| r_pin on the tilt against the piston's "
+            "rotation relative to the rod (0: a frictionless pin)",
+            high=1.0,
+        ),
+        group="secondary",
+    )
+    pin_radius_m: float = param(
+        0.007, _pos("m", "piston pin radius r_pin (the pin friction's arm)", high=0.1), group="secondary"
+    )
     slap_metric: str = param(
         "impact",
         ParamSpec(

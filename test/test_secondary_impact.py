@@ -43,7 +43,7 @@ def _synthetic(step_deg: float, amplitude_ratio: float, offset: float = 0.1) -> 
     return CycleInputs(
         t, th, (e, e), (v, v), ((thrust, anti), (thrust, anti)), z, z, 0.5 * M_EQ[0] * v * v,
         np.minimum(thrust, anti), np.where(e > 0, 1.0, -1.0), z, z, z, e / C, e / C, z,
-        (a, a), ((thrust, anti), (thrust, anti)), ((-v, v), (-v, v)), (power_thrust, power_anti),
+        (a, a), ((thrust, anti), (thrust, anti)), ((-v, v), (-v, v)), (power_thrust, power_anti), z,
     )  # fmt: skip
 
 
@@ -84,7 +84,7 @@ def _run_one(c: CycleInputs, metric: str = "impact") -> tuple[list[dict], list[d
             g("friction_power_viscous_w"), g("friction_power_boundary_w"), g("kinetic_energy_j"),
             (g("h_min_m"), g("h_min_side"), g("h_min_vt_rad"), g("h_min_z_m")), g("contact_pressure_max_pa"),
             (g("eps_top"), g("eps_bottom"), g("tilt_rad")), g("a_end_m_per_s2"), g("band_film_m"),
-            g("band_film_rate_m_per_s"), g("pad_film_power_w"),
+            g("band_film_rate_m_per_s"), g("pad_film_power_w"), g("friction_power_pin_w"),
         )  # fmt: skip
     return tr.pop_events(), tr.pop_cycle_summaries()
 

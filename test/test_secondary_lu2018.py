@@ -14,7 +14,13 @@ from test_secondary_common import lu_periodic
 
 from piston_vib_core.models.secondary.film import DirectFilm
 from piston_vib_core.models.secondary.periodic import periodic_steady_state_secondary
-from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
+from piston_vib_core.models.secondary.presets import (
+    LU2018_RPM,
+    lu2018_params,
+    lu2018_pressure_pa,
+    moto_127cc_params,
+    moto_127cc_pressure_model,
+)
 
 C = 50e-6
 BAND = 0.2
@@ -158,3 +164,26 @@ def test_lu2018_impact_metric_the_main_crossing_reaches_the_wall_late_and_slow()
         x["impact"] == any((e["crossing_crank_deg"], e["end"]) == (x["crank_deg"], x["end"]) for e in im["slap_events"])
         for x in im["crossings"]
     )
+
+
+@pytest.mark.slow
+def test_lu2018_pin_friction_variant_drags_the_tilt_with_the_rod() -> None:
+    """mu_pin 0.01, r_pin 0.02 m (docs/secondary.md section 9): the pin moment peaks near mu_pin |F_pin| r_pin
+    at peak pressure, turns the tilt at firing TDC positive, moves the crossing earlier, and its loss adds to
+    the friction loss."""
+    base = lu_periodic("direct", slap_metric="traverse_peak")
+    p = lu2018_params(pin_friction_coefficient=0.01, pin_radius_m=0.02, slap_metric="traverse_peak")
+    res = periodic_steady_state_secondary(p, LU2018_RPM, lu2018_pressure_pa, 1440)
+    assert res.converged
+    s, cy = res.samples, res.cycle
+    i = int(np.argmax(np.abs(s["M_pin_N_m"])))
+    rod_force = abs(s["F_pin_N"][i] + s["F_friction_N"][i]) * math.sqrt(1.0 + s["tan_phi"][i] ** 2)
+    assert abs(s["M_pin_N_m"][i]) == pytest.approx(0.01 * 0.02 * rod_force, rel=1e-3) and rod_force > 1e5
+    assert s["crank_angle_deg"][i] == pytest.approx(11.5, abs=DEG)
+    assert _at(s, 0.0, "tilt_rad") > 0.0 > _at(base.samples, 0.0, "tilt_rad")
+    (cross,) = _crossings(s, "e_top_m", -30.0, 60.0, up=True)
+    (cross_base,) = _crossings(base.samples, "e_top_m", -30.0, 60.0, up=True)
+    assert cross < cross_base
+    assert cy["friction_loss_pin_j"] > 0.3 * cy["friction_loss_j"]
+    total = cy["friction_loss_viscous_j"] + cy["friction_loss_boundary_j"] + cy["friction_loss_pin_j"]
+    assert cy["friction_loss_j"] == pytest.approx(total) and cy["fmep_pa"] > 1.5 * base.cycle["fmep_pa"]

@@ -50,6 +50,8 @@ NEW_NAMES = [
     "grid_axial",
     "slap_arrival_gap_ratio",
     "slap_metric",
+    "pin_friction_coefficient",
+    "pin_radius_m",
     "integrator_tolerance_scale",
     "integrator_max_step_deg",
     "film_solver",

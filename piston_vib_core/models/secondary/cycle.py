@@ -71,6 +71,7 @@ class CycleInputs:
     band_film_m: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
     band_film_rate_m_per_s: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
     pad_film_power_w: tuple[FloatArray, FloatArray]  # -(F_s e_p' + M_s beta') of the thrust, anti pad
+    friction_power_pin_w: FloatArray  # -M_pin (beta' - phi'), >= 0
 
 
 def _at_cycle_start(angle_rad: float, index: int) -> bool:
@@ -90,6 +91,7 @@ class _Open:
     complete: bool
     w_visc: float = 0.0
     w_bound: float = 0.0
+    w_pin: float = 0.0
     end_t: float = 0.0
     final_t: float = 0.0
     max_ks: float = 0.0
@@ -191,7 +193,7 @@ class CycleTracker:
         self._events: list[dict[str, Any]] = []
         self._cross: list[_Crossing | None] = [None, None]
         self._prev_sign = [0.0, 0.0]
-        self._prev: tuple[float, float, float, int] | None = None  # t, P visc, P bound, cycle index
+        self._prev: tuple[float, float, float, float, int] | None = None  # t, P visc, P bound, P pin, cycle index
         self._pending: list[tuple[str, dict[str, Any], int]] = []  # (list, item, cycle) whose cycle is not open
         self._prev_end: list[_EndSample | None] = [None, None]
         self._resolved: list[tuple[float, float]] = []  # (t0, t1) of crossings ended, for final_t
@@ -203,22 +205,25 @@ class CycleTracker:
         idx = np.floor((c.cycle_angle_rad + TWO_PI) / FOUR_PI).astype(np.int64)
         t = c.t_s
         # friction work per interval, attributed to the cycle of the interval's first sample
-        pv, pb = c.friction_power_viscous_w, c.friction_power_boundary_w
+        pv, pb, pp = c.friction_power_viscous_w, c.friction_power_boundary_w, c.friction_power_pin_w
         if self._prev is None:
             t_prev = np.concatenate(([t[0]], t[:-1]))
             pv_prev = np.concatenate(([pv[0]], pv[:-1]))
             pb_prev = np.concatenate(([pb[0]], pb[:-1]))
+            pp_prev = np.concatenate(([pp[0]], pp[:-1]))
             idx_prev = np.concatenate(([idx[0]], idx[:-1]))
         else:
-            tp_, pvp, pbp, ip = self._prev
+            tp_, pvp, pbp, ppp, ip = self._prev
             t_prev = np.concatenate(([tp_], t[:-1]))
             pv_prev = np.concatenate(([pvp], pv[:-1]))
             pb_prev = np.concatenate(([pbp], pb[:-1]))
+            pp_prev = np.concatenate(([ppp], pp[:-1]))
             idx_prev = np.concatenate(([ip], idx[:-1]))
         dt = t - t_prev
         dwv = 0.5 * (pv + pv_prev) * dt
         dwb = 0.5 * (pb + pb_prev) * dt
-        self._prev = (float(t[-1]), float(pv[-1]), float(pb[-1]), int(idx[-1]))
+        dwp = 0.5 * (pp + pp_prev) * dt
+        self._prev = (float(t[-1]), float(pv[-1]), float(pb[-1]), float(pp[-1]), int(idx[-1]))
         # samples by cycle (contiguous runs; idx is non-decreasing for forward rotation)
         bounds = np.flatnonzero(np.diff(idx)) + 1
         starts = np.concatenate(([0], bounds))
@@ -241,6 +246,7 @@ class CycleTracker:
             if target is not None:
                 target.w_visc += float(dwv[sel].sum())
                 target.w_bound += float(dwb[sel].sum())
+                target.w_pin += float(dwp[sel].sum())
         self._flush()
 
     def update_one(
@@ -260,18 +266,20 @@ class CycleTracker:
         band_film: tuple[tuple[float, float], tuple[float, float]],
         band_film_rate: tuple[tuple[float, float], tuple[float, float]],
         pad_film_power: tuple[float, float],
+        friction_power_pin_w: float = 0.0,
     ) -> None:
         """`update` of one sample in plain floats (the stream's `step`): the same rules, the same blocks."""
         idx = math.floor((angle + TWO_PI) / FOUR_PI)
-        pv, pb = friction_power_viscous_w, friction_power_boundary_w
+        pv, pb, pp = friction_power_viscous_w, friction_power_boundary_w, friction_power_pin_w
         if self._prev is None:
-            t_prev, pv_prev, pb_prev, idx_prev = t, pv, pb, idx
+            t_prev, pv_prev, pb_prev, pp_prev, idx_prev = t, pv, pb, pp, idx
         else:
-            t_prev, pv_prev, pb_prev, idx_prev = self._prev
+            t_prev, pv_prev, pb_prev, pp_prev, idx_prev = self._prev
         dt = t - t_prev
         dwv = 0.5 * (pv + pv_prev) * dt
         dwb = 0.5 * (pb + pb_prev) * dt
-        self._prev = (t, pv, pb, idx)
+        dwp = 0.5 * (pp + pp_prev) * dt
+        self._prev = (t, pv, pb, pp, idx)
         for k in range(2):
             self._end_sample(
                 k, t, angle, e_end[k], v_end[k], a_end[k], part_min_film[k], band_film[k], band_film_rate[k],
@@ -301,6 +309,7 @@ class CycleTracker:
         if target is not None:
             target.w_visc += dwv
             target.w_bound += dwb
+            target.w_pin += dwp
         self._flush()
 
     def _end_sample(
@@ -483,7 +492,7 @@ class CycleTracker:
 
     def _summary(self, o: _Open) -> dict[str, Any]:
         events = sorted(o.events, key=lambda ev: ev["t_s"])
-        w = o.w_visc + o.w_bound
+        w = o.w_visc + o.w_bound + o.w_pin
         duration = o.end_t - o.start_t
         return {
             "cycle": o.index,
@@ -499,6 +508,7 @@ class CycleTracker:
             "friction_loss_j": w,
             "friction_loss_viscous_j": o.w_visc,
             "friction_loss_boundary_j": o.w_bound,
+            "friction_loss_pin_j": o.w_pin,
             "fmep_pa": w / self.v_d,
             "mean_friction_power_w": w / duration if duration > 0 else 0.0,
             "min_film_m": o.min_film,

@@ -7,7 +7,8 @@ method; ROS2 (Verwer et al. 1999, gamma = 1 + 1/sqrt(2)) is linearly implicit (o
 in closed form, no Newton iteration), L-stable and second order as a W-method, i.e. with any Jacobian
 approximation. The Jacobian used: the film's exact derivatives d(F_h, M_h)/d(e_p', beta') and d/d(e_p, beta) (at fixed
 cavitation set, from the adjoint of the Reynolds solve, or the table's interpolant) and the contact
-stiffness; the friction's derivatives are left out (small and not stiff). The film's position derivative
+stiffness, and the pin friction's d/dbeta' (its tanh regularisation is stiff); the skirt friction's derivatives
+are left out (small and not stiff). The film's position derivative
 matters although its own mode is slow: without it the stiff velocity, which follows its quasi-static
 value C^-1 F(q, t), would lag by O(h k v / C) in every step (first order). The explicit time derivative
 of the right-hand side includes the drive's slope and the film's d(F_h, M_h)/dU U' (the wedge force
@@ -30,7 +31,9 @@ the try in progress (a step's first try, or its retry with a smaller step), so a
 repeats that try with the answer in hand: the same arithmetic and the same sequence of film calls as one
 uninterrupted run.
 
-Skirt friction enters the forces (tan phi F_f and M_f) as evaluated at each stage. jfo's film fraction
+Skirt friction enters the forces (tan phi F_f and M_f) as evaluated at each stage; the pin friction moment
+-mu_pin |F_pin| r_pin tanh(r_pin (beta' - phi') / U_r) enters the tilt's, with phi' and |F_pin| linear between
+points like the drive. jfo's film fraction
 advances once per accepted step (explicit, from the stage-1 solution; the step is limited to a Couette
 CFL number of 0.5).
 """
@@ -93,14 +96,15 @@ RECORD_FIELDS = (
     "m_fric_bound",
     "steps",
     "rejected",
+    "m_pin",
 )
-N_FORCES = 22  # `_forces`' vector: F, M, Cv (4), Kq (4), then the record's parts (10), dF/dU, dM/dU
+N_FORCES = 23  # `_forces`' vector: F, M, Cv (4), Kq (4), then the record's parts (10), dF/dU, dM/dU, M_pin
 
 # kc, the kernel's constants, by position. Contact mode: 0 none, 1 in the kernel (power fit), 2 asked of
 # Python (exact); film mode: 0 the table in the kernel, 1 asked of Python (direct).
 (C_M11, C_M21, C_M22, C_LOCKED, C_ZT, C_ZB, C_FEXT, C_MEXT, C_FRIC, C_MUB, C_UREG, C_RADIUS, C_PIN, C_ATE,
- C_ATB, C_CFL, C_CONTACT, C_FILM, C_CT_C, C_OVF, C_HCUT, C_KE, C_SIGMA, C_F52) = range(24)  # fmt: skip
-N_C = 24
+ C_ATB, C_CFL, C_CONTACT, C_FILM, C_CT_C, C_OVF, C_HCUT, C_KE, C_SIGMA, C_F52, C_MUPIN, C_RPIN) = range(26)  # fmt: skip
+N_C = 26
 # ys, the carried float state: the state, the suggested step, time into the interval, the step to try, the
 # last accepted step
 Y_E, Y_B, Y_VE, Y_VB, Y_HSUG, Y_S, Y_H, Y_HACC = range(8)
@@ -119,8 +123,8 @@ F_C1 = F_YS + N_Y
 F_SLOT_IN = F_C1 + N_FORCES
 F_SLOT_OUT = F_SLOT_IN + N_SLOT * N_SLOT_IN
 N_FS = F_SLOT_OUT + N_SLOT * N_SLOT_OUT
-# pts, the points as one array, by row: t, fd, md, tp, u, m12, omega, record (1.0 or 0.0)
-P_ROWS = 8
+# pts, the points as one array, by row: t, fd, md, tp, u, m12, omega, phi', |F_pin|, record (1.0 or 0.0)
+P_ROWS = 10
 
 
 @dataclass
@@ -160,6 +164,8 @@ def _forces(
     vb: float,
     u: float,
     tp: float,
+    phr: float,
+    fpn: float,
     jac: bool,
     kc: FloatArray,
     tab: tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray],
@@ -237,6 +243,15 @@ def _forces(
     out[1] = mh + mc + kc[C_MEXT] + (mfv + mfb) * fr
     # Jacobians in (e_p, beta) coordinates: d/de_p = d/de_t + d/de_b, d/dbeta = zt d/de_t + zb d/de_b.
     out[2], out[3], out[4], out[5] = jft + jfb, zt * jft + zb * jfb, jmt + jmb, zt * jmt + zb * jmb
+    m_pin = 0.0
+    if kc[C_MUPIN] != 0.0:  # pin friction: against the piston's rotation relative to the rod, regularised
+        arm = kc[C_RPIN]
+        th = math.tanh(arm * (vb - phr) / kc[C_UREG])
+        cap = kc[C_MUPIN] * fpn * arm
+        m_pin = -cap * th
+        out[1] = out[1] + m_pin
+        out[5] = out[5] - cap * (1.0 - th * th) * arm / kc[C_UREG]
+    out[22] = m_pin
     out[6], out[7], out[8], out[9] = kft + kfb, zt * kft + zb * kfb, kmt + kmb, zt * kmt + zb * kmb
     out[10], out[11], out[12], out[13], out[14], out[15] = fh, mh, ffv, mfv, fc, mc
     out[16], out[17], out[18], out[19], out[20], out[21] = lc, lcc, ffb, mfb, jfu, jmu
@@ -303,7 +318,8 @@ def run_points(
     the carried int state (`ist`, then `slot_ok`). Few arguments: each call (a re-entry after an ask)
     unboxes every one of them. Returns ASK_DONE, or what it needs before it is called again (see the
     module docstring)."""
-    t, fd, md, tp, u, m12, om, rec = pts[0], pts[1], pts[2], pts[3], pts[4], pts[5], pts[6], pts[7]
+    t, fd, md, tp, u, m12, om, rec = pts[0], pts[1], pts[2], pts[3], pts[4], pts[5], pts[6], pts[9]
+    phr, fpn = pts[7], pts[8]
     ys, c1 = fs[F_YS : F_YS + N_Y], fs[F_C1 : F_C1 + N_FORCES]
     slot_in = fs[F_SLOT_IN : F_SLOT_IN + N_SLOT * N_SLOT_IN].reshape((N_SLOT, N_SLOT_IN))
     slot_out = fs[F_SLOT_OUT : F_SLOT_OUT + N_SLOT * N_SLOT_OUT].reshape((N_SLOT, N_SLOT_OUT))
@@ -332,6 +348,9 @@ def run_points(
             dtp = (tp[k] - tpl) / hh
             du = (u[k] - ul) / hh
             dm12 = (m12[k] - m12l) / hh
+            phrl, fpnl = phr[k - 1], fpn[k - 1]
+            dphr = (phr[k] - phrl) / hh
+            dfpn = (fpn[k] - fpnl) / hh
             uk = u[k]
             w = abs(om[k - 1]) if abs(om[k - 1]) > abs(om[k]) else abs(om[k])
             if w < OMEGA_FLOOR_RAD_S:
@@ -359,8 +378,8 @@ def run_points(
                         truncated = False
                 # stage 1 at (tl + s, y)
                 if ist[I_C1] == 0:
-                    ask = _forces(e, b, ve, vb, ul + du * s, tpl + dtp * s, True, kc, tab, ct, cbuf,
-                                  slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
+                    ask = _forces(e, b, ve, vb, ul + du * s, tpl + dtp * s, phrl + dphr * s, fpnl + dfpn * s, True,
+                                  kc, tab, ct, cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
                     if ask != 0:
                         return ask
                     ist[I_C1] = 1
@@ -390,8 +409,9 @@ def run_points(
                     ve2 = ve + h * k1ve
                     vb2 = vb + h * k1vb
                     sh = s + h
-                    ask = _forces(e2, be2, ve2, vb2, ul + du * sh, tpl + dtp * sh, False, kc, tab, ct, cbuf,
-                                  slot_in, slot_out, slot_ok, ist, f)  # fmt: skip
+                    ask = _forces(e2, be2, ve2, vb2, ul + du * sh, tpl + dtp * sh, phrl + dphr * sh,
+                                  fpnl + dfpn * sh, False, kc, tab, ct, cbuf, slot_in, slot_out, slot_ok, ist,
+                                  f)  # fmt: skip
                     if ask != 0:
                         return ask
                     ae2, ab2 = _accel(f[0] + fdl + dfd * sh, f[1] + mdl + dmd * sh, m11, m12l + dm12 * sh, m21,
@@ -471,8 +491,8 @@ def run_points(
         # the point reached: record it
         if rec[k] != 0.0:
             if ist[I_C1] == 0:
-                ask = _forces(ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB], u[k], tp[k], True, kc, tab, ct, cbuf, slot_in,
-                              slot_out, slot_ok, ist, c1)  # fmt: skip
+                ask = _forces(ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB], u[k], tp[k], phr[k], fpn[k], True, kc, tab, ct,
+                              cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
                 if ask != 0:
                     return ask
                 ist[I_C1] = 1
@@ -483,6 +503,7 @@ def run_points(
             for q in range(10):
                 recs[j, 6 + q] = c1[10 + q]
             recs[j, 16], recs[j, 17] = float(ist[I_STEPS]), float(ist[I_REJ])
+            recs[j, 18] = c1[22]
             ist[I_NREC] = j + 1
             ist[I_TSTEPS] += ist[I_STEPS]
             ist[I_TREJ] += ist[I_REJ]
@@ -515,6 +536,8 @@ class SecondaryIntegrator:
         external_moment_n_m: float,
         tolerance_scale: float = 1.0,
         cfl_length_m: float | None = None,
+        pin_friction_coefficient: float = 0.0,
+        pin_radius_m: float = 0.0,
     ):
         self.film = film
         self.contact = contact
@@ -530,6 +553,7 @@ class SecondaryIntegrator:
         kc[C_ATE] = 1e-4 * clearance_m * tolerance_scale
         kc[C_ATB] = kc[C_ATE] / skirt_length_m
         kc[C_CFL] = cfl_length_m if cfl_length_m is not None else 0.0
+        kc[C_MUPIN], kc[C_RPIN] = pin_friction_coefficient, pin_radius_m
         self._tab_of: Any = getattr(film, "kernel_table", None)  # the table film's arrays, or None (direct)
         kc[C_FILM] = 0.0 if self._tab_of is not None else 1.0
         if contact is not None:
@@ -579,11 +603,17 @@ class SecondaryIntegrator:
         record: Any,
         start: tuple[float, ...] | None,
         details: Any = None,
+        phi_rate: Any = None,
+        pin_force: Any = None,
     ) -> tuple[FloatArray, list[object]]:
         """Integrate through the points t[0..n-1], the previous point being `start`
-        (t, fd, md, tp, u, m12, omega) or None at the stream's first sample. Returns one record row
-        (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given."""
-        cols = [np.asarray(x, dtype=float) for x in (t, fd, md, tp, u, m12, omega)]
+        (t, fd, md, tp, u, m12, omega, phi', |F_pin|) or None at the stream's first sample. Returns one record
+        row (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given.
+        phi_rate [rad/s] and pin_force [N] (the pin friction's inputs) default to 0."""
+        zero = np.zeros(len(t))
+        phi_rate = zero if phi_rate is None else phi_rate
+        pin_force = zero if pin_force is None else pin_force
+        cols = [np.asarray(x, dtype=float) for x in (t, fd, md, tp, u, m12, omega, phi_rate, pin_force)]
         rec = np.asarray(record, dtype=bool)
         if start is not None:
             cols = [np.concatenate(([s0], c)) for s0, c in zip(start, cols, strict=True)]

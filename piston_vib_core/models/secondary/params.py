@@ -116,6 +116,8 @@ class SecondaryParams:
     grid_axial: int
     slap_arrival_gap_ratio: float
     slap_metric: str
+    pin_friction_coefficient: float
+    pin_radius_m: float
     integrator_tolerance_scale: float
     integrator_max_step_deg: float
     film_solver: str

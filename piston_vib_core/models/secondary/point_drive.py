@@ -66,10 +66,10 @@ def rod_cg_point(rc: float, j: float, s: float, c: float, w: float, al: float, a
 @kernel
 def drive_point(
     kc: NDArray[np.float64], s: float, c: float, w: float, al: float, gas: float
-) -> tuple[float, float, float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float, float, float, float]:
     """`drive_terms` of one point: (force [N], moment [N m], tan phi, U [m/s], m12 [kg m], a_pin [m/s^2],
-    Q_r [N], y_pin [m])."""
-    sp, cp, y, v, a, _, _, phi_ddot = kinematics_point(kc[D_RC], kc[D_LAM], kc[D_LN], kc[D_PIN_KIN], s, c, w, al)
+    Q_r [N], y_pin [m], phi' [rad/s])."""
+    sp, cp, y, v, a, _, phi_dot, phi_ddot = kinematics_point(kc[D_RC], kc[D_LAM], kc[D_LN], kc[D_PIN_KIN], s, c, w, al)
     arx, ary = rod_cg_point(kc[D_RC], kc[D_J], s, c, w, al, a)
     tp = sp / cp
     num = kc[D_ROD_I] * phi_ddot - kc[D_ROD_MLB] * (sp * ary - cp * arx)
@@ -77,7 +77,7 @@ def drive_point(
     mp = kc[D_MP]
     force = tp * (gas + mp * a) - qr
     moment = -gas * kc[D_DP] + mp * kc[D_XG] * a
-    return force, moment, tp, v, mp * (kc[D_ZG] + kc[D_XG] * tp), a, qr, y
+    return force, moment, tp, v, mp * (kc[D_ZG] + kc[D_XG] * tp), a, qr, y, phi_dot
 
 
 @kernel
@@ -90,10 +90,10 @@ def drive_points(
     gases: NDArray[np.float64],
     out: NDArray[np.float64],
 ) -> None:
-    """`drive_point` of every point into the rows of out (8, n)."""
+    """`drive_point` of every point into the rows of out (9, n)."""
     for i in range(sn.size):
         r = drive_point(kc, sn[i], cs[i], ws[i], als[i], gases[i])
-        for q in range(8):
+        for q in range(9):
             out[q, i] = r[q]
 
 
@@ -146,7 +146,8 @@ class PointDrive:
     ) -> tuple[float, float, float, float, float, float, float, float]:
         """`drive_terms` of one point: (force [N], moment [N m], tan phi, U [m/s], m12 [kg m], a_pin [m/s^2],
         Q_r [N], y_pin [m])."""
-        return drive_point(self._kc, s, c, w, al, gas)
+        r = drive_point(self._kc, s, c, w, al, gas)
+        return r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]
 
     def drive_all(
         self,
@@ -156,7 +157,7 @@ class PointDrive:
         als: NDArray[np.float64],
         gases: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """`drive` of every point: rows (force, moment, tan phi, U, m12, a_pin, Q_r, y_pin), one column each."""
-        out = np.empty((8, sn.size))
+        """`drive` of every point: rows (force, moment, tan phi, U, m12, a_pin, Q_r, y_pin, phi'), one column each."""
+        out = np.empty((9, sn.size))
         drive_points(self._kc, sn, cs, ws, als, gases, out)
         return out

@@ -94,6 +94,9 @@ EXTRA_KEYS = (
     "P_friction_W",
     "P_friction_viscous_W",
     "P_friction_boundary_W",
+    "M_pin_N_m",
+    "rod_angle_rate_rad_per_s",
+    "P_friction_pin_W",
     "h_min_m",
     "h_min_side",
     "h_min_vt_rad",
@@ -179,6 +182,8 @@ class SecondaryStream:
             external_moment_n_m=params.external_moment_n_m,
             tolerance_scale=tolerance_scale,
             cfl_length_m=cfl,
+            pin_friction_coefficient=params.pin_friction_coefficient,
+            pin_radius_m=params.pin_radius_m,
         )
         self.speed = CrankSpeed()
         self.crank = crank_train(params, pin_offset=False)  # torque -> gas force (a centred pin's inversion)
@@ -293,17 +298,19 @@ class SecondaryStream:
             gas = pd.gas_from_torque(float(sn[-1]), float(cs[-1]), omega, alpha, torque_n_m)
         gases = [gas] if self._last is None else [self._last[4] + f * (gas - self._last[4]) for f in fs] + [gas]
         wsa = np.array(ws)
-        fd, md, tp, u, m12, a_pin, qr, y_pin = pd.drive_all(sn, cs, wsa, np.array(als), np.array(gases))
+        fd, md, tp, u, m12, a_pin, qr, y_pin, phd = pd.drive_all(sn, cs, wsa, np.array(als), np.array(gases))
+        fpin = self._pin_force(np.array(gases), a_pin, tp)
         start = self.integrator.last_point if self._last is not None else None
         n = len(ts)
         rec = np.zeros(n, dtype=bool)
         rec[-1] = True
-        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, getattr(self.film, "details", None))
+        details = getattr(self.film, "details", None)
+        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, details, phd, fpin)
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         k = n - 1
-        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))
+        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]), float(phd[k]))
         last_det: Any = dets[-1] if dets else None
         pads = (last_det.pad_force_n, last_det.pad_moment_n_m) if last_det is not None else None
         return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive, pads)
@@ -377,6 +384,11 @@ class SecondaryStream:
             rates.append((both[0][1], both[1][1]))
         return (films[0], films[1]), (rates[0], rates[1])
 
+    def _pin_force(self, gas: FloatArray, a_pin: FloatArray, tan_phi: FloatArray) -> FloatArray:
+        """|F_pin| [N] for the pin friction: the rod force of the drive, |p_g A + m_p a_P| / cos phi (the
+        secondary accelerations' and the skirt friction's small parts left out)."""
+        return np.asarray(np.abs(gas + self.mass.m_p * a_pin) * np.sqrt(1.0 + tan_phi * tan_phi))
+
     @staticmethod
     def _pad_powers(pads: Any, f_film: Any, m_film: Any, ve: Any, vb: Any) -> tuple[Any, Any]:
         """-(F_s e_p' + M_s beta') per pad (thrust, anti); without the pads' parts (the table film holds the
@@ -396,7 +408,7 @@ class SecondaryStream:
         e, b, ve, vb, ae, ab = r[0], r[1], r[2], r[3], r[4], r[5]
         et, eb = e + zt * b, e + zb * b
         vt, vbt = ve + zt * vb, ve + zb * vb
-        tp, u, fg, a_pin, qr, y_pin = drive
+        tp, u, fg, a_pin, qr, y_pin, phd = drive
         ffv, ffb = r[_R["f_fric_visc"]], r[_R["f_fric_bound"]]
         ff = ffv + ffb
         mf = r[_R["m_fric_visc"]] + r[_R["m_fric_bound"]]
@@ -418,9 +430,10 @@ class SecondaryStream:
         f_bands = tuple(tuple(float(x) for x in side) for side in bands)
         f_rates = tuple(tuple(float(x) for x in side) for side in rates)
         powers = self._pad_powers(pads, r[_R["f_film"]], r[_R["m_film"]], ve, vb)
+        pf_pin = -r[_R["m_pin"]] * (vb - phd)
         self.cycles.update_one(
             t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b),
-            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers,  # type: ignore[arg-type]
+            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers, pf_pin,  # type: ignore[arg-type]
         )  # fmt: skip
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
@@ -481,6 +494,8 @@ class SecondaryStream:
             pts["real"].tolist(),
             start,
             details,
+            kin.phi_dot_rad_s.tolist(),
+            self._pin_force(drv.gas_force_n, kin.a_pin_m_per_s2, drv.tan_phi).tolist(),
         )
         self._last = (float(t[-1]), float(theta[-1]), float(omega[-1]), float(alpha[-1]), float(gas[-1]))
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
@@ -620,6 +635,8 @@ class SecondaryStream:
                 (np.array([d.pad_moment_n_m[0] for d in dets]), np.array([d.pad_moment_n_m[1] for d in dets])),
             )
         powers = self._pad_powers(pads, r[:, _R["f_film"]], r[:, _R["m_film"]], ve, vb)
+        m_pin = r[:, _R["m_pin"]]
+        pf_pin = -m_pin * (vb - drv.kin.phi_dot_rad_s[real])
         self.cycles.update(
             CycleInputs(
                 t,
@@ -642,6 +659,7 @@ class SecondaryStream:
                 bands,
                 rates,
                 powers,
+                pf_pin,
             )
         )
         extra = {
@@ -680,6 +698,9 @@ class SecondaryStream:
             "P_friction_W": pf_v + pf_b,
             "P_friction_viscous_W": pf_v,
             "P_friction_boundary_W": pf_b,
+            "M_pin_N_m": m_pin,
+            "rod_angle_rate_rad_per_s": drv.kin.phi_dot_rad_s[real],
+            "P_friction_pin_W": pf_pin,
             "h_min_m": h_min,
             "h_min_side": np.where(thrust_min, 1.0, -1.0),
             "h_min_vt_rad": np.where(thrust_min, vt_t, vt_a),
