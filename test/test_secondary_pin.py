@@ -97,3 +97,28 @@ def test_pin_friction_is_chunk_invariant_and_step_gives_process() -> None:
     assert ba["friction_loss_pin_j"] == pytest.approx(bb["friction_loss_pin_j"], rel=1e-12)  # summation order
     assert ba["crossings"] == bb["crossings"] and ba["slap_events"] == bb["slap_events"]
     assert math.isfinite(ba["fmep_pa"])
+
+
+@pytest.mark.slow
+def test_energy_balance_over_a_converged_cycle_with_pin_friction() -> None:
+    """Case (d) with the pin moment's work M_pin beta': sum W_i = 0 within 1e-3 sum |W_i| over a periodic
+    cycle (the pin moment's work on the tilt has no fixed sign: the rod's rotation drags the piston), so the
+    balance checks that the moment integrated is the moment recorded."""
+    from piston_vib_core.models.secondary.periodic import periodic_steady_state_secondary
+
+    p = moto_127cc_params(**SMALL_GRID, pin_friction_coefficient=MU)
+    res = periodic_steady_state_secondary(p, 3000.0, MOTO_P, 720)
+    assert res.converged
+    s = res.samples
+    t, ve, vb = s["t_s"], s["e_pin_rate_m_per_s"], s["tilt_rate_rad_per_s"]
+    powers = {
+        "drive": s["F_drive_N"] * ve + s["M_drive_N_m"] * vb,
+        "film": s["F_film_N"] * ve + s["M_film_N_m"] * vb,
+        "contact": s["F_contact_N"] * ve + s["M_contact_N_m"] * vb,
+        "friction": -s["tan_phi"] * s["F_friction_N"] * ve + s["M_friction_N_m"] * vb,
+        "pin": s["M_pin_N_m"] * vb,
+    }
+    w = {k: float(np.trapezoid(v, t)) for k, v in powers.items()}
+    total = sum(abs(v) for v in w.values())
+    assert abs(w["pin"]) > 1e-2 * total  # a term the balance sees
+    assert abs(sum(w.values())) < 1e-3 * total, w

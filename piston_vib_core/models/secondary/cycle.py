@@ -20,8 +20,8 @@ Cycles are 720 deg of the cycle angle from -360 deg (th = 0 at firing TDC); the 
 sample's theta reduced to [-360, 360) deg, then accumulated from the wrapped sample-to-sample changes
 (so theta may be given wrapped to 720 deg or unwrapped). Per cycle: the events (each in the cycle of its
 instant), the crossings (each in the cycle of its start), TKE = sum of K_imp, max K_s, friction loss
-W_f = integral P_f dt (viscous, boundary; trapezoid between samples, each interval counted in the cycle of
-its first sample), FMEP contribution W_f / V_d, mean friction power, min film and max contact pressure
+W_f = integral P_f dt (viscous, boundary, pin; trapezoid between samples, each interval counted in the
+cycle of its first sample), FMEP contribution W_f / V_d, mean friction power, min film and max contact pressure
 with crank angle and place, max |eps_t|, |eps_b|, |beta|. A cycle is reported when it has ended and no
 crossing begun before its end is still open; `complete` says whether the stream covered it from its start
 (its first sample at -360 deg, or an earlier one), `final_t_s` is the time of the sample that made it
