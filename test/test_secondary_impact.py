@@ -206,9 +206,10 @@ def test_stream_impact_angle_converges_with_the_sampling_where_the_traverse_peak
     assert angles[0.25] > tp_angles[0.25] + 10.0  # the impact comes long after the traverse's peak speed
 
 
+@pytest.mark.parametrize("ovality_m", [0.0, -3e-5])  # negative: the band's minimum off the pad's centre line
 @pytest.mark.slow
-def test_stream_blocks_are_chunk_invariant_and_step_gives_process_crossings() -> None:
-    p = moto_127cc_params(**SMALL_GRID)
+def test_stream_blocks_are_chunk_invariant_and_step_gives_process_crossings(ovality_m: float) -> None:
+    p = moto_127cc_params(**SMALL_GRID, skirt_ovality_m=ovality_m)
     e = engine_samples(3000.0, 740.0, 4.0, MOTO_P, start_deg=-360.0)
     n = e["t"].size
 

@@ -215,10 +215,10 @@ class SecondaryStream:
         self._i_pin = int(zs.size - self._z_bottom.size)  # z_all[i_pin:]: pin .. bottom edge
         # the end bands of the impact metric: rest shape and bottom weight at their z samples
         band = END_BAND_RATIO * params.skirt_length_m
-        self._bands = tuple(
-            (self._a_all[sel], self._w_b_all[sel])
-            for sel in (zs <= band * (1.0 + 1e-12), zs >= params.skirt_length_m - band * (1.0 + 1e-12))
-        )
+        n_top_band = int(np.count_nonzero(zs <= band * (1.0 + 1e-12)))
+        n_bottom_band = int(np.count_nonzero(zs >= params.skirt_length_m - band * (1.0 + 1e-12)))
+        self._band_slices = (slice(0, n_top_band), slice(zs.size - n_bottom_band, zs.size))
+        self._bands = tuple((self._a_all[sl], self._w_b_all[sl]) for sl in self._band_slices)
         self.reset()
 
     # --- protocol ---------------------------------------------------------------------------------
@@ -350,10 +350,15 @@ class SecondaryStream:
         return acc
 
     def _min_films_one(
-        self, et: float, eb: float
-    ) -> tuple[tuple[float, float, float, float], tuple[tuple[float, float], tuple[float, float]]]:
-        """((h_min, side, vt, z), min film per (end, side) between the pin and that end) of one state:
-        `min_film_on_pad`'s arithmetic, both sides in one (2, n_z) array."""
+        self, et: float, eb: float, v_top: float = 0.0, v_bottom: float = 0.0
+    ) -> tuple[
+        tuple[float, float, float, float],
+        tuple[tuple[float, float], tuple[float, float]],
+        tuple[tuple[tuple[float, float], tuple[float, float]], tuple[tuple[float, float], tuple[float, float]]],
+    ]:
+        """((h_min, side, vt, z), min film per (end, side) between the pin and that end, (the end bands'
+        films, their rates) per [end][side]) of one state: `min_film_on_pad`'s and `end_band_film`'s
+        arithmetic, both sides in one (2, n_z) array."""
         geom = self.geom
         se = self._sides * (et * self._w_t_all + eb * self._w_b_all)  # rows: thrust (+e), anti-thrust (-e)
         dov = geom.ovality_m
@@ -370,7 +375,22 @@ class SecondaryStream:
         best = (hk, 1.0 - 2.0 * side, phi if side == 0 else math.pi + phi, float(self._z_all[k]))
         top_t, top_a = h[:, : self._n_top].min(axis=1).tolist()
         bottom_t, bottom_a = h[:, self._i_pin :].min(axis=1).tolist()
-        return best, ((top_t, top_a), (bottom_t, bottom_a))
+        films = []
+        rates = []
+        for sl in self._band_slices:
+            ks = (h[:, sl].argmin(axis=1) + sl.start).tolist()
+            f_end, r_end = [], []
+            for row, side in ((0, 1), (1, -1)):
+                j = ks[row]
+                w = float(self._w_b_all[j])
+                v = v_top * (1.0 - w) + v_bottom * w
+                c_k = float(cphi[row, j]) if cphi is not None else 1.0
+                f_end.append(float(h[row, j]))
+                r_end.append(-side * v * c_k)
+            films.append((f_end[0], f_end[1]))
+            rates.append((r_end[0], r_end[1]))
+        bands = ((films[0], films[1]), (rates[0], rates[1]))
+        return best, ((top_t, top_a), (bottom_t, bottom_a)), bands
 
     def _impact_inputs(
         self, et: Any, eb: Any, vt: Any, vbt: Any
@@ -418,7 +438,7 @@ class SecondaryStream:
         f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
         m11, m21, m22 = self.mass.m11, self.mass.m21, self.mass.m22
         ks = 0.5 * (m11 * ve * ve + 2.0 * m21 * ve * vb + m22 * vb * vb)
-        h_min, parts = self._min_films_one(et, eb)
+        h_min, parts, (f_bands, f_rates) = self._min_films_one(et, eb, vt, vbt)
         pc_max = 0.0
         if r[_R["load_contact"]] > 0.0:
             res = self.contact.evaluate(et, eb)
@@ -426,14 +446,11 @@ class SecondaryStream:
                 pc_max = res.max_pressure_pa
         angle = self._cycle_angle_one(theta)
         pf_v, pf_b = -ffv * u, -ffb * u
-        bands, rates = self._impact_inputs(et, eb, vt, vbt)
-        f_bands = tuple(tuple(float(x) for x in side) for side in bands)
-        f_rates = tuple(tuple(float(x) for x in side) for side in rates)
         powers = self._pad_powers(pads, r[_R["f_film"]], r[_R["m_film"]], ve, vb)
         pf_pin = -r[_R["m_pin"]] * (vb - phd)
         self.cycles.update_one(
             t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b),
-            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers, pf_pin,  # type: ignore[arg-type]
+            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers, pf_pin,
         )  # fmt: skip
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
