@@ -59,7 +59,7 @@ def demo_cmd(out_dir: Path, quick: bool) -> list[str]:
 
 
 def graph_cmd(quick: bool) -> list[str]:
-    target = "test/test_launch_file.py" if quick else "test"
+    target = "test/ros/nodes/test_launch_file.py" if quick else "test"
     return [PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "ros", target]
 
 
@@ -112,7 +112,10 @@ def main() -> int:
                     flush=True,
                 )
                 if rc != 0:
+                    log = tmp / f"{w}_{i + 1}.log"
+                    log.write_text(out)
                     print("\n".join(out.strip().splitlines()[-30:]), flush=True)
+                    print(f"(the whole output of this run: {log})", flush=True)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
