@@ -201,6 +201,7 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "slap_arrival_gap_ratio": 0.3, "integrator_tolerance_scale": 30.0, "integrator_max_step_deg": 4.0,
         "film_solver": "table", "film_wedge": False, "film_flow": "axial_only",
         "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
+        "slap_metric": "traverse_peak", "pin_friction_coefficient": 0.05, "pin_radius_m": 0.01,
     }  # fmt: skip
     for name in NOT_READ[(model, excitation)]:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)
