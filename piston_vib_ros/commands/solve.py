@@ -28,6 +28,13 @@ tilt_rad, h_min_m, F_film_N, M_film_N_m, F_contact_N, F_friction_N, P_friction_W
 its `cycle` block (slap_events, transverse_kinetic_energy_j, friction_loss_j, fmep_pa, min_film_m,
 min_film_crank_deg, max_contact_pressure_pa, max_tilt_rad, cycles_used, ...), solution.png the
 skirt ends, tilt, side force and friction over the last cycle with the slaps marked.
+
+An engine of several cylinders (`cylinders` > 1, docs/engine.md; e.g. --preset lu2018_i4) runs under
+the engine excitation with any model: it writes DIR/cylinder_K/solution.csv for each cylinder (as a
+single-cylinder solve of it writes solution.csv), DIR/engine.csv (t_s, theta_rad, F_shake_x_N,
+F_shake_y_N, F_shake_z_N, M_shake_x_N_m, M_shake_y_N_m, M_shake_z_N_m, T_reaction_N_m, F_side_sum_N
+over one 720 deg cycle) and DIR/summary.json with its `engine` block (peak and RMS of each, each
+cylinder's KPIs, the cylinder that slaps hardest); no figure yet.
 """
 
 from __future__ import annotations
@@ -83,6 +90,17 @@ def params_from_args(args: argparse.Namespace) -> PistonParams:
         values = read_param_file(preset_path(args.preset or DEFAULT_PRESET))
     values.update(overrides)
     return from_mapping(values)
+
+
+def single_cylinder(params: PistonParams, what: str) -> PistonParams:
+    """`params` if they are one cylinder's; CommandError for an engine of several, which `what` (a command
+    that serves one cylinder: replay, fmu) would otherwise run as its first cylinder without a word."""
+    if params.cylinders > 1:
+        raise CommandError(
+            f"cylinders={params.cylinders}: {what} serves one cylinder; an engine of several is solved by "
+            "piston-vib solve (docs/engine.md)"
+        )
+    return params
 
 
 def speed_from_args(args: argparse.Namespace) -> tuple[float, str]:
@@ -149,7 +167,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def check_options(args: argparse.Namespace) -> tuple[str, str]:
     """(method, excitation) the options select; CommandError for a value out of bounds or an
     option that does not apply to them (it would be ignored otherwise)."""
-    excitation = args.excitation or ("step" if args.model == "seed" else "engine")
+    # An engine of several cylinders runs on its pressures: the engine excitation for every model.
+    excitation = args.excitation or (
+        "step" if args.model == "seed" and not getattr(args, "engine", False) else "engine"
+    )
     allowed = MODEL_METHODS.get((args.model, excitation))
     if allowed is None:
         raise CommandError(f"--excitation {excitation}: the {args.model} model runs under the engine excitation only")
@@ -200,12 +221,22 @@ def check_overrides(overrides: list[str], ignored: Collection[str], where: str) 
 
 
 def run(args: argparse.Namespace) -> int:
+    from piston_vib_core.params import ParameterError
     from piston_vib_ros.sweep.quantities import not_read
 
+    # The parameters first (an engine of several cylinders changes the default excitation), their
+    # error raised after the options' as ever.
+    params: PistonParams | None = None
+    try:
+        params = params_from_args(args)
+    except ParameterError as exc:
+        refused = exc
+    args.engine = params is not None and params.cylinders > 1
     method, excitation = check_options(args)
     where = f"the {args.model} model under the {excitation} excitation ({method})"
     check_overrides(args.overrides, not_read(args.model, excitation, method), where)
-    params = params_from_args(args)
+    if params is None:
+        raise refused
     if excitation == "engine":
         rpm, where_rpm = speed_from_args(args)
         print(f"speed: {rpm:g} rpm ({where_rpm})")
@@ -219,16 +250,23 @@ def run(args: argparse.Namespace) -> int:
         )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SteadyStateWarning)  # reported below, in one line
-        sol = solve(
-            params,
-            method=method,
-            harmonics=args.harmonics,
-            periods=args.periods or DEFAULT_PERIODS,
-            samples_per_period=args.samples,
-            model=args.model,
-            excitation=excitation,
-            rpm=rpm,
-        )
+        try:
+            sol = solve(
+                params,
+                method=method,
+                harmonics=args.harmonics,
+                periods=args.periods or DEFAULT_PERIODS,
+                samples_per_period=args.samples,
+                model=args.model,
+                excitation=excitation,
+                rpm=rpm,
+            )
+        except ValueError as exc:
+            if not args.engine or isinstance(exc, ParameterError):
+                raise
+            raise CommandError(str(exc)) from None  # the engine's own refusals (--excitation step, --samples)
+    if sol.engine is not None:
+        return _write_engine(sol, args.out)
     warning = ValidityMonitor(params, sol.model).update(sol.x_m, sol.y_m, excitation == "engine")
     from piston_vib_ros.plots.solution import plot_solution
 
@@ -256,6 +294,54 @@ def run(args: argparse.Namespace) -> int:
             f"piston-vib solve: error: no periodic steady state after {report['cycles']} cycles (max_cycles): the "
             f"last change {report['change']:.3g} exceeds periodic_tol_ratio {report['tolerance']:.3g}; the files "
             "hold the last cycle",
+            file=sys.stderr,
+        )
+        return NOT_CONVERGED_EXIT
+    return 0
+
+
+def _write_engine(sol: Solution, out: Path) -> int:
+    """An engine's files: DIR/engine.csv, DIR/cylinder_K/solution.csv and DIR/summary.json, all or none."""
+    engine = sol.engine
+    assert engine is not None
+    names = ["engine.csv", *(f"cylinder_{k}/solution.csv" for k in range(1, len(engine.cylinders) + 1)), "summary.json"]
+    try:
+        with OutputSet(out) as outputs:
+            engine.write_csv(outputs.path("engine.csv"))
+            for k, cylinder in enumerate(engine.cylinders, start=1):
+                cylinder.write_csv(outputs.path(f"cylinder_{k}/solution.csv"))
+            outputs.path("summary.json").write_text(json.dumps(sol.summary(), indent=2) + "\n")
+    except OutputError as exc:
+        raise CommandError(str(exc), exit_code=1) from None
+    block = engine.summary()
+    peak = block["peak"]
+    print(
+        f"engine: {block['cylinders']} cylinders, {block['layout']}, firing {'-'.join(map(str, block['firing_order']))}"
+        f" (throws {', '.join(f'{v:g}' for v in block['crank_throw_deg'])} deg); {sol.model}/{sol.method}"
+    )
+    print(
+        "peak over the cycle: |F_shake| x/y/z "
+        + " / ".join(f"{peak[f'F_shake_{a}_N']:.4g}" for a in "xyz")
+        + " N, |M_shake| x/y/z "
+        + " / ".join(f"{peak[f'M_shake_{a}_N_m']:.4g}" for a in "xyz")
+        + f" N m, |T_reaction| {peak['T_reaction_N_m']:.4g} N m, |F_side_sum| {peak['F_side_sum_N']:.4g} N"
+    )
+    if block["hardest_slap_cylinder"] is not None:
+        tied = block["hardest_slap_tied_with"]
+        also = f", tied with {', '.join(map(str, tied))}" if tied else ""
+        print(f"hardest slap: cylinder {block['hardest_slap_cylinder']} (by {block['hardest_slap_by']}{also})")
+    for k, cylinder in enumerate(engine.cylinders, start=1):
+        warning = ValidityMonitor(cylinder.params, cylinder.model).update(cylinder.x_m, cylinder.y_m, True)
+        if warning:
+            print(f"warning: cylinder {k}: {warning}", file=sys.stderr)
+    print("wrote " + ", ".join(str(out / name) for name in names))
+    stuck = [
+        k for k, c in enumerate(engine.cylinders, start=1) if not c.info.get("periodic", {}).get("converged", True)
+    ]
+    if stuck:
+        print(
+            f"piston-vib solve: error: no periodic steady state within max_cycles for cylinder(s) "
+            f"{', '.join(map(str, stuck))}; the files hold the last cycle",
             file=sys.stderr,
         )
         return NOT_CONVERGED_EXIT
