@@ -92,6 +92,10 @@
     grid_circumferential: 17
     grid_axial: 25
     slap_arrival_gap_ratio: 0.5
+    slap_metric: impact
+    # frictionless pin (the variant with friction: docs/secondary.md); pin radius assumed
+    pin_friction_coefficient: 0.0
+    pin_radius_m: 0.02
     film_solver: direct
     # Periodic steady state: both skirt ends repeat within 1e-4 of the clearance
     periodic_tol_ratio: 1.0e-4

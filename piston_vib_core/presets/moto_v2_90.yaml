@@ -116,4 +116,8 @@
     grid_circumferential: 17
     grid_axial: 25
     slap_arrival_gap_ratio: 0.5
+    slap_metric: impact
+    # frictionless pin (the variant with friction: docs/secondary.md); pin radius assumed
+    pin_friction_coefficient: 0.0
+    pin_radius_m: 0.007
     film_solver: direct          # table: the tabulated film (built once, cached on disk)
