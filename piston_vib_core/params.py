@@ -30,6 +30,7 @@ from piston_vib_core.core_types import (
     FILM_SOLVERS,
     SIDE_FORCE_MODELS,
     SKIRT_PROFILES,
+    SLAP_METRICS,
     VISCOSITY_SHEAR_MODELS,
 )
 from piston_vib_core.docstrings import SOURCE_PAPER, cites
@@ -717,6 +718,31 @@ class PistonParams:
     slap_arrival_gap_ratio: float = param(
         0.5,
         _pos("", "slap event: a skirt end arrives when the film on its side is <= this x clearance_m", high=10.0),
+        group="secondary",
+    )
+    pin_friction_coefficient: float = param(
+        0.0,
+        _nonneg(
+            "",
+            "pin bearing friction coefficient mu_pin: a moment mu_pin |F_pin| r_pin on the tilt against the piston's "
+            "rotation relative to the rod (0: a frictionless pin)",
+            high=1.0,
+        ),
+        group="secondary",
+    )
+    pin_radius_m: float = param(
+        0.007, _pos("m", "piston pin radius r_pin (the pin friction's arm)", high=0.1), group="secondary"
+    )
+    slap_metric: str = param(
+        "impact",
+        ParamSpec(
+            "",
+            "slap events: impact (velocity and effective-mass energy when the end's film falls to "
+            "slap_arrival_gap_ratio x clearance_m, located between samples) or traverse_peak (the peak speed of "
+            "each crossing that ends on a thin film)",
+            kind=str,
+            choices=SLAP_METRICS,
+        ),
         group="secondary",
     )
     integrator_tolerance_scale: float = param(

@@ -39,7 +39,7 @@ from .contact import ContactModel
 from .cycle import CycleInputs, CycleTracker
 from .dynamics import MassProperties, crank_train, drive_terms, primary_kinematics, rod_lateral_mass_kg
 from .film import DirectFilm
-from .geometry import FilmGrid, SkirtGeometry, min_film_on_pad
+from .geometry import FilmGrid, SkirtGeometry, end_band_film, min_film_on_pad
 from .integrator import RECORD_FIELDS, SecondaryIntegrator
 from .params import SecondaryParams
 from .point_drive import PointDrive
@@ -47,6 +47,7 @@ from .point_drive import PointDrive
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to the cache
+END_BAND_RATIO = 0.1  # an end's film for the impact metric: the band within 10 % of l_s from that end
 
 
 def unsaved_table_nodes(film: Any) -> int:
@@ -93,6 +94,9 @@ EXTRA_KEYS = (
     "P_friction_W",
     "P_friction_viscous_W",
     "P_friction_boundary_W",
+    "M_pin_N_m",
+    "rod_angle_rate_rad_per_s",
+    "P_friction_pin_W",
     "h_min_m",
     "h_min_side",
     "h_min_vt_rad",
@@ -158,6 +162,8 @@ class SecondaryStream:
             external_moment_n_m=params.external_moment_n_m,
             tolerance_scale=tolerance_scale,
             cfl_length_m=cfl,
+            pin_friction_coefficient=params.pin_friction_coefficient,
+            pin_radius_m=params.pin_radius_m,
         )
         self.speed = CrankSpeed()
         self.crank = crank_train(params, pin_offset=False)  # torque -> gas force (a centred pin's inversion)
@@ -168,6 +174,7 @@ class SecondaryStream:
             params.slap_arrival_gap_ratio,
             (self.mass.impact_mass_kg(zt), self.mass.impact_mass_kg(zb)),
             params.displacement_m3,
+            metric=params.slap_metric,
         )
         self._m_rl = rod_lateral_mass_kg(params)
         self._point_drive = PointDrive(params, self.mass, self.kin_crank, self.crank)
@@ -186,6 +193,12 @@ class SecondaryStream:
         self._sides = np.array([[1.0], [-1.0]])
         self._n_top = int(self._z_top.size)  # z_all[:n_top]: top edge .. pin
         self._i_pin = int(zs.size - self._z_bottom.size)  # z_all[i_pin:]: pin .. bottom edge
+        # the end bands of the impact metric: rest shape and bottom weight at their z samples
+        band = END_BAND_RATIO * params.skirt_length_m
+        n_top_band = int(np.count_nonzero(zs <= band * (1.0 + 1e-12)))
+        n_bottom_band = int(np.count_nonzero(zs >= params.skirt_length_m - band * (1.0 + 1e-12)))
+        self._band_slices = (slice(0, n_top_band), slice(zs.size - n_bottom_band, zs.size))
+        self._bands = tuple((self._a_all[sl], self._w_b_all[sl]) for sl in self._band_slices)
         self.reset()
 
     # --- protocol ---------------------------------------------------------------------------------
@@ -265,18 +278,22 @@ class SecondaryStream:
             gas = pd.gas_from_torque(float(sn[-1]), float(cs[-1]), omega, alpha, torque_n_m)
         gases = [gas] if self._last is None else [self._last[4] + f * (gas - self._last[4]) for f in fs] + [gas]
         wsa = np.array(ws)
-        fd, md, tp, u, m12, a_pin, qr, y_pin = pd.drive_all(sn, cs, wsa, np.array(als), np.array(gases))
+        fd, md, tp, u, m12, a_pin, qr, y_pin, phd = pd.drive_all(sn, cs, wsa, np.array(als), np.array(gases))
+        fpin = self._pin_force(np.array(gases), a_pin, tp)
         start = self.integrator.last_point if self._last is not None else None
         n = len(ts)
         rec = np.zeros(n, dtype=bool)
         rec[-1] = True
-        recs, _ = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, None)
+        details = getattr(self.film, "details", None)
+        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, details, phd, fpin)
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
         k = n - 1
-        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))
-        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive)
+        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]), float(phd[k]))
+        last_det: Any = dets[-1] if dets else None
+        pads = (last_det.pad_force_n, last_det.pad_moment_n_m) if last_det is not None else None
+        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive, pads)
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
@@ -313,10 +330,15 @@ class SecondaryStream:
         return acc
 
     def _min_films_one(
-        self, et: float, eb: float
-    ) -> tuple[tuple[float, float, float, float], tuple[tuple[float, float], tuple[float, float]]]:
-        """((h_min, side, vt, z), min film per (end, side) between the pin and that end) of one state:
-        `min_film_on_pad`'s arithmetic, both sides in one (2, n_z) array."""
+        self, et: float, eb: float, v_top: float = 0.0, v_bottom: float = 0.0
+    ) -> tuple[
+        tuple[float, float, float, float],
+        tuple[tuple[float, float], tuple[float, float]],
+        tuple[tuple[tuple[float, float], tuple[float, float]], tuple[tuple[float, float], tuple[float, float]]],
+    ]:
+        """((h_min, side, vt, z), min film per (end, side) between the pin and that end, (the end bands'
+        films, their rates) per [end][side]) of one state: `min_film_on_pad`'s and `end_band_film`'s
+        arithmetic, both sides in one (2, n_z) array."""
         geom = self.geom
         se = self._sides * (et * self._w_t_all + eb * self._w_b_all)  # rows: thrust (+e), anti-thrust (-e)
         dov = geom.ovality_m
@@ -333,16 +355,60 @@ class SecondaryStream:
         best = (hk, 1.0 - 2.0 * side, phi if side == 0 else math.pi + phi, float(self._z_all[k]))
         top_t, top_a = h[:, : self._n_top].min(axis=1).tolist()
         bottom_t, bottom_a = h[:, self._i_pin :].min(axis=1).tolist()
-        return best, ((top_t, top_a), (bottom_t, bottom_a))
+        films = []
+        rates = []
+        for sl in self._band_slices:
+            ks = (h[:, sl].argmin(axis=1) + sl.start).tolist()
+            f_end, r_end = [], []
+            for row, side in ((0, 1), (1, -1)):
+                j = ks[row]
+                w = float(self._w_b_all[j])
+                v = v_top * (1.0 - w) + v_bottom * w
+                c_k = float(cphi[row, j]) if cphi is not None else 1.0
+                f_end.append(float(h[row, j]))
+                r_end.append(-side * v * c_k)
+            films.append((f_end[0], f_end[1]))
+            rates.append((r_end[0], r_end[1]))
+        bands = ((films[0], films[1]), (rates[0], rates[1]))
+        return best, ((top_t, top_a), (bottom_t, bottom_a)), bands
 
-    def _outputs_one(self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...]) -> StepResult:
+    def _impact_inputs(
+        self, et: Any, eb: Any, vt: Any, vbt: Any
+    ) -> tuple[tuple[tuple[Any, Any], tuple[Any, Any]], tuple[tuple[Any, Any], tuple[Any, Any]]]:
+        """The end bands' films and rates, [end][side] (side 0 thrust, 1 anti-thrust): arrays or floats."""
+        films = []
+        rates = []
+        for rest, w_b in self._bands:
+            both = [end_band_film(self.geom, rest, w_b, et, eb, vt, vbt, side) for side in (+1, -1)]
+            films.append((both[0][0], both[1][0]))
+            rates.append((both[0][1], both[1][1]))
+        return (films[0], films[1]), (rates[0], rates[1])
+
+    def _pin_force(self, gas: FloatArray, a_pin: FloatArray, tan_phi: FloatArray) -> FloatArray:
+        """|F_pin| [N] for the pin friction: the rod force of the drive, |p_g A + m_p a_P| / cos phi (the
+        secondary accelerations' and the skirt friction's small parts left out)."""
+        return np.asarray(np.abs(gas + self.mass.m_p * a_pin) * np.sqrt(1.0 + tan_phi * tan_phi))
+
+    @staticmethod
+    def _pad_powers(pads: Any, f_film: Any, m_film: Any, ve: Any, vb: Any) -> tuple[Any, Any]:
+        """-(F_s e_p' + M_s beta') per pad (thrust, anti); without the pads' parts (the table film holds the
+        whole film only) the whole film's power for both."""
+        if pads is None:
+            whole = -(f_film * ve + m_film * vb)
+            return whole, whole
+        (f_t, f_a), (m_t, m_a) = pads
+        return -(f_t * ve + m_t * vb), -(f_a * ve + m_a * vb)
+
+    def _outputs_one(
+        self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...], pads: Any = None
+    ) -> StepResult:
         p = self.params
         zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
         c = p.clearance_m
         e, b, ve, vb, ae, ab = r[0], r[1], r[2], r[3], r[4], r[5]
         et, eb = e + zt * b, e + zb * b
         vt, vbt = ve + zt * vb, ve + zb * vb
-        tp, u, fg, a_pin, qr, y_pin = drive
+        tp, u, fg, a_pin, qr, y_pin, phd = drive
         ffv, ffb = r[_R["f_fric_visc"]], r[_R["f_fric_bound"]]
         ff = ffv + ffb
         mf = r[_R["m_fric_visc"]] + r[_R["m_fric_bound"]]
@@ -352,7 +418,7 @@ class SecondaryStream:
         f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
         m11, m21, m22 = self.mass.m11, self.mass.m21, self.mass.m22
         ks = 0.5 * (m11 * ve * ve + 2.0 * m21 * ve * vb + m22 * vb * vb)
-        h_min, parts = self._min_films_one(et, eb)
+        h_min, parts, (f_bands, f_rates) = self._min_films_one(et, eb, vt, vbt)
         pc_max = 0.0
         if r[_R["load_contact"]] > 0.0:
             res = self.contact.evaluate(et, eb)
@@ -360,7 +426,12 @@ class SecondaryStream:
                 pc_max = res.max_pressure_pa
         angle = self._cycle_angle_one(theta)
         pf_v, pf_b = -ffv * u, -ffb * u
-        self.cycles.update_one(t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b))
+        powers = self._pad_powers(pads, r[_R["f_film"]], r[_R["m_film"]], ve, vb)
+        pf_pin = -r[_R["m_pin"]] * (vb - phd)
+        self.cycles.update_one(
+            t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b),
+            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers, pf_pin,
+        )  # fmt: skip
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
             et,
@@ -420,6 +491,8 @@ class SecondaryStream:
             pts["real"].tolist(),
             start,
             details,
+            kin.phi_dot_rad_s.tolist(),
+            self._pin_force(drv.gas_force_n, kin.a_pin_m_per_s2, drv.tan_phi).tolist(),
         )
         self._last = (float(t[-1]), float(theta[-1]), float(omega[-1]), float(alpha[-1]), float(gas[-1]))
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
@@ -551,6 +624,16 @@ class SecondaryStream:
             solves = np.zeros(n)
         angles = self._cycle_angles(theta)
         pf_v, pf_b = -ffv * u, -ffb * u
+        bands, rates = self._impact_inputs(et, eb, vt, vbt)
+        pads = None
+        if dets:
+            pads = (
+                (np.array([d.pad_force_n[0] for d in dets]), np.array([d.pad_force_n[1] for d in dets])),
+                (np.array([d.pad_moment_n_m[0] for d in dets]), np.array([d.pad_moment_n_m[1] for d in dets])),
+            )
+        powers = self._pad_powers(pads, r[:, _R["f_film"]], r[:, _R["m_film"]], ve, vb)
+        m_pin = r[:, _R["m_pin"]]
+        pf_pin = -m_pin * (vb - drv.kin.phi_dot_rad_s[real])
         self.cycles.update(
             CycleInputs(
                 t,
@@ -569,6 +652,11 @@ class SecondaryStream:
                 et / c,
                 eb / c,
                 b,
+                (ae + zt * ab, ae + zb * ab),
+                bands,
+                rates,
+                powers,
+                pf_pin,
             )
         )
         extra = {
@@ -607,6 +695,9 @@ class SecondaryStream:
             "P_friction_W": pf_v + pf_b,
             "P_friction_viscous_W": pf_v,
             "P_friction_boundary_W": pf_b,
+            "M_pin_N_m": m_pin,
+            "rod_angle_rate_rad_per_s": drv.kin.phi_dot_rad_s[real],
+            "P_friction_pin_W": pf_pin,
             "h_min_m": h_min,
             "h_min_side": np.where(thrust_min, 1.0, -1.0),
             "h_min_vt_rad": np.where(thrust_min, vt_t, vt_a),

@@ -14,7 +14,13 @@ from test_secondary_common import lu_periodic
 
 from piston_vib_core.models.secondary.film import DirectFilm
 from piston_vib_core.models.secondary.periodic import periodic_steady_state_secondary
-from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
+from piston_vib_core.models.secondary.presets import (
+    LU2018_RPM,
+    lu2018_params,
+    lu2018_pressure_pa,
+    moto_127cc_params,
+    moto_127cc_pressure_model,
+)
 
 C = 50e-6
 BAND = 0.2
@@ -33,7 +39,7 @@ def _crossings(s: dict[str, np.ndarray], key: str, lo: float, hi: float, up: boo
 
 @pytest.mark.slow
 def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
-    res = lu_periodic("direct")
+    res = lu_periodic("direct", slap_metric="traverse_peak")
     s = res.samples
     assert res.converged and res.cycles_used <= 4
     # late compression on the anti-thrust side; the crown end crosses to thrust just after firing TDC
@@ -59,7 +65,7 @@ def test_lu2018_secondary_motion_within_the_reference_bands() -> None:
 
 @pytest.mark.slow
 def test_lu2018_slap_forces_film_and_friction_within_the_reference_bands() -> None:
-    res = lu_periodic("direct")
+    res = lu_periodic("direct", slap_metric="traverse_peak")
     s, cy = res.samples, res.cycle
     main = max(cy["slap_events"], key=lambda ev: ev["kinetic_energy_j"])
     assert (main["end"], main["side"]) == ("top", "thrust")
@@ -94,7 +100,7 @@ def _works(s: dict[str, np.ndarray]) -> dict[str, float]:
 
 @pytest.mark.slow
 def test_d_energy_balance_over_a_converged_cycle() -> None:
-    w = _works(lu_periodic("direct").samples)
+    w = _works(lu_periodic("direct", slap_metric="traverse_peak").samples)
     total = sum(abs(v) for v in w.values())
     assert abs(sum(w.values())) < 1e-3 * total and w["contact"] == 0.0
     # thin oil: the skirt meets the liner; the asperity force is conservative
@@ -134,3 +140,51 @@ def test_jfo_flooded_is_the_swift_stieber_film_and_a_thin_inlet_layer_starves_it
     assert abs(load[0][0]) < 0.5 * abs(load[1][0])  # the starved film carries far less
     assert starved.details().friction_viscous_n > flooded.details().friction_viscous_n  # less oil, less shear (F < 0)
     assert np.all(np.isfinite(starved.theta)) and math.isfinite(load[0][0])
+
+
+@pytest.mark.slow
+def test_lu2018_impact_metric_the_main_crossing_reaches_the_wall_late_and_slow() -> None:
+    """`slap_metric: impact` on the same motion: the main crossing (top end onto thrust after firing TDC) is
+    listed with the traverse peak's speed, but its film reaches g_s c only some 40 deg later, at a tenth of
+    that speed; TKE is the impacts' energy (docs/secondary.md section 9)."""
+    tp = lu_periodic("direct", slap_metric="traverse_peak").cycle
+    im = lu_periodic("direct", slap_metric="impact").cycle
+    assert im["crossings"] == tp["crossings"] and len(im["crossings"]) >= 3  # the metric does not move the piston
+    main_tp = max(tp["slap_events"], key=lambda ev: ev["kinetic_energy_j"])
+    (main,) = [x for x in im["crossings"] if (x["end"], x["side"]) == ("top", "thrust") and -30 < x["crank_deg"] < 60]
+    assert main["peak_velocity_m_per_s"] == main_tp["impact_velocity_m_per_s"] and main["impact"]
+    assert main["peak_kinetic_energy_j"] >= main_tp["kinetic_energy_j"] * 0.5
+    assert main["approach_dissipation_j"] > 0.0
+    (ev,) = [e for e in im["slap_events"] if e["crossing_crank_deg"] == main["crank_deg"]]
+    assert ev["crank_deg"] == main["impact_crank_deg"] and ev["crank_deg"] > main_tp["crank_deg"] + 20.0
+    assert 0.0 < ev["impact_velocity_m_per_s"] < 0.2 * main["peak_velocity_m_per_s"]
+    assert ev["film_at_arrival_m"] == pytest.approx(0.5 * C, rel=1e-9)
+    assert im["transverse_kinetic_energy_j"] == pytest.approx(sum(e["kinetic_energy_j"] for e in im["slap_events"]))
+    assert im["transverse_kinetic_energy_j"] < 0.1 * tp["transverse_kinetic_energy_j"]
+    assert all(
+        x["impact"] == any((e["crossing_crank_deg"], e["end"]) == (x["crank_deg"], x["end"]) for e in im["slap_events"])
+        for x in im["crossings"]
+    )
+
+
+@pytest.mark.slow
+def test_lu2018_pin_friction_variant_drags_the_tilt_with_the_rod() -> None:
+    """mu_pin 0.01, r_pin 0.02 m (docs/secondary.md section 9): the pin moment peaks near mu_pin |F_pin| r_pin
+    at peak pressure, turns the tilt at firing TDC positive, moves the crossing earlier, and its loss adds to
+    the friction loss."""
+    base = lu_periodic("direct", slap_metric="traverse_peak")
+    p = lu2018_params(pin_friction_coefficient=0.01, pin_radius_m=0.02, slap_metric="traverse_peak")
+    res = periodic_steady_state_secondary(p, LU2018_RPM, lu2018_pressure_pa, 1440)
+    assert res.converged
+    s, cy = res.samples, res.cycle
+    i = int(np.argmax(np.abs(s["M_pin_N_m"])))
+    rod_force = abs(s["F_pin_N"][i] + s["F_friction_N"][i]) * math.sqrt(1.0 + s["tan_phi"][i] ** 2)
+    assert abs(s["M_pin_N_m"][i]) == pytest.approx(0.01 * 0.02 * rod_force, rel=1e-3) and rod_force > 1e5
+    assert s["crank_angle_deg"][i] == pytest.approx(11.5, abs=DEG)
+    assert _at(s, 0.0, "tilt_rad") > 0.0 > _at(base.samples, 0.0, "tilt_rad")
+    (cross,) = _crossings(s, "e_top_m", -30.0, 60.0, up=True)
+    (cross_base,) = _crossings(base.samples, "e_top_m", -30.0, 60.0, up=True)
+    assert cross < cross_base
+    assert cy["friction_loss_pin_j"] > 0.3 * cy["friction_loss_j"]
+    total = cy["friction_loss_viscous_j"] + cy["friction_loss_boundary_j"] + cy["friction_loss_pin_j"]
+    assert cy["friction_loss_j"] == pytest.approx(total) and cy["fmep_pa"] > 1.5 * base.cycle["fmep_pa"]
