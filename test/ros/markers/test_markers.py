@@ -309,7 +309,9 @@ def test_node_publishes_and_records_rate_limited_markers(
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     live = tmp_path / "live.mcap"
-    h = Harness(ros_context, ros_namespace, record_path=str(live))
+    # reliable inputs: the 1000 samples are published in one burst, which a best-effort reader on a
+    # loaded machine may partly lose (the markers are what is tested here, not best-effort delivery)
+    h = Harness(ros_context, ros_namespace, record_path=str(live), qos="reliable")
     try:
         got: list[MarkerArray] = []
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)

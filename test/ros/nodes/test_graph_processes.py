@@ -261,13 +261,34 @@ def test_bad_startup_parameters_give_one_line_and_exit_2(
     assert len(lines) == 1 and text in lines[0], err
 
 
+def _wait_until_caught(pid: int, sig: int, timeout_s: float = 60.0) -> None:
+    """Until process `pid` has a handler for `sig` (its SigCgt mask in /proc/PID/status)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return  # gone already: the test's own assertions say why
+        caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+        if caught >> (sig - 1) & 1:
+            return
+        time.sleep(0.001)
+    pytest.fail(f"process {pid} installed no handler for {signal.Signals(sig).name} within {timeout_s} s")
+
+
 @pytest.mark.parametrize("delay_s", [0.2, 0.7])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_during_start_up_still_stops_cleanly(
     ros_namespace: str, subprocess_env: dict[str, str], sig: int, delay_s: float
 ) -> None:
-    """Imports, rclpy.init and node construction take about a second: no signal is lost there."""
+    """Imports, rclpy.init and node construction take about a second: no signal is lost there.
+
+    The executable installs its stop handlers first thing in main(), before any heavy import; a
+    signal before that (the interpreter's own start-up, longer on a loaded machine) is the
+    interpreter's. So the test waits until the handlers are in place (SIGTERM caught, in /proc),
+    then lets the signal land `delay_s` later, inside the imports and the node's construction."""
     proc = start("piston_dynamics_node", ros_namespace, subprocess_env)
+    _wait_until_caught(proc.pid, signal.SIGTERM)
     time.sleep(delay_s)  # the point of the test is *when* the signal lands, not waiting for a condition
     proc.send_signal(sig)
     rc, err = finish(proc, timeout_s=15.0)
