@@ -1036,9 +1036,14 @@ PistonParams.__doc__ = (PistonParams.__doc__ or "").replace(
 
 
 def nearest_name(key: str, known: Iterable[str]) -> str | None:
-    """The known name closest to a misspelled `key` (difflib), or None if nothing is close."""
-    close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.6)
-    return close[0] if close else None
+    """The known name closest to a misspelled `key` (difflib), or None if nothing is close. A dotted
+    key (an old nested name such as cylinder.burn_start) is matched by its last part first."""
+    names = list(known)
+    for candidate in ([key.rsplit(".", 1)[1]] if "." in key else []) + [key]:
+        close = difflib.get_close_matches(candidate, names, n=1, cutoff=0.6)
+        if close:
+            return close[0]
+    return None
 
 
 class UnknownParameterError(ParameterError):
