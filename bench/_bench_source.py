@@ -3,8 +3,9 @@
     python _bench_source.py NAMESPACE RATE_HZ COUNT [--batch N] [--reliable]
 
 Waits (with a deadline) until its topic has a subscriber, publishes COUNT messages at RATE_HZ,
-header.stamp (or the batch's t column) = send time, then prints `SENT n` and exits. Loopback
-only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST from the parent's environment).
+header.stamp = send time (a batch's t column: a steady sample clock from the first send), then
+prints `SENT n` and exits. Loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST from the
+parent's environment).
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from array import array
 
+import numpy as np
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -49,29 +52,28 @@ def main() -> None:
     clock = node.get_clock()
     msg = JointState()
     msg.name = ["crank"]
-    k = 0
     for i in range(args.count):
         target = t_start + i * period
-        while (now := time.perf_counter()) < target:
-            if target - now > 0.002:
-                time.sleep(target - now - 0.001)
+        if (ahead := target - time.perf_counter()) > 0:
+            time.sleep(ahead)  # not a spin: at 1 kHz spinning the last ms took a core from the node measured
         stamp = clock.now().to_msg()
         t = stamp.sec + stamp.nanosec * 1e-9
         if args.batch:
             n = args.batch
-            rows = []
             dt = period / n
-            for j in range(n):
-                tj = t - (n - 1 - j) * dt
-                th = math.fmod(omega * (k * dt), 2 * math.pi)
-                rows.extend((tj, th, omega, 10.0 + 5.0 * math.sin(th)))
-                k += 1
+            if i == 0:
+                t_first = t - (n - 1) * dt
+            k = i * n + np.arange(n)
+            th = np.fmod(omega * k * dt, 2 * math.pi)
+            # a bench's sample clock: one steady period, whatever the send jitter; built with numpy so
+            # that the source does not take the core the node is measured on
+            rows = np.column_stack([t_first + k * dt, th, np.full(n, omega), 10.0 + 5.0 * np.sin(th)])
             b = Float64MultiArray()
             b.layout.dim = [
                 MultiArrayDimension(label="samples", size=n, stride=4 * n),
                 MultiArrayDimension(label="t_s,theta_rad,omega_rad_s,torque_n_m", size=4, stride=4),
             ]
-            b.data = rows
+            b.data = array("d", rows.tobytes())
             pub.publish(b)
         else:
             th = math.fmod(omega * i * period, 2 * math.pi)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import struct
 import subprocess
 import sys
 import time
@@ -42,12 +43,13 @@ import numpy as np
 import psutil
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 BENCH = Path(__file__).resolve().parent
 NODE_EXE = Path(sys.prefix) / "bin" / "piston_dynamics_node"
+STAMP = struct.Struct("<iI")  # header.stamp: int32 sec, uint32 nanosec (little-endian CDR)
 
 
 @dataclass
@@ -117,9 +119,10 @@ def measure(
     lat: list[float] = []
     got = {"msgs": 0, "samples": 0}
 
-    def on_disp(msg: Vector3Stamped) -> None:
+    def on_disp(raw: bytes) -> None:  # the stamp read from the CDR bytes: the sink must not be the bottleneck
         now = time.time_ns()
-        lat.append((now - (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)) * 1e-6)
+        sec, nanosec = STAMP.unpack_from(raw, 4)  # after the 4-byte encapsulation header
+        lat.append((now - (sec * 1_000_000_000 + nanosec)) * 1e-6)
         got["msgs"] += 1
         got["samples"] += 1
 
@@ -134,14 +137,14 @@ def measure(
 
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     sub = node.create_subscription(
-        Float64MultiArray if batch else Vector3Stamped, topic, on_batch if batch else on_disp, qos
+        Float64MultiArray if batch else Vector3Stamped, topic, on_batch if batch else on_disp, qos, raw=not batch
     )
     marker_sub = None
     if markers:
         from visualization_msgs.msg import MarkerArray
 
         marker_sub = node.create_subscription(MarkerArray, f"{ns}/piston/markers", lambda _: None, qos)
-    executor_ = SingleThreadedExecutor()
+    executor_ = EventsExecutor()  # a SingleThreadedExecutor sink falls behind at 1 kHz (p50 19-28 ms, echo too)
     executor_.add_node(node)
     try:
         deadline = time.monotonic() + 30
@@ -155,12 +158,13 @@ def measure(
         cpu0 = sum(ps.cpu_times()[:2])
         t0 = time.monotonic()
         src = subprocess.Popen(src_cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        last_rx, last_count = time.monotonic(), 0
+        last_rx, last_count, first_rx = time.monotonic(), 0, 0.0
         hard_stop = t0 + seconds * 3 + 40
         while time.monotonic() < hard_stop:
             executor_.spin_once(timeout_sec=0.01)
             if got["msgs"] != last_count:
                 last_count, last_rx = got["msgs"], time.monotonic()
+                first_rx = first_rx or last_rx
             if got["msgs"] >= count:
                 break
             if src.poll() is not None and time.monotonic() - last_rx > 1.5:
@@ -171,7 +175,9 @@ def measure(
         out = src.stdout.read() if src.stdout else ""
         sent_line = [ln for ln in out.splitlines() if ln.startswith("SENT")]
         src_secs = float(sent_line[0].split()[3]) if sent_line else wall
-        return RunResult(kind, rate_hz, count, got["msgs"], got["samples"], max(src_secs, 1e-9), np.array(lat), cpu)
+        # achieved: over the sending time, or the receiving time when the node fell behind
+        secs = max(src_secs, last_rx - first_rx + 1.0 / rate_hz, 1e-9)
+        return RunResult(kind, rate_hz, count, got["msgs"], got["samples"], secs, np.array(lat), cpu)
     finally:
         executor_.remove_node(node)
         node.destroy_subscription(sub)

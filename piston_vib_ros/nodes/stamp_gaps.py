@@ -10,11 +10,17 @@ pair) carry no bench time and are not checked.
 The dynamics node counts `input_gaps` (how many steps were gaps) and `samples_missing` (the
 samples those steps skipped) in /diagnostics and warns once per burst (the throttled warnings:
 at most once per warn_period_s, saying how many more came since).
+
+`add_many` takes each run of a batch whose steps cannot be gaps, whatever the period learnt along
+the way, at once, and the steps around a gap with `add`. Per stamp, a 1200-sample batch cost
+the node more than its solve (60 % of the batched callback under py-spy,
+bench/node_latency.py's batched run).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -59,10 +65,51 @@ class StampGaps:
             self._steps.append(step)
             self._since_update += 1
             if len(self._steps) == WINDOW and (not self._period_ns or self._since_update >= WINDOW):
-                self._period_ns = int(np.median(self._steps))
+                self._period_ns = _median(self._steps)
                 self._since_update = 0
         return skipped
 
     def add_many(self, stamps_ns: np.ndarray) -> int:
         """`add` for each stamp of a batch, in order; how many samples were skipped in all."""
-        return sum(self.add(int(s)) for s in stamps_ns.tolist())
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        skipped, i = 0, 0
+        while i < stamps.size:
+            run = self._ordinary_run(stamps[i:])
+            if run:
+                self._take(stamps[i : i + run])
+                i += run
+            else:
+                skipped += self.add(int(stamps[i]))
+                i += 1
+        return skipped
+
+    def _ordinary_run(self, stamps: np.ndarray) -> int:
+        """How many leading stamps have steps that cannot be gaps, whatever the period learnt on the way.
+
+        A period is the median of earlier steps or the one already learnt, so it is at least the
+        smallest of those: no step above GAP_FACTOR times that smallest can make a gap.
+        """
+        if self._last_ns is None or not self._period_ns:
+            return 0
+        steps = np.diff(stamps, prepend=self._last_ns)
+        low = np.minimum.accumulate(np.minimum(steps, min(self._period_ns, min(self._steps))))
+        high = np.maximum.accumulate(steps)
+        ordinary = (low > 0) & (high <= self.max_gap_ns) & (high <= GAP_FACTOR * low)
+        return int(ordinary.argmin()) if not ordinary.all() else int(stamps.size)
+
+    def _take(self, stamps: np.ndarray) -> None:
+        """The state `add` leaves after stamps whose steps are all ordinary: only the last update counts."""
+        steps = np.diff(stamps, prepend=self._last_ns)
+        n = steps.size
+        if self._since_update + n >= WINDOW:  # the deque is full once a period is learnt
+            end = n - (self._since_update + n) % WINDOW  # steps taken when the last update came
+            window = list(self._steps)[end:] + steps[max(0, end - WINDOW) : end].tolist()
+            self._period_ns = _median(window)
+        self._since_update = (self._since_update + n) % WINDOW
+        self._steps.extend(steps[-WINDOW:].tolist())
+        self._last_ns = int(stamps[-1])
+
+
+def _median(steps: Iterable[int]) -> int:
+    """The median of WINDOW (odd) steps, as np.median gives it, at a tenth of its cost on so few."""
+    return sorted(steps)[WINDOW // 2]

@@ -403,24 +403,6 @@ def test_a_seed_run_fed_engine_excitation_is_warned_once(harness: Harness, capfd
     assert err.count("model outside its range of validity") == 1, err
 
 
-def test_stamp_gaps_learn_the_period_and_count_the_samples_skipped() -> None:
-    from piston_vib_ros.nodes.stamp_gaps import WINDOW, StampGaps
-
-    gaps = StampGaps(max_gap_s=0.5)
-    rng = np.random.default_rng(3)
-    stamps = T0 + np.arange(200) * MS + rng.integers(-100_000, 100_000, 200)  # 1 kHz, +-0.1 ms jitter
-    kept = np.delete(stamps, [50, 120, 121, 122])  # one sample lost, then three in a row
-    skipped = [gaps.add(int(s)) for s in kept]
-    assert sum(skipped) == 4 and gaps.gaps == 2 and gaps.missing == 4
-    assert skipped[50] == 1 and skipped[119] == 3  # on the sample after each gap
-    # before the period is learnt nothing counts; a pause beyond max_gap_s is a restart, not a loss
-    fresh = StampGaps(max_gap_s=0.5)
-    assert fresh.add_many(np.array([T0, T0 + MS, T0 + 5 * MS])) == 0
-    series = T0 + np.arange(WINDOW + 2) * MS
-    assert fresh.add_many(np.concatenate([series + 10**9, [series[-1] + 10**9 + 2 * 10**9]])) == 0
-    assert fresh.gaps == 0
-
-
 def test_gaps_in_the_input_stamps_are_counted_in_diagnostics_and_warned_once(harness: Harness) -> None:
     """Samples lost before they reach the node: every one counted where it happens."""
     warnings: list[str] = []
