@@ -85,6 +85,7 @@ CYCLE_SUMMARY_FIELDS = (
     "friction_loss_j",
     "friction_loss_viscous_j",
     "friction_loss_boundary_j",
+    "friction_loss_pin_j",
     "fmep_pa",
     "mean_friction_power_w",
     "min_film_m",
@@ -101,6 +102,18 @@ CYCLE_SUMMARY_ROWS_LABEL = "cycle"
 SLAP_EVENT_FIELDS = ("crank_deg", "end", "side", "impact_velocity_m_per_s", "kinetic_energy_j")
 SLAP_EVENT_LABEL = ",".join(SLAP_EVENT_FIELDS)
 CYCLE_EVENTS_LABEL = "slap_events"
+# every crossing of an end from one side to the other, impact or not (docs/secondary.md, section 7)
+CROSSING_FIELDS = (
+    "crank_deg",
+    "end",
+    "side",
+    "peak_velocity_m_per_s",
+    "peak_kinetic_energy_j",
+    "approach_dissipation_j",
+    "impact",
+)
+CROSSING_LABEL = ",".join(CROSSING_FIELDS)
+CYCLE_CROSSINGS_LABEL = "crossings"
 
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_FLOAT64 = "std_msgs/msg/Float64"

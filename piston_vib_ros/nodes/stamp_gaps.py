@@ -99,6 +99,7 @@ class StampGaps:
 
     def _take(self, stamps: np.ndarray) -> None:
         """The state `add` leaves after stamps whose steps are all ordinary: only the last update counts."""
+        assert self._last_ns is not None  # an ordinary run follows a stamp
         steps = np.diff(stamps, prepend=self._last_ns)
         n = steps.size
         if self._since_update + n >= WINDOW:  # the deque is full once a period is learnt

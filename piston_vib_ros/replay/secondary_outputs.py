@@ -74,39 +74,74 @@ def event_rows(block: Mapping[str, Any]) -> list[list[float]]:
     ]
 
 
-def cycle_summary_dims(n_events: int) -> list[tuple[str, int, int]]:
-    f, e = len(topics.CYCLE_SUMMARY_FIELDS), len(topics.SLAP_EVENT_FIELDS)
+def crossing_rows(block: Mapping[str, Any]) -> list[list[float]]:
+    """CROSSING_FIELDS rows of the block's crossings (end and side coded as in event_rows, impact 1 or 0)."""
     return [
-        (topics.CYCLE_SUMMARY_ROWS_LABEL, 1, f + n_events * e),
+        [
+            float(c["crank_deg"]),
+            _ENDS[c["end"]],
+            _SIDES[c["side"]],
+            float(c["peak_velocity_m_per_s"]),
+            float(c["peak_kinetic_energy_j"]),
+            float(c["approach_dissipation_j"]),
+            1.0 if c["impact"] else 0.0,
+        ]
+        for c in block.get("crossings", ())
+    ]
+
+
+def cycle_summary_dims(n_events: int, n_crossings: int) -> list[tuple[str, int, int]]:
+    f, e, c = len(topics.CYCLE_SUMMARY_FIELDS), len(topics.SLAP_EVENT_FIELDS), len(topics.CROSSING_FIELDS)
+    return [
+        (topics.CYCLE_SUMMARY_ROWS_LABEL, 1, f + n_events * e + n_crossings * c),
         (topics.CYCLE_SUMMARY_LABEL, f, f),
         (topics.CYCLE_EVENTS_LABEL, n_events, n_events * e),
         (topics.SLAP_EVENT_LABEL, e, e),
+        (topics.CYCLE_CROSSINGS_LABEL, n_crossings, n_crossings * c),
+        (topics.CROSSING_LABEL, c, c),
     ]
 
 
 def cycle_summary_data(block: Mapping[str, Any]) -> tuple[list[tuple[str, int, int]], F64]:
     """(dims, data) of a block's piston/cycle_summary message."""
-    rows = event_rows(block)
-    data = np.asarray(cycle_summary_row(block) + [v for row in rows for v in row], np.float64)
-    return cycle_summary_dims(len(rows)), data
+    rows, crossings = event_rows(block), crossing_rows(block)
+    flat = [v for row in rows for v in row] + [v for row in crossings for v in row]
+    data = np.asarray(cycle_summary_row(block) + flat, np.float64)
+    return cycle_summary_dims(len(rows), len(crossings)), data
 
 
 def parse_cycle_summary(
     labels: Sequence[str], sizes: Sequence[int], data: Sequence[float] | F64, data_offset: int = 0
 ) -> tuple[dict[str, float], list[dict[str, float]]]:
     """(summary by field, events by field) of a piston/cycle_summary message (its dims' labels and sizes)."""
+    summary, tables = _cycle_tables(labels, sizes, data, data_offset)
+    return summary, tables.get(topics.CYCLE_EVENTS_LABEL, [])
+
+
+def parse_cycle_crossings(
+    labels: Sequence[str], sizes: Sequence[int], data: Sequence[float] | F64, data_offset: int = 0
+) -> list[dict[str, float]]:
+    """The crossings by field of a piston/cycle_summary message ([] from a recording made without them)."""
+    return _cycle_tables(labels, sizes, data, data_offset)[1].get(topics.CYCLE_CROSSINGS_LABEL, [])
+
+
+def _cycle_tables(
+    labels: Sequence[str], sizes: Sequence[int], data: Sequence[float] | F64, data_offset: int
+) -> tuple[dict[str, float], dict[str, list[dict[str, float]]]]:
+    """The row by field, and each table after it (dims: its name and rows, then its column labels)."""
     if len(labels) < 2 or labels[0] != topics.CYCLE_SUMMARY_ROWS_LABEL:
         raise ValueError(f"not a {topics.CYCLE_SUMMARY_TOPIC} layout: dims {list(labels)}")
     values = np.asarray(data, np.float64)[data_offset:]
     fields = labels[1].split(",")
     summary = dict(zip(fields, values[: len(fields)].tolist(), strict=True))
-    events: list[dict[str, float]] = []
-    if len(labels) >= 4 and labels[2] == topics.CYCLE_EVENTS_LABEL:
-        names = labels[3].split(",")
-        n = int(sizes[2])
-        table = values[len(fields) : len(fields) + n * len(names)].reshape(n, len(names))
-        events = [dict(zip(names, row.tolist(), strict=True)) for row in table]
-    return summary, events
+    tables: dict[str, list[dict[str, float]]] = {}
+    at = len(fields)
+    for k in range(2, len(labels) - 1, 2):
+        names, n = labels[k + 1].split(","), int(sizes[k])
+        table = values[at : at + n * len(names)].reshape(n, len(names))
+        tables[labels[k]] = [dict(zip(names, row.tolist(), strict=True)) for row in table]
+        at += n * len(names)
+    return summary, tables
 
 
 class SecondaryEncoder:

@@ -2,21 +2,22 @@
 
 Every parameter is canonical: its spec (unit, meaning, range) is in `piston_vib_core.params.PARAM_SPECS`
 (the model's own ones also in `SECONDARY_PARAM_SPECS`) and it is a `PistonParams` field, so it reaches
-YAML presets, ROS parameters and `--set` like any other. `SecondaryParams` is the model's view of a
-`PistonParams`: the fields it reads, with the viscosity and the rod inertia resolved to numbers
-(`PistonParams.viscosity`, `PistonParams.rod_inertia_kg_m2`: null is the two-mass value mr j (1 - j) L^2),
-and the rules that tie its geometry to the rest (the pin on the skirt, offsets inside the piston, the
-barrel crown and the profile table on the skirt, ovality below twice the clearance, an odd grid) and its
-options to each other (a finite inlet oil layer needs jfo, the table solver reynolds or gumbel, ...).
-Build it with `SecondaryParams.from_piston_params(p, **changes)` (`make_stream(p, "secondary")` does);
-a broken rule is a ParameterError naming the key.
+YAML presets, ROS parameters and `--set` like any other. `SecondaryParams` is a `PistonParams` (its
+fields, declared there once) that also holds the rules that tie the model's geometry to the rest (the
+pin on the skirt, offsets inside the piston, the barrel crown and the profile table on the skirt,
+ovality below twice the clearance, an odd grid) and its options to each other (a finite inlet oil
+layer needs jfo, the table solver reynolds or gumbel, ...).
+
+The model reads the viscosity and the rod inertia resolved (`viscosity`, `rod_inertia_kg_m2`: a null
+field is the oil grade's value at the oil temperature, the two-mass value mr j (1 - j) L^2). Build it
+with `SecondaryParams.from_piston_params(p, **changes)` (`make_stream(p, "secondary")` does); a broken
+rule is a ParameterError naming the key.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +27,6 @@ from ...params import (
     SECONDARY_NAMES,
     ParameterError,
     PistonParams,
-    ProfileTable,
     check_profile_table,
 )
 
@@ -65,74 +65,23 @@ REUSED_FIELDS = (
 
 
 @dataclass(frozen=True)
-class SecondaryParams:
-    """Everything the `secondary` model runs on (SI units in the names; see the module docstring).
+class SecondaryParams(PistonParams):
+    """A `PistonParams` the `secondary` model can run on (see the module docstring).
 
-    The first block are `PistonParams` fields (same names, same meaning; `viscosity_pa_s` and
-    `rod_inertia_cg_kg_m2` are the resolved values, never null); the rest are `SECONDARY_PARAM_SPECS`.
-    Construction validates; `replace()` makes a validated copy.
+    Its fields are PistonParams' own, declared there once; construction adds the model's rules
+    (geometry, options). The model reads the REUSED_FIELDS and SECONDARY_PARAM_SPECS, and the
+    resolved `viscosity` and `rod_inertia_kg_m2` (properties: a null field is the oil grade's value
+    at the oil temperature, the two-mass inertia). `replace()` makes a validated copy.
     """
 
-    crank_radius_m: float
-    rod_length_m: float
-    piston_radius_m: float
-    skirt_length_m: float
-    clearance_m: float
-    mass_lateral_kg: float
-    rod_mass_kg: float
-    rod_mass_ratio: float
-    rod_inertia_cg_kg_m2: float  # resolved: never null here
-    viscosity_pa_s: float  # resolved: never null here
-    crankcase_pressure_pa: float
-    film_min_thickness_m: float
-    dead_centre_window_rad: float
-    periodic_tol_ratio: float
-    max_cycles: int
-    # the model's own
-    pin_offset_m: float
-    cg_offset_lateral_m: float
-    cg_offset_axial_m: float
-    skirt_top_from_pin_m: float
-    piston_inertia_kg_m2: float
-    skirt_profile: str
-    skirt_barrel_crown_from_top_m: float
-    skirt_barrel_drop_top_m: float
-    skirt_barrel_drop_bottom_m: float
-    skirt_profile_table: ProfileTable | None
-    skirt_ovality_m: float
-    skirt_arc_rad: float
-    oil_film_inlet_m: float | None
-    cavitation_model: str
-    surface_roughness_m: float
-    asperity_eta_beta_sigma: float
-    asperity_sigma_over_beta: float
-    composite_modulus_pa: float
-    boundary_friction_coeff: float
-    asperity_f52: str
-    friction_reg_speed_m_s: float
-    rod_lateral_inertia: bool
-    tilt_locked: bool
-    grid_circumferential: int
-    grid_axial: int
-    slap_arrival_gap_ratio: float
-    slap_metric: str
-    pin_friction_coefficient: float
-    pin_radius_m: float
-    integrator_tolerance_scale: float
-    integrator_max_step_deg: float
-    film_solver: str
-    film_wedge: bool
-    film_flow: str
-    skirt_friction_in_dynamics: bool
-    external_force_n: float
-    external_moment_n_m: float
-
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("viscosity_pa_s", "rod_inertia_cg_kg_m2") and value is None:
-                raise ParameterError(f.name, value, "the resolved value: build with from_piston_params()")
-            object.__setattr__(self, f.name, PARAM_SPECS[f.name].check(f.name, value))
+        super().__post_init__()
+        if self.viscosity_shear_model != "newtonian":
+            raise ParameterError(
+                "viscosity_shear_model",
+                self.viscosity_shear_model,
+                "the secondary model's film is newtonian (its Reynolds solver takes one viscosity): set newtonian",
+            )
         self._check_geometry()
         self._check_options()
 
@@ -206,19 +155,6 @@ class SecondaryParams:
         return self.skirt_arc_rad >= math.pi / 2 - 1e-12
 
     @property
-    def viscosity(self) -> float:
-        return self.viscosity_pa_s
-
-    @property
-    def piston_area_m2(self) -> float:
-        return math.pi * self.piston_radius_m**2
-
-    @property
-    def rod_inertia_kg_m2(self) -> float:
-        """I_r about the rod CG [kg m^2] (resolved by from_piston_params: null is mr j (1 - j) L^2)."""
-        return self.rod_inertia_cg_kg_m2
-
-    @property
     def skirt_bottom_from_pin_m(self) -> float:
         """zeta_b = zeta_t - l_s (negative: below the pin)."""
         return self.skirt_top_from_pin_m - self.skirt_length_m
@@ -235,44 +171,10 @@ class SecondaryParams:
     # --- construction -----------------------------------------------------------------------------
     @classmethod
     def from_piston_params(cls, p: PistonParams, **changes: Any) -> SecondaryParams:
-        """The model's view of `p`, with `changes` (any PistonParams field) applied to `p` first."""
+        """`p` as the model's parameters, with `changes` (any PistonParams field) applied to `p` first."""
         if changes:
-            p = p.replace(**changes)
-        if p.viscosity_shear_model != "newtonian":
-            raise ParameterError(
-                "viscosity_shear_model",
-                p.viscosity_shear_model,
-                "the secondary model's film is newtonian (its Reynolds solver takes one viscosity): set newtonian",
-            )
-        values: dict[str, Any] = {f.name: getattr(p, f.name) for f in dataclasses.fields(cls)}
-        values["viscosity_pa_s"] = p.viscosity
-        values["rod_inertia_cg_kg_m2"] = p.rod_inertia_kg_m2
-        return cls(**values)
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any], base: SecondaryParams) -> SecondaryParams:
-        """`base` with `values` applied (SecondaryParams fields; unknown keys raise)."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ParameterError(
-                unknown[0], values[unknown[0]], "unknown secondary parameter; known: " + ", ".join(sorted(names))
-            )
-        merged = dataclasses.asdict(base)
-        merged.update(values)
-        return cls(**merged)
+            p = PistonParams.replace(p, **changes)  # the plain copy: a SecondaryParams' own replace is this
+        return cls(**{f.name: getattr(p, f.name) for f in dataclasses.fields(PistonParams)})
 
     def replace(self, **changes: Any) -> SecondaryParams:
-        return SecondaryParams.from_mapping(changes, base=self)
-
-    def to_dict(self) -> dict[str, Any]:
-        out = dataclasses.asdict(self)
-        if self.skirt_profile_table is not None:
-            out["skirt_profile_table"] = [list(p) for p in self.skirt_profile_table]
-        return out
-
-
-NEW_PARAM_NAMES: tuple[str, ...] = SECONDARY_NAMES
-assert set(NEW_PARAM_NAMES) | set(REUSED_FIELDS) | {"viscosity_pa_s"} == {
-    f.name for f in dataclasses.fields(SecondaryParams)
-}, "SECONDARY_PARAM_SPECS and SecondaryParams disagree"
+        return SecondaryParams.from_piston_params(self, **changes)

@@ -88,7 +88,7 @@ def table_key(params: SecondaryParams, res: TableResolution) -> dict[str, Any]:
         "skirt_ovality_m": p.skirt_ovality_m,
         "skirt_arc_rad": p.skirt_arc_rad,
         "film_min_thickness_m": p.film_min_thickness_m,
-        "viscosity_pa_s": p.viscosity_pa_s,
+        "viscosity_pa_s": p.viscosity,
         "cavitation_model": p.cavitation_model,
         "film_flow": p.film_flow,
         "film_wedge": p.film_wedge,

@@ -31,7 +31,7 @@ from piston_vib_core.params_files import load_preset
 from piston_vib_core.stream import make_stream
 from piston_vib_ros import topics
 from piston_vib_ros.nodes import ros_params
-from piston_vib_ros.replay.secondary_outputs import parse_cycle_summary
+from piston_vib_ros.replay.secondary_outputs import parse_cycle_crossings, parse_cycle_summary
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -120,6 +120,13 @@ def test_node_publishes_the_secondary_topics_and_counts_slaps(secondary_node: Ha
     assert summary["min_film_m"] == pytest.approx(block["min_film_m"], rel=1e-9)
     assert summary["t_s"] == pytest.approx(T0_NS * 1e-9 + block["end_t_s"], abs=1e-6)
     assert [e["crank_deg"] for e in events] == [e["crank_deg"] for e in block["slap_events"]]
+    assert summary["friction_loss_pin_j"] == block["friction_loss_pin_j"]
+    crossings = parse_cycle_crossings([d.label for d in dims], [d.size for d in dims], summary_msg.data)
+    assert len(crossings) == len(block["crossings"]) >= len(events)  # every crossing, impact or not
+    for got_c, want_c in zip(crossings, block["crossings"], strict=True):
+        assert got_c["crank_deg"] == want_c["crank_deg"] and got_c["impact"] == float(want_c["impact"])
+        assert got_c["peak_kinetic_energy_j"] == want_c["peak_kinetic_energy_j"]
+        assert got_c["end"] == (1.0 if want_c["end"] == "top" else -1.0)
     # /diagnostics counts what the stream found; nothing dropped
     want = {"slap_events": len(events_ref), "cycle_summaries": 1, "samples_solved": N}
     assert h.diag_at_least(want), h.diagnostics

@@ -68,8 +68,9 @@ def test_every_new_parameter_is_canonical_with_a_spec() -> None:
     assert set(NEW_NAMES) <= set(PARAM_NAMES)  # PistonParams fields: YAML, ROS parameters, --set
     assert all(SECONDARY_PARAM_SPECS[n] is PARAM_SPECS[n] for n in NEW_NAMES)
     assert all(isinstance(s, ParamSpec) and s.description for s in SECONDARY_PARAM_SPECS.values())
-    fields = {f.name for f in dataclasses.fields(SecondaryParams)}
-    assert fields == set(NEW_NAMES) | set(REUSED_FIELDS) | {"viscosity_pa_s"}
+    # a PistonParams: every field declared once, there; what the model reads is canonical
+    names = [f.name for f in dataclasses.fields(SecondaryParams)]
+    assert names == [f.name for f in dataclasses.fields(pv.PistonParams)]
     assert set(REUSED_FIELDS) <= set(PARAM_SPECS)
     # the defaults (the source's piston) make a valid secondary model of the default engine
     assert SecondaryParams.from_piston_params(pv.PistonParams()).skirt_top_from_pin_m == 0.012
@@ -78,7 +79,11 @@ def test_every_new_parameter_is_canonical_with_a_spec() -> None:
 def test_from_piston_params_takes_the_reused_fields_and_resolves_viscosity_and_rod_inertia() -> None:
     base = pv.load_preset("moto_127cc")
     p = SecondaryParams.from_piston_params(base, pin_offset_m=0.5e-3)
-    assert p.viscosity_pa_s == pytest.approx(base.viscosity) and p.viscosity == pytest.approx(9.309e-3, rel=1e-3)
+    assert isinstance(p, pv.PistonParams) and p.viscosity_pa_s == base.viscosity_pa_s
+    assert p.viscosity == pytest.approx(base.viscosity) and p.viscosity == pytest.approx(9.309e-3, rel=1e-3)
+    hotter = p.replace(oil_temperature_c=base.oil_temperature_c + 20.0)  # the grade's viscosity follows
+    assert isinstance(hotter, SecondaryParams) and hotter.viscosity < 0.8 * p.viscosity
+    assert hotter.replace(oil_temperature_c=base.oil_temperature_c) == p
     assert p.crank_radius_m == base.crank_radius_m and p.clearance_m == 22e-6 and p.pin_offset_m == 0.5e-3
     assert p.rod_inertia_kg_m2 == 1.89e-3  # moto_127cc states it
     null = SecondaryParams.from_piston_params(base, rod_inertia_cg_kg_m2=None)
