@@ -31,6 +31,7 @@ SKIRT_PROFILES = ("barrel", "table", "none")
 CAVITATION_MODELS = ("reynolds", "gumbel", "jfo", "none")
 F52_MODELS = ("power_fit", "exact")
 FILM_FLOWS = ("both", "axial_only", "circumferential_only")
+CAVITATED_SHEAR = ("model", "full", "film_fraction")
 FILM_SOLVERS = ("direct", "table")
 SLAP_METRICS = ("impact", "traverse_peak")
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from piston_vib_core.core_types import (
+    CAVITATED_SHEAR,
     CAVITATION_MODELS,
     ECCENTRICITY_MODELS,
     F52_MODELS,
@@ -671,6 +672,18 @@ class PistonParams:
             "film cavitation: reynolds (Swift-Stieber), gumbel (half-Sommerfeld), jfo (mass conserving), none (tests)",
             kind=str,
             choices=CAVITATION_MODELS,
+        ),
+        group="secondary",
+    )
+    cavitated_shear: str = param(
+        "model",
+        ParamSpec(
+            "",
+            "viscous shear where the film is cavitated: film_fraction (only the oil there shears: jfo's film "
+            "fraction, for reynolds and gumbel h_r / h downstream of the rupture), full (the whole gap), model "
+            "(jfo film_fraction, the others full)",
+            kind=str,
+            choices=CAVITATED_SHEAR,
         ),
         group="secondary",
     )

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .friction import friction_moment_n_m, viscous_friction
+from .friction import friction_moment_n_m, rupture_film_fraction, viscous_friction
 from .geometry import FilmGrid
 from .params import SecondaryParams
 from .reynolds import FilmSolution, ReynoldsSolver
@@ -96,6 +96,12 @@ class DirectFilm:
         self.radius = params.piston_radius_m
         self.pin_offset = params.pin_offset_m
         self.jfo = params.cavitation_model == "jfo"
+        # the oil share scaling the Couette shear: full film, jfo's state, or the rupture estimate
+        shear, cav = params.cavitated_shear, params.cavitation_model
+        if shear == "full" or cav == "none" or (shear == "model" and not self.jfo):
+            self._q_c = "full"
+        else:
+            self._q_c = "jfo" if self.jfo else "rupture"
         self.failures: dict[str, int] = {"active_set_not_converged": 0, "linalg_error": 0, "non_finite": 0}
         self.reset()
 
@@ -136,8 +142,15 @@ class DirectFilm:
 
     def _forces(self, sol: FilmSolution, u: float) -> tuple[float, float, float, float]:
         f, m = self.integrals.force_moment(sol.pressure_pa)
-        ff, cf = viscous_friction(self.grid, sol, self.mu, u)
+        ff, cf = self._friction(sol, u)
         return f, m, ff, friction_moment_n_m(self.radius, self.pin_offset, ff, cf)
+
+    def _friction(self, sol: FilmSolution, u: float) -> tuple[float, float]:
+        if self._q_c == "jfo" and sol.theta is not None:
+            return viscous_friction(self.grid, sol, self.mu, u, sol.theta)
+        if self._q_c == "rupture":
+            return viscous_friction(self.grid, sol, self.mu, u, rupture_film_fraction(self.grid, sol, u))
+        return viscous_friction(self.grid, sol, self.mu, u)
 
     def stage1(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
         sol = self._solve(e_t, e_b, v_t, v_b, u, True)
@@ -181,7 +194,7 @@ class DirectFilm:
         if sol is None:
             return FilmDetails(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
         p = sol.pressure_pa
-        ff, cf = viscous_friction(self.grid, sol, self.mu, self._rates1[2])
+        ff, cf = self._friction(sol, self._rates1[2])
         floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
         pads = (p @ self.integrals.w_pads).tolist()
         return FilmDetails(

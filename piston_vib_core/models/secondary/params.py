@@ -137,6 +137,12 @@ class SecondaryParams(PistonParams):
                 self.oil_film_inlet_m,
                 f"a finite inlet oil layer needs cavitation_model jfo (mass conserving), not {cav}; use null",
             )
+        if self.film_solver == "table" and self.cavitated_shear == "film_fraction":
+            raise ParameterError(
+                "cavitated_shear",
+                self.cavitated_shear,
+                "film_fraction needs film_solver direct: the table holds the full film's Couette integrals",
+            )
         if self.film_solver == "table" and cav not in TABLE_CAVITATION_MODELS:
             raise ParameterError(
                 "film_solver", self.film_solver, f"table needs cavitation_model reynolds or gumbel, not {cav}"

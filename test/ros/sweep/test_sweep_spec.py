@@ -202,6 +202,7 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "film_solver": "table", "film_wedge": False, "film_flow": "axial_only",
         "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
         "slap_metric": "traverse_peak", "pin_friction_coefficient": 0.05, "pin_radius_m": 0.01,
+        "cavitated_shear": "full",
     }  # fmt: skip
     for name in NOT_READ[(model, excitation)]:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)

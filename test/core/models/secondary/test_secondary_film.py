@@ -9,7 +9,9 @@ import pytest
 from test_secondary_common import geometry_g, lu_periodic
 
 from piston_vib_core.models.secondary.film import DirectFilm
+from piston_vib_core.models.secondary.friction import rupture_film_fraction
 from piston_vib_core.models.secondary.reynolds import squeeze_c0_n_s_per_m
+from piston_vib_core.params import ParameterError
 
 C, LS, R, MU = 50e-6, 0.0828, 0.055, 0.0056
 C0 = 12 * math.pi * MU * R**3 / C**3 * (LS - 2 * R * math.tanh(LS / (2 * R)))
@@ -192,3 +194,46 @@ def test_doubling_the_grid_moves_film_outputs_by_less_than_one_percent_of_their_
     assert diffs[0] < 0.01 * f_max
     assert diffs[1] < 0.01 * f_max * LS / 2
     assert diffs[2] < 0.01 * float(np.abs(s["F_friction_viscous_N"]).max())
+
+
+def test_film_fraction_downstream_of_a_rupture_is_the_flux_it_carries() -> None:
+    """A diverging slider (h from C at the inlet to 2C): every interior node cavitates and carries the
+    inlet's Couette flux, q_c = C / h, so the Couette shear is integral(C / h^2) against integral(1 / h):
+    1/2 against ln 2 (cavitated_shear film_fraction against full)."""
+    out = {}
+    for shear in ("full", "film_fraction", "model"):
+        f = film(**SLIDER, skirt_arc_rad=1.0, cavitation_model="reynolds", cavitated_shear=shear)
+        f.stage1(0.0, 0.0, 0.0, 0.0, -10.0)  # the liner moves toward z = 0: inlet at the thin end z = LS
+        out[shear] = f.details().friction_viscous_n
+        if shear == "film_fraction":
+            sol, g = f._sol1, f.grid
+            assert sol is not None and np.all(sol.pressure_pa == 0.0)
+            q = rupture_film_fraction(g, sol, -10.0)
+            interior = ~g.fixed
+            np.testing.assert_allclose(q[interior], C / sol.h_f_m[interior], rtol=1e-12)
+            assert np.all(q[g.fixed] == 1.0) and 0.5 < q.min() < 0.55
+    assert out["model"] == out["full"]  # reynolds: the default is the full film
+    ratio = out["film_fraction"] / out["full"]
+    assert ratio == pytest.approx(0.5 / math.log(2.0), rel=0.02)  # the edges' half cells hold q_c = 1
+    # converging (U > 0): a full film, nothing cavitated, the same shear either way
+    conv = [
+        film(**SLIDER, skirt_arc_rad=1.0, cavitation_model="reynolds", cavitated_shear=s).stage1(0, 0, 0, 0, 10.0)[6]
+        for s in ("full", "film_fraction")
+    ]
+    assert conv[0] == conv[1] != 0.0
+
+
+def test_jfo_shear_follows_its_own_film_fraction_unless_told_full() -> None:
+    out = {}
+    for shear in ("model", "film_fraction", "full"):
+        f = film(**SLIDER, skirt_arc_rad=1.0, cavitation_model="jfo", cavitated_shear=shear)
+        f.theta = np.full(f.grid.n, 0.5)  # half-filled everywhere (the inlet edge is set by the solve)
+        out[shear] = f.stage1(0.0, 0.0, 0.0, 0.0, -10.0)[6]
+    assert out["model"] == out["film_fraction"]  # the default: jfo's own fraction
+    assert abs(out["full"]) > 1.5 * abs(out["model"])
+
+
+def test_the_table_refuses_the_film_fraction_it_cannot_hold() -> None:
+    with pytest.raises(ParameterError, match="film_solver direct") as info:
+        geometry_g(film_solver="table", cavitated_shear="film_fraction")
+    assert info.value.key == "cavitated_shear"

@@ -37,6 +37,7 @@ NEW_NAMES = [
     "skirt_arc_rad",
     "oil_film_inlet_m",
     "cavitation_model",
+    "cavitated_shear",
     "surface_roughness_m",
     "asperity_eta_beta_sigma",
     "asperity_sigma_over_beta",
