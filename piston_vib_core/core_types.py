@@ -32,6 +32,7 @@ CAVITATION_MODELS = ("reynolds", "gumbel", "jfo", "none")
 F52_MODELS = ("power_fit", "exact")
 FILM_FLOWS = ("both", "axial_only", "circumferential_only")
 CAVITATED_SHEAR = ("model", "full", "film_fraction")
+THERMAL_PROFILES = ("off", "linear")
 FILM_SOLVERS = ("direct", "table")
 SLAP_METRICS = ("impact", "traverse_peak")
 

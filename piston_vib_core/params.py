@@ -32,6 +32,7 @@ from piston_vib_core.core_types import (
     SIDE_FORCE_MODELS,
     SKIRT_PROFILES,
     SLAP_METRICS,
+    THERMAL_PROFILES,
     VISCOSITY_SHEAR_MODELS,
 )
 from piston_vib_core.docstrings import SOURCE_PAPER, cites
@@ -685,6 +686,28 @@ class PistonParams:
             kind=str,
             choices=CAVITATED_SHEAR,
         ),
+        group="secondary",
+    )
+    thermal_profile: str = param(
+        "off",
+        ParamSpec(
+            "",
+            "hot skirt shape: off (the cold profile) or linear (skirt temperature linear from its top edge to its "
+            "bottom edge, each radius grown by R a_p (T(z) - piston_temperature_c): clearance_m holds where "
+            "T(z) = piston_temperature_c)",
+            kind=str,
+            choices=THERMAL_PROFILES,
+        ),
+        group="secondary",
+    )
+    piston_temperature_top_c: float = param(
+        170.0,
+        ParamSpec("deg C", "skirt temperature at its top edge (thermal_profile linear)", low=-50.0, high=500.0),
+        group="secondary",
+    )
+    piston_temperature_bottom_c: float = param(
+        130.0,
+        ParamSpec("deg C", "skirt temperature at its bottom edge (thermal_profile linear)", low=-50.0, high=500.0),
         group="secondary",
     )
     surface_roughness_m: float = param(

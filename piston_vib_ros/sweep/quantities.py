@@ -64,25 +64,31 @@ NOT_READ: dict[tuple[str, str], tuple[str, ...]] = {
     ("secondary", "engine"): (*_SEED_ONLY, "step_force_n", "step_period_s", "mass_reciprocating_kg", *_SQUEEZE_FILM),
 }  # fmt: skip
 
-# Parameters read only when another one switches their feature on: (parameters, the switch,
-# is it on for these base values, what to say). Varying or setting one while the switch is off
-# and not varied is refused too.
-SWITCHED: tuple[tuple[tuple[str, ...], str, Callable[[Mapping[str, Any]], bool], str], ...] = (
+# Parameters read only when another one switches their feature on: (parameters, the switches,
+# is it on for these base values, what to say). Varying or setting one while its feature is off and
+# none of its switches is varied is refused too.
+SWITCHED: tuple[tuple[tuple[str, ...], tuple[str, ...], Callable[[Mapping[str, Any]], bool], str], ...] = (
     (
-        (
-            "piston_temperature_c",
-            "liner_temperature_c",
-            "piston_expansion_per_k",
-            "liner_expansion_per_k",
-            "thermal_reference_temperature_c",
-        ),
-        "clearance_cold_m",
+        ("liner_temperature_c", "liner_expansion_per_k", "thermal_reference_temperature_c"),
+        ("clearance_cold_m",),
         lambda p: p["clearance_cold_m"] is not None,
         "the thermal clearance is off (clearance_cold_m is null)",
     ),
     (
+        ("piston_temperature_c", "piston_expansion_per_k"),  # also the hot skirt profile's reference
+        ("clearance_cold_m", "thermal_profile"),
+        lambda p: p["clearance_cold_m"] is not None or p["thermal_profile"] == "linear",
+        "the thermal clearance is off (clearance_cold_m is null) and so is the skirt's thermal_profile",
+    ),
+    (
+        ("piston_temperature_top_c", "piston_temperature_bottom_c"),
+        ("thermal_profile",),
+        lambda p: p["thermal_profile"] == "linear",
+        "the skirt's thermal_profile is off",
+    ),
+    (
         ("viscosity_hths_pa_s", "shear_thinning_critical_rate_per_s", "shear_thinning_exponent"),
-        "viscosity_shear_model",
+        ("viscosity_shear_model",),
         lambda p: p["viscosity_shear_model"] == "cross",
         "the oil is newtonian (viscosity_shear_model)",
     ),
@@ -114,8 +120,8 @@ HEAT_RELEASE = "heat_release_j"
 
 def switched_off(name: str, base: Mapping[str, Any], varied: Collection[str]) -> str | None:
     """Why `name` is not read with these base parameters (its switch off and not varied), or None."""
-    for names, switch, is_on, why in SWITCHED:
-        if name in names and switch not in varied and not is_on(base):
+    for names, switches, is_on, why in SWITCHED:
+        if name in names and not any(s in varied for s in switches) and not is_on(base):
             return why
     return None
 

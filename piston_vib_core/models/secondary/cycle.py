@@ -176,11 +176,13 @@ class CycleTracker:
         impact_masses_kg: tuple[float, float],
         displacement_m3: float,
         metric: str = "impact",
+        running_clearance_m: float | None = None,
     ):
         if metric not in ("impact", "traverse_peak"):
             raise ValueError(f"slap metric {metric!r}: impact or traverse_peak")
         self.metric = metric
         self.clearance = clearance_m
+        self.running_clearance = clearance_m if running_clearance_m is None else running_clearance_m
         self.gap = gap_ratio * clearance_m
         self.m_eq = impact_masses_kg
         self.v_d = displacement_m3
@@ -521,6 +523,7 @@ class CycleTracker:
             "max_abs_eps_top": o.max_eps_t,
             "max_abs_eps_bottom": o.max_eps_b,
             "max_tilt_rad": o.max_tilt,
+            "running_clearance_m": self.running_clearance,
             "cycles_used": None,
             "final_change_ratio": None,
         }

@@ -39,6 +39,8 @@ class SkirtProfile:
         self.crown_m = params.skirt_barrel_crown_from_top_m
         self.drop_top_m = params.skirt_barrel_drop_top_m
         self.drop_bottom_m = params.skirt_barrel_drop_bottom_m
+        # thermal_profile linear: the hot skirt's radius grows by R a_p (T(z) - T_p), T linear in z
+        self.thermal_top_m, self.thermal_bottom_m = thermal_drop_ends_m(params)
         self._pchip: PchipInterpolator | None = None
         self._table_ends: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         if self.kind == "table":
@@ -50,7 +52,15 @@ class SkirtProfile:
             self._table_ends = (float(z[0]), float(z[-1]), float(d[0]), float(d[-1]))
 
     def drop_m(self, z_m: ArrayLike) -> FloatArray:
+        """The cold profile's drop plus the thermal one (0 unless thermal_profile is linear)."""
         z = np.asarray(z_m, dtype=float)
+        cold = self._cold_drop_m(z)
+        if self.thermal_top_m == self.thermal_bottom_m == 0.0:
+            return cold
+        w_b = z / self.length_m
+        return np.asarray(cold + self.thermal_top_m * (1.0 - w_b) + self.thermal_bottom_m * w_b)
+
+    def _cold_drop_m(self, z: FloatArray) -> FloatArray:
         if self.kind == "none":
             return np.zeros_like(z)
         if self.kind == "barrel":
@@ -62,6 +72,19 @@ class SkirtProfile:
         z0, z1, d0, d1 = self._table_ends
         inside = np.nan_to_num(self._pchip(np.clip(z, z0, z1)))
         return np.asarray(np.where(z < z0, d0, np.where(z > z1, d1, inside)))
+
+
+def thermal_drop_ends_m(params: SecondaryParams) -> tuple[float, float]:
+    """The hot skirt's extra drop at its top and bottom edges [m]: R a_p (T_p - T_edge), 0 when off.
+
+    A skirt edge hotter than piston_temperature_c (where clearance_m holds) has grown more: a
+    negative drop, a thinner film there.
+    """
+    if params.thermal_profile == "off":
+        return 0.0, 0.0
+    k = params.piston_radius_m * params.piston_expansion_per_k
+    t_p = params.piston_temperature_c
+    return k * (t_p - params.piston_temperature_top_c), k * (t_p - params.piston_temperature_bottom_c)
 
 
 @dataclass(frozen=True)

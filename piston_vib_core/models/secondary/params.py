@@ -120,6 +120,17 @@ class SecondaryParams(PistonParams):
                 raise ParameterError(
                     "skirt_profile_table", [list(p) for p in table], f"z must lie on the skirt: in [0, {ls:g}] m"
                 )
+        if self.thermal_profile == "linear":
+            k = r * self.piston_expansion_per_k
+            hot = max(("piston_temperature_top_c", "piston_temperature_bottom_c"), key=lambda n: getattr(self, n))
+            thinnest = c + k * (self.piston_temperature_c - getattr(self, hot))
+            if thinnest <= self.film_min_thickness_m:
+                raise ParameterError(
+                    hot,
+                    getattr(self, hot),
+                    f"the hot skirt would close the gap there (clearance {thinnest:.3g} m, at most "
+                    f"film_min_thickness_m): lower it or raise piston_temperature_c = {self.piston_temperature_c:g} C",
+                )
         if abs(self.skirt_ovality_m) >= 2.0 * c:
             raise ParameterError(
                 "skirt_ovality_m", self.skirt_ovality_m, f"|value| must be below 2 clearance_m = {2 * c:g} m"

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import table_kernel as tk
-from .geometry import FilmGrid
+from .geometry import FilmGrid, thermal_drop_ends_m
 from .params import SecondaryParams
 from .reynolds import ReynoldsSolver
 
@@ -72,7 +72,7 @@ def default_cache_dir() -> Path:
 def table_key(params: SecondaryParams, res: TableResolution) -> dict[str, Any]:
     """Everything the table depends on (the film equations, its grid, the table's own resolution)."""
     p = params
-    return {
+    key = {
         "version": TABLE_VERSION,
         "piston_radius_m": p.piston_radius_m,
         "skirt_length_m": p.skirt_length_m,
@@ -95,6 +95,9 @@ def table_key(params: SecondaryParams, res: TableResolution) -> dict[str, Any]:
         "grid": [p.grid_circumferential, p.grid_axial],
         "resolution": [res.n_u, res.n_psi, res.n_face],
     }
+    if p.thermal_profile != "off":  # only then: the keys of every cold table stay what they were
+        key["thermal_drop_m"] = list(thermal_drop_ends_m(p))
+    return key
 
 
 def key_hash(key: dict[str, Any]) -> str:

@@ -202,7 +202,8 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "film_solver": "table", "film_wedge": False, "film_flow": "axial_only",
         "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
         "slap_metric": "traverse_peak", "pin_friction_coefficient": 0.05, "pin_radius_m": 0.01,
-        "cavitated_shear": "full",
+        "cavitated_shear": "full", "thermal_profile": "linear", "piston_temperature_top_c": 155.0,
+        "piston_temperature_bottom_c": 145.0,
     }  # fmt: skip
     for name in NOT_READ[(model, excitation)]:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)
@@ -238,20 +239,31 @@ def test_the_documented_example_spec_is_valid() -> None:
     assert example.has_load and example.settings.fixed == {}
 
 
-@pytest.mark.parametrize(("names", "switch"), [(names, switch) for names, switch, _, _ in SWITCHED])
-def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...], switch: str) -> None:
+SWITCH_ON = {"clearance_cold_m": [None, 2e-5], "viscosity_shear_model": ["newtonian", "cross"],
+             "thermal_profile": ["off", "linear"]}  # fmt: skip
+
+
+@pytest.mark.parametrize(("names", "switches"), [(names, switches) for names, switches, _, _ in SWITCHED])
+def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...], switches: tuple[str, ...]) -> None:
     base = pv.load_preset("moto_127cc", film_model="full")
     assert switched_off(names[0], base.to_dict(), ()) is not None  # off in the preset
-    args = {"model": "squeeze", "method": "time", "samples_per_period": 400, "periods": 1}
+    # the squeeze model, or the secondary's on a coarse film grid for the skirt's own thermal profile
+    model = "secondary" if switches == ("thermal_profile",) else "squeeze"
+    if model == "secondary":
+        base = base.replace(grid_circumferential=5, grid_axial=7, film_solver="direct")
+    args = {"model": model, "method": "time", "samples_per_period": 400, "periods": 1}
     ref = pv.solve(base, **args)
     changes = {
         "piston_temperature_c": 200.0, "liner_temperature_c": 150.0, "piston_expansion_per_k": 25e-6,
         "liner_expansion_per_k": 12e-6, "thermal_reference_temperature_c": 30.0, "viscosity_hths_pa_s": 2e-3,
         "shear_thinning_critical_rate_per_s": 1e5, "shear_thinning_exponent": 0.6,
+        "piston_temperature_top_c": 200.0, "piston_temperature_bottom_c": 100.0,
     }  # fmt: skip
     for name in names:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)
         assert np.array_equal(sol.x_m, ref.x_m) and np.array_equal(sol.fx_n, ref.fx_n), name
     # ... and a spec may vary them together with the switch.
-    on = {"clearance_cold_m": [None, 2e-5]} if switch == "clearance_cold_m" else {switch: ["newtonian", "cross"]}
-    parse_spec({"preset": "moto_127cc", "model": "squeeze", "vary": {**on, names[0]: [changes[names[0]]]}}, HERE)
+    for switch in switches:
+        spec_model = "secondary" if switch == "thermal_profile" else "squeeze"
+        on = {switch: SWITCH_ON[switch]}
+        parse_spec({"preset": "moto_127cc", "model": spec_model, "vary": {**on, names[0]: [changes[names[0]]]}}, HERE)

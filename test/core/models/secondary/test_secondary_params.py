@@ -38,6 +38,9 @@ NEW_NAMES = [
     "oil_film_inlet_m",
     "cavitation_model",
     "cavitated_shear",
+    "thermal_profile",
+    "piston_temperature_top_c",
+    "piston_temperature_bottom_c",
     "surface_roughness_m",
     "asperity_eta_beta_sigma",
     "asperity_sigma_over_beta",
@@ -165,3 +168,36 @@ def test_jfo_alone_accepts_a_finite_inlet_layer_and_tables_take_both_forms() -> 
     q = lu2018_params(skirt_profile="table", skirt_profile_table=[0.0, 2e-6, 0.0828, 0.0])
     assert q.to_dict()["skirt_profile_table"] == [[0.0, 2e-6], [0.0828, 0.0]]
     assert q.replace(skirt_arc_rad=1.0).skirt_profile_table == q.skirt_profile_table
+
+
+def test_a_linear_skirt_temperature_tapers_the_hot_profile() -> None:
+    """thermal_profile linear: each radius grows by R a_p (T(z) - T_p), T linear from the top edge to the bottom."""
+    import numpy as np
+
+    from piston_vib_core.models.secondary.geometry import SkirtProfile
+    from piston_vib_core.models.secondary.stream import SecondaryStream
+    from piston_vib_core.models.secondary.table import TableResolution, table_key
+
+    base = moto_127cc_params(film_solver="direct", grid_circumferential=5, grid_axial=7)
+    hot = base.replace(thermal_profile="linear", piston_temperature_top_c=160.0, piston_temperature_bottom_c=140.0)
+    z = np.linspace(0.0, base.skirt_length_m, 31)
+    k = base.piston_radius_m * base.piston_expansion_per_k  # 5.97e-7 m/K on moto_127cc
+    t_z = 160.0 + (140.0 - 160.0) * z / base.skirt_length_m
+    extra = SkirtProfile(hot).drop_m(z) - SkirtProfile(base).drop_m(z)
+    np.testing.assert_allclose(extra, k * (base.piston_temperature_c - t_z), rtol=1e-12, atol=1e-18)
+    assert extra[0] == pytest.approx(-10 * k) and extra[-1] == pytest.approx(10 * k)  # hotter top: thinner film
+    # a uniform skirt at piston_temperature_c is the cold shape exactly, and its table is the same table
+    t_p = base.piston_temperature_c
+    even = base.replace(thermal_profile="linear", piston_temperature_top_c=t_p, piston_temperature_bottom_c=t_p)
+    assert np.array_equal(SkirtProfile(even).drop_m(z), SkirtProfile(base).drop_m(z))
+    res = TableResolution()
+    assert "thermal_drop_m" not in table_key(base, res) and table_key(hot, res)["thermal_drop_m"][0] < 0
+    # the cycle block states the hot skirt's smallest centred gap: on the barrel its crown's, on a straight
+    # skirt the hotter edge's
+    assert SecondaryStream(base).cycles.running_clearance == base.clearance_m
+    straight = hot.replace(skirt_profile="none")
+    assert SecondaryStream(straight).cycles.running_clearance == pytest.approx(base.clearance_m - 10 * k, rel=1e-12)
+    # a skirt so hot that its gap closes is refused, naming the hotter edge
+    with pytest.raises(ParameterError, match="close the gap") as info:
+        base.replace(thermal_profile="linear", piston_temperature_top_c=150.0, piston_temperature_bottom_c=190.0)
+    assert info.value.key == "piston_temperature_bottom_c"
