@@ -176,13 +176,13 @@ class CycleTracker:
         impact_masses_kg: tuple[float, float],
         displacement_m3: float,
         metric: str = "impact",
-        running_clearance_m: float | None = None,
+        min_centred_gap_m: float | None = None,
     ):
         if metric not in ("impact", "traverse_peak"):
             raise ValueError(f"slap metric {metric!r}: impact or traverse_peak")
         self.metric = metric
         self.clearance = clearance_m
-        self.running_clearance = clearance_m if running_clearance_m is None else running_clearance_m
+        self.min_centred_gap = clearance_m if min_centred_gap_m is None else min_centred_gap_m
         self.gap = gap_ratio * clearance_m
         self.m_eq = impact_masses_kg
         self.v_d = displacement_m3
@@ -523,7 +523,8 @@ class CycleTracker:
             "max_abs_eps_top": o.max_eps_t,
             "max_abs_eps_bottom": o.max_eps_b,
             "max_tilt_rad": o.max_tilt,
-            "running_clearance_m": self.running_clearance,
+            "running_clearance_m": self.clearance,  # the thermal clearance's result, as in the coefficients
+            "min_centred_gap_m": self.min_centred_gap,  # the (hot) profile's narrowest gap along the skirt
             "cycles_used": None,
             "final_change_ratio": None,
         }

@@ -112,7 +112,7 @@ EXTRA_KEYS = (
 STEP_OUTPUTS = SECONDARY_STEP_OUTPUTS
 
 
-def running_clearance_m(params: SecondaryParams, geom: SkirtGeometry) -> float:
+def min_centred_gap_m(params: SecondaryParams, geom: SkirtGeometry) -> float:
     """The skirt's smallest centred gap c + f_p(z) along its height [m] (the hot shape's, thermal_profile
     linear): on 401 heights and the profile's own points (the barrel's crown, the table's z)."""
     z = [np.linspace(0.0, params.skirt_length_m, 401)]
@@ -186,7 +186,7 @@ class SecondaryStream:
             (self.mass.impact_mass_kg(zt), self.mass.impact_mass_kg(zb)),
             params.displacement_m3,
             metric=params.slap_metric,
-            running_clearance_m=running_clearance_m(params, self.geom),
+            min_centred_gap_m=min_centred_gap_m(params, self.geom),
         )
         self._m_rl = rod_lateral_mass_kg(params)
         self._point_drive = PointDrive(params, self.mass, self.kin_crank, self.crank)

@@ -192,11 +192,11 @@ def test_a_linear_skirt_temperature_tapers_the_hot_profile() -> None:
     assert np.array_equal(SkirtProfile(even).drop_m(z), SkirtProfile(base).drop_m(z))
     res = TableResolution()
     assert "thermal_drop_m" not in table_key(base, res) and table_key(hot, res)["thermal_drop_m"][0] < 0
-    # the cycle block states the hot skirt's smallest centred gap: on the barrel its crown's, on a straight
-    # skirt the hotter edge's
-    assert SecondaryStream(base).cycles.running_clearance == base.clearance_m
+    # the cycle block's min_centred_gap_m: the hot skirt's smallest centred gap, on the barrel its crown's
+    # when cold, on a straight skirt the hotter edge's
+    assert SecondaryStream(base).cycles.min_centred_gap == base.clearance_m
     straight = hot.replace(skirt_profile="none")
-    assert SecondaryStream(straight).cycles.running_clearance == pytest.approx(base.clearance_m - 10 * k, rel=1e-12)
+    assert SecondaryStream(straight).cycles.min_centred_gap == pytest.approx(base.clearance_m - 10 * k, rel=1e-12)
     # a skirt so hot that its gap closes is refused, naming the hotter edge
     with pytest.raises(ParameterError, match="close the gap") as info:
         base.replace(thermal_profile="linear", piston_temperature_top_c=150.0, piston_temperature_bottom_c=190.0)
