@@ -175,11 +175,11 @@ class CycleSummaryEncoder:
 
     def __init__(self, channel_id: int):
         self.channel_id = channel_id
-        self._cache: dict[int, cdr.Layout] = {}
+        self._cache: dict[tuple[int, int], cdr.Layout] = {}  # by (events, crossings): they size the message
 
     def encode(self, block: Mapping[str, Any], log_time_ns: int) -> bytes:
         dims, data = cycle_summary_data(block)
-        n = len(block["slap_events"])
+        n = (len(block["slap_events"]), len(block.get("crossings", ())))
         if n not in self._cache:
             self._cache[n] = cdr.multi_array_layout(dims, 0, data.size)
         values: dict[str, object] = {"data": data.reshape(1, -1)}

@@ -63,3 +63,12 @@ def test_a_message_without_crossings_still_reads() -> None:
     assert len(events) == 2 and parse_cycle_crossings(labels, sizes, data[:cut]) == []
     with pytest.raises(ValueError, match="not a"):
         parse_cycle_summary(["samples", "x"], [1, 1], data)
+
+
+def test_the_replay_encoder_sizes_each_message_by_its_events_and_crossings() -> None:
+    """The same event count with another crossing count is another layout: 7 doubles more per crossing."""
+    from piston_vib_ros.replay.secondary_outputs import CycleSummaryEncoder
+
+    enc = CycleSummaryEncoder(channel_id=1)
+    sizes = [len(enc.encode(block(1, n), log_time_ns=123)) for n in (2, 5, 2)]
+    assert sizes[1] - sizes[0] == 3 * len(topics.CROSSING_FIELDS) * 8 and sizes[2] == sizes[0]
