@@ -4,7 +4,8 @@ Case: the moto_127cc preset with its secondary values (reynolds cavitation, 17 x
 pressure of the project's single-zone model at 3000 rpm full load, sampled every 0.5 deg (1440 samples per
 720 deg cycle), from rest at -180 deg, default tolerances and steps. Measured:
 - samples/s of `SecondaryStream.process` on whole arrays, `film_solver: table` (after a pass that fills
-  its nodes and loads the kernels, in a cache directory of its own) and `direct`;
+  its nodes and loads the kernels, in a cache directory of its own; a new stream then reads that table,
+  timed on its own line, and is timed on the samples) and `direct`;
 - `step()` per 18 deg sample, the live node's path at 1 kHz and 3000 rpm (table film);
 - `solve(lu2018, model="secondary", method="periodic")` at 1680 rpm (direct film), unless --quick;
 - start-up of a fresh process to its first `step()` output (import, stream, table from its cache, one
@@ -103,11 +104,15 @@ def main() -> None:
         warm = SecondaryStream(p_table, cache_dir=cache)
         run(warm, live)  # the nodes 18 deg samples need
         warm.save_film_table()
-        t_cpu, t_wall, out_t = timed(lambda: run(SecondaryStream(p_table, cache_dir=cache), s))
+        load_cpu, load_wall, loaded = timed(lambda: SecondaryStream(p_table, cache_dir=cache))
+        t_cpu, t_wall, out_t = timed(lambda: run(loaded, s))
         nd = n if not args.quick else min(n, 200)
         sd = {k: v[:nd] for k, v in s.items()}
         d_cpu, d_wall, _ = timed(lambda: run(SecondaryStream(p_direct), sd))
-        sq_cpu, sq_wall, _ = timed(lambda: run(SqueezeStream(pv.load_preset("moto_127cc")), s))
+        sq = SqueezeStream(pv.load_preset("moto_127cc"))
+        run(sq, {k: v[:2] for k, v in s.items()})  # its kernels loaded, as the table's first pass loads ours
+        sq.reset()
+        sq_cpu, sq_wall, _ = timed(lambda: run(sq, s))
         st = SecondaryStream(p_table, cache_dir=cache)
         m = live["t"].size
 
@@ -121,6 +126,7 @@ def main() -> None:
         print(f"moto_127cc at {RPM:.0f} rpm, 0.5 deg samples, {n} samples from rest, default tolerances")
         print(f"  kernels       : {'compiled (numba)' if _jit.COMPILED else 'interpreted'}")
         print(f"  table, first pass (node fill, kernel load): {fill_cpu:.2f} s CPU, {fill_wall:.2f} s wall")
+        print(f"  table, a new stream reading the cached table: {load_cpu:.2f} s CPU, {load_wall:.2f} s wall")
         ex = out_t.extra  # type: ignore[attr-defined]
         spt = float(ex["integrator_steps"].sum()) / n
         print(f"  table, arrays : {n / t_cpu / 1e3:8.2f} k samples/CPU s, {n / t_wall / 1e3:8.2f} k/wall s "

@@ -1,33 +1,38 @@
 """Slap events, crossings and per-cycle outputs of the `secondary` model (docs/secondary.md, section 7).
 
+The tracker reads the integrator's points, not only the input samples: the stream inserts virtual points
+so that no step exceeds integrator_max_step_deg (0.5 deg by default), and every point is a row of
+`CycleInputs`. So events, crossings, min film and max contact pressure are resolved to a fraction of
+0.5 deg whatever the bench's sample rate (18 deg per sample at 1 kHz and 3000 rpm).
+
 Crossings, for each skirt end k (top: zeta_t, bottom: zeta_b) with eccentricity e_k and speed v_k: a
-crossing starts at t0 (the first sample where e_k has changed sign towards side s = +1 thrust, -1
-anti-thrust) and ends at t1, the first sample from t0 on with s v_k <= 0. Per crossing: its crank angle,
-end, side, the peak of s v_k and of K_s over its samples, and the approach dissipation D = integral over
+crossing starts at t0 (the first point where e_k has changed sign towards side s = +1 thrust, -1
+anti-thrust) and ends at t1, the first point from t0 on with s v_k <= 0. Per crossing: its crank angle,
+end, side, the peak of s v_k and of K_s over its points, and the approach dissipation D = integral over
 [t0, t1] of the film's power on the lateral motion from the pad on side s, -(F_s e_p' + M_s beta')
-(trapezoid between samples). It impacts if the end's film on side s (the pad's minimum over the axial
+(trapezoid between points). It impacts if the end's film on side s (the pad's minimum over the axial
 band within 10 % of the skirt length from end k) falls to g_s c or below within [t0, t1]; the impact
-instant t_i is the first such time, found inside the sample interval on the cubic Hermite of the film
-through its values and rates at the interval's samples; reported there: the crank angle (linear in time,
-as the input is), v_imp = s v_k(t_i) (the Hermite of v_k through its values and accelerations), the film,
-and K_imp = 1/2 m_eq v_imp^2 with m_eq = 1 / (g^T M_s^-1 g), g = (1, zeta_k).
+instant t_i is the first such time, found inside the interval between points on the cubic Hermite of the
+film through its values and rates there; reported there: the crank angle (linear in time, as the input
+is), v_imp = s v_k(t_i) (the Hermite of v_k through its values and accelerations), the film, and
+K_imp = 1/2 m_eq v_imp^2 with m_eq = 1 / (g^T M_s^-1 g), g = (1, zeta_k).
 
 Slap events, by `slap_metric`: `impact` (default): the impacts; `traverse_peak`: a crossing whose film on
-side s at t1, over the part of the skirt between the pin and end k, is <= g_s c, reported at the sample of
-its peak s v_k with v_imp = that peak. Resolution of traverse_peak: the input samples.
+side s at t1, over the part of the skirt between the pin and end k, is <= g_s c, reported at the point of
+its peak s v_k with v_imp = that peak. Resolution of traverse_peak: the points.
 
 Cycles are 720 deg of the cycle angle from -360 deg (th = 0 at firing TDC); the angle is the first
-sample's theta reduced to [-360, 360) deg, then accumulated from the wrapped sample-to-sample changes
+sample's theta reduced to [-360, 360) deg, then accumulated from the wrapped point-to-point changes
 (so theta may be given wrapped to 720 deg or unwrapped). Per cycle: the events (each in the cycle of its
 instant), the crossings (each in the cycle of its start), TKE = sum of K_imp, max K_s, friction loss
-W_f = integral P_f dt (viscous, boundary, pin; trapezoid between samples, each interval counted in the
-cycle of its first sample), FMEP contribution W_f / V_d, mean friction power, min film and max contact pressure
-with crank angle and place, max |eps_t|, |eps_b|, |beta|. A cycle is reported when it has ended and no
-crossing begun before its end is still open; `complete` says whether the stream covered it from its start
-(its first sample at -360 deg, or an earlier one), `final_t_s` is the time of the sample that made it
-final (the next cycle's first sample, or the end of the last crossing begun before the cycle's end).
-`update` (arrays of a chunk) and `update_one` (one sample) run the crossings sample by sample through the
-same code, so any chunking gives the same blocks.
+W_f = integral P_f dt (viscous, boundary, pin; trapezoid between points, each interval counted in the
+cycle of its first point), FMEP contribution W_f / V_d, mean friction power, min film and max contact
+pressure with crank angle and place, max |eps_t|, |eps_b|, |beta|, and the input samples it holds. A
+cycle is reported when it has ended and no crossing begun before its end is still open; `complete` says
+whether the stream covered it from its start (its first sample at -360 deg, or an earlier one),
+`final_t_s` is the time of the input sample that made it final (the one whose points began the next
+cycle, or ended the last crossing begun before the cycle's end). `update` runs the crossings point by
+point, so any chunking gives the same blocks.
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from . import crossing_kernel as xk
 
 FloatArray = NDArray[np.float64]
 FOUR_PI = 4.0 * math.pi
@@ -72,6 +79,11 @@ class CycleInputs:
     band_film_rate_m_per_s: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
     pad_film_power_w: tuple[FloatArray, FloatArray]  # -(F_s e_p' + M_s beta') of the thrust, anti pad
     friction_power_pin_w: FloatArray  # -M_pin (beta' - phi'), >= 0
+    # The rows are the integrator's points: the input samples and the virtual points between them. real:
+    # which rows are samples (None: all); sample_t_s: the time of the sample each row belongs to (a
+    # virtual point's is the next sample's; None: the row's own time).
+    real: NDArray[np.bool_] | None = None
+    sample_t_s: FloatArray | None = None
 
 
 def _at_cycle_start(angle_rad: float, index: int) -> bool:
@@ -93,6 +105,7 @@ class _Open:
     w_bound: float = 0.0
     w_pin: float = 0.0
     end_t: float = 0.0
+    end_sample_t: float = 0.0  # the sample whose point began the next cycle
     final_t: float = 0.0
     max_ks: float = 0.0
     min_film: float = math.inf
@@ -108,62 +121,6 @@ class _Open:
     samples: int = 0
     events: list[dict[str, Any]] = field(default_factory=list)
     crossings: list[dict[str, Any]] = field(default_factory=list)
-
-
-@dataclass
-class _Crossing:
-    side: float
-    t0: float
-    best_v: float
-    best_t: float
-    best_angle: float
-    cycle_start: int
-    angle0: float = 0.0
-    max_ks: float = -math.inf
-    dissipation: float = 0.0
-    impact: tuple[float, float, float, float] | None = None  # t_i, cycle angle, v_imp, film
-
-
-# (t, cycle angle, v, a, band film (thrust, anti), its rate, pad power (thrust, anti)) of an end's last sample
-_EndSample = tuple[float, float, float, float, tuple[float, float], tuple[float, float], tuple[float, float]]
-
-
-def hermite(y0: float, y1: float, m0: float, m1: float, tau: float) -> float:
-    """Cubic Hermite on [0, 1] through y0, y1 with slopes m0, m1 (per unit tau)."""
-    t2, t3 = tau * tau, tau * tau * tau
-    return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + tau) * m0 + (3 * t2 - 2 * t3) * y1 + (t3 - t2) * m1
-
-
-def first_at_or_below(y0: float, y1: float, m0: float, m1: float, level: float) -> float | None:
-    """The smallest tau in (0, 1] where the cubic Hermite (y0, y1, m0, m1) reaches `level` from above
-    (y0 > level), or None if it stays above: exact on the monotone pieces between its turning points,
-    then bisection to 1e-13 of the interval."""
-    # H'(tau) = 3 A tau^2 + 2 B tau + m0
-    a3 = 2.0 * (y0 - y1) + m0 + m1
-    b2 = 3.0 * (y1 - y0) - 2.0 * m0 - m1
-    qa, qb, qc = 3.0 * a3, 2.0 * b2, m0
-    turns: list[float] = []
-    if abs(qa) > 1e-300:
-        disc = qb * qb - 4.0 * qa * qc
-        if disc >= 0.0:
-            r = math.sqrt(disc)
-            turns = sorted(x for x in ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)) if 0.0 < x < 1.0)
-    elif abs(qb) > 1e-300 and 0.0 < -qc / qb < 1.0:
-        turns = [-qc / qb]
-    lo = 0.0
-    for hi in [*turns, 1.0]:
-        if hermite(y0, y1, m0, m1, hi) <= level:
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                if hermite(y0, y1, m0, m1, mid) <= level:
-                    hi = mid
-                else:
-                    lo = mid
-                if hi - lo <= 1e-13:
-                    break
-            return hi
-        lo = hi
-    return None
 
 
 class CycleTracker:
@@ -193,178 +150,59 @@ class CycleTracker:
         self._closed: list[_Open] = []
         self._done: list[dict[str, Any]] = []
         self._events: list[dict[str, Any]] = []
-        self._cross: list[_Crossing | None] = [None, None]
-        self._prev_sign = [0.0, 0.0]
+        self._xstate = xk.new_state()  # each end's last point and open crossing (crossing_kernel)
         self._prev: tuple[float, float, float, float, int] | None = None  # t, P visc, P bound, P pin, cycle index
         self._pending: list[tuple[str, dict[str, Any], int]] = []  # (list, item, cycle) whose cycle is not open
-        self._prev_end: list[_EndSample | None] = [None, None]
-        self._resolved: list[tuple[float, float]] = []  # (t0, t1) of crossings ended, for final_t
+        self._resolved: list[tuple[float, float, float]] = []  # (t0, t1, t1's sample) of crossings ended
 
     def update(self, c: CycleInputs) -> None:
         n = c.t_s.size
         if n == 0:
             return
+        sample_t = c.t_s if c.sample_t_s is None else c.sample_t_s
         idx = np.floor((c.cycle_angle_rad + TWO_PI) / FOUR_PI).astype(np.int64)
         t = c.t_s
-        # friction work per interval, attributed to the cycle of the interval's first sample
+        # friction work per interval, attributed to the cycle of the interval's first point
         pv, pb, pp = c.friction_power_viscous_w, c.friction_power_boundary_w, c.friction_power_pin_w
-        if self._prev is None:
-            t_prev = np.concatenate(([t[0]], t[:-1]))
-            pv_prev = np.concatenate(([pv[0]], pv[:-1]))
-            pb_prev = np.concatenate(([pb[0]], pb[:-1]))
-            pp_prev = np.concatenate(([pp[0]], pp[:-1]))
-            idx_prev = np.concatenate(([idx[0]], idx[:-1]))
-        else:
-            tp_, pvp, pbp, ppp, ip = self._prev
-            t_prev = np.concatenate(([tp_], t[:-1]))
-            pv_prev = np.concatenate(([pvp], pv[:-1]))
-            pb_prev = np.concatenate(([pbp], pb[:-1]))
-            pp_prev = np.concatenate(([ppp], pp[:-1]))
-            idx_prev = np.concatenate(([ip], idx[:-1]))
-        dt = t - t_prev
-        dwv = 0.5 * (pv + pv_prev) * dt
-        dwb = 0.5 * (pb + pb_prev) * dt
-        dwp = 0.5 * (pp + pp_prev) * dt
+        cols = np.array([t, pv, pb, pp])
+        first = cols[:, 0] if self._prev is None else np.array(self._prev[:4])
+        prevs = np.concatenate((first[:, None], cols[:, :-1]), axis=1)
+        dt = t - prevs[0]
+        dw = 0.5 * (cols[1:] + prevs[1:]) * dt  # rows: viscous, boundary, pin
+        idx_first = int(idx[0]) if self._prev is None else self._prev[4]
         self._prev = (float(t[-1]), float(pv[-1]), float(pb[-1]), float(pp[-1]), int(idx[-1]))
-        # samples by cycle (contiguous runs; idx is non-decreasing for forward rotation)
-        bounds = np.flatnonzero(np.diff(idx)) + 1
-        starts = np.concatenate(([0], bounds))
-        ends = np.concatenate((bounds, [n]))
+        # points by cycle (contiguous runs; idx is non-decreasing for forward rotation)
+        if idx[0] == idx[-1]:
+            starts, ends = [0], [n]
+        else:
+            bounds = np.flatnonzero(np.diff(idx)) + 1
+            starts, ends = [0, *bounds.tolist()], [*bounds.tolist(), n]
         # crossings and events first (they need the cycle of their instant), sample by sample
-        self._crossings(c, idx)
-        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        self._crossings(c, idx, sample_t)
+        for a, b in zip(starts, ends, strict=True):
             ci = int(idx[a])
             if self._open is None:
                 self._open = _Open(ci, float(t[a]), complete=_at_cycle_start(float(c.cycle_angle_rad[a]), ci))
             elif self._open.index != ci:
                 self._open.end_t = float(t[a])
+                self._open.end_sample_t = float(sample_t[a])
                 self._closed.append(self._open)
                 self._open = _Open(ci, float(t[a]), complete=True)
             self._accumulate(self._open, c, a, b)
-        # interval work: by idx_prev
-        for ci in np.unique(idx_prev).tolist():
-            sel = idx_prev == ci
+        # interval work: in the cycle of the interval's first point
+        if idx_first == idx[-1]:
+            groups = [(idx_first, slice(None))]
+        else:
+            idx_prev = np.concatenate(([idx_first], idx[:-1]))
+            groups = [(ci, idx_prev == ci) for ci in np.unique(idx_prev).tolist()]
+        for ci, sel in groups:
             target = self._find(int(ci))
             if target is not None:
-                target.w_visc += float(dwv[sel].sum())
-                target.w_bound += float(dwb[sel].sum())
-                target.w_pin += float(dwp[sel].sum())
+                w = dw[:, sel].sum(axis=1).tolist()
+                target.w_visc += w[0]
+                target.w_bound += w[1]
+                target.w_pin += w[2]
         self._flush()
-
-    def update_one(
-        self,
-        t: float,
-        angle: float,
-        e_end: tuple[float, float],
-        v_end: tuple[float, float],
-        part_min_film: tuple[tuple[float, float], tuple[float, float]],
-        friction_power_viscous_w: float,
-        friction_power_boundary_w: float,
-        kinetic_energy_j: float,
-        h_min: tuple[float, float, float, float],  # h [m], side (+1 / -1), vt [rad], z [m]
-        contact_pressure_max_pa: float,
-        eps: tuple[float, float, float],  # eps_top, eps_bottom, tilt [rad]
-        a_end: tuple[float, float],
-        band_film: tuple[tuple[float, float], tuple[float, float]],
-        band_film_rate: tuple[tuple[float, float], tuple[float, float]],
-        pad_film_power: tuple[float, float],
-        friction_power_pin_w: float = 0.0,
-    ) -> None:
-        """`update` of one sample in plain floats (the stream's `step`): the same rules, the same blocks."""
-        idx = math.floor((angle + TWO_PI) / FOUR_PI)
-        pv, pb, pp = friction_power_viscous_w, friction_power_boundary_w, friction_power_pin_w
-        if self._prev is None:
-            t_prev, pv_prev, pb_prev, pp_prev, idx_prev = t, pv, pb, pp, idx
-        else:
-            t_prev, pv_prev, pb_prev, pp_prev, idx_prev = self._prev
-        dt = t - t_prev
-        dwv = 0.5 * (pv + pv_prev) * dt
-        dwb = 0.5 * (pb + pb_prev) * dt
-        dwp = 0.5 * (pp + pp_prev) * dt
-        self._prev = (t, pv, pb, pp, idx)
-        for k in range(2):
-            self._end_sample(
-                k, t, angle, e_end[k], v_end[k], a_end[k], part_min_film[k], band_film[k], band_film_rate[k],
-                pad_film_power, kinetic_energy_j, idx,
-            )  # fmt: skip
-        if self._open is None:
-            self._open = _Open(idx, t, complete=_at_cycle_start(angle, idx))
-        elif self._open.index != idx:
-            self._open.end_t = t
-            self._closed.append(self._open)
-            self._open = _Open(idx, t, complete=True)
-        o = self._open
-        o.samples += 1
-        if kinetic_energy_j > o.max_ks:
-            o.max_ks = kinetic_energy_j
-        if h_min[0] < o.min_film:
-            o.min_film = h_min[0]
-            o.min_film_deg = cycle_angle_deg(angle)
-            o.min_film_side, o.min_film_vt, o.min_film_z = h_min[1], h_min[2], h_min[3]
-        if contact_pressure_max_pa > o.max_pc:
-            o.max_pc = contact_pressure_max_pa
-            o.max_pc_deg = cycle_angle_deg(angle)
-        o.max_eps_t = max(o.max_eps_t, abs(eps[0]))
-        o.max_eps_b = max(o.max_eps_b, abs(eps[1]))
-        o.max_tilt = max(o.max_tilt, abs(eps[2]))
-        target = self._find(idx_prev)
-        if target is not None:
-            target.w_visc += dwv
-            target.w_bound += dwb
-            target.w_pin += dwp
-        self._flush()
-
-    def _end_sample(
-        self,
-        k: int,
-        t: float,
-        angle: float,
-        e: float,
-        v: float,
-        acc: float,
-        part: tuple[float, float],
-        band: tuple[float, float],
-        rate: tuple[float, float],
-        power: tuple[float, float],
-        ks: float,
-        idx: int,
-    ) -> None:
-        """One sample of end k: start, advance or end its crossing."""
-        prev = self._prev_end[k]
-        self._prev_end[k] = (t, angle, v, acc, band, rate, power)
-        sign = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
-        crossed = sign != 0.0 and sign != self._prev_sign[k]
-        if sign != 0.0:
-            self._prev_sign[k] = sign
-        cur = self._cross[k]
-        if cur is None:
-            if not crossed:
-                return
-            cur = _Crossing(sign, t, -math.inf, t, 0.0, idx, angle0=angle)
-            self._cross[k] = cur
-            si = 0 if sign > 0 else 1
-            if band[si] <= self.gap:
-                cur.impact = (t, angle, cur.side * v, band[si])
-        else:
-            assert prev is not None  # a crossing is open only after a sample
-            si = 0 if cur.side > 0 else 1
-            tp, ap, vp, accp, bandp, ratep, powerp = prev
-            dt = t - tp
-            cur.dissipation += 0.5 * (powerp[si] + power[si]) * dt
-            if cur.impact is None:
-                tau = first_at_or_below(bandp[si], band[si], ratep[si] * dt, rate[si] * dt, self.gap)
-                if tau is not None:
-                    v_i = hermite(vp, v, accp * dt, acc * dt, tau)
-                    h_i = hermite(bandp[si], band[si], ratep[si] * dt, rate[si] * dt, tau)
-                    cur.impact = (tp + tau * dt, ap + tau * (angle - ap), cur.side * v_i, h_i)
-        sv = cur.side * v
-        if sv > cur.best_v:
-            cur.best_v, cur.best_t, cur.best_angle = sv, t, angle
-        if ks > cur.max_ks:
-            cur.max_ks = ks
-        if sv > 0.0:
-            return  # still open
-        self._end_crossing(k, cur, t, part[0 if cur.side > 0 else 1])
 
     def _place(self, kind: str, item: dict[str, Any], cyc: int) -> None:
         """Put an event or crossing in its cycle's list, or hold it until that cycle opens."""
@@ -374,39 +212,46 @@ class CycleTracker:
         elif self._open is None or cyc > self._open.index:
             self._pending.append((kind, item, cyc))
 
-    def _end_crossing(self, k: int, cur: _Crossing, t_end: float, film: float) -> None:
-        """A crossing of end k ended at t_end with `film` on its side between the pin and the end."""
-        self._resolved.append((cur.t0, t_end))
-        s = cur.side
+    def _end_crossing(self, row: FloatArray) -> None:
+        """A crossing ended (a row of `crossing_kernel.run_crossings`' out): listed in its cycle, and its
+        slap event, if any, by the metric."""
+        k = int(row[xk.X_END])
+        s = float(row[xk.x_col(xk.S_SIDE)])
+        t0, t_end, film = float(row[xk.x_col(xk.S_T0)]), float(row[xk.X_T_END]), float(row[xk.X_FILM])
+        self._resolved.append((t0, t_end, float(row[xk.X_T_END_SAMPLE])))
+        best_v, best_t = float(row[xk.x_col(xk.S_BEST_V)]), float(row[xk.x_col(xk.S_BEST_T)])
+        best_angle = float(row[xk.x_col(xk.S_BEST_ANGLE)])
+        has_impact = row[xk.x_col(xk.S_HAS_IMPACT)] != 0.0
         side = "thrust" if s > 0 else "anti-thrust"
         crossing = {
-            "crank_deg": cycle_angle_deg(cur.angle0),
-            "t_s": cur.t0,
+            "crank_deg": cycle_angle_deg(float(row[xk.x_col(xk.S_ANGLE0)])),
+            "t_s": t0,
             "end_t_s": t_end,
             "end": ENDS[k],
             "side": side,
-            "peak_velocity_m_per_s": cur.best_v,
-            "peak_kinetic_energy_j": cur.max_ks,
-            "approach_dissipation_j": cur.dissipation,
-            "impact": cur.impact is not None,
-            "impact_crank_deg": None if cur.impact is None else cycle_angle_deg(cur.impact[1]),
+            "peak_velocity_m_per_s": best_v,
+            "peak_kinetic_energy_j": float(row[xk.x_col(xk.S_MAX_KS)]),
+            "approach_dissipation_j": float(row[xk.x_col(xk.S_DISS)]),
+            "impact": bool(has_impact),
+            "impact_crank_deg": cycle_angle_deg(float(row[xk.x_col(xk.S_IMPACT_ANGLE)])) if has_impact else None,
         }
-        self._place("crossings", crossing, cur.cycle_start)
+        self._place("crossings", crossing, int(row[xk.x_col(xk.S_CYCLE)]))
         ev: dict[str, Any] | None = None
         if self.metric == "traverse_peak":
-            if film <= self.gap and cur.best_v > 0.0:
+            if film <= self.gap and best_v > 0.0:
                 ev = {
-                    "crank_deg": cycle_angle_deg(cur.best_angle),
-                    "t_s": cur.best_t,
+                    "crank_deg": cycle_angle_deg(best_angle),
+                    "t_s": best_t,
                     "end": ENDS[k],
                     "side": side,
-                    "impact_velocity_m_per_s": cur.best_v,
-                    "kinetic_energy_j": 0.5 * self.m_eq[k] * cur.best_v**2,
+                    "impact_velocity_m_per_s": best_v,
+                    "kinetic_energy_j": 0.5 * self.m_eq[k] * best_v**2,
                     "film_at_arrival_m": film,
-                    "cycle": math.floor((cur.best_angle + TWO_PI) / FOUR_PI),
+                    "cycle": math.floor((best_angle + TWO_PI) / FOUR_PI),
                 }
-        elif cur.impact is not None:
-            t_i, a_i, v_i, h_i = cur.impact
+        elif has_impact:
+            t_i, a_i, v_i, h_i = (float(row[xk.x_col(c)]) for c in (xk.S_IMPACT_T, xk.S_IMPACT_ANGLE, xk.S_IMPACT_V,
+                                                                    xk.S_IMPACT_H))  # fmt: skip
             ev = {
                 "crank_deg": cycle_angle_deg(a_i),
                 "t_s": t_i,
@@ -417,14 +262,13 @@ class CycleTracker:
                 "film_at_arrival_m": h_i,
                 "cycle": math.floor((a_i + TWO_PI) / FOUR_PI),
                 "crossing_crank_deg": crossing["crank_deg"],
-                "peak_velocity_m_per_s": cur.best_v,
-                "peak_kinetic_energy_j": cur.max_ks,
-                "approach_dissipation_j": cur.dissipation,
+                "peak_velocity_m_per_s": best_v,
+                "peak_kinetic_energy_j": crossing["peak_kinetic_energy_j"],
+                "approach_dissipation_j": crossing["approach_dissipation_j"],
             }
         if ev is not None:
             self._events.append(ev)
             self._place("events", ev, ev["cycle"])
-        self._cross[k] = None
 
     def _find(self, index: int) -> _Open | None:
         if self._open is not None and self._open.index == index:
@@ -435,7 +279,7 @@ class CycleTracker:
         return None
 
     def _accumulate(self, o: _Open, c: CycleInputs, a: int, b: int) -> None:
-        o.samples += b - a
+        o.samples += b - a if c.real is None else int(np.count_nonzero(c.real[a:b]))
         ks = float(c.kinetic_energy_j[a:b].max())
         o.max_ks = max(o.max_ks, ks)
         j = int(np.argmin(c.h_min_m[a:b])) + a
@@ -453,19 +297,20 @@ class CycleTracker:
         o.max_eps_b = max(o.max_eps_b, float(np.abs(c.eps_bottom[a:b]).max()))
         o.max_tilt = max(o.max_tilt, float(np.abs(c.tilt_rad[a:b]).max()))
 
-    def _crossings(self, c: CycleInputs, idx: NDArray[np.int64]) -> None:
-        """The chunk's samples through `_end_sample`, both ends (update_one's order: top, then bottom)."""
-        cols = [
-            c.t_s, c.cycle_angle_rad, *c.e_end_m, *c.v_end_m_per_s, *c.a_end_m_per_s2,
-            *c.part_min_film_m[0], *c.part_min_film_m[1], *c.band_film_m[0], *c.band_film_m[1],
-            *c.band_film_rate_m_per_s[0], *c.band_film_rate_m_per_s[1], *c.pad_film_power_w, c.kinetic_energy_j,
-        ]  # fmt: skip
-        lists = [np.asarray(x, dtype=float).tolist() for x in cols]
-        for i, ci in enumerate(idx.tolist()):
-            (t, ang, et, eb, vt, vb, at, ab, pt0, pt1, pb0, pb1, bt0, bt1, bb0, bb1, rt0, rt1, rb0, rb1, pw0, pw1,
-             ks) = (x[i] for x in lists)  # fmt: skip
-            self._end_sample(0, t, ang, et, vt, at, (pt0, pt1), (bt0, bt1), (rt0, rt1), (pw0, pw1), ks, ci)
-            self._end_sample(1, t, ang, eb, vb, ab, (pb0, pb1), (bb0, bb1), (rb0, rb1), (pw0, pw1), ks, ci)
+    def _crossings(self, c: CycleInputs, idx: NDArray[np.int64], sample_t: FloatArray) -> None:
+        """The chunk's points through `crossing_kernel.run_crossings` (top end, then bottom, at each point);
+        the crossings that end are listed in that order."""
+        rows = [sample_t, c.t_s, c.cycle_angle_rad]
+        for k in range(2):
+            rows += [c.e_end_m[k], c.v_end_m_per_s[k], c.a_end_m_per_s2[k], *c.part_min_film_m[k],
+                     *c.band_film_m[k], *c.band_film_rate_m_per_s[k]]  # fmt: skip
+        rows += [*c.pad_film_power_w, c.kinetic_energy_j]
+        cols = np.array(rows, dtype=float)
+        assert cols.shape[0] == xk.N_COLS
+        out = np.empty((2 * c.t_s.size, xk.N_OUT))
+        n = xk.run_crossings(cols, idx.astype(float), self.gap, self._xstate, out)
+        for row in out[:n]:
+            self._end_crossing(row)
 
     def _flush(self) -> None:
         still = []
@@ -477,12 +322,13 @@ class CycleTracker:
                 still.append((kind, item, cyc_index))
         self._pending = still
         # a closed cycle is final once no crossing begun before its end is still open
-        open_t0 = min((x.t0 for x in self._cross if x is not None), default=math.inf)
+        st = self._xstate
+        open_t0 = min((float(st[k, xk.S_T0]) for k in range(2) if st[k, xk.S_ACTIVE] != 0.0), default=math.inf)
         keep = []
         for cyc in self._closed:
             if open_t0 >= cyc.end_t:
-                ends = [t1 for t0, t1 in self._resolved if t0 < cyc.end_t]
-                cyc.final_t = max([cyc.end_t, *ends])
+                ends = [t1s for t0, _, t1s in self._resolved if t0 < cyc.end_t]
+                cyc.final_t = max([cyc.end_sample_t, *ends])
                 self._done.append(self._summary(cyc))
             else:
                 keep.append(cyc)
@@ -490,7 +336,7 @@ class CycleTracker:
         # crossings that ended before every cycle still to be finalised began can no longer matter
         oldest = min([c.end_t for c in self._closed] + ([self._open.start_t] if self._open is not None else []),
                      default=math.inf)  # fmt: skip
-        self._resolved = [(t0, t1) for t0, t1 in self._resolved if t1 >= oldest]
+        self._resolved = [r for r in self._resolved if r[1] >= oldest]
 
     def _summary(self, o: _Open) -> dict[str, Any]:
         events = sorted(o.events, key=lambda ev: ev["t_s"])

@@ -256,7 +256,8 @@ class FilmGrid:
 def min_film_on_pad(
     geom: SkirtGeometry, z_m: FloatArray, e_top_m: ArrayLike, e_bottom_m: ArrayLike, side: int
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(h_min [m], vt [rad] of it, z [m] of it) over a pad and the z samples, per state (vectorised).
+    """(h_min [m], vt [rad] of it, z [m] of it) over a pad and the z samples, per state (vectorised; the
+    numpy reference of the compiled `film_views.film_views`, which the stream runs).
 
     Along a z line h(vt) = a - s e cos(phi) + (D_ov/2) sin^2(phi), phi = vt - (0 | pi): its minimum
     over |phi| <= arc is at phi = 0 unless the ovality is negative and |e| < |D_ov| (then at
@@ -289,7 +290,7 @@ def end_band_film(
     side: int,
 ) -> tuple[FloatArray, FloatArray]:
     """(h_min [m], dh_min/dt [m/s]) over a pad (side +1 thrust, -1 anti-thrust) and an axial band of z
-    samples, per state (vectorised: any leading shape; the same arithmetic for one state and for many).
+    samples, per state (vectorised: any leading shape; the numpy reference of `film_views.film_views`).
 
     rest_m = c + f_p(z) and w_bottom = z / l_s at the band's z samples. The film's rate at the minimum is
     the rate at its place (the minimum moves, but h is stationary there along the band and the arc):

@@ -610,18 +610,18 @@ class SecondaryIntegrator:
         (t, fd, md, tp, u, m12, omega, phi', |F_pin|) or None at the stream's first sample. Returns one record
         row (`RECORD_FIELDS`) per point with record[k] true, and `details()` of the film there if given.
         phi_rate [rad/s] and pin_force [N] (the pin friction's inputs) default to 0."""
-        zero = np.zeros(len(t))
-        phi_rate = zero if phi_rate is None else phi_rate
-        pin_force = zero if pin_force is None else pin_force
-        cols = [np.asarray(x, dtype=float) for x in (t, fd, md, tp, u, m12, omega, phi_rate, pin_force)]
-        rec = np.asarray(record, dtype=bool)
+        n = len(t)
+        first = 0 if start is None else 1
+        pts = np.empty((P_ROWS, n + first))
+        for row, c in enumerate((t, fd, md, tp, u, m12, omega)):
+            pts[row, first:] = c
+        for row, c in ((7, phi_rate), (8, pin_force)):
+            pts[row, first:] = 0.0 if c is None else c
+        pts[P_ROWS - 1, first:] = record
         if start is not None:
-            cols = [np.concatenate(([s0], c)) for s0, c in zip(start, cols, strict=True)]
-            rec = np.concatenate(([False], rec))
-        pts = np.empty((P_ROWS, rec.size))
-        for row, c in enumerate(cols):
-            pts[row] = c
-        pts[P_ROWS - 1] = rec
+            pts[: P_ROWS - 1, 0] = start
+            pts[P_ROWS - 1, 0] = 0.0
+        rec = pts[P_ROWS - 1] != 0.0
         recs = np.empty((int(rec.sum()), len(RECORD_FIELDS)))
         dets: list[object] = []
         ist, ys = self._ist, self._ys
@@ -662,5 +662,5 @@ class SecondaryIntegrator:
         st = self.stats
         st.steps, st.rejected = int(ist[I_TSTEPS]), int(ist[I_TREJ])
         st.forced, st.recoveries = int(ist[I_FORCED]), int(ist[I_RECOV])
-        self.last_point = tuple(float(c[-1]) for c in cols)
+        self.last_point = tuple(pts[: P_ROWS - 1, -1].tolist())
         return recs, dets

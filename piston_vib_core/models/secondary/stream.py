@@ -13,9 +13,10 @@ docs/secondary.md describes the model; here only how a chunk is handled:
    linear in time between the samples), so no step exceeds 0.5 deg; the primary kinematics and the drive
    terms are computed at all points, vectorised.
 4. `SecondaryIntegrator` advances the state through the points (its compiled kernel) and records the state
-   and the forces at the input samples.
-5. Outputs are assembled vectorised; slap events and cycle blocks accumulate in a `CycleTracker`
-   (`pop_events()`, `pop_cycle_summaries()`).
+   and the forces at every point.
+5. The film views at every point (`film_views`, a compiled kernel) and the records go to a `CycleTracker`:
+   slap events, crossings and cycle blocks are found on the points, not only at the samples
+   (`pop_events()`, `pop_cycle_summaries()`); the outputs are the samples' rows, assembled vectorised.
 
 Chunk invariance: every step depends only on the carried state and on the current and previous point,
 never on where a chunk starts, so any chunking gives bit-identical outputs.
@@ -35,11 +36,12 @@ from piston_vib_core.engine.piston_forces import forces_from_torque
 from ...core_types import SECONDARY_STEP_OUTPUTS, StepResult, StreamInput, StreamOutput
 from ...docstrings import LU_2018, stream_process_doc
 from ..squeeze import CrankSpeed
+from . import film_views as fv
 from .contact import ContactModel
 from .cycle import CycleInputs, CycleTracker
 from .dynamics import MassProperties, crank_train, drive_terms, primary_kinematics, rod_lateral_mass_kg
 from .film import DirectFilm
-from .geometry import FilmGrid, SkirtGeometry, end_band_film, min_film_on_pad
+from .geometry import FilmGrid, SkirtGeometry
 from .integrator import RECORD_FIELDS, SecondaryIntegrator
 from .params import SecondaryParams
 from .point_drive import PointDrive
@@ -196,21 +198,16 @@ class SecondaryStream:
         nz = 4 * (self.grid.nz - 1) + 1
         zs = np.union1d(np.linspace(0.0, params.skirt_length_m, nz), [zt])
         self._z_all = zs
-        self._z_top = zs[zs <= zt + 1e-15]
-        self._z_bottom = zs[zs >= zt - 1e-15]
-        # the same samples for step(): the film's rest shape and the weights of e_t and e_b along z
+        # the film's rest shape and the bottom end's weight along z at those samples (`film_views`)
         self._a_all = params.clearance_m + self.geom.profile.drop_m(zs)
         self._w_b_all = zs / params.skirt_length_m
-        self._w_t_all = 1.0 - self._w_b_all
-        self._sides = np.array([[1.0], [-1.0]])
-        self._n_top = int(self._z_top.size)  # z_all[:n_top]: top edge .. pin
-        self._i_pin = int(zs.size - self._z_bottom.size)  # z_all[i_pin:]: pin .. bottom edge
-        # the end bands of the impact metric: rest shape and bottom weight at their z samples
+        self._cos_arc = math.cos(self.geom.arc_rad)
+        self._n_top = int(np.count_nonzero(zs <= zt + 1e-15))  # z_all[:n_top]: top edge .. pin
+        self._i_pin = int(zs.size - np.count_nonzero(zs >= zt - 1e-15))  # z_all[i_pin:]: pin .. bottom edge
+        # the end bands of the impact metric: z_all[:n_band_top] and z_all[i_band_bottom:]
         band = END_BAND_RATIO * params.skirt_length_m
-        n_top_band = int(np.count_nonzero(zs <= band * (1.0 + 1e-12)))
-        n_bottom_band = int(np.count_nonzero(zs >= params.skirt_length_m - band * (1.0 + 1e-12)))
-        self._band_slices = (slice(0, n_top_band), slice(zs.size - n_bottom_band, zs.size))
-        self._bands = tuple((self._a_all[sl], self._w_b_all[sl]) for sl in self._band_slices)
+        self._n_band_top = int(np.count_nonzero(zs <= band * (1.0 + 1e-12)))
+        self._i_band_bottom = zs.size - int(np.count_nonzero(zs >= params.skirt_length_m - band * (1.0 + 1e-12)))
         self.reset()
 
     # --- protocol ---------------------------------------------------------------------------------
@@ -264,9 +261,10 @@ class SecondaryStream:
     ) -> StepResult:
         """One sample in plain floats (the live node's path): (fx, fy, x, y, vx, vy); the sample's
         STEP_OUTPUTS are left in `last_outputs`. The same rules and results as `process` of one sample
-        (the same bits), without building its arrays: the primary kinematics and drive terms of the
+        (the same bits), without building its output arrays: the primary kinematics and drive terms of the
         sample's (virtual) points by `point_drive.PointDrive` (the vectorised functions' arithmetic per point),
-        the integrator as in `process`, then only the outputs above and the cycle tracker's inputs, in floats."""
+        the integrator and the cycle tracker's inputs at every point as in `process` (`_track`), then the
+        sample's outputs in floats."""
         values = (t_s, theta_rad, torque_n_m)
         if (
             not all(math.isfinite(v) for v in values)
@@ -294,18 +292,17 @@ class SecondaryStream:
         fpin = self._pin_force(np.array(gases), a_pin, tp)
         start = self.integrator.last_point if self._last is not None else None
         n = len(ts)
-        rec = np.zeros(n, dtype=bool)
-        rec[-1] = True
         details = getattr(self.film, "details", None)
-        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, rec, start, details, phd, fpin)
+        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, np.ones(n, dtype=bool), start, details, phd, fpin)
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
+        real = np.zeros(n, dtype=bool)
+        real[-1] = True
+        views, _ = self._track(np.array(ts), th, recs, u, phd, dets, real, np.full(n, t_s))
         k = n - 1
-        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]), float(phd[k]))
-        last_det: Any = dets[-1] if dets else None
-        pads = (last_det.pad_force_n, last_det.pad_moment_n_m) if last_det is not None else None
-        return self._outputs_one(t_s, theta_rad, recs[0].tolist(), drive, pads)
+        drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))
+        return self._outputs_one(recs[k].tolist(), drive, views)
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
@@ -329,73 +326,6 @@ class SecondaryStream:
             fs,
         )
 
-    def _cycle_angle_one(self, theta: float) -> float:
-        """`_cycle_angles` of one sample."""
-        if self._angle is None:
-            acc = (theta + TWO_PI) % (2.0 * TWO_PI) - TWO_PI
-        else:
-            d = theta - self._theta_last
-            d -= TWO_PI * round(d / TWO_PI)
-            acc = self._angle + d
-        self._angle = acc
-        self._theta_last = theta
-        return acc
-
-    def _min_films_one(
-        self, et: float, eb: float, v_top: float = 0.0, v_bottom: float = 0.0
-    ) -> tuple[
-        tuple[float, float, float, float],
-        tuple[tuple[float, float], tuple[float, float]],
-        tuple[tuple[tuple[float, float], tuple[float, float]], tuple[tuple[float, float], tuple[float, float]]],
-    ]:
-        """((h_min, side, vt, z), min film per (end, side) between the pin and that end, (the end bands'
-        films, their rates) per [end][side]) of one state: `min_film_on_pad`'s and `end_band_film`'s
-        arithmetic, both sides in one (2, n_z) array."""
-        geom = self.geom
-        se = self._sides * (et * self._w_t_all + eb * self._w_b_all)  # rows: thrust (+e), anti-thrust (-e)
-        dov = geom.ovality_m
-        cphi = None
-        if dov < 0.0:
-            cphi = np.clip(se / (-dov), math.cos(geom.arc_rad), 1.0)
-            h = self._a_all - se * cphi + 0.5 * dov * (1.0 - cphi * cphi)
-        else:
-            h = self._a_all - se
-        k_t, k_a = h.argmin(axis=1).tolist()
-        h_t, h_a = float(h[0, k_t]), float(h[1, k_a])
-        side, k, hk = (0, k_t, h_t) if h_t <= h_a else (1, k_a, h_a)
-        phi = math.acos(min(1.0, max(-1.0, float(cphi[side, k])))) if cphi is not None else 0.0
-        best = (hk, 1.0 - 2.0 * side, phi if side == 0 else math.pi + phi, float(self._z_all[k]))
-        top_t, top_a = h[:, : self._n_top].min(axis=1).tolist()
-        bottom_t, bottom_a = h[:, self._i_pin :].min(axis=1).tolist()
-        films = []
-        rates = []
-        for sl in self._band_slices:
-            ks = (h[:, sl].argmin(axis=1) + sl.start).tolist()
-            f_end, r_end = [], []
-            for row, side in ((0, 1), (1, -1)):
-                j = ks[row]
-                w = float(self._w_b_all[j])
-                v = v_top * (1.0 - w) + v_bottom * w
-                c_k = float(cphi[row, j]) if cphi is not None else 1.0
-                f_end.append(float(h[row, j]))
-                r_end.append(-side * v * c_k)
-            films.append((f_end[0], f_end[1]))
-            rates.append((r_end[0], r_end[1]))
-        bands = ((films[0], films[1]), (rates[0], rates[1]))
-        return best, ((top_t, top_a), (bottom_t, bottom_a)), bands
-
-    def _impact_inputs(
-        self, et: Any, eb: Any, vt: Any, vbt: Any
-    ) -> tuple[tuple[tuple[Any, Any], tuple[Any, Any]], tuple[tuple[Any, Any], tuple[Any, Any]]]:
-        """The end bands' films and rates, [end][side] (side 0 thrust, 1 anti-thrust): arrays or floats."""
-        films = []
-        rates = []
-        for rest, w_b in self._bands:
-            both = [end_band_film(self.geom, rest, w_b, et, eb, vt, vbt, side) for side in (+1, -1)]
-            films.append((both[0][0], both[1][0]))
-            rates.append((both[0][1], both[1][1]))
-        return (films[0], films[1]), (rates[0], rates[1])
-
     def _pin_force(self, gas: FloatArray, a_pin: FloatArray, tan_phi: FloatArray) -> FloatArray:
         """|F_pin| [N] for the pin friction: the rod force of the drive, |p_g A + m_p a_P| / cos phi (the
         secondary accelerations' and the skirt friction's small parts left out)."""
@@ -411,46 +341,27 @@ class SecondaryStream:
         (f_t, f_a), (m_t, m_a) = pads
         return -(f_t * ve + m_t * vb), -(f_a * ve + m_a * vb)
 
-    def _outputs_one(
-        self, t: float, theta: float, r: tuple[float, ...], drive: tuple[float, ...], pads: Any = None
-    ) -> StepResult:
+    def _outputs_one(self, r: list[float], drive: tuple[float, ...], views: CycleInputs) -> StepResult:
+        """step()'s outputs: the last point's record r and drive terms in floats, its film views and cycle angle
+        from `views` (`_track`'s, last row); sets `last_outputs` (STEP_OUTPUTS)."""
         p = self.params
         zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
-        c = p.clearance_m
         e, b, ve, vb, ae, ab = r[0], r[1], r[2], r[3], r[4], r[5]
-        et, eb = e + zt * b, e + zb * b
-        vt, vbt = ve + zt * vb, ve + zb * vb
-        tp, u, fg, a_pin, qr, y_pin, phd = drive
-        ffv, ffb = r[_R["f_fric_visc"]], r[_R["f_fric_bound"]]
-        ff = ffv + ffb
+        tp, u, fg, a_pin, qr, y_pin = drive
+        ff = r[_R["f_fric_visc"]] + r[_R["f_fric_bound"]]
         mf = r[_R["m_fric_visc"]] + r[_R["m_fric_bound"]]
         mp, xg = self.mass.m_p, self.mass.xi_g
         ff_dyn = ff if p.skirt_friction_in_dynamics else 0.0
         f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff_dyn) - qr - self._m_rl * ae
         f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
-        m11, m21, m22 = self.mass.m11, self.mass.m21, self.mass.m22
-        ks = 0.5 * (m11 * ve * ve + 2.0 * m21 * ve * vb + m22 * vb * vb)
-        h_min, parts, (f_bands, f_rates) = self._min_films_one(et, eb, vt, vbt)
-        pc_max = 0.0
-        if r[_R["load_contact"]] > 0.0:
-            res = self.contact.evaluate(et, eb)
-            if res is not None:
-                pc_max = res.max_pressure_pa
-        angle = self._cycle_angle_one(theta)
-        pf_v, pf_b = -ffv * u, -ffb * u
-        powers = self._pad_powers(pads, r[_R["f_film"]], r[_R["m_film"]], ve, vb)
-        pf_pin = -r[_R["m_pin"]] * (vb - phd)
-        self.cycles.update_one(
-            t, angle, (et, eb), (vt, vbt), parts, pf_v, pf_b, ks, h_min, pc_max, (et / c, eb / c, b),
-            (ae + zt * ab, ae + zb * ab), f_bands, f_rates, powers, pf_pin,
-        )  # fmt: skip
+        angle = float(views.cycle_angle_rad[-1])
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
-            et,
-            eb,
+            e + zt * b,
+            e + zb * b,
             b,
-            vt,
-            vbt,
+            ve + zt * vb,
+            ve + zb * vb,
             vb,
             f_side,
             f_pin,
@@ -458,14 +369,81 @@ class SecondaryStream:
             r[_R["m_film"]],
             r[_R["f_contact"]],
             r[_R["m_contact"]],
-            pc_max,
+            float(views.contact_pressure_max_pa[-1]),
             ff,
             mf,
-            pf_v + pf_b,
-            h_min[0],
-            ks,
+            float(views.friction_power_viscous_w[-1] + views.friction_power_boundary_w[-1]),
+            float(views.h_min_m[-1]),
+            float(views.kinetic_energy_j[-1]),
         )
         return (f_side, f_pin, e, y_pin - self._y_offset, ve, u)
+
+    def _track(
+        self,
+        t: FloatArray,
+        theta: FloatArray,
+        r: FloatArray,
+        u: FloatArray,
+        phi_rate: FloatArray,
+        dets: list[Any],
+        real: NDArray[np.bool_],
+        sample_t: FloatArray,
+    ) -> tuple[CycleInputs, tuple[FloatArray, FloatArray]]:
+        """The film views, contact, powers and cycle angle at every integrator point (rows of r, the
+        integrator's records; u and phi' there), given to the cycle tracker. Returns them with the contact's
+        (thrust, anti-thrust) loads at each point."""
+        p = self.params
+        zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
+        c = p.clearance_m
+        e, b, ve, vb, ae, ab = (r[:, _R[k]] for k in ("e_p", "beta", "v_e", "v_b", "a_e", "a_b"))
+        et, eb = e + zt * b, e + zb * b
+        vt, vbt = ve + zt * vb, ve + zb * vb
+        v = np.empty((t.size, fv.N_VIEWS))
+        fv.film_views(et, eb, vt, vbt, self._a_all, self._w_b_all, self.geom.ovality_m, self._cos_arc, self._n_top,
+                   self._i_pin, self._n_band_top, self._i_band_bottom, v)  # fmt: skip
+        n = t.size
+        w_ct = np.zeros(n)
+        w_ca = np.zeros(n)
+        pc_max = np.zeros(n)
+        for i in np.flatnonzero(r[:, _R["load_contact"]] > 0.0).tolist():
+            res = self.contact.evaluate(float(et[i]), float(eb[i]))
+            if res is not None:
+                w_ct[i], w_ca[i], pc_max[i] = res.load_thrust_n, res.load_anti_n, res.max_pressure_pa
+        ms = self.mass
+        ks = 0.5 * (ms.m11 * ve * ve + 2.0 * ms.m21 * ve * vb + ms.m22 * vb * vb)
+        pads = None
+        if dets:
+            pads = (
+                (np.array([d.pad_force_n[0] for d in dets]), np.array([d.pad_force_n[1] for d in dets])),
+                (np.array([d.pad_moment_n_m[0] for d in dets]), np.array([d.pad_moment_n_m[1] for d in dets])),
+            )
+        views = CycleInputs(
+            t,
+            self._cycle_angles(theta),
+            (et, eb),
+            (vt, vbt),
+            fv.by_end_and_side(v, fv.V_PART_TOP_THRUST),
+            -r[:, _R["f_fric_visc"]] * u,
+            -r[:, _R["f_fric_bound"]] * u,
+            ks,
+            v[:, fv.V_H_MIN],
+            v[:, fv.V_SIDE],
+            v[:, fv.V_VT],
+            self._z_all[v[:, fv.V_Z_INDEX].astype(np.int64)],
+            pc_max,
+            et / c,
+            eb / c,
+            b,
+            (ae + zt * ab, ae + zb * ab),
+            fv.by_end_and_side(v, fv.V_BAND_TOP_THRUST),
+            fv.by_end_and_side(v, fv.V_RATE_TOP_THRUST),
+            self._pad_powers(pads, r[:, _R["f_film"]], r[:, _R["m_film"]], ve, vb),
+            -r[:, _R["m_pin"]] * (vb - phi_rate),
+            real,
+            sample_t,
+        )
+        self.cycles.update(views)
+        return views, (w_ct, w_ca)
 
     def process(
         self,
@@ -493,24 +471,23 @@ class SecondaryStream:
         start = self.integrator.last_point if self._last is not None else None
         details = getattr(self.film, "details", None)
         recs, dets = self.integrator.run(
-            pts["t"].tolist(),
-            drv.force_n.tolist(),
-            drv.moment_n_m.tolist(),
-            drv.tan_phi.tolist(),
-            drv.u_m_per_s.tolist(),
-            drv.m12_kg_m.tolist(),
-            pts["omega"].tolist(),
-            pts["real"].tolist(),
+            pts["t"],
+            drv.force_n,
+            drv.moment_n_m,
+            drv.tan_phi,
+            drv.u_m_per_s,
+            drv.m12_kg_m,
+            pts["omega"],
+            np.ones(pts["t"].size, dtype=bool),
             start,
             details,
-            kin.phi_dot_rad_s.tolist(),
-            self._pin_force(drv.gas_force_n, kin.a_pin_m_per_s2, drv.tan_phi).tolist(),
+            kin.phi_dot_rad_s,
+            self._pin_force(drv.gas_force_n, kin.a_pin_m_per_s2, drv.tan_phi),
         )
         self._last = (float(t[-1]), float(theta[-1]), float(omega[-1]), float(alpha[-1]), float(gas[-1]))
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
             self.film.save()
-        real = pts["real"]
-        return self._outputs(t, theta, omega, np.asarray(recs), dets, drv, real)
+        return self._outputs(t, omega, recs, dets, drv, pts)
 
     process.__doc__ = stream_process_doc(
         "The secondary model's response: the skirt's lateral motion and tilt on its Reynolds film and asperity "
@@ -527,7 +504,9 @@ class SecondaryStream:
     def _points(
         self, t: FloatArray, theta: FloatArray, omega: FloatArray, alpha: FloatArray, gas: FloatArray
     ) -> dict[str, Any]:
-        """The samples with virtual points inserted where an interval exceeds integrator_max_step_deg."""
+        """The samples with virtual points inserted where an interval exceeds integrator_max_step_deg:
+        columns t, theta, omega, alpha, gas at every point, `real` (the point is a sample) and `sample` (the
+        index of the sample a point belongs to: a virtual point's is the next sample's)."""
         n = t.size
         if self._last is None:
             prev = np.array([t[0], theta[0], omega[0], alpha[0], gas[0]])
@@ -550,12 +529,13 @@ class SecondaryStream:
                 "alpha": alpha,
                 "gas": gas,
                 "real": np.ones(n, dtype=bool),
+                "sample": np.arange(n),
             }
         rep = np.repeat(np.arange(n), nsub)
         starts = np.repeat(np.cumsum(nsub) - nsub, nsub)
         frac = (np.arange(rep.size) - starts + 1) / nsub[rep]
         real = frac == 1.0
-        out: dict[str, Any] = {"real": real}
+        out: dict[str, Any] = {"real": real, "sample": rep}
         for name, col in (("t", 0), ("omega", 2), ("alpha", 3), ("gas", 4)):
             a, b = prevs[rep, col], cols[rep, col]
             out[name] = np.where(real, b, a + frac * (b - a))
@@ -564,17 +544,17 @@ class SecondaryStream:
         return out
 
     def _cycle_angles(self, theta: FloatArray) -> FloatArray:
-        """Accumulated cycle angle [rad]: the first sample's theta in [-2 pi, 2 pi), then wrapped increments."""
+        """Accumulated cycle angle [rad]: the first sample's theta in [-2 pi, 2 pi), then wrapped increments
+        (summed in order, as a running sum)."""
         d = np.empty(theta.size)
         d[1:] = theta[1:] - theta[:-1]
         d[0] = 0.0 if self._angle is None else float(theta[0]) - self._theta_last
         d -= TWO_PI * np.round(d / TWO_PI)
-        acc = (float(theta[0]) + TWO_PI) % (2.0 * TWO_PI) - TWO_PI if self._angle is None else self._angle
-        out = np.empty(theta.size)
-        for i, di in enumerate(d.tolist()):
-            if i or self._angle is not None:
-                acc += di
-            out[i] = acc
+        if self._angle is None:
+            d[0] = (float(theta[0]) + TWO_PI) % (2.0 * TWO_PI) - TWO_PI
+        else:
+            d[0] += self._angle
+        out = np.cumsum(d)
         self._angle = float(out[-1])
         self._theta_last = float(theta[-1])
         return out
@@ -582,14 +562,21 @@ class SecondaryStream:
     def _outputs(
         self,
         t: FloatArray,
-        theta: FloatArray,
         omega: FloatArray,
-        r: FloatArray,
-        dets: list[Any],
+        r_all: FloatArray,
+        dets_all: list[Any],
         drv: Any,
-        real: FloatArray,
+        pts: dict[str, Any],
     ) -> StreamOutput:
+        """The chunk's outputs at its samples, from the integrator's records at every point (r_all, dets_all)
+        and the drive terms there; every point goes to the cycle tracker (`_track`)."""
         p = self.params
+        real, sample = pts["real"], pts["sample"]
+        views, (w_ct_all, w_ca_all) = self._track(
+            pts["t"], pts["theta"], r_all, drv.u_m_per_s, drv.kin.phi_dot_rad_s, dets_all, real, t[sample]
+        )
+        r = r_all[real]
+        dets = [d for d, keep in zip(dets_all, real.tolist(), strict=True) if keep] if dets_all else []
         zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
         c = p.clearance_m
         e, b, ve, vb, ae, ab = (r[:, _R[k]] for k in ("e_p", "beta", "v_e", "v_b", "a_e", "a_b"))
@@ -607,25 +594,7 @@ class SecondaryStream:
         ff_dyn = ff if p.skirt_friction_in_dynamics else 0.0 * ff  # the forces of the equations integrated
         f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff_dyn) - qr - self._m_rl * ae
         f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
-        ms = self.mass.symmetric()
-        ks = 0.5 * (ms[0, 0] * ve * ve + 2.0 * ms[0, 1] * ve * vb + ms[1, 1] * vb * vb)
-        geom = self.geom
-        h_t, vt_t, z_t = min_film_on_pad(geom, self._z_all, et, eb, +1)
-        h_a, vt_a, z_a = min_film_on_pad(geom, self._z_all, et, eb, -1)
-        thrust_min = h_t <= h_a
-        h_min = np.where(thrust_min, h_t, h_a)
-        parts = tuple(
-            tuple(min_film_on_pad(geom, zs, et, eb, side)[0] for side in (+1, -1))
-            for zs in (self._z_top, self._z_bottom)
-        )
         n = t.size
-        w_ct = np.zeros(n)
-        w_ca = np.zeros(n)
-        pc_max = np.zeros(n)
-        for i in np.flatnonzero(r[:, _R["load_contact"]] > 0.0).tolist():
-            res = self.contact.evaluate(float(et[i]), float(eb[i]))
-            if res is not None:
-                w_ct[i], w_ca[i], pc_max[i] = res.load_thrust_n, res.load_anti_n, res.max_pressure_pa
         if dets:
             w_th = np.array([d.load_thrust_n for d in dets])
             w_an = np.array([d.load_anti_n for d in dets])
@@ -634,43 +603,9 @@ class SecondaryStream:
         else:
             w_th, w_an, floor = self.film.pad_loads_and_floor(et, eb, vt, vbt, u)
             solves = np.zeros(n)
-        angles = self._cycle_angles(theta)
-        pf_v, pf_b = -ffv * u, -ffb * u
-        bands, rates = self._impact_inputs(et, eb, vt, vbt)
-        pads = None
-        if dets:
-            pads = (
-                (np.array([d.pad_force_n[0] for d in dets]), np.array([d.pad_force_n[1] for d in dets])),
-                (np.array([d.pad_moment_n_m[0] for d in dets]), np.array([d.pad_moment_n_m[1] for d in dets])),
-            )
-        powers = self._pad_powers(pads, r[:, _R["f_film"]], r[:, _R["m_film"]], ve, vb)
+        angles = views.cycle_angle_rad[real]
+        pf_v, pf_b = views.friction_power_viscous_w[real], views.friction_power_boundary_w[real]
         m_pin = r[:, _R["m_pin"]]
-        pf_pin = -m_pin * (vb - drv.kin.phi_dot_rad_s[real])
-        self.cycles.update(
-            CycleInputs(
-                t,
-                angles,
-                (et, eb),
-                (vt, vbt),
-                parts,  # type: ignore[arg-type]
-                pf_v,
-                pf_b,
-                ks,
-                h_min,
-                np.where(thrust_min, 1.0, -1.0),
-                np.where(thrust_min, vt_t, vt_a),
-                np.where(thrust_min, z_t, z_a),
-                pc_max,
-                et / c,
-                eb / c,
-                b,
-                (ae + zt * ab, ae + zb * ab),
-                bands,
-                rates,
-                powers,
-                pf_pin,
-            )
-        )
         extra = {
             "crank_angle_deg": (np.degrees(angles) + 360.0) % 720.0 - 360.0,
             "e_top_m": et,
@@ -697,9 +632,9 @@ class SecondaryStream:
             "W_anti_N": w_an,
             "F_contact_N": r[:, _R["f_contact"]],
             "M_contact_N_m": r[:, _R["m_contact"]],
-            "W_contact_thrust_N": w_ct,
-            "W_contact_anti_N": w_ca,
-            "p_contact_max_Pa": pc_max,
+            "W_contact_thrust_N": w_ct_all[real],
+            "W_contact_anti_N": w_ca_all[real],
+            "p_contact_max_Pa": views.contact_pressure_max_pa[real],
             "F_friction_N": ff,
             "F_friction_viscous_N": ffv,
             "F_friction_boundary_N": ffb,
@@ -709,17 +644,17 @@ class SecondaryStream:
             "P_friction_boundary_W": pf_b,
             "M_pin_N_m": m_pin,
             "rod_angle_rate_rad_per_s": drv.kin.phi_dot_rad_s[real],
-            "P_friction_pin_W": pf_pin,
-            "h_min_m": h_min,
-            "h_min_side": np.where(thrust_min, 1.0, -1.0),
-            "h_min_vt_rad": np.where(thrust_min, vt_t, vt_a),
-            "h_min_z_m": np.where(thrust_min, z_t, z_a),
-            "K_s_J": ks,
+            "P_friction_pin_W": views.friction_power_pin_w[real],
+            "h_min_m": views.h_min_m[real],
+            "h_min_side": views.h_min_side[real],
+            "h_min_vt_rad": views.h_min_vt_rad[real],
+            "h_min_z_m": views.h_min_z_m[real],
+            "K_s_J": views.kinetic_energy_j[real],
             "U_m_per_s": u,
             "omega_rad_s": omega,
             "film_floor_share": floor,
             "film_solves": solves,
-            "integrator_steps": r[:, _R["steps"]],
+            "integrator_steps": np.bincount(sample, weights=r_all[:, _R["steps"]], minlength=n),
         }
         y = drv.kin.y_pin_m[real] - self._y_offset
         return StreamOutput(t, f_side, f_pin, e, np.asarray(y), ve, u, extra)

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from test_secondary_common import TABLE_DIR, engine_samples
 
-from piston_vib_core.models.secondary.cycle import CycleInputs, CycleTracker, first_at_or_below, hermite
+from piston_vib_core.models.secondary.crossing_kernel import first_at_or_below, hermite
+from piston_vib_core.models.secondary.cycle import CycleInputs, CycleTracker
 from piston_vib_core.models.secondary.geometry import min_film_on_pad
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
@@ -48,15 +49,11 @@ def _synthetic(step_deg: float, amplitude_ratio: float, offset: float = 0.1) -> 
 
 
 def _slice(x: Any, i: int, j: int) -> Any:
+    if x is None:
+        return None
     if isinstance(x, np.ndarray):
         return x[i:j]
     return tuple(_slice(y, i, j) for y in x)
-
-
-def _at(x: Any, i: int) -> Any:
-    if isinstance(x, np.ndarray):
-        return float(x[i])
-    return tuple(_at(y, i) for y in x)
 
 
 def _tracker(metric: str = "impact") -> CycleTracker:
@@ -72,31 +69,14 @@ def _run_chunks(c: CycleInputs, chunk: int, metric: str = "impact") -> tuple[lis
     return tr.pop_events(), tr.pop_cycle_summaries()
 
 
-def _run_one(c: CycleInputs, metric: str = "impact") -> tuple[list[dict], list[dict]]:
-    tr = _tracker(metric)
-    for i in range(c.t_s.size):
-
-        def g(name: str, i: int = i) -> Any:
-            return _at(getattr(c, name), i)
-
-        tr.update_one(
-            g("t_s"), g("cycle_angle_rad"), g("e_end_m"), g("v_end_m_per_s"), g("part_min_film_m"),
-            g("friction_power_viscous_w"), g("friction_power_boundary_w"), g("kinetic_energy_j"),
-            (g("h_min_m"), g("h_min_side"), g("h_min_vt_rad"), g("h_min_z_m")), g("contact_pressure_max_pa"),
-            (g("eps_top"), g("eps_bottom"), g("tilt_rad")), g("a_end_m_per_s2"), g("band_film_m"),
-            g("band_film_rate_m_per_s"), g("pad_film_power_w"), g("friction_power_pin_w"),
-        )  # fmt: skip
-    return tr.pop_events(), tr.pop_cycle_summaries()
-
-
 def test_hermite_root_is_the_first_crossing_of_the_level_inside_the_interval() -> None:
     # a cubic that dips below the level and comes back above: both ends above, the dip is found
     y0, y1, m0, m1 = 1.0, 1.0, -3.0, 3.0
     tau = first_at_or_below(y0, y1, m0, m1, 0.5)
-    assert tau is not None and 0.0 < tau < 0.5
+    assert 0.0 < tau < 0.5
     assert hermite(y0, y1, m0, m1, tau) == pytest.approx(0.5, abs=1e-12)
     assert all(hermite(y0, y1, m0, m1, x) > 0.5 for x in np.linspace(0.0, tau, 50)[:-1])
-    assert first_at_or_below(y0, y1, m0, m1, 0.1) is None  # its minimum is 0.25
+    assert math.isnan(first_at_or_below(y0, y1, m0, m1, 0.1))  # its minimum is 0.25: it stays above
     # a straight line: the exact root
     assert first_at_or_below(2.0, 0.0, -2.0, -2.0, 0.5) == pytest.approx(0.75, abs=1e-12)
 
@@ -159,13 +139,12 @@ def test_crossing_without_impact_is_listed_with_its_peaks_and_dissipation() -> N
 
 
 @pytest.mark.parametrize("metric", ["impact", "traverse_peak"])
-def test_tracker_chunks_and_single_samples_give_the_same_blocks(metric: str) -> None:
+def test_tracker_gives_the_same_blocks_for_any_chunking(metric: str) -> None:
     c = _synthetic(1.0, 0.8)
     whole = _run_chunks(c, 10**6, metric)
     assert whole[0] and whole[1][0]["crossings"]
     for chunk in (1, 7, 100):
         assert _run_chunks(c, chunk, metric) == whole, chunk
-    assert _run_one(c, metric) == whole
 
 
 # --- the streaming model ------------------------------------------------------------------------------------
@@ -183,8 +162,9 @@ def _stream_run(step_deg: float, metric: str, start: float, degrees: float, **ch
 def test_stream_impact_angle_converges_with_the_sampling_where_the_traverse_peak_moves_by_samples() -> None:
     """moto_127cc from rest at -360 deg: the bottom end crosses onto anti-thrust after firing TDC, its speed
     peaks near 60 deg and its film reaches g_s c near 98 deg. At 2 and 0.25 deg samples the impact angles
-    agree within 0.01 deg (measured: 98.3144, 98.3114 deg) and lie between samples, where the traverse peak
-    is a sample and moves with the sampling (60.0, 59.25 deg)."""
+    agree within 0.01 deg (measured: 98.3144, 98.3114 deg) and lie between the integrator's points, where the
+    traverse peak is a point (virtual points every 0.5 deg between 2 deg samples) and moves with the point
+    spacing (59.5, 59.25 deg)."""
     angles, tp_angles = {}, {}
     moto = SecondaryStream(moto_127cc_params(**SMALL_GRID))
     m_bottom = moto.mass.impact_mass_kg(moto.params.skirt_bottom_from_pin_m)
@@ -198,7 +178,8 @@ def test_stream_impact_angle_converges_with_the_sampling_where_the_traverse_peak
         angles[step] = ev["crank_deg"]
         _, tp, _ = _stream_run(step, "traverse_peak", -360.0, 560.0)
         (tev,) = [e for e in tp if e["end"] == "bottom" and e["side"] == "anti-thrust"]
-        assert tev["crank_deg"] / step == pytest.approx(round(tev["crank_deg"] / step), abs=1e-9)  # on a sample
+        spacing = min(step, 0.5)  # integrator_max_step_deg: the virtual points between samples
+        assert tev["crank_deg"] / spacing == pytest.approx(round(tev["crank_deg"] / spacing), abs=1e-9)  # a point
         tp_angles[step] = tev["crank_deg"]
         assert ev["peak_velocity_m_per_s"] > ev["impact_velocity_m_per_s"] > 0.0  # slower at the wall than its peak
     assert abs(angles[2.0] - angles[0.25]) < 0.01, angles
@@ -240,8 +221,9 @@ def test_stream_blocks_are_chunk_invariant_and_step_gives_process_crossings(oval
 @pytest.mark.slow
 def test_stream_approach_dissipation_of_a_squeeze_film_is_positive_and_bounded_by_the_whole_film() -> None:
     """Without the wedge term the film only dissipates, pad by pad (p = 0 on each pad's edges): each
-    crossing's D >= 0, and at most the whole film's dissipation over the same interval (from the samples)."""
-    out, _, blocks = _stream_run(2.0, "impact", -360.0, 740.0, film_wedge=False)
+    crossing's D >= 0, and at most the whole film's dissipation over the same interval (from the samples;
+    0.5 deg samples: every integrator point is a sample)."""
+    out, _, blocks = _stream_run(0.5, "impact", -360.0, 740.0, film_wedge=False)
     (block,) = blocks
     x = out.extra
     t = out.t_s
@@ -258,9 +240,10 @@ def test_stream_approach_dissipation_of_a_squeeze_film_is_positive_and_bounded_b
 @pytest.mark.slow
 def test_traverse_peak_is_the_sample_resolved_rule_on_the_stream_outputs() -> None:
     """`slap_metric: traverse_peak`: re-derived from the samples (sign change, first sample with s v <= 0, the
-    film between the pin and the end at that sample, the peak of s v): the same events, to the bit."""
+    film between the pin and the end at that sample, the peak of s v): the same events, to the bit (0.5 deg
+    samples: every integrator point is a sample)."""
     p = moto_127cc_params(**SMALL_GRID, slap_metric="traverse_peak", viscosity_pa_s=1.5e-3)
-    e = engine_samples(3000.0, 730.0, 1.0, MOTO_P, start_deg=-360.0)
+    e = engine_samples(3000.0, 730.0, 0.5, MOTO_P, start_deg=-360.0)
     s = SecondaryStream(p)
     out = s.process(e["t"], e["theta"], np.zeros(e["t"].size), e["omega"], e["pressure"])
     events = s.pop_events()
@@ -305,9 +288,10 @@ def test_traverse_peak_is_the_sample_resolved_rule_on_the_stream_outputs() -> No
 @pytest.mark.slow
 def test_stream_with_the_film_table_counts_both_pads_in_the_approach_dissipation() -> None:
     """The film table holds the whole film's force and moment: its D is the whole film's power over the
-    crossing (trapezoid on the same samples); crossings and impacts are found as with the direct film."""
+    crossing (trapezoid on the same samples; 0.5 deg samples: every integrator point is a sample); crossings
+    and impacts are found as with the direct film."""
     p = moto_127cc_params(film_solver="table", **SMALL_GRID)
-    e = engine_samples(3000.0, 740.0, 2.0, MOTO_P, start_deg=-360.0)
+    e = engine_samples(3000.0, 740.0, 0.5, MOTO_P, start_deg=-360.0)
     s = SecondaryStream(p, cache_dir=TABLE_DIR)
     out = s.process(e["t"], e["theta"], np.zeros(e["t"].size), e["omega"], e["pressure"])
     (block,) = s.pop_cycle_summaries()

@@ -49,8 +49,9 @@ def test_no_pin_friction_is_the_frictionless_pin_whatever_the_radius() -> None:
 
 @pytest.mark.slow
 def test_pin_friction_opposes_the_relative_rotation_changes_the_tilt_and_is_a_loss() -> None:
-    ref, _, (ref_block,) = _run(10**6)
-    out, _, (block,) = _run(10**6, pin_friction_coefficient=MU)
+    # 0.5 deg samples: every integrator point is a sample, so the tracker's trapezoid is the samples'
+    ref, _, (ref_block,) = _run(10**6, step=0.5)
+    out, _, (block,) = _run(10**6, step=0.5, pin_friction_coefficient=MU)
     rel = out["tilt_rate_rad_per_s"] - out["rod_angle_rate_rad_per_s"]
     m = out["M_pin_N_m"]
     assert np.all(m * rel <= 0.0) and np.abs(m).max() > 0.5  # against the rotation of the piston on the rod
@@ -60,7 +61,7 @@ def test_pin_friction_opposes_the_relative_rotation_changes_the_tilt_and_is_a_lo
     assert np.all(np.abs(m) <= MU * 0.007 * rod_force * (1 + 1e-9) + 1e-9)
     # the cycle's loss: the trapezoid of its samples' power, counted in friction_loss_j and the FMEP
     t = out["t_s"]
-    in_cycle = t < block["end_t_s"] - 1e-12  # the block's samples, -360 .. 358 deg
+    in_cycle = t < block["end_t_s"] - 1e-12  # the block's samples, -360 .. 359.5 deg
     last = int(np.flatnonzero(in_cycle)[-1]) + 1  # the interval from the cycle's last sample counts in it
     w_pin = float(np.trapezoid(out["P_friction_pin_W"][: last + 1], t[: last + 1]))
     assert block["friction_loss_pin_j"] == pytest.approx(w_pin, rel=1e-9) and w_pin > 0.1
