@@ -20,8 +20,8 @@ from piston_vib_core import _jit
 pytestmark = pytest.mark.slow
 
 # A short case through `SecondaryStream.process` and `step()`: both film solvers, from rest at -360 deg over
-# the firing TDC on 2 deg samples (the table's run on to 400 deg: one cycle block), every output written out; a rougher skirt (sigma 3 um: contact below
-# 12 um of film) so that the contact kernel is in it.
+# the firing TDC on 2 deg samples (the table's run on to 400 deg: one cycle block), every output written
+# out; a rougher skirt (sigma 3 um: contact below 12 um of film) so that the contact kernel is in it.
 CASE = r"""
 import json, math, sys
 import numpy as np
