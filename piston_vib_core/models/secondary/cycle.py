@@ -172,11 +172,8 @@ class CycleTracker:
         idx_first = int(idx[0]) if self._prev is None else self._prev[4]
         self._prev = (float(t[-1]), float(pv[-1]), float(pb[-1]), float(pp[-1]), int(idx[-1]))
         # points by cycle (contiguous runs; idx is non-decreasing for forward rotation)
-        if idx[0] == idx[-1]:
-            starts, ends = [0], [n]
-        else:
-            bounds = np.flatnonzero(np.diff(idx)) + 1
-            starts, ends = [0, *bounds.tolist()], [*bounds.tolist(), n]
+        bounds = (np.flatnonzero(np.diff(idx)) + 1).tolist()
+        starts, ends = [0, *bounds], [*bounds, n]
         # crossings and events first (they need the cycle of their instant), sample by sample
         self._crossings(c, idx, sample_t)
         for a, b in zip(starts, ends, strict=True):
@@ -190,7 +187,7 @@ class CycleTracker:
                 self._open = _Open(ci, float(t[a]), complete=True)
             self._accumulate(self._open, c, a, b)
         # interval work: in the cycle of the interval's first point
-        if idx_first == idx[-1]:
+        if not bounds and idx_first == idx[0]:  # the common chunk: every interval in one cycle
             groups = [(idx_first, slice(None))]
         else:
             idx_prev = np.concatenate(([idx_first], idx[:-1]))
