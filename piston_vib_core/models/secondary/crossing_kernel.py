@@ -77,8 +77,8 @@ def first_at_or_below(y0: float, y1: float, m0: float, m1: float, level: float) 
     a3 = 2.0 * (y0 - y1) + m0 + m1
     b2 = 3.0 * (y1 - y0) - 2.0 * m0 - m1
     qa, qb, qc = 3.0 * a3, 2.0 * b2, m0
-    turns = np.empty(3)
-    nt = 0
+    # the turning points inside (0, 1), ascending, then 1 (no array: this runs per interval of a crossing)
+    x1, x2 = 2.0, 2.0  # 2: none
     if abs(qa) > 1e-300:
         disc = qb * qb - 4.0 * qa * qc
         if disc >= 0.0:
@@ -86,20 +86,12 @@ def first_at_or_below(y0: float, y1: float, m0: float, m1: float, level: float) 
             x1, x2 = (-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)
             if x1 > x2:
                 x1, x2 = x2, x1
-            if 0.0 < x1 < 1.0:
-                turns[nt] = x1
-                nt += 1
-            if 0.0 < x2 < 1.0:
-                turns[nt] = x2
-                nt += 1
-    elif abs(qb) > 1e-300 and 0.0 < -qc / qb < 1.0:
-        turns[nt] = -qc / qb
-        nt += 1
-    turns[nt] = 1.0
-    nt += 1
+    elif abs(qb) > 1e-300:
+        x1 = -qc / qb
     lo = 0.0
-    for j in range(nt):
-        hi = turns[j]
+    for hi in (x1, x2, 1.0):
+        if not 0.0 < hi <= 1.0:
+            continue
         if hermite(y0, y1, m0, m1, hi) <= level:
             for _ in range(60):
                 mid = 0.5 * (lo + hi)

@@ -345,7 +345,6 @@ class SecondaryStream:
         """step()'s outputs: the last point's record r and drive terms in floats, its film views and cycle angle
         from `views` (`_track`'s, last row); sets `last_outputs` (STEP_OUTPUTS)."""
         p = self.params
-        zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
         e, b, ve, vb, ae, ab = r[0], r[1], r[2], r[3], r[4], r[5]
         tp, u, fg, a_pin, qr, y_pin = drive
         ff = r[_R["f_fric_visc"]] + r[_R["f_fric_bound"]]
@@ -357,11 +356,11 @@ class SecondaryStream:
         angle = float(views.cycle_angle_rad[-1])
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
-            e + zt * b,
-            e + zb * b,
+            float(views.e_end_m[0][-1]),
+            float(views.e_end_m[1][-1]),
             b,
-            ve + zt * vb,
-            ve + zb * vb,
+            float(views.v_end_m_per_s[0][-1]),
+            float(views.v_end_m_per_s[1][-1]),
             vb,
             f_side,
             f_pin,
@@ -577,11 +576,9 @@ class SecondaryStream:
         )
         r = r_all[real]
         dets = [d for d, keep in zip(dets_all, real.tolist(), strict=True) if keep] if dets_all else []
-        zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
-        c = p.clearance_m
         e, b, ve, vb, ae, ab = (r[:, _R[k]] for k in ("e_p", "beta", "v_e", "v_b", "a_e", "a_b"))
-        et, eb = e + zt * b, e + zb * b
-        vt, vbt = ve + zt * vb, ve + zb * vb
+        et, eb = (x[real] for x in views.e_end_m)  # the ends' motion as `_track` has it at every point
+        vt, vbt = (x[real] for x in views.v_end_m_per_s)
         tp = drv.tan_phi[real]
         u = drv.u_m_per_s[real]
         fg = drv.gas_force_n[real]
@@ -610,8 +607,8 @@ class SecondaryStream:
             "crank_angle_deg": (np.degrees(angles) + 360.0) % 720.0 - 360.0,
             "e_top_m": et,
             "e_bottom_m": eb,
-            "eps_top": et / c,
-            "eps_bottom": eb / c,
+            "eps_top": views.eps_top[real],
+            "eps_bottom": views.eps_bottom[real],
             "e_pin_m": e,
             "tilt_rad": b,
             "e_top_rate_m_per_s": vt,
