@@ -11,7 +11,7 @@ offered). All QoS reliable, so a drop is a real loss (history overflow), not bes
 licence to lose.
 
     .venv/bin/python bench/node_latency.py [--quick] [--executor events|single_threaded]
-        [--model seed|squeeze|secondary] [--set KEY=VALUE ...]
+        [--model seed|squeeze|secondary] [--preset NAME] [--set KEY=VALUE ...]
 
 --model secondary runs the node with model:=secondary on the moto_127cc preset (the source's torque of
 10 + 5 sin(theta) N m at 3000 rpm: 18 deg per sample at 1 kHz) with film_solver table at the default
@@ -20,6 +20,10 @@ before the timed runs (one offline pass over the same input into the cache the n
 deployment builds it once per geometry), and the node also publishes piston/secondary and
 piston/cycle_summary. --seconds sets each run's length (default 4; 10 gives the 10 000 samples at 1 kHz
 of the secondary target).
+
+--preset runs the node on that preset instead (default: seed_127cc for seed, moto_127cc for the others); on
+an engine (lu2018_i4, moto_v2_90) the sink listens to the last cylinder's topics (cylinder_N/piston/...),
+which it publishes after every cylinder is solved, so the latency covers the whole engine.
 
 --markers: only the 1 kHz single-sample run, alternately with piston/markers off (marker_rate_hz:=0) and
 on (the default 30 Hz, the sink subscribed to them, so they are serialised and sent), twice each, in the
@@ -86,6 +90,7 @@ def environment() -> dict[str, str]:
 
 
 NODE_ARGS: list[str] = []  # --model / --set: extra ROS arguments of the node under test
+OUTPUT_PREFIX = [""]  # "cylinder_N/" on an engine: the last cylinder's topics
 SECONDARY_NODE = {"film_solver": "table"}  # the tabulated film; tolerances and steps: the defaults
 
 
@@ -115,7 +120,8 @@ def measure(
     ns = f"/bench_{kind}_{int(rate_hz)}_{batch}{tag}_{os.getpid()}_{time.monotonic_ns() % 100000}"
     extra = () if markers is None else ("-p", f"marker_rate_hz:={30.0 if markers else 0.0}")
     proc = start_under_test(kind, ns, executor, env, extra)
-    topic = f"{ns}/piston/batch" if batch else f"{ns}/piston/displacement"
+    prefix = OUTPUT_PREFIX[0] if kind == "node" else ""
+    topic = f"{ns}/{prefix}piston/batch" if batch else f"{ns}/{prefix}piston/displacement"
     lat: list[float] = []
     got = {"msgs": 0, "samples": 0}
 
@@ -191,24 +197,27 @@ def measure(
             proc.wait()
 
 
-def configure_node(model: str, overrides: list[str]) -> None:
-    """NODE_ARGS for --model / --set; for secondary, the tabulated film, its table built first."""
-    if model == "seed" and not overrides:
+def configure_node(model: str, overrides: list[str], preset: str | None = None) -> None:
+    """NODE_ARGS for --model / --preset / --set; for secondary, the tabulated film, its table built first."""
+    if model == "seed" and not overrides and preset is None:
         return
     from piston_vib_core.params_files import load_preset, parse_override, preset_path
 
     values: dict[str, object] = dict(SECONDARY_NODE) if model == "secondary" else {}
     values.update(dict(parse_override(text) for text in overrides))
-    preset = "moto_127cc" if model != "seed" else "seed_127cc"
+    preset = preset or ("moto_127cc" if model != "seed" else "seed_127cc")
     NODE_ARGS.extend(["--params-file", str(preset_path(preset)), "-p", f"model:={model}"])
     for key, value in values.items():
         text = ("true" if value else "false") if isinstance(value, bool) else str(value)
         NODE_ARGS.extend(["-p", f"{key}:={text}"])
     params = load_preset(preset, **values)
+    if params.cylinders > 1:
+        OUTPUT_PREFIX[0] = f"cylinder_{params.cylinders}/"
     print(f"node under test: {preset} with model {model}, " + ", ".join(f"{k}={v}" for k, v in values.items()))
     if model == "secondary" and params.film_solver == "table":
         t0 = time.perf_counter()
-        warm_film_table(params)
+        for own in {params.cylinder(k) for k in range(1, params.cylinders + 1)}:  # each cylinder's table
+            warm_film_table(own)
         print(f"film table built in {time.perf_counter() - t0:.1f} s (cached for the node)")
 
 
@@ -291,10 +300,11 @@ def main() -> None:
     ap.add_argument("--executor", default="events", choices=("events", "single_threaded"))
     ap.add_argument("--model", default="seed", choices=("seed", "squeeze", "secondary"))
     ap.add_argument("--markers", action="store_true", help="1 kHz with piston/markers off and on, twice each")
+    ap.add_argument("--preset", default=None, help="the node's preset (default: by model)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--seconds", type=float, default=None, help="length of each run (default 4, --quick 0.5)")
     args = ap.parse_args()
-    configure_node(args.model, args.overrides)
+    configure_node(args.model, args.overrides, args.preset)
     env = environment()
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     rates = [500.0, 1000.0] if args.quick else [500.0, 1000.0, 2000.0, 5000.0]

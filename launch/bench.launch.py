@@ -3,9 +3,12 @@
     ros2 launch piston_vib_ros bench.launch.py                      # seed_127cc, 3000 rpm, 1 kHz
     ros2 launch piston_vib_ros bench.launch.py preset:=seed_127cc rpm:=6000 rate_hz:=2000 mode:=step
     ros2 launch piston_vib_ros bench.launch.py duration_s:=5 record_path:=/tmp/run.mcap
+    ros2 launch piston_vib_ros bench.launch.py preset:=lu2018_i4 model:=squeeze rate_hz:=200   # an inline-4
 
 The preset (share/piston_vib_ros/config/<preset>.yaml, a ROS params file) goes to both nodes, so
-the simulator's engine and the dynamics node's engine agree; `params_file` goes on top of it.
+the simulator's engine and the dynamics node's engine agree; `params_file` goes on top of it. An
+engine preset (lu2018_i4, moto_v2_90) starts the engine graph: one crank, every cylinder answered by
+the one dynamics node under cylinder_K/, the block's loads on engine/forces (docs/engine.md).
 Every argument is checked before any node starts (piston_vib_ros.nodes.launch_args: the nodes'
 own rules; an unknown argument or preset is an error naming it): one line, exit code 1. When a
 node exits with a nonzero code (or is killed), the whole launch stops with exit code 1; when the

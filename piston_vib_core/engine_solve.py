@@ -23,20 +23,12 @@ from typing import Any
 import numpy as np
 
 from piston_vib_core.engine.cylinder_layout import CylinderLayout
-from piston_vib_core.engine.piston_forces import CrankTrainModel
+from piston_vib_core.engine.engine_stream import crank_train
 from piston_vib_core.engine.shaking import engine_outputs
 from piston_vib_core.params import PistonParams
 from piston_vib_core.results.engine_solution import EngineResult
 from piston_vib_core.results.kpis import kpi_window
 from piston_vib_core.results.solution import Solution
-
-
-def crank_train(params: PistonParams, model: str) -> CrankTrainModel:
-    """The crank train a cylinder's model runs (the secondary model's with its pin offset)."""
-    crank = CrankTrainModel.from_params(params)
-    if model == "secondary" and params.pin_offset_m != 0.0:
-        crank = dataclasses.replace(crank, pin_offset_m=params.pin_offset_m)
-    return crank
 
 
 def solve_engine(

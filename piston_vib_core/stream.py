@@ -112,7 +112,8 @@ def make_stream(params: PistonParams, model: str = "seed", **options: object) ->
     ParameterError
         A parameter set the model cannot run, naming the key (`check_model_params`).
     ValueError
-        An unknown model, or an option the model does not take.
+        An unknown model, an option the model does not take, or an engine of several cylinders
+        (`engine.engine_stream.EngineStream` streams those).
 
     Examples
     --------
@@ -122,6 +123,11 @@ def make_stream(params: PistonParams, model: str = "seed", **options: object) ->
     >>> out.x_m.shape
     (2,)
     """
+    if params.cylinders > 1:
+        raise ValueError(
+            f"cylinders={params.cylinders}: a stream runs one cylinder; an engine streams through "
+            "piston_vib_core.engine.engine_stream.EngineStream (or give params.cylinder(k))"
+        )
     if model == "seed":
         return SeedStream(params, **options)  # type: ignore[arg-type]
     if model == "squeeze":

@@ -12,6 +12,7 @@ Float64 pairs). The solver works in float seconds relative to the first sample o
 from __future__ import annotations
 
 from piston_vib_core.core_types import SECONDARY_STEP_OUTPUTS
+from piston_vib_core.engine.shaking import ENGINE_COLUMNS
 
 # Inputs
 JOINT_STATE_TOPIC = "crank/joint_state"  # sensor_msgs/msg/JointState: position=theta [rad],
@@ -35,6 +36,8 @@ SECONDARY_TOPIC = "piston/secondary"  # std_msgs/msg/Float64MultiArray, row-majo
 #   per accepted sample (N rows for a crank/batch message)
 CYCLE_SUMMARY_TOPIC = "piston/cycle_summary"  # std_msgs/msg/Float64MultiArray, once per completed cycle block:
 #   the CYCLE_SUMMARY_FIELDS row, then its slap events (rows of SLAP_EVENT_FIELDS), see below
+# An engine node (cylinders > 1): each cylinder's outputs under cylinder_K/ (`cylinder_prefix`), and
+ENGINE_FORCES_TOPIC = "engine/forces"  # std_msgs/msg/Float64MultiArray, row-major N x ENGINE_FORCES_FIELDS
 DIAGNOSTICS_TOPIC = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray
 # For the viewers (RViz2, Foxglove; docs/views.md), rate-limited (marker_rate_hz), in the frame marker_frame_id:
 MARKERS_TOPIC = "piston/markers"  # visualization_msgs/msg/MarkerArray: bore, skirt, pin, rod, crank, text, slaps
@@ -114,6 +117,16 @@ CROSSING_FIELDS = (
 )
 CROSSING_LABEL = ",".join(CROSSING_FIELDS)
 CYCLE_CROSSINGS_LABEL = "crossings"
+
+# engine/forces: the block's loads per sample (engine/shaking.py; t_s as piston/batch's, or the stamp [s])
+ENGINE_FORCES_FIELDS = ENGINE_COLUMNS
+ENGINE_FORCES_LABEL = ",".join(ENGINE_FORCES_FIELDS)
+
+
+def cylinder_prefix(k: int) -> str:
+    """Where cylinder k's topics live on an engine node: cylinder_K/ + today's names."""
+    return f"cylinder_{k}/"
+
 
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_FLOAT64 = "std_msgs/msg/Float64"

@@ -38,7 +38,8 @@ def stamp_ns(msg: Any) -> int:
 
 
 class Harness:
-    def __init__(self, context: Any, namespace: str, **params: Any):
+    def __init__(self, context: Any, namespace: str, output_types: dict[str, type] | None = None, **params: Any):
+        """`output_types`: the output topics the probe records (default: the single cylinder's OUTPUT_TYPES)."""
         self.context = context
         self.namespace = namespace
         overrides = [Parameter(k, value=v) for k, v in {"diagnostics_period_s": 0.2, **params}.items()]
@@ -50,7 +51,8 @@ class Harness:
         self.outputs: dict[str, list[Any]] = defaultdict(list)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000, reliability=ReliabilityPolicy.RELIABLE)
         self._subs = [
-            self.probe.create_subscription(t, topic, self._store(topic), qos) for topic, t in OUTPUT_TYPES.items()
+            self.probe.create_subscription(t, topic, self._store(topic), qos)
+            for topic, t in (OUTPUT_TYPES if output_types is None else output_types).items()
         ]
         self.diagnostics: dict[str, str] = {}
         self.status_name = f"{namespace}/piston_dynamics: dynamics"

@@ -24,6 +24,7 @@ crankshaft's inertia torque under a speed variation.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,6 +33,7 @@ from piston_vib_core.engine.cylinder_layout import CylinderLayout
 from piston_vib_core.engine.piston_forces import CrankTrainModel, crank_pin_acceleration, kinematics
 
 FloatArray = NDArray[np.float64]
+T = TypeVar("T")
 
 # engine.csv's columns, in order (t_s and theta_rad first).
 ENGINE_COLUMNS: tuple[str, ...] = (
@@ -85,19 +87,32 @@ def inertia_loads(
     theta = np.asarray(theta_rad, dtype=float)
     force = np.zeros((theta.size, 3))
     moment = np.zeros((theta.size, 3))
-    for c, crank in enumerate(crank_trains, start=1):
-        k = kinematics(crank, cylinder_crank_angle_rad(layout, c, theta), omega_rad_s, alpha_rad_s2)
-        v, u = layout.axis(c), layout.lateral(c)
-        along = np.array([layout.x_m[c - 1], 0.0, 0.0])
-        pin = along + crank.pin_offset_m * u + k.y_pin_m[:, None] * v
-        f_rec = -crank.reciprocating_mass_kg * k.a_pin_m_per_s2[:, None] * v
+    for crank, members in group_cylinders(crank_trains):  # cylinders of one crank train: one vectorised pass
+        idx = np.array(members) - 1
+        offset = np.radians(np.asarray(layout.crank_offset_deg)[idx])[:, None]
+        k = kinematics(crank, theta[None, :] + offset, omega_rad_s, alpha_rad_s2)  # (members, n)
+        v = np.array([layout.axis(c) for c in members])[:, None, :]  # (members, 1, 3)
+        u = np.array([layout.lateral(c) for c in members])[:, None, :]
+        along = np.zeros((len(members), 1, 3))
+        along[:, 0, 0] = np.asarray(layout.x_m)[idx]
+        pin = along + crank.pin_offset_m * u + k.y_pin_m[..., None] * v
+        f_rec = -crank.reciprocating_mass_kg * k.a_pin_m_per_s2[..., None] * v
         abu, abv = crank_pin_acceleration(crank, k)  # in the cylinder's (lateral, axial) frame
         rc = crank.crank_radius_m
-        big_end = along + rc * (k.cos_theta[:, None] * v - k.sin_theta[:, None] * u)
-        f_rot = -crank.rotating_mass_kg * (abu[:, None] * u + abv[:, None] * v)
-        force += f_rec + f_rot
-        moment += np.cross(pin, f_rec) + np.cross(big_end, f_rot)
+        big_end = along + rc * (k.cos_theta[..., None] * v - k.sin_theta[..., None] * u)
+        f_rot = -crank.rotating_mass_kg * (abu[..., None] * u + abv[..., None] * v)
+        force += (f_rec + f_rot).sum(axis=0)
+        moment += (np.cross(pin, f_rec) + np.cross(big_end, f_rot)).sum(axis=0)
     return force, moment
+
+
+def group_cylinders(per_cylinder: Sequence[T]) -> list[tuple[T, list[int]]]:
+    """The distinct values (crank trains, pressure models: hashable) with their cylinders (1-based), in
+    order of first appearance: what one vectorised pass can take together."""
+    groups: dict[T, list[int]] = {}
+    for c, value in enumerate(per_cylinder, start=1):
+        groups.setdefault(value, []).append(c)
+    return list(groups.items())
 
 
 def engine_outputs(

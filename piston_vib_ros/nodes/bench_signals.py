@@ -18,6 +18,11 @@ implementation for the bench and the offline solves):
   the start of each period) no finite torque does that: T = 0 there, so the seed's R is 0 at
   that one sample and the rising edge starts a sample late. No pressure in this mode (the
   seed would subtract p A from Fy).
+
+An engine (`cylinders` > 1, docs/engine.md) turns one crank: its torque is the sum of its cylinders'
+(each from its own pressure, phased by the firing order, through its crank train, with the variable-
+speed terms: `engine.engine_stream.EngineCylinders`); it has no one cylinder pressure (`pressure_pa`
+None: the dynamics node models each cylinder's) and no step mode.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureParams
+from piston_vib_core.engine.engine_stream import EngineCylinders
 from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation
 from piston_vib_core.models.seed import equivalent_torque_n_m, step_reaction_n
 from piston_vib_core.params import PistonParams
@@ -64,6 +70,15 @@ class BenchSignals:
         self.params = params
         self.mode = mode
         self.motion = motion or CrankMotion()
+        self.cylinders: EngineCylinders | None = None
+        if params.cylinders > 1:
+            if mode == "step" or cylinder is not None:
+                raise ValueError(
+                    f"mode={mode}: an engine of {params.cylinders} cylinders runs on its cylinders' pressures"
+                )
+            fired = params if mode != "motored" else params.replace(heat_release_j=0.0)
+            self.cylinders = EngineCylinders(fired, "seed")
+            params = params.cylinder(1)  # the crank motion's and the first cylinder's, for what reads one
         self.engine = EngineExcitation(params, self.motion, cylinder, fired=mode != "motored")
         self.cylinder = self.engine.cylinder
 
@@ -86,6 +101,11 @@ class BenchSignals:
             torque = np.where(
                 safe, equivalent_torque_n_m(np.where(safe, theta, 0.5 * math.pi), reaction, p.crank_radius_m), 0.0
             )
+            return BenchSample(theta, omega, torque, None)
+        if self.cylinders is not None:
+            theta, omega, alpha = self.motion.at(t)
+            cyl = self.cylinders
+            torque = np.sum(cyl.torques_n_m(theta, omega, cyl.model_pressures_pa(theta), alpha), axis=0)
             return BenchSample(theta, omega, torque, None)
         e = self.engine.at(t)
         return BenchSample(e.theta_rad, e.omega_rad_s, e.torque_n_m, e.pressure_pa)

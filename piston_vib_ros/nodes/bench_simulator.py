@@ -34,6 +34,10 @@ that gets only a fraction of a core loses nothing: the run goes at the rate the 
 the stamps stay 1 / rate_hz apart, and the last line says the real-time factor reached. A node
 that answers nothing for `pace_timeout_s` gets the samples in flight released (warned, counted).
 
+An engine preset (`cylinders` > 1, docs/engine.md): one crank, the torque the sum of the cylinders'
+(bench_signals.py); no cylinder/pressure (the dynamics node models each cylinder's; "pressure" is left
+out of `publish`, with a warning when given), no step mode.
+
 Step mode turns one revolution per `step_period_s` (60 / step_period_s rpm: 600 rpm for the
 seed preset); `rpm` and the speed variation are not used there (a warning says so if given).
 
@@ -105,6 +109,17 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
             self.outputs.discard("pressure")
             if not self.outputs:
                 raise StartupError("publish=['pressure'] in step mode: the step excitation has no cylinder pressure")
+        if params.cylinders > 1 and "pressure" in self.outputs:  # bench_signals: an engine has no one pressure
+            self.outputs.discard("pressure")
+            if not self.outputs:
+                raise StartupError(
+                    f"publish=['pressure'] on an engine of {params.cylinders} cylinders: the dynamics node models "
+                    "each cylinder's pressure, so there is no cylinder/pressure to publish"
+                )
+            if "publish" in given:
+                self.get_logger().warning(
+                    "pressure not published: the dynamics node models each cylinder's pressure of an engine"
+                )
         unused = sorted(given & set(_STEP_UNUSED)) if self.step_mode else []
         if unused:
             self.get_logger().warning(
@@ -178,13 +193,16 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         # depth 1: only the latest answer matters, and a slow executor here then takes one callback
         # per turn, not one per sample (at 1 kHz that alone would hold the run back)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        # an engine answers on each cylinder's topics, the last cylinder's after all are solved
+        n = self.signals.params.cylinders
+        prefix = topics.cylinder_prefix(n) if n > 1 else ""
         if self.outputs - {"batch"}:
             self._answers = self.create_subscription(
-                Vector3Stamped, topics.DISPLACEMENT_TOPIC, self._on_answer_raw, qos, raw=True
+                Vector3Stamped, prefix + topics.DISPLACEMENT_TOPIC, self._on_answer_raw, qos, raw=True
             )
         else:
             self._answers = self.create_subscription(
-                Float64MultiArray, topics.BATCH_OUT_TOPIC, self._on_batch_answer, qos
+                Float64MultiArray, prefix + topics.BATCH_OUT_TOPIC, self._on_batch_answer, qos
             )
 
     def _on_answer_raw(self, raw: bytes) -> None:

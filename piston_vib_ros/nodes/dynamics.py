@@ -35,6 +35,16 @@ callback over the last period (`solve_time_mean_us`, `solve_time_max_us`) and, p
 topic, how many subscriptions this node's publisher has matched (`subscribers.<topic>`: a
 caller that sees its own count there knows that outputs published from now on reach it).
 
+An engine (`cylinders` > 1, docs/engine.md): one node serves every cylinder from the one crank input.
+Cylinder K's outputs are the topics above under cylinder_K/ (cylinder_K/piston/force, ...: one
+`cylinder_outputs.CylinderOutputs` each, on `PistonParams.cylinder(K)`), fed its own crank angle, the
+modelled pressure of its cylinder phased by the firing order and that pressure's crank torque
+(engine/engine_stream.py); the block's loads go to engine/forces (N rows of
+topics.ENGINE_FORCES_FIELDS per accepted sample or batch, once every cylinder solved it). The crank
+speed is needed (a sample without it: dropped.engine_speed_missing), cylinder/pressure is not
+subscribed, a batch with a pressure column is dropped (dropped.engine_pressure_column), and the engine
+description is fixed at start.
+
 Bad input never crashes the node and never reaches the outputs: each reason is counted and
 logged as a throttled warning (once per `warn_period_s` per reason, with the count since).
 
@@ -73,14 +83,14 @@ Start-up overrides (`-p`, `--params-file`) are checked before anything is declar
 name (with the nearest known one), a wrong type or an out-of-range value stops the node with
 one line and exit code 2 (ros_params.check_start_overrides). A physical parameter the model
 never reads (sweep.quantities.not_read_from_inputs, the table `solve --set` and `replay --set`
-use: `film_solver` on a seed node, the combustion settings, which come with the inputs) stops
+use: `film_solver` on a seed node, the combustion settings, which come with the inputs of one
+cylinder and which an engine node reads, since it models its cylinders' pressures) stops
 the node the same way when given by `-p`, and is named in one warning when it comes from a
 params file (a preset carries every model's keys); a runtime change of one is refused.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable
@@ -89,31 +99,31 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Float64MultiArray
-from visualization_msgs.msg import MarkerArray
 
-from piston_vib_core.params import PARAM_SPECS, ParameterError, PistonParams
+from piston_vib_core.engine.engine_stream import EngineCylinders
+from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
+from piston_vib_core.params import COMBUSTION_NAMES, ENGINE_NAMES, PARAM_SPECS, ParameterError, PistonParams
 from piston_vib_core.results.validity import WARNING_PREFIX
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros import settings, topics
 from piston_vib_ros.bag import cdr
 from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
-from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
+from piston_vib_ros.markers.output import MarkerSettings
 from piston_vib_ros.nodes import ros_params
-from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, batch_message, cycle_message
+from piston_vib_ros.nodes.cylinder_outputs import CylinderOutputs
+from piston_vib_ros.nodes.messages import engine_message
 from piston_vib_ros.nodes.node_main import StartupError
-from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.bulk_outputs import SampleBytes
-from piston_vib_ros.replay.cycles import Cycle, CycleBinner, CycleSettings
+from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.pressure_pairing import UNPAIRED
@@ -195,8 +205,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.validity_warning = ""
         self._last_dropped = 0
         self._timing = CallbackTiming()
-        self._recorder: Any = None
-        self._recorded_model_topics: set[str] = set()
+        self.recorder: Any = None
         ros_params.declare_settings(self, settings.DYNAMICS)
         ros_params.declare_physical_parameters(self)
         if foreign:
@@ -210,11 +219,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             raise StartupError(f"model {self._p('model')}: {exc}") from None
         unread = self._check_not_read(set(command_line))
         self.executor_kind = self._p("executor")
-        self._sample_bytes = SampleBytes(self._p("frame_id"))  # published and recorded as they are
-        self.pipeline = DynamicsPipeline(self.params, self._p("model"), self._p("max_gap_s"))
         pairing = settings.pairing_settings({name: self._p(name) for name in settings.PAIRING_SETTINGS})
         self.assembler = InputAssembler(self._p("joint_name"), self._p("max_gap_s"), pairing)
-        self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
         self._stamp_gaps = StampGaps(self._p("max_gap_s"))
         self._warnings = ThrottledWarnings(
             self.get_logger().warning, self._p("warn_period_s"), lambda: self._now_ns() * 1e-9
@@ -224,38 +230,38 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         reliability = ReliabilityPolicy.BEST_EFFORT if self._p("qos") == "best_effort" else ReliabilityPolicy.RELIABLE
         in_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability)
         out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE)
-        self._pubs = {
-            topics.FORCE_TOPIC: self.create_publisher(Float64MultiArray, topics.FORCE_TOPIC, out_qos),
-            topics.WRENCH_TOPIC: self.create_publisher(WrenchStamped, topics.WRENCH_TOPIC, out_qos),
-            topics.DISPLACEMENT_TOPIC: self.create_publisher(Vector3Stamped, topics.DISPLACEMENT_TOPIC, out_qos),
-            topics.VELOCITY_TOPIC: self.create_publisher(Vector3Stamped, topics.VELOCITY_TOPIC, out_qos),
-            topics.BATCH_OUT_TOPIC: self.create_publisher(Float64MultiArray, topics.BATCH_OUT_TOPIC, out_qos),
-            topics.CYCLE_TOPIC: self.create_publisher(Float64MultiArray, topics.CYCLE_TOPIC, out_qos),
-        }
-        self._sample_pubs = [self._pubs[t] for t in SAMPLE_TOPICS]
-        # the secondary model's (published with model:=secondary only; recorded once they publish)
-        self._model_pubs = {
-            t: self.create_publisher(Float64MultiArray, t, out_qos) for t in topics.SECONDARY_MODEL_TOPICS
-        }
-        self._out_qos = out_qos
-        self._secondary = SecondaryTopics(
-            lambda: self.pipeline,
-            self._publish_model_topic,
-            self.counters,
-            self.get_logger().warning,
-            on_slaps=self._publish_slaps,
-        )
-        self._markers = self._marker_output()
-        self._marker_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC, out_qos)
-        self._secondary.restarted()
+        # one cylinder: today's topics; an engine: cylinder_K/ + today's topics, and engine/forces
+        self.engine: EngineCylinders | None = None
+        self._engine_pub: Any = None
+        if self.params.cylinders > 1:
+            self.engine = EngineCylinders(self.params, self._p("model"))
+            self._engine_pub = self.create_publisher(Float64MultiArray, topics.ENGINE_FORCES_TOPIC, out_qos)
+        self.cylinders = [
+            CylinderOutputs(
+                self,
+                topics.cylinder_prefix(k) if self.engine is not None else "",
+                own,
+                self._p("model"),
+                float(self._p("max_gap_s")),
+                self._p("frame_id"),
+                self._cycle_settings({}),
+                self._marker_settings(),
+                out_qos,
+            )
+            for k, own in enumerate(self._cylinder_params(self.params), start=1)
+        ]
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
 
         handlers = self.assembler.handlers()
+        if self.engine is not None:  # every cylinder's pressure is modelled (docs/engine.md)
+            del handlers[topics.PRESSURE_TOPIC]
         warm_up = getattr(self.pipeline.stream, "warm_up", None)
         if warm_up is not None:
             warm_up()  # the model's compiled kernels, before any input arrives (once per installed version)
         self._subs = {}
         for topic, msg_type in _INPUTS:
+            if topic not in handlers:
+                continue
             callback = self._make_callback(topic, msg_type, handlers[topic])
             self._subs[topic] = self.create_subscription(msg_type, topic, callback, in_qos, raw=True)
 
@@ -272,7 +278,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if unread:
             self.get_logger().warning(unread)
         self.get_logger().info(
-            f"model {self.pipeline.model}, joint {self.assembler.joint_name!r}, inputs "
+            (f"engine of {self.params.cylinders} cylinders, " if self.engine is not None else "")
+            + f"model {self.pipeline.model}, joint {self.assembler.joint_name!r}, inputs "
             f"{self._p('qos')} depth {depth}, executor {self.executor_kind}"
             + (f", recording to {record_path}" if record_path else "")
         )
@@ -282,12 +289,50 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def _p(self, name: str) -> Any:
         return self.get_parameter(name).value
 
+    @property
+    def pipeline(self) -> DynamicsPipeline:
+        """The (first) cylinder's pipeline: the model, the input verdicts every cylinder shares."""
+        return self.cylinders[0].pipeline
+
+    @staticmethod
+    def _cylinder_params(params: PistonParams) -> list[PistonParams]:
+        """What each cylinder runs: the parameters themselves for one, `params.cylinder(k)` for an engine."""
+        if params.cylinders == 1:
+            return [params]
+        return [params.cylinder(k) for k in range(1, params.cylinders + 1)]
+
+    def _marker_settings(self) -> MarkerSettings:
+        return MarkerSettings(
+            float(self._p("marker_rate_hz")), float(self._p("marker_magnification")), self._p("marker_frame_id")
+        )
+
+    def _not_read(self, model: str) -> set[str]:
+        """What the node never reads: sweep.quantities' table for crank inputs from outside, less the engine
+        description (it makes an engine node), and for an engine the combustion settings too (its
+        cylinders' pressures are modelled)."""
+        unread = not_read_from_inputs(model) - set(ENGINE_NAMES)
+        return unread - set(COMBUSTION_NAMES) if self.params.cylinders > 1 else unread
+
+    # ---- what the cylinders need of the node (cylinder_outputs.Host) ----------------------------
+
+    def warn(self, reason: str, text: str) -> None:
+        self._warnings.warn(reason, text)
+
+    def event(self, text: str) -> None:
+        self._event(text)
+
+    def now_ns(self) -> int:
+        return self._now_ns()
+
+    def log_warning(self, text: str) -> None:
+        self.get_logger().warning(text)
+
     def _check_not_read(self, command_line: set[str]) -> str:
         """Parameters the model never reads (sweep.quantities, the table `solve --set` uses):
         given by `-p`, the node refuses to start; from a params file, the warning returned names
         them (logged once the node has started: a start that fails says only why)."""
         model = self._p("model")
-        unused = sorted(set(self._parameter_overrides) & not_read_from_inputs(model))
+        unused = sorted(set(self._parameter_overrides) & self._not_read(model))
         refused = [name for name in unused if name in command_line]
         if refused:
             raise StartupError(f"{', '.join(refused)}: not read by the {model} model (it would change nothing)")
@@ -313,8 +358,13 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             problem = self._cycle_settings(values).problem()
             if problem:
                 return SetParametersResult(successful=False, reason=f"invalid parameter {problem}")
+        engine = sorted(values.keys() & set(ENGINE_NAMES))
+        if engine:  # the topics are made for the engine at start
+            return SetParametersResult(
+                successful=False, reason=f"{', '.join(engine)}: the engine's description is fixed at start"
+            )
         model = values.get("model", self.pipeline.model)
-        unused = sorted(values.keys() & not_read_from_inputs(model))
+        unused = sorted(values.keys() & self._not_read(model))
         if unused:  # as `-p` at start: a change that would change nothing is refused
             return SetParametersResult(
                 successful=False, reason=f"{', '.join(unused)}: not read by the {model} model (it would change nothing)"
@@ -333,19 +383,20 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if "joint_name" in names:
             self.assembler.joint_name = self._p("joint_name")
         if "frame_id" in names:
-            self._sample_bytes = SampleBytes(self._p("frame_id"))
+            for cylinder in self.cylinders:
+                cylinder.sample_bytes = SampleBytes(self._p("frame_id"))
         if "max_gap_s" in names:
-            self.pipeline.max_gap_s = float(self._p("max_gap_s"))
             self.assembler.stale_after_s = float(self._p("max_gap_s"))
             self._stamp_gaps.max_gap_ns = int(float(self._p("max_gap_s")) * 1e9)
         if names & {"max_gap_s", *_CYCLE_SETTINGS}:
-            self._cycles = CycleBinner(self._cycle_settings({}), self._p("max_gap_s"))
+            for cylinder in self.cylinders:
+                cylinder.set_max_gap(float(self._p("max_gap_s")), self._cycle_settings({}))
         if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
             self.params, model = pending
-            self.pipeline.set_params(self.params, model)
-            self._markers = self._marker_output()
-            self._secondary.restarted()
-            self._cycles.reset()
+            for cylinder, own in zip(self.cylinders, self._cylinder_params(self.params), strict=True):
+                cylinder.set_params(own, model)
+            if self.engine is not None:
+                self.engine = EngineCylinders(self.params, model)
             self._record_params()
             self.validity_warning = ""  # the new parameter set is judged afresh
             self.counters["solver_restarts"] += 1
@@ -372,8 +423,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             t0 = time.perf_counter_ns()
             now = self._now_ns()
             self.counters[received] += 1
-            if self._recorder is not None:
-                self._recorder.write(self._subs[topic].topic_name, raw, now)
+            if self.recorder is not None:
+                self.recorder.write(self._subs[topic].topic_name, raw, now)
             unpaired = self.assembler.counters[UNPAIRED]
             try:
                 samples = handler(decode(raw), now)
@@ -438,144 +489,122 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def _solve_one(self, s: Sample) -> None:
         if s.source != "pair":  # the pair is stamped on arrival: no bench time to check
             self._input_gap(self._stamp_gaps.add(s.stamp_ns), s.source)
-        with self._interruptible():
-            out = self.pipeline.process_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa)
-        for event in self.pipeline.last_events:
-            self._event(event)
-        if isinstance(out, str):
-            self._warnings.warn(out, f"a sample from {s.source} dropped ({out})")
+        if self.engine is not None:
+            self._solve_engine_one(s)
             return
-        if not math.isfinite(sum(out)):  # a diverging model must not put NaN on the graph
-            self._non_finite_output(1)
+        cylinder = self.cylinders[0]
+        with self._interruptible():
+            out = cylinder.solve_one(s.stamp_ns, s.theta_rad, s.torque_n_m, s.omega_rad_s, s.pressure_pa, s.source)
+        if out is not None:
+            self.counters["samples_solved"] += 1
+            cylinder.publish_one(s.stamp_ns, s.theta_rad, out)
+
+    def _solve_engine_one(self, s: Sample) -> None:
+        """Every cylinder on its own crank angle, modelled pressure and torque, then the block's row when all
+        solved (engine/engine_stream.py says what each gets)."""
+        assert self.engine is not None
+        if s.omega_rad_s is None:
+            self._speed_missing(s.source)
+            return
+        cylinders = self.engine
+        theta, omega = np.array([s.theta_rad]), np.array([s.omega_rad_s])
+        pressures = cylinders.model_pressures_pa(theta)
+        torques = cylinders.torques_n_m(theta, omega, pressures)
+        solved: list[Any] = []
+        with self._interruptible():
+            for c, cylinder in enumerate(self.cylinders, start=1):
+                theta_c = s.theta_rad + cylinders.crank_offset_rad[c - 1]
+                p_c, torque_c = float(pressures[c - 1][0]), float(torques[c - 1][0])
+                solved.append(cylinder.solve_one(s.stamp_ns, theta_c, torque_c, s.omega_rad_s, p_c, s.source))
+        for c, (cylinder, out) in enumerate(zip(self.cylinders, solved, strict=True)):
+            theta_c = s.theta_rad + cylinders.crank_offset_rad[c]
+            if out is not None and not cylinder.publish_one(s.stamp_ns, theta_c, out):
+                solved[c] = None
+        if any(out is None for out in solved):  # the block's loads need every cylinder
             return
         self.counters["samples_solved"] += 1
-        extra: tuple[float, ...] = ()
-        if self._secondary.active:
-            row = self._secondary.row()
-            if row is None:
-                self._non_finite_output(1)
-                return
-            extra = row
-        for pub, topic, data in zip(
-            self._sample_pubs, SAMPLE_TOPICS, self._sample_bytes.encode(s.stamp_ns, *out), strict=True
-        ):
-            self._publish_bytes(pub, topic, data)
-        if extra:
-            self._secondary.publish_one(s.stamp_ns, extra)
-        if self._markers.enabled and self._markers.due(s.stamp_ns):  # after the outputs: off their path
-            e_top, e_bottom = (extra[self._e_top], extra[self._e_bottom]) if extra else (out[2], out[2])
-            self._publish_markers(self._markers.sample_message(s.stamp_ns, s.theta_rad, out[2], e_top, e_bottom))
-        if extra:
-            extra = tuple(extra[i] for i in self._secondary_order)  # piston/cycle: by name, as for batches
-        cycle = self._cycles.add_one(s.stamp_ns, s.theta_rad, out + extra, self._cycle_extra_names())
-        if cycle is not None:
-            self._publish_cycle(cycle)
+        loads = cylinders.outputs(theta, omega, torques, [np.array([out[0]]) for out in solved])
+        self._publish_engine(np.array([s.stamp_ns * 1e-9]), theta, loads)
 
-    def _publish_cycle(self, cycle: Cycle) -> None:
-        topic = topics.CYCLE_TOPIC
-        self.counters["cycles"] += 1
-        self._publish(self._pubs[topic], topic, cycle_message(cycle.fields, cycle.table))
+    def _speed_missing(self, source: str) -> None:
+        self.counters["dropped.engine_speed_missing"] += 1
+        self._warnings.warn(
+            "engine_speed_missing",
+            f"a {source} sample without the crank speed dropped: an engine's torques and shaking forces follow "
+            "it (JointState velocity)",
+        )
 
-    def _non_finite_output(self, n: int) -> None:
-        self.counters["output_non_finite"] += n
-        self._warnings.warn("output_non_finite", "the solver produced non-finite outputs: not published, state reset")
-        self.pipeline.reset()
-        self._cycles.reset()
+    def _publish_engine(self, t_s: Any, theta_rad: Any, loads: dict[str, Any]) -> None:
+        """engine/forces: one row per sample, t_s then theta then the loads (topics.ENGINE_FORCES_FIELDS)."""
+        table = np.column_stack([t_s, theta_rad, *(loads[name] for name in OUTPUT_COLUMNS)])
+        if not np.isfinite(table).all():
+            self.counters["output_non_finite"] += int((~np.isfinite(table).all(axis=1)).sum())
+            self._warnings.warn("output_non_finite", "non-finite engine loads: not published")
+            return
+        self.cylinders[0].publish(self._engine_pub, topics.ENGINE_FORCES_TOPIC, engine_message(table))
 
     def _solve(self, samples: Samples) -> None:
-        """A batch message's samples: validated and solved together, one piston/batch out."""
+        """A batch message's samples: validated and solved together, one piston/batch out (per cylinder)."""
         self._input_gap(self._stamp_gaps.add_many(samples.stamp_ns), samples.source)
-        with self._interruptible():
-            result = self.pipeline.process(
-                samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s, samples.pressure_pa
-            )
-        for reason, n in result.dropped.items():
-            self._warnings.warn(reason, f"{n} sample(s) from {samples.source} dropped ({reason})")
-        for event in result.events:
-            self._event(event)
-        if not len(result):
-            return
-        out = result.output
-        # One pass: NaN and +-Inf survive the sum (inf - inf = NaN), finite values stay finite.
-        finite = np.isfinite(out.fx_n + out.fy_n + out.x_m + out.y_m + out.vx_m_per_s + out.vy_m_per_s)
-        if not finite.all():  # a diverging model must not put NaN on the graph
-            self._non_finite_output(int((~finite).sum()))
-            return
         # Only batches come here (single samples take _solve_one): one output batch per input.
         assert samples.t_column_s is not None
-        t_column = samples.t_column_s[result.index]
-        extra = out.extra
-        if self._secondary.active:
-            columns = self._secondary.columns(t_column, out)
-            if columns is None:
-                self._non_finite_output(len(result))
+        if self.engine is None:
+            cylinder = self.cylinders[0]
+            with self._interruptible():
+                result = cylinder.solve(samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s,
+                                        samples.pressure_pa, samples.source)  # fmt: skip
+            if result is None:
                 return
-            extra = columns
-        self.counters["samples_solved"] += len(result)
-        topic = topics.BATCH_OUT_TOPIC
-        self._publish(self._pubs[topic], topic, batch_message(t_column, out))
-        if self._secondary.active:
-            self._secondary.publish_batch(t_column, extra)
-        if self._markers.enabled:
-            secondary = self._secondary.active
-            for _, raw in self._markers.due_messages(
-                result.stamp_ns,
-                samples.theta_rad[result.index],
-                out.x_m,
-                extra["e_top_m"] if secondary else None,
-                extra["e_bottom_m"] if secondary else None,
-            ):
-                self._publish_markers(raw)
-        outputs = [out.fx_n, out.fy_n, out.x_m, out.y_m, out.vx_m_per_s, out.vy_m_per_s]
-        for cycle in self._cycles.add(result.stamp_ns, samples.theta_rad[result.index], outputs, extra):
-            self._publish_cycle(cycle)
+            t_column = samples.t_column_s[result.index]
+            extra = cylinder.batch_extra(t_column, result)
+            if extra is None:
+                return
+            self.counters["samples_solved"] += len(result)
+            cylinder.publish_batch(t_column, samples.theta_rad[result.index], result, extra)
+            return
+        self._solve_engine(samples)
 
-    def _cycle_extra_names(self) -> tuple[str, ...]:
-        """The extra columns of piston/cycle on the single-sample path (the secondary's outputs)."""
-        return self._secondary_names if self._secondary.active else ()
-
-    _secondary_names = tuple(sorted(topics.SECONDARY_FIELDS[1:]))
-    _e_top = topics.SECONDARY_FIELDS[1:].index("e_top_m")
-    _e_bottom = topics.SECONDARY_FIELDS[1:].index("e_bottom_m")
-    _secondary_order = tuple(topics.SECONDARY_FIELDS[1:].index(name) for name in _secondary_names)
-
-    # ---- piston/markers ----------------------------------------------------------------------
-
-    def _marker_output(self) -> MarkerOutput:
-        marker_settings = MarkerSettings(
-            float(self._p("marker_rate_hz")), float(self._p("marker_magnification")), self._p("marker_frame_id")
-        )
-        return MarkerOutput(self.params, self.pipeline.model, marker_settings)
-
-    def _publish_markers(self, raw: bytes) -> None:
-        """A MarkerArray, serialised by markers/cdr.py, published and recorded as it is."""
-        self._marker_pub.publish(raw)
-        self.counters[f"published.{topics.MARKERS_TOPIC}"] += 1
-        if self._recorder is not None:
-            self._recorder.write(self._marker_pub.topic_name, raw, self._now_ns())
-
-    def _publish_slaps(self, events: list[dict[str, Any]]) -> None:
-        raw = self._markers.slap_message(events)
-        if raw is not None:
-            self._publish_markers(raw)
-
-    def _publish_model_topic(self, topic: str, msg: Any) -> None:
-        """Publish on a model-specific topic; a recording gets its channel at the first message."""
-        pub = self._model_pubs[topic]
-        if self._recorder is not None and topic not in self._recorded_model_topics:
-            self._recorder.add_channel(pub.topic_name, topics.SECONDARY_MODEL_TOPICS[topic], self._out_qos)
-            self._recorded_model_topics.add(topic)
-        self._publish(pub, topic, msg)
-
-    def _publish(self, pub: Any, topic: str, msg: Any) -> None:
-        self._publish_bytes(pub, topic, serialize_message(msg))
-
-    def _publish_bytes(self, pub: Any, topic: str, data: bytes) -> None:
-        """Publish a serialised message (rclpy sends the bytes as they are) and record the same bytes."""
-        pub.publish(data)
-        self.counters[f"published.{topic}"] += 1
-        if self._recorder is not None:
-            self._recorder.write(pub.topic_name, data, self._now_ns())
+    def _solve_engine(self, samples: Samples) -> None:
+        assert self.engine is not None and samples.t_column_s is not None
+        if samples.pressure_pa is not None:  # one pressure column for several cylinders: whose?
+            self.counters["dropped.engine_pressure_column"] += 1
+            self._warnings.warn(
+                "engine_pressure_column",
+                f"a {samples.source} message with a pressure column dropped: an engine models each "
+                "cylinder's pressure (docs/engine.md)",
+            )
+            return
+        cylinders = self.engine
+        theta, omega = samples.theta_rad, samples.omega_rad_s
+        if omega is None:  # a batch always has the column; kept for the types
+            self._speed_missing(samples.source)
+            return
+        pressures = cylinders.model_pressures_pa(theta)
+        # NaN speeds give NaN torques: every cylinder drops those rows alike (non_finite)
+        torques = cylinders.torques_n_m(theta, omega, pressures)
+        thetas = [cylinders.crank_angle_rad(c, theta) for c in range(1, cylinders.count + 1)]
+        with self._interruptible():
+            results = [
+                cylinder.solve(samples.stamp_ns, theta_c, torque, omega, pressure, samples.source)
+                for cylinder, theta_c, torque, pressure in zip(self.cylinders, thetas, torques, pressures, strict=True)
+            ]
+        sides, kept = [], []
+        for cylinder, result, theta_c in zip(self.cylinders, results, thetas, strict=True):
+            if result is None:
+                continue
+            t_column = samples.t_column_s[result.index]
+            extra = cylinder.batch_extra(t_column, result)
+            if extra is None:
+                continue
+            cylinder.publish_batch(t_column, theta_c[result.index], result, extra)
+            sides.append(result.output.fx_n)
+            kept.append(result)
+        if len(kept) < len(results):  # the block's loads need every cylinder
+            return
+        rows = kept[0].index  # every cylinder judged the same stamps and values alike: the same rows
+        self.counters["samples_solved"] += rows.size
+        loads = cylinders.outputs(theta[rows], omega[rows], [torque[rows] for torque in torques], sides)
+        self._publish_engine(samples.t_column_s[rows], theta[rows], loads)
 
     def _event(self, text: str) -> None:
         if text.startswith(WARNING_PREFIX):  # once per parameter set (the pipeline's monitor)
@@ -598,18 +627,18 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             raise StartupError(f"record_path: cannot record to {path}: {exc}") from None
         for topic, sub in self._subs.items():
             recorder.add_channel(sub.topic_name, topics.INPUT_TOPICS[topic], in_qos)
-        for topic, pub in self._pubs.items():
-            recorder.add_channel(pub.topic_name, topics.OUTPUT_TOPICS[topic], out_qos)
-        if self._markers.enabled:
-            recorder.add_channel(self._marker_pub.topic_name, topics.TYPE_MARKER_ARRAY, out_qos)
-        self._recorder = recorder
+        for cylinder in self.cylinders:
+            cylinder.record_channels(recorder)
+        if self._engine_pub is not None:
+            recorder.add_channel(self._engine_pub.topic_name, topics.TYPE_FLOAT64_MULTI_ARRAY, out_qos)
+        self.recorder = recorder
         self._record_params()
 
     def _record_params(self) -> None:
         """The parameters in force from now on, as a metadata record of the recording."""
-        if self._recorder is not None:
+        if self.recorder is not None:
             meta = params_metadata(self.params, self.pipeline.model, NODE_NAME, self._now_ns())
-            self._recorder.add_metadata(PARAMS_METADATA, meta)
+            self.recorder.add_metadata(PARAMS_METADATA, meta)
 
     def _recording_failed(self, text: str) -> None:
         self.counters["record_errors"] += 1
@@ -618,10 +647,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def close(self) -> None:
         """Finalise the recording and keep the film table's new nodes (called by main on any shutdown)."""
         self.counters["ignored_at_stop"] += self.assembler.pairing.drop_waiting()  # still waiting for a pressure
-        save_table = getattr(self.pipeline.stream, "save_film_table", None)
-        if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way
-            save_table()
-        recorder, self._recorder = self._recorder, None
+        for cylinder in self.cylinders:
+            save_table = getattr(cylinder.pipeline.stream, "save_film_table", None)
+            if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way
+                save_table()
+        recorder, self.recorder = self.recorder, None
         if recorder is not None:
             recorder.close()
             if recorder.error is None:
@@ -630,7 +660,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     # ---- diagnostics ------------------------------------------------------------------------
 
     def all_counters(self) -> dict[str, int]:
-        """Every counter: the node's, the assembler's (message-level drops) and the pipeline's."""
+        """Every counter: the node's, the assembler's (message-level drops) and the pipeline's (an engine's
+        first cylinder's: every cylinder judges the same stamps and crank values alike)."""
         merged: dict[str, int] = dict(self.counters)
         merged["input_gaps"], merged["samples_missing"] = self._stamp_gaps.gaps, self._stamp_gaps.missing
         for key, value in self.assembler.counters.items():
@@ -640,8 +671,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         return merged
 
     def publish_diagnostics(self) -> None:
-        if self._recorder is not None:
-            self._recorder.flush()
+        if self.recorder is not None:
+            self.recorder.flush()
         counters = self.all_counters()
         dropped = sum(v for k, v in counters.items() if k.startswith("dropped.")) + counters.get("output_non_finite", 0)
         status = DiagnosticStatus()
@@ -657,7 +688,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         values["validity"] = self.validity_warning or "ok"
         values.update({k: str(v) for k, v in sorted(counters.items())})
         # who listens: lets a caller see that its subscriptions are matched on this side too
-        values.update({f"subscribers.{t}": str(pub.get_subscription_count()) for t, pub in self._pubs.items()})
+        for cylinder in self.cylinders:
+            values.update(cylinder.subscriber_counts())
+        if self._engine_pub is not None:
+            values[f"subscribers.{topics.ENGINE_FORCES_TOPIC}"] = str(self._engine_pub.get_subscription_count())
         values.update(self._timing.values())
         self._timing.reset()
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]

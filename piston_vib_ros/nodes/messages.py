@@ -27,6 +27,7 @@ from piston_vib_ros.replay.bulk_outputs import batch_table
 from piston_vib_ros.topics import (
     BATCH_OUT_LABEL,
     CYCLE_BINS_LABEL,
+    ENGINE_FORCES_LABEL,
     FORCE_FIELDS,
     FORCE_LAYOUT_LABEL,
     SAMPLE_TOPICS,
@@ -154,6 +155,12 @@ def secondary_message(table: NDArray[np.float64]) -> Float64MultiArray:
     """piston/secondary: row-major N x SECONDARY_FIELDS (replay/secondary_outputs.py has the layout)."""
     rows, width = table.shape
     return multi_array_message([(SAMPLES_LABEL, rows, rows * width), (SECONDARY_LABEL, width, width)], table)
+
+
+def engine_message(table: NDArray[np.float64]) -> Float64MultiArray:
+    """engine/forces: row-major N x ENGINE_FORCES_FIELDS, dims (samples, fields) labelled."""
+    rows, width = table.shape
+    return multi_array_message([(SAMPLES_LABEL, rows, rows * width), (ENGINE_FORCES_LABEL, width, width)], table)
 
 
 def parse_batch_out(msg: Float64MultiArray) -> dict[str, NDArray[np.float64]]:

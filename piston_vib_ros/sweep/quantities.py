@@ -110,7 +110,8 @@ def not_read_from_inputs(model: str) -> set[str]:
     """The parameters `model` never reads when the crank inputs come from outside (replay of a
     recording, the live dynamics node): the engine's operating point and cylinder model are in
     the inputs, so the combustion settings are not read either; nor the engine description
-    (cylinders, layout, ...: replay and the node serve one cylinder, docs/engine.md)."""
+    (cylinders, layout, ...: replay serves one cylinder). The dynamics node reads both for an
+    engine (it models its cylinders' pressures, docs/engine.md) and takes them off this set."""
     return not_read(model, "engine", "replay") | set(COMBUSTION_NAMES) | set(ENGINE_NAMES)
 
 

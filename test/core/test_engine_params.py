@@ -170,7 +170,8 @@ def test_a_sweep_refuses_an_engine_rather_than_report_one_cylinder(spec: dict, m
         parse_spec(spec, Path("."))
 
 
-def test_replay_and_the_live_node_count_the_engine_description_as_not_read() -> None:
+def test_replay_counts_the_engine_description_as_not_read() -> None:
+    """(The live node serves an engine: test/ros/nodes/test_engine_node.py.)"""
     from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
     for model in ("seed", "squeeze", "secondary"):

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from piston_vib_core.engine.cylinder_layout import CylinderLayout
+from piston_vib_core.engine.engine_stream import crank_train
 from piston_vib_core.engine.piston_forces import CrankTrainModel
 from piston_vib_core.engine.shaking import inertia_loads
-from piston_vib_core.engine_solve import crank_train
 from piston_vib_core.params import PistonParams
 from piston_vib_core.params_files import load_preset
 
