@@ -43,9 +43,10 @@ def main() -> int:
     t = np.arange(n) * math.radians(1.0) / w
     theta, omega, bench_torque = w * t, np.full(n, w), np.zeros(n)
     probe = EngineStream(params, args.model).process(t, theta, bench_torque, omega)  # the cylinders' own inputs
+    cylinders = EngineStream(params, args.model).cylinders
     inputs = [
-        (probe.cylinders[0].t_s, theta + off, probe.torque_n_m[c], omega, probe.pressure_pa[c])
-        for c, off in enumerate(EngineStream(params, args.model).cylinders.crank_offset_rad)
+        (t, cylinders.cycle_angle_rad(c + 1, theta), probe.torque_n_m[c], omega, probe.pressure_pa[c])
+        for c in range(cylinders.count)
     ]
     chunks = [slice(i, min(i + args.chunk, n)) for i in range(0, n, args.chunk)]
 

@@ -3,10 +3,12 @@
 The live counterpart of `engine_solve` (docs/engine.md): each cylinder runs the model's own stream on
 its own parameters (`PistonParams.cylinder(k)`), fed
 
-- its crank angle theta_c = theta + its crank offset (`cylinder_layout`: from its own top dead centre),
+- its crank angle as its cycle angle psi_c = theta - phi_c (`cylinder_layout`: from its own firing top
+  dead centre, phased by the firing order; psi_c = theta_c, its angle from its own top dead centre,
+  modulo 360 deg, so the slider-crank sees the same angle, and the model's 720 deg bookkeeping, the
+  secondary's cycles and piston/cycle, starts at its own firing as a single cylinder's does),
 - its cylinder pressure: the one given for it (a bench that measures it), else the single-zone model
-  of its parameters (`PistonParams.cylinder_params()`, the engine excitation's) at its cycle angle
-  psi_c = theta - phi_c, phased by the firing order;
+  of its parameters (`PistonParams.cylinder_params()`, the engine excitation's) at psi_c;
 - its crank torque: the one its pressure produces through its crank train at the sample's crank
   speed (`piston_forces.torque_from_pressure`, the engine excitation's; the seed model reads it);
 - the crank speed, which an engine needs in its input (its torques and shaking forces follow from it).
@@ -72,16 +74,19 @@ class EngineCylinders:
             if p.cylinder_params() not in models:
                 models[p.cylinder_params()] = CylinderPressureModel(p.cylinder_params())
         self._pressure = tuple(models[p.cylinder_params()] for p in self.params)
-        self.crank_offset_rad = tuple(math.radians(d) for d in self.layout.crank_offset_deg)
         self._phase_rad = tuple(math.radians(d) for d in self.layout.firing_phase_deg)
 
     @property
     def count(self) -> int:
         return len(self.params)
 
-    def crank_angle_rad(self, c: int, theta_rad: ArrayLike) -> FloatArray:
-        """theta_c [rad]: cylinder c's crank angle (1-based) from its own top dead centre."""
-        return np.asarray(theta_rad, dtype=float) + self.crank_offset_rad[c - 1]
+    def cycle_angle_rad(self, c: int, theta_rad: ArrayLike) -> FloatArray:
+        """psi_c = theta - phi_c [rad]: cylinder c's (1-based) angle from its own firing TDC, what it runs on."""
+        return np.asarray(theta_rad, dtype=float) - self._phase_rad[c - 1]
+
+    def cycle_angle_one(self, c: int, theta_rad: float) -> float:
+        """`cycle_angle_rad` of one sample in plain floats (the node's single-sample path)."""
+        return theta_rad - self._phase_rad[c - 1]
 
     def model_pressures_pa(self, theta_rad: ArrayLike) -> list[FloatArray]:
         """Each cylinder's modelled pressure [Pa] at engine crank angle theta: its single-zone cycle at psi_c
@@ -106,7 +111,7 @@ class EngineCylinders:
         theta = np.asarray(theta_rad, dtype=float)
         out: list[FloatArray] = [theta] * self.count
         for crank, members in group_cylinders(self._torque_cranks):
-            theta_c = theta[None, :] + np.array([self.crank_offset_rad[c - 1] for c in members])[:, None]
+            theta_c = theta[None, :] - np.array([self._phase_rad[c - 1] for c in members])[:, None]
             p = np.array([np.asarray(pressures_pa[c - 1], dtype=float) for c in members])
             for c, torque in zip(
                 members, torque_from_pressure(crank, theta_c, omega_rad_s, p, alpha_rad_s2), strict=True
@@ -193,7 +198,9 @@ class EngineStream:
         Parameters
         ----------
         t_s, theta_rad, torque_n_m, omega_rad_s : array_like, shape (n,)
-            Times [s], the engine's crank angle [rad] (0 at the first firing's top dead centre), the
+            Times [s], the engine's crank angle [rad] (0 at the first firing's top dead centre, counting
+            the 720 deg cycle: unwrapped, or in [0, 4 pi); one wrapped to a revolution cannot say which
+            revolution fires, and the dynamics node unwraps it first), the
             bench's crank torque [N m] (checked as a stream checks it, not read: module docstring) and
             the crank speed [rad/s] (required).
         pressures_pa : sequence of (array_like of shape (n,) or None), one per cylinder, optional
@@ -223,7 +230,7 @@ class EngineStream:
         modelled = self.cylinders.model_pressures_pa(inp.theta_rad) if any(p is None for p in given) else []
         inputs = []
         for c, p in enumerate(given, start=1):
-            theta_c = self.cylinders.crank_angle_rad(c, inp.theta_rad)
+            theta_c = self.cylinders.cycle_angle_rad(c, inp.theta_rad)
             try:
                 inputs.append(
                     StreamInput.from_arrays(

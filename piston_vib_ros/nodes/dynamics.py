@@ -38,7 +38,8 @@ caller that sees its own count there knows that outputs published from now on re
 An engine (`cylinders` > 1, docs/engine.md): one node serves every cylinder from the one crank input.
 Cylinder K's outputs are the topics above under cylinder_K/ (cylinder_K/piston/force, ...: one
 `cylinder_outputs.CylinderOutputs` each, on `PistonParams.cylinder(K)`), fed its own crank angle, the
-modelled pressure of its cylinder phased by the firing order and that pressure's crank torque
+modelled pressure of its cylinder phased by the firing order and that pressure's crank torque, its
+crank angle being its cycle angle (from its own firing TDC, as a single cylinder's)
 (engine/engine_stream.py); the block's loads go to engine/forces (N rows of
 topics.ENGINE_FORCES_FIELDS per accepted sample or batch, once every cylinder solved it). The crank
 speed is needed (a sample without it: dropped.engine_speed_missing), cylinder/pressure is not
@@ -118,6 +119,7 @@ from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.markers.output import MarkerSettings
 from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.nodes.cylinder_outputs import CylinderOutputs
+from piston_vib_ros.nodes.engine_angle import EngineAngle
 from piston_vib_ros.nodes.messages import engine_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
@@ -233,6 +235,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         # one cylinder: today's topics; an engine: cylinder_K/ + today's topics, and engine/forces
         self.engine: EngineCylinders | None = None
         self._engine_pub: Any = None
+        self._engine_angle = EngineAngle(float(self._p("cycle_offset_deg")), float(self._p("max_gap_s")))
         if self.params.cylinders > 1:
             self.engine = EngineCylinders(self.params, self._p("model"))
             self._engine_pub = self.create_publisher(Float64MultiArray, topics.ENGINE_FORCES_TOPIC, out_qos)
@@ -244,7 +247,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 self._p("model"),
                 float(self._p("max_gap_s")),
                 self._p("frame_id"),
-                self._cycle_settings({}),
+                self._cylinder_cycle_settings(),
                 self._marker_settings(),
                 out_qos,
             )
@@ -348,6 +351,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
         return CycleSettings(get("cycle_deg"), get("cycle_resolution_deg"), get("cycle_offset_deg"))
 
+    def _cylinder_cycle_settings(self) -> CycleSettings:
+        """A cylinder's piston/cycle binning: the node's; an engine's cylinders run on their cycle angles,
+        cycle_offset_deg already in them (engine_angle.py)."""
+        settings_ = self._cycle_settings({})
+        if self.params.cylinders > 1:
+            settings_ = CycleSettings(settings_.cycle_deg, settings_.resolution_deg, 0.0)
+        return settings_
+
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         values = {p.name: p.value for p in params}
         for name, value in values.items():
@@ -390,7 +401,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self._stamp_gaps.max_gap_ns = int(float(self._p("max_gap_s")) * 1e9)
         if names & {"max_gap_s", *_CYCLE_SETTINGS}:
             for cylinder in self.cylinders:
-                cylinder.set_max_gap(float(self._p("max_gap_s")), self._cycle_settings({}))
+                cylinder.set_max_gap(float(self._p("max_gap_s")), self._cylinder_cycle_settings())
+            self._engine_angle = EngineAngle(float(self._p("cycle_offset_deg")), float(self._p("max_gap_s")))
         if pending is not None and (names & set(PARAM_SPECS) or "model" in names):
             self.params, model = pending
             for cylinder, own in zip(self.cylinders, self._cylinder_params(self.params), strict=True):
@@ -507,17 +519,18 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self._speed_missing(s.source)
             return
         cylinders = self.engine
-        theta, omega = np.array([s.theta_rad]), np.array([s.omega_rad_s])
+        theta_e = self._engine_angle.one(s.stamp_ns, s.theta_rad)  # over the 720 deg cycle
+        theta, omega = np.array([theta_e]), np.array([s.omega_rad_s])
         pressures = cylinders.model_pressures_pa(theta)
         torques = cylinders.torques_n_m(theta, omega, pressures)
         solved: list[Any] = []
         with self._interruptible():
             for c, cylinder in enumerate(self.cylinders, start=1):
-                theta_c = s.theta_rad + cylinders.crank_offset_rad[c - 1]
+                theta_c = cylinders.cycle_angle_one(c, theta_e)
                 p_c, torque_c = float(pressures[c - 1][0]), float(torques[c - 1][0])
                 solved.append(cylinder.solve_one(s.stamp_ns, theta_c, torque_c, s.omega_rad_s, p_c, s.source))
         for c, (cylinder, out) in enumerate(zip(self.cylinders, solved, strict=True)):
-            theta_c = s.theta_rad + cylinders.crank_offset_rad[c]
+            theta_c = cylinders.cycle_angle_one(c + 1, theta_e)
             if out is not None and not cylinder.publish_one(s.stamp_ns, theta_c, out):
                 solved[c] = None
         if any(out is None for out in solved):  # the block's loads need every cylinder
@@ -535,8 +548,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         )
 
     def _publish_engine(self, t_s: Any, theta_rad: Any, loads: dict[str, Any]) -> None:
-        """engine/forces: one row per sample, t_s then theta then the loads (topics.ENGINE_FORCES_FIELDS)."""
-        table = np.column_stack([t_s, theta_rad, *(loads[name] for name in OUTPUT_COLUMNS)])
+        """engine/forces: one row per sample, t_s, the engine's angle in [0, 720) deg (in rad) from the first
+        cylinder's firing TDC, then the loads (topics.ENGINE_FORCES_FIELDS)."""
+        cycle = np.mod(theta_rad, 4.0 * np.pi)  # the engine's angle over its 720 deg cycle
+        table = np.column_stack([t_s, cycle, *(loads[name] for name in OUTPUT_COLUMNS)])
         if not np.isfinite(table).all():
             self.counters["output_non_finite"] += int((~np.isfinite(table).all(axis=1)).sum())
             self._warnings.warn("output_non_finite", "non-finite engine loads: not published")
@@ -575,14 +590,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             )
             return
         cylinders = self.engine
-        theta, omega = samples.theta_rad, samples.omega_rad_s
+        theta, omega = self._engine_angle.many(samples.stamp_ns, samples.theta_rad), samples.omega_rad_s
         if omega is None:  # a batch always has the column; kept for the types
             self._speed_missing(samples.source)
             return
         pressures = cylinders.model_pressures_pa(theta)
         # NaN speeds give NaN torques: every cylinder drops those rows alike (non_finite)
         torques = cylinders.torques_n_m(theta, omega, pressures)
-        thetas = [cylinders.crank_angle_rad(c, theta) for c in range(1, cylinders.count + 1)]
+        thetas = [cylinders.cycle_angle_rad(c, theta) for c in range(1, cylinders.count + 1)]
         with self._interruptible():
             results = [
                 cylinder.solve(samples.stamp_ns, theta_c, torque, omega, pressure, samples.source)

@@ -47,11 +47,17 @@ def test_each_cylinder_runs_on_its_own_crank_angle_and_phased_pressure() -> None
     out = EngineStream(params, "squeeze").process(t, theta, np.zeros_like(t), omega)
     single_params = pv.load_preset("lu2018")  # the preset's cylinder, alone
     for c in range(1, 5):
+        psi_c = theta - math.radians(FIRING_PHASE_DEG[c - 1])  # its angle from its own firing TDC
+        # ... which is its crank angle from its own TDC, modulo one revolution
         theta_c = theta + math.radians(CRANK_OFFSET_DEG[c - 1])
+        np.testing.assert_allclose(np.cos(psi_c), np.cos(theta_c), atol=1e-12)
+        np.testing.assert_allclose(np.sin(psi_c), np.sin(theta_c), atol=1e-12)
         delay_s = math.radians(FIRING_PHASE_DEG[c - 1]) / W  # fires this long after cylinder 1
         pressure = EngineExcitation(single_params, CrankMotion(rpm=RPM)).at(t - delay_s).pressure_pa
         np.testing.assert_allclose(out.pressure_pa[c - 1], pressure, rtol=1e-12)
-        ref = make_stream(single_params, "squeeze").process(t, theta_c, np.zeros_like(t), omega, pressure)
+        torque = EngineExcitation(single_params, CrankMotion(rpm=RPM)).at(t - delay_s).torque_n_m
+        np.testing.assert_allclose(out.torque_n_m[c - 1], torque, rtol=1e-9, atol=1e-9 * np.abs(torque).max())
+        ref = make_stream(single_params, "squeeze").process(t, psi_c, torque, omega, pressure)
         np.testing.assert_allclose(out.cylinders[c - 1].x_m, ref.x_m, rtol=1e-9, atol=1e-15)
         np.testing.assert_allclose(out.cylinders[c - 1].fx_n, ref.fx_n, rtol=1e-9, atol=1e-6)
     # the cylinders are not copies: each fires at its own time

@@ -58,7 +58,8 @@ def crank(n: int, step_deg: float = 2.0) -> dict[str, np.ndarray]:
     dt_ns = round(math.radians(step_deg) / W * 1e9)
     stamps = T0 + np.arange(n, dtype=np.int64) * dt_ns
     t = (stamps - stamps[0]) * 1e-9
-    return {"stamp_ns": stamps, "t": t, "theta": np.mod(W * t, 4 * math.pi), "omega": np.full(n, W)}
+    # wrapped to one revolution, as an encoder gives it: the node unwraps it (theta = 0 at cylinder 1's firing)
+    return {"stamp_ns": stamps, "t": t, "theta": np.mod(W * t, 2 * math.pi), "omega": np.full(n, W)}
 
 
 def engine_rows(h: Harness) -> dict[str, np.ndarray]:
@@ -73,7 +74,7 @@ def assert_close(actual: np.ndarray, expected: np.ndarray) -> None:
 
 
 def test_joint_states_give_every_cylinder_and_the_block_equal_to_the_core(harness: Harness) -> None:
-    n = 360
+    n = 720  # two cycles: which revolution fires must come from the unwrapping
     data = crank(n)
     pub = harness.publisher(topics.JOINT_STATE_TOPIC, JointState)
     for k in range(n):
@@ -88,7 +89,7 @@ def test_joint_states_give_every_cylinder_and_the_block_equal_to_the_core(harnes
         )
     )
     ref = EngineStream(pv.load_preset("lu2018_i4"), "squeeze").process(
-        data["t"], data["theta"], np.zeros(n), data["omega"]
+        data["t"], W * data["t"], np.zeros(n), data["omega"]
     )
     for k in range(1, CYLINDERS + 1):
         disp = harness.outputs[topics.cylinder_prefix(k) + topics.DISPLACEMENT_TOPIC]
@@ -97,6 +98,7 @@ def test_joint_states_give_every_cylinder_and_the_block_equal_to_the_core(harnes
         assert_close(np.array([m.wrench.force.x for m in wrench]), ref.cylinders[k - 1].fx_n)
     got = engine_rows(harness)
     np.testing.assert_array_equal(got["t_s"], data["stamp_ns"] * 1e-9)
+    np.testing.assert_allclose(got["theta_rad"], np.mod(W * data["t"], 4 * math.pi), atol=1e-9)
     for name in ("F_shake_z_N", "M_shake_x_N_m", "T_reaction_N_m", "F_side_sum_N"):
         assert_close(got[name], ref.engine[name])
     assert np.abs(got["F_shake_z_N"]).max() > 100.0  # a flat-crank 4 shakes at twice the crank speed
@@ -135,14 +137,16 @@ def test_batches_give_per_cylinder_batches_and_the_block_and_bad_rows_are_droppe
     assert harness.spin_until(
         lambda: (
             all(len(harness.outputs[t]) >= count for t in batch_topics)
+            and len(harness.outputs[topics.ENGINE_FORCES_TOPIC]) >= count  # published after the cylinders'
             and harness.counter("dropped.engine_pressure_column") == 1
         )
     )
     keep = np.ones(n, dtype=bool)
     keep[5] = False
     stamps = np.rint(t_col * 1e9).astype(np.int64)  # what the node makes of the t column
+    t_ref = ((stamps - stamps[0]) * 1e-9)[keep]
     ref = EngineStream(pv.load_preset("lu2018_i4"), "squeeze").process(
-        ((stamps - stamps[0]) * 1e-9)[keep], data["theta"][keep], np.zeros(n - 1), data["omega"][keep]
+        t_ref, (W * data["t"])[keep], np.zeros(n - 1), data["omega"][keep]
     )
     for k, topic in enumerate(batch_topics, start=1):
         parts = [parse_batch_out(m) for m in harness.outputs[topic]]
