@@ -14,12 +14,17 @@ cycles.py). DIR (default: the file's folder) is created if missing; a folder tha
 written is one line of error (exit 1); the PNGs appear together, each under its name only once
 complete (commands/outputs.py). With the secondary model's topics it also
 writes DIR/<name>_secondary.png (its last complete cycle: skirt ends, tilt, side force,
-friction, slaps; plots/secondary.py).
+friction, slaps; plots/secondary.py). An engine's recording (cylinder_K/ namespaces, the parameters
+the node recorded): each cylinder's figures as <name>_cylinder_K_*.png, over its own cycle (the
+engine's crank inputs unwrapped as the node does, nodes/engine_angle.py, at the cylinder's cycle
+angle, with its modelled pressure), and DIR/<name>_engine.png from engine/forces (plots/engine.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,11 +36,12 @@ from piston_vib_ros.bag import BagError, BagReader, cdr, open_bag
 from piston_vib_ros.bag.arrays import float64_arrays
 from piston_vib_ros.commands import EXIT_FAILURE, CommandError
 from piston_vib_ros.commands.outputs import OutputError, OutputSet
-from piston_vib_ros.commands.replay_options import add_cycle_arguments, cycle_settings
+from piston_vib_ros.commands.replay_options import add_cycle_arguments
 from piston_vib_ros.commands.solve import add_param_arguments
 from piston_vib_ros.plots.cycles import plot_cycles_table
 from piston_vib_ros.plots.matching import CYCLE_FIELDS, bin_cycles, match_inputs
 from piston_vib_ros.plots.recording import RecordedRun, plot_cycles, plot_time
+from piston_vib_ros.replay.cycles import CycleSettings
 
 HELP = "PNG plots of forces and displacements against time and crank angle"
 
@@ -149,94 +155,230 @@ def _secondary_cycle(bag: BagReader, namespace: str, name: str) -> Any:
     return recording_cycle(columns, summaries, clearance, name)
 
 
+@dataclass
+class _Space:
+    """One namespace's outputs and what goes with them, read from the file."""
+
+    space: str
+    data: dict[str, NDArray]
+    inputs: tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
+    cycle_fields: tuple[str, ...]
+    cycles: list[NDArray]
+    secondary: Any
+    cylinder: int = 0  # an engine's cylinder (1-based), 0 for a single one
+    slap_j: float | None = None  # its mean transverse kinetic energy per complete cycle (secondary)
+
+
+@dataclass
+class _Engine:
+    """An engine's recording: the cylinders' namespaces under `base`, and its parameters."""
+
+    base: str
+    cylinder_of: dict[str, int]
+    cylinders: Any  # piston_vib_core.engine.engine_stream.EngineCylinders
+    model: str
+
+
 def run(args: argparse.Namespace) -> int:
     clearance = _clearance(args)  # a bad --preset/--params fails before the file is read
     ns = None if args.namespace is None else "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
     try:
         with open_bag(args.file, recover=args.recover) as bag:
-            wrench_ids = _topic_ids(bag, topics.WRENCH_TOPIC, topics.TYPE_WRENCH_STAMPED, ns)
-            disp_ids = _topic_ids(bag, topics.DISPLACEMENT_TOPIC, topics.TYPE_VECTOR3_STAMPED, ns)
-            batch_ids = _topic_ids(bag, topics.BATCH_OUT_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY, ns)
-            spaces = set(wrench_ids.values()) | set(disp_ids.values()) | set(batch_ids.values())
-            if len(spaces) > 1:
+            spaces = set()
+            for suffix, type_name in _OUTPUTS:
+                spaces |= set(_topic_ids(bag, suffix, type_name, ns).values())
+            engine = _engine_recording(bag, spaces, args.file)
+            if len(spaces) > 1 and engine is None:
                 raise CommandError(
                     f"outputs under several namespaces ({', '.join(sorted(s or '/' for s in spaces))}): "
                     "choose one with --namespace",
                     exit_code=1,
                 )
-            if wrench_ids and disp_ids:
-                w = _decode(bag, wrench_ids, topics.TYPE_WRENCH_STAMPED, ("force_x", "force_y"))
-                d = _decode(bag, disp_ids, topics.TYPE_VECTOR3_STAMPED, ("x", "y"))
-                n = min(w["stamp_ns"].size, d["stamp_ns"].size)
-                data = {
-                    "stamp_ns": w["stamp_ns"][:n],
-                    "fx": w["force_x"][:n],
-                    "fy": w["force_y"][:n],
-                    "x": d["x"][:n],
-                    "y": d["y"][:n],
-                }
-            elif batch_ids:
-                data = _batch(bag, batch_ids)
-            else:
+            if not spaces:
                 raise CommandError(
                     f"{args.file}: no dynamics outputs ({topics.WRENCH_TOPIC} + {topics.DISPLACEMENT_TOPIC} or "
                     f"{topics.BATCH_OUT_TOPIC}); replay the inputs first (piston-vib replay)",
                     exit_code=1,
                 )
-            if data["stamp_ns"].size == 0:
-                raise CommandError(f"{args.file}: the output topics hold no messages", exit_code=1)
-            space = next(iter(spaces))
-            in_stamp, in_theta, in_pressure = _crank_angles(bag, space)
-            cycle_fields, cycles = _recorded_cycles(
-                bag, _topic_ids(bag, topics.CYCLE_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY, space)
-            )
-            secondary = _secondary_cycle(bag, space, args.file.name)
+            read = [_read_space(bag, space, args, engine) for space in sorted(spaces, key=_cylinder_order(engine))]
+            engine_rows = _engine_rows(bag, engine.base) if engine is not None else None
     except BagError as exc:
         raise CommandError(str(exc)) from None
 
     out_dir = args.out or args.file.parent
     stem = args.file.name.removesuffix(".part").removesuffix(".mcap")
-    run_data = RecordedRun(args.file.name, data["stamp_ns"], data["fx"], data["fy"], data["x"], data["y"])
-    matched = match_inputs(run_data, in_stamp, in_theta, in_pressure)
-    if args.cycle_deg is None:
-        args.cycle_deg = 720.0 if matched.has_pressure else 360.0
-    settings = cycle_settings(args)
-    written = [out_dir / f"{stem}_time.png"]
-    notes = []
-    if not cycles and matched.samples >= 2 and settings.enabled:  # no piston/cycle in the file: bin here
-        cycle_fields, cycles = CYCLE_FIELDS, bin_cycles(settings, matched)
-        cycle_source = f"binned from the outputs ({settings.resolution_deg:g} deg bins)"
-    else:
-        cycle_source = f"{topics.CYCLE_TOPIC}"
+    written: list[Path] = []
+    notes: list[str] = []
     try:
         with OutputSet(out_dir) as outputs:
-            plot_time(run_data, outputs.path(written[0].name), clearance)
-            if matched.samples >= 2:
-                how = "four-stroke: the file has cylinder pressure" if matched.has_pressure else "no cylinder pressure"
-                written.append(out_dir / f"{stem}_crank_angle.png")
-                notes.append(
-                    plot_cycles(matched.run, outputs.path(written[-1].name), settings.cycle_deg, clearance, how)
-                )
-            else:
-                notes.append("no crank inputs matching the outputs' stamps in the file: no crank-angle plot")
-            if cycles:
-                written.append(out_dir / f"{stem}_cycles.png")
-                plot_cycles_table(
-                    args.file.name, cycle_fields, cycles, cycle_source, outputs.path(written[-1].name), clearance
-                )
-            else:
-                notes.append("no complete engine cycle in the file: no cycle plot")
-            if secondary is not None:
-                from piston_vib_ros.plots.secondary import draw_secondary_cycle
-
-                written.append(out_dir / f"{stem}_secondary.png")
-                draw_secondary_cycle(secondary, outputs.path(written[-1].name))
+            for one in read:
+                name = f"{stem}_cylinder_{one.cylinder}" if one.cylinder else stem
+                _plot_space(one, name, args, clearance, outputs, out_dir, written, notes)
+            if engine is not None:
+                _plot_engine(engine, read, engine_rows, args.file.name, outputs, out_dir / f"{stem}_engine.png",
+                             written, notes)  # fmt: skip
     except OutputError as exc:
         raise CommandError(str(exc), exit_code=EXIT_FAILURE) from None
     print("wrote " + ", ".join(str(p) for p in written))
     for note in notes:
         print(note)
     return 0
+
+
+_OUTPUTS = (
+    (topics.WRENCH_TOPIC, topics.TYPE_WRENCH_STAMPED),
+    (topics.DISPLACEMENT_TOPIC, topics.TYPE_VECTOR3_STAMPED),
+    (topics.BATCH_OUT_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY),
+)
+
+
+def _cylinder_order(engine: _Engine | None) -> Any:
+    return lambda space: engine.cylinder_of.get(space, 0) if engine is not None else 0
+
+
+def _engine_recording(bag: BagReader, spaces: set[str], path: Path) -> _Engine | None:
+    """The engine whose cylinders' namespaces (BASE/cylinder_K) these are, from the file's parameters; None
+    unless every namespace is one cylinder of the one engine the file records."""
+    import re
+
+    found = [re.fullmatch(r"(.*)/cylinder_(\d+)", space) for space in spaces]
+    if not spaces or not all(found) or len({m.group(1) for m in found if m}) != 1:
+        return None
+    from piston_vib_core.engine.engine_stream import EngineCylinders
+    from piston_vib_core.params import ParameterError, from_mapping
+    from piston_vib_ros.bag.run_params import PARAMS_METADATA, parse_params_metadata
+
+    record = bag.metadata.get(PARAMS_METADATA)
+    if record is None:
+        raise CommandError(f"{path}: cylinder outputs but no {PARAMS_METADATA} record: the engine is unknown", 1)
+    try:
+        run_params = parse_params_metadata(record)
+        params = from_mapping({k: v for k, v in run_params.values.items() if v is not None})
+    except (ValueError, ParameterError) as exc:
+        raise CommandError(f"{path}: {PARAMS_METADATA}: {exc}", exit_code=1) from None
+    cylinder_of = {space: int(m.group(2)) for space, m in zip(spaces, found, strict=True) if m}
+    if params.cylinders < max(cylinder_of.values()):
+        return None
+    return _Engine(found[0].group(1) if found[0] else "", cylinder_of, EngineCylinders(params, run_params.model),
+                   run_params.model)  # fmt: skip
+
+
+def _read_space(bag: BagReader, space: str, args: argparse.Namespace, engine: _Engine | None) -> _Space:
+    wrench_ids = _topic_ids(bag, topics.WRENCH_TOPIC, topics.TYPE_WRENCH_STAMPED, space)
+    disp_ids = _topic_ids(bag, topics.DISPLACEMENT_TOPIC, topics.TYPE_VECTOR3_STAMPED, space)
+    batch_ids = _topic_ids(bag, topics.BATCH_OUT_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY, space)
+    data: dict[str, NDArray] = {"stamp_ns": np.empty(0, np.int64)}
+    if wrench_ids and disp_ids:
+        w = _decode(bag, wrench_ids, topics.TYPE_WRENCH_STAMPED, ("force_x", "force_y"))
+        d = _decode(bag, disp_ids, topics.TYPE_VECTOR3_STAMPED, ("x", "y"))
+        n = min(w["stamp_ns"].size, d["stamp_ns"].size)
+        data = {"stamp_ns": w["stamp_ns"][:n], "fx": w["force_x"][:n], "fy": w["force_y"][:n],
+                "x": d["x"][:n], "y": d["y"][:n]}  # fmt: skip
+    if data["stamp_ns"].size == 0 and batch_ids:  # a node fed batches records empty per-sample channels
+        data = _batch(bag, batch_ids)
+    if data["stamp_ns"].size == 0:
+        raise CommandError(f"{args.file}: the output topics hold no messages", exit_code=1)
+    cylinder = engine.cylinder_of[space] if engine is not None else 0
+    if engine is None:
+        inputs = _crank_angles(bag, space)
+    else:  # the engine's crank inputs, as the cylinder ran on them (nodes/engine_angle.py)
+        from piston_vib_ros.nodes.engine_angle import EngineAngle
+        from piston_vib_ros.settings import DYNAMICS
+
+        stamp, theta, _ = _crank_angles(bag, engine.base)
+        theta_e = EngineAngle(args.cycle_offset_deg, DYNAMICS["max_gap_s"].default).many(stamp, theta)
+        pressure = engine.cylinders.model_pressures_pa(theta_e)[cylinder - 1]
+        inputs = (stamp, engine.cylinders.cycle_angle_rad(cylinder, theta_e), pressure)
+    cycle_fields, cycles = _recorded_cycles(
+        bag, _topic_ids(bag, topics.CYCLE_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY, space)
+    )
+    secondary = _secondary_cycle(bag, space, args.file.name)
+    slap = None
+    if engine is not None and engine.model == "secondary":
+        from piston_vib_ros.plots.secondary import read_secondary_topics
+
+        complete = [s for s, _ in read_secondary_topics(bag, space)[1] if s.get("complete") == 1.0]
+        slap = float(np.mean([s["transverse_kinetic_energy_j"] for s in complete])) if complete else math.nan
+    return _Space(space, data, inputs, cycle_fields, cycles, secondary, cylinder, slap)
+
+
+def _engine_rows(bag: BagReader, base: str) -> dict[str, NDArray] | None:
+    """engine/forces of the engine under `base`: {field: column}, or None when the file has none."""
+    topic, kind = f"{base}/{topics.ENGINE_FORCES_TOPIC}", topics.TYPE_FLOAT64_MULTI_ARRAY
+    ids = {cid: base for cid, info in bag.channels.items() if info.topic == topic and info.type_name == kind}
+    width = len(topics.ENGINE_FORCES_FIELDS)
+    tables = [
+        values.reshape(-1, width)
+        for dims, values in float64_arrays(bag, ids)
+        if len(dims) == 2 and str(dims[1][0]) == topics.ENGINE_FORCES_LABEL and values.size % width == 0
+    ]
+    if not tables:
+        return None
+    table = np.concatenate(tables)
+    table = table[np.argsort(table[:, 0], kind="stable")]
+    return {name: table[:, k].copy() for k, name in enumerate(topics.ENGINE_FORCES_FIELDS)}
+
+
+def _plot_space(one: _Space, stem: str, args: argparse.Namespace, clearance: float | None, outputs: OutputSet,
+                out_dir: Path, written: list[Path], notes: list[str]) -> None:  # fmt: skip
+    """One namespace's figures: against time, over the cycle (crank angle, piston/cycle) and the secondary's."""
+    d = one.data
+    label = f"{args.file.name} cylinder {one.cylinder}" if one.cylinder else args.file.name
+    run_data = RecordedRun(label, d["stamp_ns"], d["fx"], d["fy"], d["x"], d["y"])
+    matched = match_inputs(run_data, *one.inputs)
+    cycle_deg = args.cycle_deg if args.cycle_deg is not None else (720.0 if matched.has_pressure else 360.0)
+    offset = 0.0 if one.cylinder else args.cycle_offset_deg  # a cylinder's angle has the offset in it
+    settings = CycleSettings(cycle_deg, args.cycle_resolution_deg, offset)
+    if problem := settings.problem():
+        raise CommandError(f"invalid --cycle-* option: {problem}")
+    cycle_fields, cycles = one.cycle_fields, one.cycles
+    if not cycles and matched.samples >= 2 and settings.enabled:  # no piston/cycle in the file: bin here
+        cycle_fields, cycles = CYCLE_FIELDS, bin_cycles(settings, matched)
+        cycle_source = f"binned from the outputs ({settings.resolution_deg:g} deg bins)"
+    else:
+        cycle_source = f"{topics.CYCLE_TOPIC}"
+    written.append(out_dir / f"{stem}_time.png")
+    plot_time(run_data, outputs.path(written[-1].name), clearance)
+    prefix = f"cylinder {one.cylinder}: " if one.cylinder else ""
+    if matched.samples >= 2:
+        how = (
+            "its modelled pressure, phased by the firing order"
+            if one.cylinder
+            else "four-stroke: the file has cylinder pressure"
+            if matched.has_pressure
+            else "no cylinder pressure"
+        )
+        written.append(out_dir / f"{stem}_crank_angle.png")
+        notes.append(
+            prefix + plot_cycles(matched.run, outputs.path(written[-1].name), settings.cycle_deg, clearance, how)
+        )
+    else:
+        notes.append(prefix + "no crank inputs matching the outputs' stamps in the file: no crank-angle plot")
+    if cycles:
+        written.append(out_dir / f"{stem}_cycles.png")
+        plot_cycles_table(label, cycle_fields, cycles, cycle_source, outputs.path(written[-1].name), clearance)
+    else:
+        notes.append(prefix + "no complete engine cycle in the file: no cycle plot")
+    if one.secondary is not None:
+        from piston_vib_ros.plots.secondary import draw_secondary_cycle
+
+        written.append(out_dir / f"{stem}_secondary.png")
+        draw_secondary_cycle(one.secondary, outputs.path(written[-1].name))
+
+
+def _plot_engine(engine: _Engine, read: list[_Space], rows: dict[str, NDArray] | None, name: str,
+                 outputs: OutputSet, path: Path, written: list[Path], notes: list[str]) -> None:  # fmt: skip
+    if rows is None:
+        notes.append(f"no {topics.ENGINE_FORCES_TOPIC} in the file: no engine figure")
+        return
+    from piston_vib_ros.plots.engine import plot_engine
+
+    slap: list[float] | None = None
+    if engine.model == "secondary":
+        by_cylinder = {one.cylinder: one.slap_j for one in read}
+        slap = [by_cylinder.get(k, math.nan) or math.nan for k in range(1, engine.cylinders.count + 1)]
+    plot_engine(name, rows, engine.cylinders.layout.firing_phase_deg, slap, engine.model, outputs.path(path.name))
+    written.append(path)
 
 
 def _clearance(args: argparse.Namespace) -> float | None:

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import warnings
 from collections.abc import Collection
@@ -304,12 +305,22 @@ def _write_engine(sol: Solution, out: Path) -> int:
     """An engine's files: DIR/engine.csv, DIR/cylinder_K/solution.csv and DIR/summary.json, all or none."""
     engine = sol.engine
     assert engine is not None
-    names = ["engine.csv", *(f"cylinder_{k}/solution.csv" for k in range(1, len(engine.cylinders) + 1)), "summary.json"]
+    from piston_vib_core.results.engine_solution import SLAP_KPI
+    from piston_vib_ros.plots.engine import plot_engine
+
+    cylinders = [f"cylinder_{k}/solution.csv" for k in range(1, len(engine.cylinders) + 1)]
+    names = ["engine.csv", *cylinders, "engine.png", "summary.json"]
+    kpis = [cylinder.kpis() for cylinder in engine.cylinders]
+    slap = [values.get(SLAP_KPI, math.nan) for values in kpis] if sol.model == "secondary" else None
     try:
         with OutputSet(out) as outputs:
             engine.write_csv(outputs.path("engine.csv"))
             for k, cylinder in enumerate(engine.cylinders, start=1):
                 cylinder.write_csv(outputs.path(f"cylinder_{k}/solution.csv"))
+            phases = engine.layout.firing_phase_deg
+            plot_engine(
+                f"{sol.model}/{sol.method}", engine.outputs, phases, slap, sol.model, outputs.path("engine.png")
+            )
             outputs.path("summary.json").write_text(json.dumps(sol.summary(), indent=2) + "\n")
     except OutputError as exc:
         raise CommandError(str(exc), exit_code=1) from None

@@ -144,8 +144,10 @@ def test_cli_writes_the_engine_files(tmp_path: Path, subprocess_env: dict[str, s
         "cylinder_4",
         "cylinder_4/solution.csv",
         "engine.csv",
+        "engine.png",
         "summary.json",
     ]  # nothing partial left
+    assert (out / "engine.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with open(out / "engine.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     assert tuple(rows[0]) == ENGINE_COLUMNS

@@ -69,3 +69,21 @@ def test_the_simulator_drives_an_inline_4_and_every_cylinder_and_the_block_are_r
     effort = np.array([m["effort"][0] for _, m in joints])
     np.testing.assert_allclose(engine["T_reaction_N_m"], -effort, rtol=1e-9, atol=1e-6 * np.abs(effort).max())
     assert np.abs(effort).max() > 100.0
+    np.testing.assert_allclose(engine["theta_rad"], np.mod(np.unwrap(thetas(joints)), 4 * np.pi), atol=1e-9)
+
+    # piston-vib plot: every cylinder's figures, on its own cycle, and the engine figure
+    res = subprocess.run(
+        [executable("piston-vib"), "plot", str(record), "--out", str(tmp_path / "plots")],
+        capture_output=True, text=True, env=subprocess_env, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    per_cylinder = [
+        f"engine_cylinder_{k}_{kind}.png" for k in range(1, 5) for kind in ("time", "crank_angle", "cycles")
+    ]
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == sorted([*per_cylinder, "engine_engine.png"])
+    for k in range(1, 5):
+        assert f"cylinder {k}: " in res.stdout and "firing TDC from the cylinder pressure" in res.stdout
+
+
+def thetas(joints: list) -> np.ndarray:
+    return np.array([m["position"][0] for _, m in joints])
