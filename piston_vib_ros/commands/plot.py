@@ -184,9 +184,9 @@ def run(args: argparse.Namespace) -> int:
     ns = None if args.namespace is None else "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
     try:
         with open_bag(args.file, recover=args.recover) as bag:
-            spaces = set()
-            for suffix, type_name in _OUTPUTS:
-                spaces |= set(_topic_ids(bag, suffix, type_name, ns).values())
+            # a namespace has outputs with piston/wrench and piston/displacement both, or piston/batch
+            wrench, disp, batch = (set(_topic_ids(bag, suffix, kind, ns).values()) for suffix, kind in _OUTPUTS)
+            spaces = (wrench & disp) | batch
             engine = _engine_recording(bag, spaces, args.file)
             if len(spaces) > 1 and engine is None:
                 raise CommandError(
