@@ -21,6 +21,8 @@ from typing import Any
 
 from piston_vib_core.params import (
     COMBUSTION_NAMES,
+    CYLINDER_KEY,
+    CYLINDER_PARAM_NAMES,
     DEFAULT_RPM,
     OPERATING_POINT_SPECS,
     PARAM_NAMES,
@@ -295,6 +297,10 @@ def check_overrides(node: str, overrides: Mapping[str, Any], declared: Iterable[
     for name, value in overrides.items():
         if name in PARAM_SPECS:
             values[name] = _check_physical(name, value)
+        elif (key := CYLINDER_KEY.match(name)) is not None:  # cylinder_K.NAME: one cylinder's (docs/engine.md)
+            if key.group(2) not in CYLINDER_PARAM_NAMES:
+                raise UnknownParameterError(name, value, [f"cylinder_{key.group(1)}.{p}" for p in CYLINDER_PARAM_NAMES])
+            values[name] = _check_physical(key.group(2), value)
         elif name in own:
             values[name] = own[name].check(name, value)
         elif name in builtin:

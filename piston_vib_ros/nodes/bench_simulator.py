@@ -91,6 +91,7 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         given = set(self._parameter_overrides)  # what the user set (for the warnings below)
         ros_params.declare_settings(self, settings.SIMULATOR)
         ros_params.declare_physical_parameters(self, read_only=True)
+        ros_params.declare_cylinder_overrides(self)  # cylinder_K.NAME of an engine
         if foreign:
             self.get_logger().warning(f"{', '.join(foreign)}: {settings.DYNAMICS_NODE} parameter(s), not used here")
         params = ros_params.params_from_node(self)

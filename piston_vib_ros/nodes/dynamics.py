@@ -210,6 +210,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.recorder: Any = None
         ros_params.declare_settings(self, settings.DYNAMICS)
         ros_params.declare_physical_parameters(self)
+        ros_params.declare_cylinder_overrides(self)  # cylinder_K.NAME of an engine
         if foreign:
             self.get_logger().warning(f"{', '.join(foreign)}: {settings.SIMULATOR_NODE} parameter(s), not used here")
         self.params: PistonParams = ros_params.params_from_node(self)

@@ -17,6 +17,10 @@ double array z0, d0, z1, d1, ... as a ROS parameter, the empty array meaning nul
 an empty default as a byte array, so it is declared with dynamic typing and checked by the core
 like every other value. Booleans, integers and strings with choices are plain ROS parameters.
 
+An engine's per-cylinder overrides (`cylinder_K.NAME`, docs/engine.md) are declared only when given
+at start, read-only, with NAME's descriptor (`declare_cylinder_overrides`); `params_from_node` applies
+them.
+
 rclpy checks a descriptor's range before any on-set callback; `CoreReasonsNode` replaces the
 text of those range rejections with the core's message, so every rejection reads the same.
 
@@ -38,6 +42,7 @@ from rclpy.parameter import Parameter
 
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import (
+    CYLINDER_KEY,
     PARAM_NAMES,
     PARAM_SPECS,
     ParameterError,
@@ -180,10 +185,28 @@ def declare_physical_parameters(node: Node, defaults: PistonParams | None = None
     )
 
 
+def declare_cylinder_overrides(node: Node) -> list[str]:
+    """Declare, read-only, the per-cylinder overrides (`cylinder_K.NAME`, docs/engine.md) the node was
+    started with (check_start_overrides has checked them); their names."""
+    names = sorted(name for name in node._parameter_overrides if CYLINDER_KEY.match(name))  # private: see above
+    for name in names:
+        own = CYLINDER_KEY.match(name).group(2)  # type: ignore[union-attr]
+        desc = descriptor(own, read_only=True)
+        desc.name = name
+        desc.description = f"cylinder {name.split('.')[0].removeprefix('cylinder_')} only: " + desc.description
+        node.declare_parameter(name, to_ros_value(own, PistonParams().to_dict()[own]), desc)
+    return names
+
+
 def params_from_node(node: Node) -> PistonParams:
-    """The node's current physical parameters as validated PistonParams (raises ParameterError)."""
-    values = {name: from_ros_value(name, node.get_parameter(name).value) for name in PARAM_NAMES}
-    return PistonParams(**values)
+    """The node's current physical parameters as validated PistonParams (raises ParameterError), with the
+    per-cylinder overrides it declared (`declare_cylinder_overrides`)."""
+    values: dict[str, Any] = {name: from_ros_value(name, node.get_parameter(name).value) for name in PARAM_NAMES}
+    for name in [n for n in node._parameters if CYLINDER_KEY.match(n)]:
+        values[name] = from_ros_value(CYLINDER_KEY.match(name).group(2), node.get_parameter(name).value)  # type: ignore[union-attr]
+    if len(values) == len(PARAM_NAMES):
+        return PistonParams(**values)
+    return from_mapping(values)
 
 
 def with_changes(current: PistonParams, changes: Iterable[Parameter] | Mapping[str, Any]) -> PistonParams:

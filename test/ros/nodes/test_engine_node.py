@@ -176,3 +176,27 @@ def test_the_engine_description_is_fixed_at_start_and_a_combustion_setting_is_re
     assert results[0].successful  # the engine node models its cylinders' pressures: the burn is read
     assert harness.node.engine is not None and harness.node.params.heat_release_j == 1500.0
     assert harness.node.engine.params[2].heat_release_j == 1500.0
+
+
+def test_a_cylinder_override_runs_that_cylinder_on_its_own_parameters(ros_context: object, ros_namespace: str) -> None:
+    overrides = {**preset_overrides("lu2018_i4"), "cylinder_3.clearance_m": 80e-6}
+    h = Harness(ros_context, ros_namespace, WATCHED, model="squeeze", marker_rate_hz=0.0, **overrides)
+    try:
+        assert h.node.params.cylinder(3).clearance_m == 80e-6 and h.node.params.cylinder(2).clearance_m == 50e-6
+        assert h.node.cylinders[2].pipeline.params.clearance_m == 80e-6
+        assert h.node.cylinders[1].pipeline.params.clearance_m == 50e-6
+        assert h.node.get_parameter("cylinder_3.clearance_m").value == 80e-6
+        refused = h.node.set_parameters([Parameter("cylinder_3.clearance_m", value=70e-6)])
+        assert not refused[0].successful  # read-only: the engine's description is fixed at start
+    finally:
+        h.close()
+
+
+def test_a_misspelled_cylinder_override_stops_the_node_naming_the_nearest(
+    ros_context: object, ros_namespace: str
+) -> None:
+    from piston_vib_core.params import UnknownParameterError
+
+    overrides = {**preset_overrides("lu2018_i4"), "cylinder_3.clearence_m": 80e-6}
+    with pytest.raises(UnknownParameterError, match=r"cylinder_3\.clearence_m.*cylinder_3\.clearance_m"):
+        Harness(ros_context, ros_namespace, WATCHED, model="squeeze", **overrides)
