@@ -11,7 +11,7 @@ interleaved so that machine load hits both alike):
 ratio_vs_separate = engine time / separate time: above 1 is the engine's own cost (phasing, pressure
 model, torques, block loads), which the separate streams do not pay because their inputs are given.
 
-    .venv/bin/python bench/engine_throughput.py [--model squeeze] [--chunk 50] [--repeats 3]
+    .venv/bin/python bench/engine_throughput.py [--model squeeze] [--chunk 50] [--repeats 3] [--quick]
 
 Ends with: RESULT engine4_ksps=... separate_ksps=... ratio_vs_separate=... (k engine samples per CPU second)
 """
@@ -34,7 +34,10 @@ def main() -> int:
     parser.add_argument("--model", choices=pv.MODELS, default="squeeze")
     parser.add_argument("--chunk", type=int, default=50, help="samples per process() call (default 50)")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs of each (default 3)")
+    parser.add_argument("--quick", action="store_true", help="one timed run of each: checks the script works")
     args = parser.parse_args()
+    if args.quick:
+        args.repeats = 1
     if args.chunk < 1 or args.repeats < 1:
         parser.error("--chunk and --repeats must be >= 1")
     params = pv.load_preset("lu2018_i4")

@@ -24,6 +24,7 @@ ORDER = (
     "core_throughput.py",
     "squeeze_throughput.py",
     "secondary_throughput.py",
+    "engine_throughput.py",
     "replay_throughput.py",
     "export_throughput.py",
     "report_memory.py",
