@@ -104,7 +104,7 @@ def make_stream(params: PistonParams, model: str = "seed", **options: object) ->
     -------
     PistonStream
         Its `process(t_s, theta_rad, torque_n_m, omega_rad_s=None, pressure_pa=None)` returns a
-        `StreamOutput`; `reset()` starts again at rest; the seed and secondary streams' `step(...)` take one
+        `StreamOutput`; `reset()` starts again at rest; every model's `step(...)` takes one
         sample in plain floats.
 
     Raises

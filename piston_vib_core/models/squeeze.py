@@ -79,7 +79,7 @@ from piston_vib_core.engine.piston_forces import CrankTrainModel, PistonForces, 
 from piston_vib_core.models import squeeze_kernel as sk
 from piston_vib_core.models.squeeze_film import FilmDamping
 
-from ..core_types import StreamInput, StreamOutput
+from ..core_types import StepResult, StreamInput, StreamOutput
 from ..docstrings import stream_process_doc
 from ..params import PistonParams
 
@@ -359,6 +359,33 @@ class SqueezeStream:
         }
         y = frc.kin.y_pin_m - self._y_offset
         return StreamOutput(t, fn, frc.pin_force_n, x, np.asarray(y), vx, frc.kin.v_pin_m_per_s, extra)
+
+    def step(
+        self,
+        t_s: float,
+        theta_rad: float,
+        torque_n_m: float,
+        omega_rad_s: float | None = None,
+        pressure_pa: float | None = None,
+    ) -> StepResult:
+        """One sample in plain floats: `process`'s (fx, fy, x, y, vx, vy) without its extra outputs.
+
+        The live node's single-sample path: the same functions as `process` (the crank speed's `step`,
+        the crank-train forces and the compiled lateral steps on one-element arrays), without checking
+        the inputs again (its caller, DynamicsPipeline, has: finite, in range, time not going back) and
+        without the film, contact and gas outputs nobody reads there (test_squeeze_stream holds it to
+        `process`).
+        """
+        omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
+        th = np.array([theta_rad])
+        pressure = None if pressure_pa is None else np.array([pressure_pa])
+        frc = self.forces(th, np.array([omega]), np.array([alpha]), np.array([torque_n_m]), pressure)
+        scale = None
+        if self.shear_thinning is not None:
+            scale = self.shear_thinning.factor(frc.kin.v_pin_m_per_s / self.film.clearance_m)
+        x, vx = self.lateral.process(np.array([t_s]), frc.side_force_n, th, scale)
+        return (float(frc.side_force_n[0]), float(frc.pin_force_n[0]), float(x[0]),
+                float(frc.kin.y_pin_m[0] - self._y_offset), float(vx[0]), float(frc.kin.v_pin_m_per_s[0]))  # fmt: skip
 
     process.__doc__ = stream_process_doc(
         "The squeeze model's response: exact crank-train forces, the skirt's lateral motion on the squeeze film.",

@@ -165,6 +165,30 @@ def test_chunks_in_any_split_give_exactly_the_same_result(keys: tuple[str, ...],
         assert len(whole_stream.events) > 0  # type: ignore[attr-defined]
 
 
+@pytest.mark.parametrize(
+    ("keys", "params"),
+    [
+        (("t_s", "theta_rad", "torque_n_m"), MOTO),
+        (("t_s", "theta_rad", "torque_n_m", "omega_rad_s", "pressure_pa"), MOTO.replace(side_force_model="lumped")),
+        (("t_s", "theta_rad", "torque_n_m"), MOTO.replace(viscosity_pa_s=1e-5, film_model="full")),  # slaps
+    ],
+)
+def test_step_gives_what_process_gives_sample_by_sample(keys: tuple[str, ...], params: pv.PistonParams) -> None:
+    """step() is the node's single-sample path (no extra outputs): the same numbers and events as process()."""
+    data = jittered_inputs(1500)
+    if params.viscosity < 1e-3:
+        data["torque_n_m"] = data["torque_n_m"] * 3000
+    cols = {k: data[k] for k in keys}
+    whole_stream = make_stream(params, "squeeze")
+    whole = whole_stream.process(**cols)
+    stepper = SqueezeStream(params)
+    rows = np.array([stepper.step(*(float(cols[k][i]) for k in keys)) for i in range(1500)])
+    for j, name in enumerate(("fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")):
+        np.testing.assert_array_equal(rows[:, j], getattr(whole, name), err_msg=name)
+    assert stepper.events == whole_stream.events  # type: ignore[attr-defined]
+    assert stepper.last_time_s == whole_stream.last_time_s
+
+
 def test_wrapped_and_unwrapped_crank_angle_give_the_same_result() -> None:
     data = jittered_inputs(2000)
     a = make_stream(MOTO, "squeeze").process(data["t_s"], data["theta_rad"], data["torque_n_m"])
