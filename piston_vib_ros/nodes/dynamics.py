@@ -216,10 +216,12 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.params: PistonParams = ros_params.params_from_node(self)
         if problem := self._cycle_settings({}).problem():  # the joint rule of the cycle settings
             raise StartupError(f"invalid parameter {problem}")
-        try:
-            check_model_params(self.params, self._p("model"))
-        except ParameterError as exc:
-            raise StartupError(f"model {self._p('model')}: {exc}") from None
+        for k, own in enumerate(self._cylinder_params(self.params), start=1):  # an engine: each with its overrides
+            try:
+                check_model_params(own, self._p("model"))
+            except ParameterError as exc:
+                which = f"cylinder {k}: " if self.params.cylinders > 1 else ""
+                raise StartupError(f"model {self._p('model')}: {which}{exc}") from None
         unread = self._check_not_read(set(command_line))
         self.executor_kind = self._p("executor")
         pairing = settings.pairing_settings({name: self._p(name) for name in settings.PAIRING_SETTINGS})
@@ -383,7 +385,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             )
         try:
             new_params = ros_params.with_changes(self.params, params)
-            check_model_params(new_params, model)  # the model's own rules (the secondary's skirt geometry)
+            for own in self._cylinder_params(new_params):  # the model's own rules (the secondary's skirt geometry)
+                check_model_params(own, model)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self._pending = (new_params, model)
