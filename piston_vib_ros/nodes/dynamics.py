@@ -103,7 +103,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -560,7 +560,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self.counters["output_non_finite"] += int((~np.isfinite(table).all(axis=1)).sum())
             self._warnings.warn("output_non_finite", "non-finite engine loads: not published")
             return
-        self.cylinders[0].publish(self._engine_pub, topics.ENGINE_FORCES_TOPIC, engine_message(table))
+        data = serialize_message(engine_message(table))
+        self._engine_pub.publish(data)
+        self.counters[f"published.{topics.ENGINE_FORCES_TOPIC}"] += 1
+        if self.recorder is not None:
+            self.recorder.write(self._engine_pub.topic_name, data, self._now_ns())
 
     def _solve(self, samples: Samples) -> None:
         """A batch message's samples: validated and solved together, one piston/batch out (per cylinder)."""

@@ -102,7 +102,8 @@ def test_joint_states_give_every_cylinder_and_the_block_equal_to_the_core(harnes
     for name in ("F_shake_z_N", "M_shake_x_N_m", "T_reaction_N_m", "F_side_sum_N"):
         assert_close(got[name], ref.engine[name])
     assert np.abs(got["F_shake_z_N"]).max() > 100.0  # a flat-crank 4 shakes at twice the crank speed
-    assert harness.diag_at_least({"samples_solved": n})
+    assert harness.diag_at_least({"samples_solved": n, f"published.{topics.ENGINE_FORCES_TOPIC}": n})
+    assert int(harness.diagnostics[f"published.{topics.cylinder_prefix(2)}{topics.DISPLACEMENT_TOPIC}"]) == n
     assert harness.diagnostics["dropped_total"] == "0"
     # no single-cylinder topics on an engine node; the pressures are modelled, so no cylinder/pressure input
     names = {name for name, _ in harness.node.get_topic_names_and_types()}
