@@ -13,24 +13,28 @@ from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from piston_vib_ros import topics
+from piston_vib_ros.nodes.cylinder_outputs import OUTPUT_TYPES
 from piston_vib_ros.nodes.dynamics import DynamicsNode
 
-OUTPUT_TYPES = {
-    topics.FORCE_TOPIC: Float64MultiArray,
-    topics.WRENCH_TOPIC: WrenchStamped,
-    topics.DISPLACEMENT_TOPIC: Vector3Stamped,
-    topics.VELOCITY_TOPIC: Vector3Stamped,
-    topics.BATCH_OUT_TOPIC: Float64MultiArray,
-    topics.CYCLE_TOPIC: Float64MultiArray,
-}
+__all__ = ["OUTPUT_TYPES", "Harness", "batch_msg", "stamp_ns"]
+
+
+def batch_msg(rows: Any, fields: tuple[str, ...]) -> Float64MultiArray:
+    """A crank/batch message of these rows (N x fields), dims labelled as topics.py says."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label="samples", size=rows.shape[0], stride=rows.size),
+        MultiArrayDimension(label=",".join(fields), size=rows.shape[1], stride=rows.shape[1]),
+    ]
+    msg.data = rows.ravel().tolist()
+    return msg
 
 
 def stamp_ns(msg: Any) -> int:

@@ -88,14 +88,17 @@ class EngineCylinders:
         """`cycle_angle_rad` of one sample in plain floats (the node's single-sample path)."""
         return theta_rad - self._phase_rad[c - 1]
 
+    def _cycle_angles(self, theta: FloatArray, members: list[int]) -> FloatArray:
+        """psi of these cylinders (rows) at every sample of theta (columns)."""
+        return theta[None, :] - np.array([self._phase_rad[c - 1] for c in members])[:, None]
+
     def model_pressures_pa(self, theta_rad: ArrayLike) -> list[FloatArray]:
         """Each cylinder's modelled pressure [Pa] at engine crank angle theta: its single-zone cycle at psi_c
         (cylinders of one pressure model in one vectorised pass)."""
         theta = np.asarray(theta_rad, dtype=float)
         out: list[FloatArray] = [theta] * self.count
         for model, members in group_cylinders(self._pressure):
-            psi = theta[None, :] - np.array([self._phase_rad[c - 1] for c in members])[:, None]
-            for c, p in zip(members, model.pressure_pa(psi), strict=True):
+            for c, p in zip(members, model.pressure_pa(self._cycle_angles(theta, members)), strict=True):
                 out[c - 1] = p
         return out
 
@@ -111,11 +114,9 @@ class EngineCylinders:
         theta = np.asarray(theta_rad, dtype=float)
         out: list[FloatArray] = [theta] * self.count
         for crank, members in group_cylinders(self._torque_cranks):
-            theta_c = theta[None, :] - np.array([self._phase_rad[c - 1] for c in members])[:, None]
+            psi = self._cycle_angles(theta, members)
             p = np.array([np.asarray(pressures_pa[c - 1], dtype=float) for c in members])
-            for c, torque in zip(
-                members, torque_from_pressure(crank, theta_c, omega_rad_s, p, alpha_rad_s2), strict=True
-            ):
+            for c, torque in zip(members, torque_from_pressure(crank, psi, omega_rad_s, p, alpha_rad_s2), strict=True):
                 out[c - 1] = torque
         return out
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -239,8 +240,6 @@ def _cylinder_order(engine: _Engine | None) -> Any:
 def _engine_recording(bag: BagReader, spaces: set[str], path: Path) -> _Engine | None:
     """The engine whose cylinders' namespaces (BASE/cylinder_K) these are, from the file's parameters; None
     unless every namespace is one cylinder of the one engine the file records."""
-    import re
-
     found = [re.fullmatch(r"(.*)/cylinder_(\d+)", space) for space in spaces]
     if not spaces or not all(found) or len({m.group(1) for m in found if m}) != 1:
         return None
@@ -376,7 +375,8 @@ def _plot_engine(engine: _Engine, read: list[_Space], rows: dict[str, NDArray] |
     slap: list[float] | None = None
     if engine.model == "secondary":
         by_cylinder = {one.cylinder: one.slap_j for one in read}
-        slap = [by_cylinder.get(k, math.nan) or math.nan for k in range(1, engine.cylinders.count + 1)]
+        found = [by_cylinder.get(k) for k in range(1, engine.cylinders.count + 1)]
+        slap = [math.nan if v is None else v for v in found]  # a cylinder without blocks; 0 J stays 0
     plot_engine(name, rows, engine.cylinders.layout.firing_phase_deg, slap, engine.model, outputs.path(path.name))
     written.append(path)
 

@@ -127,7 +127,7 @@ from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.bulk_outputs import SampleBytes
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
-from piston_vib_ros.replay.pipeline import DynamicsPipeline
+from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
 from piston_vib_ros.replay.pressure_pairing import UNPAIRED
 from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
@@ -527,14 +527,14 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         theta, omega = np.array([theta_e]), np.array([s.omega_rad_s])
         pressures = cylinders.model_pressures_pa(theta)
         torques = cylinders.torques_n_m(theta, omega, pressures)
+        thetas = [cylinders.cycle_angle_one(c, theta_e) for c in range(1, cylinders.count + 1)]
         solved: list[Any] = []
         with self._interruptible():
-            for c, cylinder in enumerate(self.cylinders, start=1):
-                theta_c = cylinders.cycle_angle_one(c, theta_e)
-                p_c, torque_c = float(pressures[c - 1][0]), float(torques[c - 1][0])
-                solved.append(cylinder.solve_one(s.stamp_ns, theta_c, torque_c, s.omega_rad_s, p_c, s.source))
-        for c, (cylinder, out) in enumerate(zip(self.cylinders, solved, strict=True)):
-            theta_c = cylinders.cycle_angle_one(c + 1, theta_e)
+            for cylinder, theta_c, p_c, torque_c in zip(self.cylinders, thetas, pressures, torques, strict=True):
+                solved.append(
+                    cylinder.solve_one(s.stamp_ns, theta_c, float(torque_c[0]), s.omega_rad_s, float(p_c[0]), s.source)
+                )
+        for c, (cylinder, theta_c, out) in enumerate(zip(self.cylinders, thetas, solved, strict=True)):
             if out is not None and not cylinder.publish_one(s.stamp_ns, theta_c, out):
                 solved[c] = None
         if any(out is None for out in solved):  # the block's loads need every cylinder
@@ -576,14 +576,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             with self._interruptible():
                 result = cylinder.solve(samples.stamp_ns, samples.theta_rad, samples.torque_n_m, samples.omega_rad_s,
                                         samples.pressure_pa, samples.source)  # fmt: skip
-            if result is None:
-                return
-            t_column = samples.t_column_s[result.index]
-            extra = cylinder.batch_extra(t_column, result)
-            if extra is None:
-                return
-            self.counters["samples_solved"] += len(result)
-            cylinder.publish_batch(t_column, samples.theta_rad[result.index], result, extra)
+            if result is not None and self._publish_batch(cylinder, samples, result, samples.theta_rad):
+                self.counters["samples_solved"] += len(result)
             return
         self._solve_engine(samples)
 
@@ -613,21 +607,27 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             ]
         sides, kept = [], []
         for cylinder, result, theta_c in zip(self.cylinders, results, thetas, strict=True):
-            if result is None:
-                continue
-            t_column = samples.t_column_s[result.index]
-            extra = cylinder.batch_extra(t_column, result)
-            if extra is None:
-                continue
-            cylinder.publish_batch(t_column, theta_c[result.index], result, extra)
-            sides.append(result.output.fx_n)
-            kept.append(result)
+            if result is not None and self._publish_batch(cylinder, samples, result, theta_c):
+                sides.append(result.output.fx_n)
+                kept.append(result)
         if len(kept) < len(results):  # the block's loads need every cylinder
             return
         rows = kept[0].index  # every cylinder judged the same stamps and values alike: the same rows
         self.counters["samples_solved"] += rows.size
         loads = cylinders.outputs(theta[rows], omega[rows], [torque[rows] for torque in torques], sides)
         self._publish_engine(samples.t_column_s[rows], theta[rows], loads)
+
+    @staticmethod
+    def _publish_batch(cylinder: CylinderOutputs, samples: Samples, result: PipelineResult, theta_rad: Any) -> bool:
+        """A cylinder's solved batch out (its piston/batch, t echoed, and what goes with it); False when its
+        extra outputs were not finite (counted, state reset: nothing published)."""
+        assert samples.t_column_s is not None
+        t_column = samples.t_column_s[result.index]
+        extra = cylinder.batch_extra(t_column, result)
+        if extra is None:
+            return False
+        cylinder.publish_batch(t_column, theta_rad[result.index], result, extra)
+        return True
 
     def _event(self, text: str) -> None:
         if text.startswith(WARNING_PREFIX):  # once per parameter set (the pipeline's monitor)

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _ros_harness import Harness, stamp_ns
+from _ros_harness import Harness, batch_msg, stamp_ns
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import FluidPressure, JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 
 from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import make_stream
@@ -123,16 +123,6 @@ def test_angle_torque_pairs_are_solved_with_their_arrival_stamps(harness: Harnes
     assert_close(out["x"], ref.x_m)
     assert_close(out["y"], ref.y_m)
     assert_close(out["fx"], ref.fx_n)
-
-
-def batch_msg(rows: np.ndarray, fields: tuple[str, ...]) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label="samples", size=rows.shape[0], stride=rows.size),
-        MultiArrayDimension(label=",".join(fields), size=rows.shape[1], stride=rows.shape[1]),
-    ]
-    msg.data = rows.ravel().tolist()
-    return msg
 
 
 def test_batches_give_batches_equal_to_the_offline_core(harness: Harness) -> None:

@@ -11,11 +11,11 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from _ros_harness import OUTPUT_TYPES, Harness
+from _ros_harness import OUTPUT_TYPES, Harness, batch_msg
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 
 import piston_vib_core as pv
 from piston_vib_core.engine.engine_stream import EngineStream
@@ -111,16 +111,6 @@ def test_joint_states_give_every_cylinder_and_the_block_equal_to_the_core(harnes
     assert not harness.node.get_subscriptions_info_by_topic(f"{harness.namespace}/{topics.PRESSURE_TOPIC}")
 
 
-def batch(rows: np.ndarray, fields: tuple[str, ...]) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label="samples", size=rows.shape[0], stride=rows.size),
-        MultiArrayDimension(label=",".join(fields), size=rows.shape[1], stride=rows.shape[1]),
-    ]
-    msg.data = rows.ravel().tolist()
-    return msg
-
-
 def test_batches_give_per_cylinder_batches_and_the_block_and_bad_rows_are_dropped(harness: Harness) -> None:
     per, count = 180, 2
     n = per * count
@@ -130,10 +120,10 @@ def test_batches_give_per_cylinder_batches_and_the_block_and_bad_rows_are_droppe
     rows[5, 2] = math.nan  # a NaN speed: dropped by every cylinder alike, no engine row
     pub = harness.publisher(topics.BATCH_TOPIC, Float64MultiArray)
     for i in range(count):
-        pub.publish(batch(rows[i * per : (i + 1) * per], topics.BATCH_IN_FIELDS))
+        pub.publish(batch_msg(rows[i * per : (i + 1) * per], topics.BATCH_IN_FIELDS))
     with_pressure = np.column_stack((rows[:3], np.full(3, 2e5)))
     with_pressure[:, 0] += 10.0  # later stamps: only the pressure column can be what is refused
-    pub.publish(batch(with_pressure, topics.BATCH_IN_FIELDS_WITH_PRESSURE))
+    pub.publish(batch_msg(with_pressure, topics.BATCH_IN_FIELDS_WITH_PRESSURE))
     batch_topics = [topics.cylinder_prefix(k) + topics.BATCH_OUT_TOPIC for k in range(1, CYLINDERS + 1)]
     assert harness.spin_until(
         lambda: (
