@@ -27,7 +27,9 @@ which it publishes after every cylinder is solved, so the latency covers the who
 
 --markers: only the 1 kHz single-sample run, alternately with piston/markers off (marker_rate_hz:=0) and
 on (the default 30 Hz, the sink subscribed to them, so they are serialised and sent), twice each, in the
-same minute: what the markers cost the dynamics path. Ends with RESULT markers_p50_ms_off=... _on=...
+same minute: what the markers cost the dynamics path (with an engine --preset, every cylinder's markers
+at their places; built in process against the engine's solve of one sample). Ends with RESULT
+markers_p50_ms_off=... _on=...
 
 Ends with: RESULT drops_1khz=... p50_ms_1khz=... p99_ms_1khz=... ratio_vs_echo=... batched_samples_per_s=...
 """
@@ -236,44 +238,68 @@ def warm_film_table(params: object) -> None:
         stream.save_film_table()  # type: ignore[attr-defined]
 
 
-def marker_build_cost() -> tuple[float, float]:
-    """In this process, the same minute: (us per piston/markers message built, us per sample of the node's
-    solve path: pipeline.process_one of the seed model and its four messages serialised), medians of 5."""
+def marker_build_cost(preset: str | None, model: str) -> tuple[float, float, int]:
+    """In this process, the same minute: (us per moment's piston/markers, every cylinder's message built;
+    us per sample of the solve path; cylinders), medians of 5. One cylinder (seed_127cc by default): its
+    pipeline.process_one and its four messages serialised. An engine preset: its cylinders' markers,
+    each at its place, against EngineStream.process of one sample (the engine's phasing, pressures,
+    torques, every cylinder's solve and the block's loads; the node adds its messages to that)."""
     from rclpy.serialization import serialize_message
 
+    from piston_vib_core.engine.engine_stream import EngineCylinders, EngineStream
     from piston_vib_core.params_files import load_preset
     from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
+    from piston_vib_ros.markers.scene import CylinderPlace
     from piston_vib_ros.nodes.messages import SampleMessages
     from piston_vib_ros.replay.pipeline import DynamicsPipeline
 
-    params = load_preset("seed_127cc")
-    markers = MarkerOutput(params, "seed", MarkerSettings())
-    pipe, msgs = DynamicsPipeline(params, "seed"), SampleMessages("cylinder")
-    n = 2000
+    params = load_preset(preset or "seed_127cc")
+    engine = params.cylinders > 1
+    if engine:
+        lay = EngineCylinders(params, model).layout
+        markers = [
+            MarkerOutput(
+                params.cylinder(k), model, MarkerSettings(), CylinderPlace(k, lay.x_m[k - 1], lay.bank_deg[k - 1])
+            )
+            for k in range(1, params.cylinders + 1)
+        ]
+        stream = EngineStream(params, model)
+    else:
+        model = model if preset else "seed"
+        markers = [MarkerOutput(params, model, MarkerSettings())]
+        pipe, msgs = DynamicsPipeline(params, model), SampleMessages("cylinder")
+    n = 200 if engine else 2000
     build, solve = [], []
     for rep in range(5):
         t0 = time.perf_counter()
         for k in range(n):
-            markers.sample_message(k, 0.001 * k, 1e-6, 1e-6, 1e-6)
+            for m in markers:
+                m.sample_message(k, 0.001 * k, 1e-6, 1e-6, 1e-6)
         build.append((time.perf_counter() - t0) / n * 1e6)
         t0 = time.perf_counter()
         for k in range(n):
             stamp = 1_000_000 * (k + 1 + rep * n)
+            if engine:
+                th = np.array([0.0175 * (k + rep * n)])
+                stream.process(th / 176.0, th, np.zeros(1), np.full(1, 176.0))
+                continue
             out = pipe.process_one(stamp, 0.157 * (k % 40), 10.0, 157.0)
             assert not isinstance(out, str)
-            for m in msgs.fill(stamp, *out):
-                serialize_message(m)
+            for msg in msgs.fill(stamp, *out):
+                serialize_message(msg)
         solve.append((time.perf_counter() - t0) / n * 1e6)
-    return float(np.median(build)), float(np.median(solve))
+    return float(np.median(build)), float(np.median(solve)), len(markers)
 
 
-def marker_runs(sink: rclpy.node.Node, seconds: float, executor: str, env: dict[str, str]) -> None:
+def marker_runs(
+    sink: rclpy.node.Node, seconds: float, executor: str, env: dict[str, str], preset: str | None, model: str
+) -> None:
     """1 kHz single samples, markers off / on / off / on: latency percentiles of each and pooled; and the
-    cost of building one marker message against the node's per-sample path, in this process."""
-    build_us, solve_us = marker_build_cost()
+    cost of building one moment's markers against the per-sample solve path, in this process."""
+    build_us, solve_us, cylinders = marker_build_cost(preset, model)
     print(
-        f"in process: a piston/markers message {build_us:.0f} us to build, 30 per second = "
-        f"{build_us * 30 / 1e4:.2f} % of a core; the node's per-sample path {solve_us:.0f} us, at 1 kHz "
+        f"in process: one moment's piston/markers ({cylinders} cylinder(s)) {build_us:.0f} us to build, 30 per "
+        f"second = {build_us * 30 / 1e4:.2f} % of a core; the per-sample solve path {solve_us:.0f} us, at 1 kHz "
         f"{solve_us * 1000 / 1e4:.1f} % of a core"
     )
     runs: dict[bool, list[RunResult]] = {False: [], True: []}
@@ -316,7 +342,7 @@ def main() -> None:
             f"executor {args.executor}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, {seconds} s per run, model {args.model}"
         )
         if args.markers:
-            marker_runs(sink, seconds, args.executor, env)
+            marker_runs(sink, seconds, args.executor, env, args.preset, args.model)
             return
         ours = {r: measure(sink, "node", r, seconds, args.executor, env) for r in rates}
         for r in rates:

@@ -140,7 +140,8 @@ DYNAMICS: dict[str, Setting] = {
     "pressure_max_gap_s": _num(
         _PAIRING.max_gap_s,
         "s",
-        "a JointState sample between two cylinder/pressure stamps at most this far apart takes their interpolation",
+        "a JointState sample between two cylinder/pressure (engine: cylinder_K/pressure) stamps at most this far apart "
+        "takes their interpolation",
         0.0,
         1e3,
     ),

@@ -128,6 +128,11 @@ def cylinder_prefix(k: int) -> str:
     return f"cylinder_{k}/"
 
 
+def cylinder_pressure_topic(k: int) -> str:
+    """Cylinder k's measured pressure on an engine node (FluidPressure [Pa], paired as cylinder/pressure)."""
+    return f"{cylinder_prefix(k)}pressure"
+
+
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_FLOAT64 = "std_msgs/msg/Float64"
 TYPE_FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"

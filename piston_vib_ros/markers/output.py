@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from piston_vib_core.params import PistonParams
 from piston_vib_ros.markers.cdr import MarkerArrayEncoder, encode_marker_array
-from piston_vib_ros.markers.scene import MarkerThrottle, PistonScene, PistonState
+from piston_vib_ros.markers.scene import ONE_CYLINDER, CylinderPlace, MarkerThrottle, PistonScene, PistonState
 from piston_vib_ros.settings import DYNAMICS
 
 
@@ -32,10 +32,10 @@ class MarkerSettings:
 
 
 class MarkerOutput:
-    """Rate-limited piston/markers of one cylinder (see the module docstring)."""
+    """Rate-limited piston/markers of one cylinder, drawn at `place` (see the module docstring)."""
 
-    def __init__(self, params: PistonParams, model: str, settings: MarkerSettings):
-        self.scene = PistonScene.for_model(params, model, settings.magnification)
+    def __init__(self, params: PistonParams, model: str, settings: MarkerSettings, place: CylinderPlace = ONE_CYLINDER):
+        self.scene = PistonScene.for_model(params, model, settings.magnification, place)
         self.throttle = MarkerThrottle(settings.rate_hz)
         self.frame_id = settings.frame_id
         self._encoder = MarkerArrayEncoder(settings.frame_id)

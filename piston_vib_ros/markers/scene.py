@@ -2,10 +2,16 @@
 
 Engine frame (`marker_frame_id`, default `engine`), metres: origin on the crank axis, z along the
 cylinder axis away from the crank, x lateral (+ towards thrust, the models' sign), y along the crank
-axis (a cylinder's place: `cylinder_y_m`, 0 for the one cylinder of today's models). Along z every
-length is true; lateral motion (x) is magnified by `magnification` so that it can be seen: by default
-the clearance is drawn as a tenth of the bore (`default_magnification`). The skirt's half-width is the
-true piston radius, the bore walls stand at the radius plus the magnified clearance.
+axis. One cylinder is drawn at y = 0 in the x-z plane. An engine's cylinder c is drawn at its place
+(`CylinderPlace`): y = its position along the crank axis from the block point (cylinder 1 at the
+smallest y) and its cylinder axis turned from z by its bank angle beta_c about y, towards -x for
+beta_c > 0 (a point at (u, w) of the cylinder's own lateral-axial plane is drawn at
+(u cos beta_c - w sin beta_c, u sin beta_c + w cos beta_c)). The crank pin of a cylinder at angle
+theta_c from its own top dead centre is then at angle theta_c + beta_c from z, so the cylinders that
+share a throw draw one crank pin. Along a cylinder's axis every length is true; lateral motion is
+magnified by `magnification` so that it can be seen: by default the clearance is drawn as a tenth
+of the bore (`default_magnification`). The skirt's half-width is the true piston radius, the bore
+walls stand at the radius plus the magnified clearance.
 
 `PistonScene.markers(state)` returns the `Marker`s of one moment: bore walls, the skirt's two sides
 (secondary model: coloured by the film thickness along each side, from `SkirtGeometry.film_m`; seed and
@@ -106,11 +112,25 @@ def _points(rows: np.ndarray) -> list[Any]:
     return [tuple(row) for row in rows.tolist()]
 
 
+@dataclass(frozen=True)
+class CylinderPlace:
+    """Where a cylinder is drawn (module docstring): its number (namespaces `cylinderK/`; 0 for the one
+    cylinder of a single-cylinder node), its position along the crank axis [m] and its bank angle [deg]."""
+
+    cylinder: int = 0
+    y_m: float = 0.0
+    bank_deg: float = 0.0
+
+
+ONE_CYLINDER = CylinderPlace()  # a single-cylinder node's piston: at the origin, upright
+
+
 class PistonScene:
     """Marker geometry of one cylinder (see the module docstring).
 
     `skirt`: the secondary model's skirt geometry, whose film thickness (`SkirtGeometry.film_m`) along the
     thrust (skirt angle 0) and anti-thrust (pi) sides colours them, or None to draw the sides in grey.
+    `cylinder`, `cylinder_y_m`, `bank_deg`: the cylinder's `CylinderPlace`.
     """
 
     def __init__(
@@ -120,12 +140,16 @@ class PistonScene:
         skirt: SkirtGeometry | None = None,
         cylinder: int = 0,
         cylinder_y_m: float = 0.0,
+        bank_deg: float = 0.0,
     ):
         self.params = params
         self.magnification = magnification if magnification > 0 else default_magnification(params)
         self.skirt = skirt
         self.cylinder = cylinder
         self.y_m = cylinder_y_m
+        bank = math.radians(bank_deg)
+        # None: the cylinder stands along z and nothing is turned (every single-cylinder node)
+        self._turn_cs: tuple[float, float] | None = (math.cos(bank), math.sin(bank)) if bank_deg else None
         p = params
         self.radius_m, self.length_m, self.clearance_m = p.piston_radius_m, p.skirt_length_m, p.clearance_m
         self.top_from_pin_m = p.skirt_top_from_pin_m
@@ -138,8 +162,8 @@ class PistonScene:
         self._z_skirt = np.linspace(0.0, self.length_m, SKIRT_POINTS)  # from the top edge down
         self._line_m = self.radius_m / 25.0
         x, y = self.wall_x_m, self.y_m
-        self._walls = np.array([(x, y, self.wall_bottom_m), (x, y, self.wall_top_m), (-x, y, self.wall_bottom_m),
-                                (-x, y, self.wall_top_m)])  # fmt: skip
+        self._walls = self._turned(np.array([(x, y, self.wall_bottom_m), (x, y, self.wall_top_m),
+                                             (-x, y, self.wall_bottom_m), (-x, y, self.wall_top_m)]))  # fmt: skip
         self._grey = np.tile(GREY, (SKIRT_POINTS, 1))
         self._side_angles = np.array([[0.0], [math.pi]])
         # the centred skirt's film at the drawn points: fixed, computed once
@@ -147,15 +171,33 @@ class PistonScene:
         self._slap_id = 0
 
     @classmethod
-    def for_model(cls, params: PistonParams, model: str, magnification: float = 0.0) -> PistonScene:
-        """The scene of `model`: with the secondary's film thickness as colour, else grey sides."""
+    def for_model(
+        cls, params: PistonParams, model: str, magnification: float = 0.0, place: CylinderPlace = ONE_CYLINDER
+    ) -> PistonScene:
+        """The scene of `model` at `place`: with the secondary's film thickness as colour, else grey sides."""
         skirt = None
         if model == "secondary":
             from piston_vib_core.models.secondary.geometry import SkirtGeometry
             from piston_vib_core.models.secondary.params import SecondaryParams
 
             skirt = SkirtGeometry.from_params(SecondaryParams.from_piston_params(params))
-        return cls(params, magnification, skirt)
+        return cls(params, magnification, skirt, place.cylinder, place.y_m, place.bank_deg)
+
+    def _turned(self, points: np.ndarray) -> np.ndarray:
+        """(..., 3) points of the cylinder's own x-z plane turned by its bank angle (in place; module docstring)."""
+        if self._turn_cs is not None:
+            c, s = self._turn_cs
+            u, w = points[..., 0].copy(), points[..., 2].copy()
+            points[..., 0] = u * c - w * s
+            points[..., 2] = u * s + w * c
+        return points
+
+    def _turned_point(self, x: float, y: float, z: float) -> Point:
+        """`_turned` of one point, in floats."""
+        if self._turn_cs is None:
+            return (x, y, z)
+        c, s = self._turn_cs
+        return (x * c - z * s, y, x * s + z * c)
 
     def ns(self, part: str) -> str:
         return f"cylinder{self.cylinder}/{part}"
@@ -179,7 +221,7 @@ class PistonScene:
         out[1, :, 0] = axis - self.radius_m
         out[:, :, 1] = self.y_m
         out[:, :, 2] = z_top - self._z_skirt
-        return out
+        return self._turned(out)
 
     def skirt_sides(self, state: PistonState) -> tuple[list[Point], list[Point]]:
         """(thrust side, anti-thrust side) of the skirt outline, top edge first."""
@@ -202,10 +244,10 @@ class PistonScene:
             colours = (self._grey, self._grey)
         theta = state.theta_rad
         z_pin = self.pin_z_m(theta)
-        pin = (self.skirt_x_m(state.x_m) + self.pin_offset_m, y, z_pin)
+        pin = self._turned_point(self.skirt_x_m(state.x_m) + self.pin_offset_m, y, z_pin)
         rc = self.params.crank_radius_m
         # the crank pin sits opposite the thrust side while the crank turns from TDC (rod angle > 0)
-        crank_pin = (-rc * math.sin(theta), y, rc * math.cos(theta))
+        crank_pin = self._turned_point(-rc * math.sin(theta), y, rc * math.cos(theta))
         crank_deg = math.degrees(theta) % 360.0
         m, c_um = self.magnification, self.clearance_m * 1e6
         text = (
@@ -239,7 +281,7 @@ class PistonScene:
                 self.ns("text"),
                 0,
                 TEXT_VIEW_FACING,
-                position=(0.0, y, self.wall_top_m + 2 * r),
+                position=self._turned_point(0.0, y, self.wall_top_m + 2 * r),
                 scale=(0, 0, 0.25 * r),
                 color=WHITE,
                 text=text,
@@ -260,7 +302,7 @@ class PistonScene:
             self.ns("slap"),
             self._slap_id,
             SPHERE,
-            position=(side * self.wall_x_m, self.y_m, z_end),
+            position=self._turned_point(side * self.wall_x_m, self.y_m, z_end),
             scale=(d, d, d),
             color=SLAP,
             lifetime_ns=SLAP_LIFETIME_NS,

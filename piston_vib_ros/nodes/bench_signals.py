@@ -22,7 +22,7 @@ implementation for the bench and the offline solves):
 An engine (`cylinders` > 1, docs/engine.md) turns one crank: its torque is the sum of its cylinders'
 (each from its own pressure, phased by the firing order, through its crank train, with the variable-
 speed terms: `engine.engine_stream.EngineCylinders`); it has no one cylinder pressure (`pressure_pa`
-None: the dynamics node models each cylinder's) and no step mode.
+None) but each cylinder's (`cylinder_pressures_pa`), and no step mode.
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ class BenchSample:
     theta_rad: FloatArray  # unwrapped
     omega_rad_s: FloatArray
     torque_n_m: FloatArray
-    pressure_pa: FloatArray | None  # None in step mode
+    pressure_pa: FloatArray | None  # None in step mode and for an engine
+    cylinder_pressures_pa: list[FloatArray] | None = None  # an engine's, one per cylinder
 
 
 class BenchSignals:
@@ -105,7 +106,8 @@ class BenchSignals:
         if self.cylinders is not None:
             theta, omega, alpha = self.motion.at(t)
             cyl = self.cylinders
-            torque = np.sum(cyl.torques_n_m(theta, omega, cyl.model_pressures_pa(theta), alpha), axis=0)
-            return BenchSample(theta, omega, torque, None)
+            pressures = cyl.model_pressures_pa(theta)
+            torque = np.sum(cyl.torques_n_m(theta, omega, pressures, alpha), axis=0)
+            return BenchSample(theta, omega, torque, None, pressures)
         e = self.engine.at(t)
         return BenchSample(e.theta_rad, e.omega_rad_s, e.torque_n_m, e.pressure_pa)

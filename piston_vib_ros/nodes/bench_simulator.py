@@ -35,8 +35,9 @@ the stamps stay 1 / rate_hz apart, and the last line says the real-time factor r
 that answers nothing for `pace_timeout_s` gets the samples in flight released (warned, counted).
 
 An engine preset (`cylinders` > 1, docs/engine.md): one crank, the torque the sum of the cylinders'
-(bench_signals.py); no cylinder/pressure (the dynamics node models each cylinder's; "pressure" is left
-out of `publish`, with a warning when given), no step mode.
+(bench_signals.py), no step mode. "pressure" publishes each cylinder's on its own topic,
+cylinder_K/pressure, before the crank message of the same sample; a batch carries no pressure column
+then (one column could not say whose), so "pressure" needs joint_state or pair beside it.
 
 Step mode turns one revolution per `step_period_s` (60 / step_period_s rpm: 600 rpm for the
 seed preset); `rpm` and the speed variation are not used there (a warning says so if given).
@@ -110,17 +111,12 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
             self.outputs.discard("pressure")
             if not self.outputs:
                 raise StartupError("publish=['pressure'] in step mode: the step excitation has no cylinder pressure")
-        if params.cylinders > 1 and "pressure" in self.outputs:  # bench_signals: an engine has no one pressure
-            self.outputs.discard("pressure")
-            if not self.outputs:
-                raise StartupError(
-                    f"publish=['pressure'] on an engine of {params.cylinders} cylinders: the dynamics node models "
-                    "each cylinder's pressure, so there is no cylinder/pressure to publish"
-                )
-            if "publish" in given:
-                self.get_logger().warning(
-                    "pressure not published: the dynamics node models each cylinder's pressure of an engine"
-                )
+        if params.cylinders > 1 and "pressure" in self.outputs and not self.outputs & {"joint_state", "pair"}:
+            raise StartupError(
+                f"publish={sorted(self.outputs)} on an engine of {params.cylinders} cylinders: each cylinder's "
+                "pressure goes on cylinder_K/pressure beside joint_state or pair samples (a batch has no "
+                "column for each cylinder's); add joint_state or leave out pressure"
+            )
         unused = sorted(given & set(_STEP_UNUSED)) if self.step_mode else []
         if unused:
             self.get_logger().warning(
@@ -139,7 +135,14 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         if "pair" in self.outputs:
             self._pubs["angle"] = self.create_publisher(Float64, topics.ANGLE_TOPIC, qos)
             self._pubs["torque"] = self.create_publisher(Float64, topics.TORQUE_TOPIC, qos)
-        if "pressure" in self.outputs:
+        self._cylinder_pubs: list[Any] = []
+        if "pressure" in self.outputs and params.cylinders > 1:
+            self._cylinder_pubs = [
+                self.create_publisher(FluidPressure, topics.cylinder_pressure_topic(k), qos)
+                for k in range(1, params.cylinders + 1)
+            ]
+            self._pubs.update({f"pressure_{k}": pub for k, pub in enumerate(self._cylinder_pubs, start=1)})
+        elif "pressure" in self.outputs:
             self._pubs["pressure"] = self.create_publisher(FluidPressure, topics.PRESSURE_TOPIC, qos)
         if "batch" in self.outputs:
             self._pubs["batch"] = self.create_publisher(Float64MultiArray, topics.BATCH_TOPIC, qos)
@@ -308,7 +311,7 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         s = self.signals.at(t)
         theta = np.mod(s.theta_rad, 2 * math.pi) if self.wrap else s.theta_rad
         if self.outputs - {"batch"}:
-            self._emit_singles(stamps, theta, s.omega_rad_s, s.torque_n_m, s.pressure_pa)
+            self._emit_singles(stamps, theta, s.omega_rad_s, s.torque_n_m, s.pressure_pa, s.cylinder_pressures_pa)
         if "batch" in self._pubs:
             t_col = t if self.batch_relative else stamps * 1e-9
             cols = [t_col, theta, s.omega_rad_s, s.torque_n_m]
@@ -331,14 +334,21 @@ class BenchSimulatorNode(ros_params.CoreReasonsNode):
         omega: np.ndarray,
         torque: np.ndarray,
         pressure: np.ndarray | None,
+        cylinder_pressures: list[np.ndarray] | None = None,
     ) -> None:
         js, pair, pres = self._pubs.get("joint_state"), "angle" in self._pubs, self._pubs.get("pressure")
+        each = list(zip(self._cylinder_pubs, cylinder_pressures or [], strict=True)) if self._cylinder_pubs else []
         for i, stamp_ns in enumerate(stamps.tolist()):
             stamp = stamp_msg(stamp_ns)
             if pres is not None and pressure is not None:
                 msg = FluidPressure(fluid_pressure=float(pressure[i]))
                 msg.header.stamp = stamp
                 pres.publish(msg)
+                self.messages += 1
+            for pub, p in each:  # an engine: each cylinder's on its own topic
+                msg = FluidPressure(fluid_pressure=float(p[i]))
+                msg.header.stamp = stamp
+                pub.publish(msg)
                 self.messages += 1
             if js is not None:
                 self._joint.header.stamp = stamp

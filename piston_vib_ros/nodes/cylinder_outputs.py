@@ -5,7 +5,7 @@ engine node (`cylinders` > 1) has one per cylinder, prefixed `cylinder_K/` (cyli
 ...), each with today's messages, so every tool reads a cylinder as it reads a single one. The node
 (`host`) owns the counters, the throttled warnings, the recording and the stop signal; this class
 owns what is the cylinder's: its DynamicsPipeline, its piston/cycle binner, the secondary model's
-topics and its piston/markers.
+topics and its piston/markers (drawn at the cylinder's place along the crank axis, markers/scene.py).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from piston_vib_core.params import PistonParams
 from piston_vib_core.stream import StreamOutput
 from piston_vib_ros import topics
 from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
+from piston_vib_ros.markers.scene import ONE_CYLINDER, CylinderPlace
 from piston_vib_ros.nodes.messages import SAMPLE_TOPICS, batch_message, cycle_message
 from piston_vib_ros.nodes.secondary_topics import SecondaryTopics
 from piston_vib_ros.replay.bulk_outputs import SampleBytes
@@ -72,6 +73,7 @@ class CylinderOutputs:
         cycle_settings: CycleSettings,
         marker_settings: MarkerSettings,
         out_qos: QoSProfile,
+        place: CylinderPlace = ONE_CYLINDER,
     ):
         self.host, self.prefix, self.out_qos = host, prefix, out_qos
         self.label = f"{prefix.rstrip('/')}: " if prefix else ""
@@ -88,8 +90,8 @@ class CylinderOutputs:
         self.secondary = SecondaryTopics(
             lambda: self.pipeline, self._publish_model_topic, host.counters, host.log_warning, on_slaps=self._slaps
         )
-        self.marker_settings = marker_settings
-        self.markers = MarkerOutput(params, model, marker_settings)
+        self.marker_settings, self.place = marker_settings, place
+        self.markers = MarkerOutput(params, model, marker_settings, place)
         self.marker_pub = host.create_publisher(MarkerArray, prefix + topics.MARKERS_TOPIC, out_qos)
         self.secondary.restarted()
 
@@ -98,7 +100,7 @@ class CylinderOutputs:
     def set_params(self, params: PistonParams, model: str) -> None:
         """New parameters or model: the solver restarts from rest at the next sample."""
         self.pipeline.set_params(params, model)
-        self.markers = MarkerOutput(params, self.pipeline.model, self.marker_settings)
+        self.markers = MarkerOutput(params, self.pipeline.model, self.marker_settings, self.place)
         self.secondary.restarted()
         self.cycles.reset()
 

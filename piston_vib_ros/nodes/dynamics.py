@@ -37,14 +37,16 @@ caller that sees its own count there knows that outputs published from now on re
 
 An engine (`cylinders` > 1, docs/engine.md): one node serves every cylinder from the one crank input.
 Cylinder K's outputs are the topics above under cylinder_K/ (cylinder_K/piston/force, ...: one
-`cylinder_outputs.CylinderOutputs` each, on `PistonParams.cylinder(K)`), fed its own crank angle, the
-modelled pressure of its cylinder phased by the firing order and that pressure's crank torque, its
-crank angle being its cycle angle (from its own firing TDC, as a single cylinder's)
-(engine/engine_stream.py); the block's loads go to engine/forces (N rows of
-topics.ENGINE_FORCES_FIELDS per accepted sample or batch, once every cylinder solved it). The crank
-speed is needed (a sample without it: dropped.engine_speed_missing), cylinder/pressure is not
-subscribed, a batch with a pressure column is dropped (dropped.engine_pressure_column), and the engine
-description is fixed at start.
+`cylinder_outputs.CylinderOutputs` each, on `PistonParams.cylinder(K)`), fed its own crank angle, its
+pressure and that pressure's crank torque, its crank angle being its cycle angle (from its own firing
+TDC, as a single cylinder's) (engine/engine_stream.py). Its pressure is the one measured on
+cylinder_K/pressure (FluidPressure, paired by stamp as cylinder/pressure is: replay/engine_pressures.py;
+counters cylinder_K/pressure_unpaired, ...) while that topic streams, else its modelled one phased by the
+firing order. The block's loads go to engine/forces (N rows of topics.ENGINE_FORCES_FIELDS per accepted
+sample or batch, once every cylinder solved it). The crank speed is needed (a sample without it:
+dropped.engine_speed_missing), cylinder/pressure is not subscribed (whose would it be?), a batch with a
+pressure column is dropped (dropped.engine_pressure_column), and the engine description is fixed at
+start.
 
 Bad input never crashes the node and never reaches the outputs: each reason is counted and
 logged as a throttled warning (once per `warn_period_s` per reason, with the count since).
@@ -117,6 +119,7 @@ from piston_vib_ros import settings, topics
 from piston_vib_ros.bag import cdr
 from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
 from piston_vib_ros.markers.output import MarkerSettings
+from piston_vib_ros.markers.scene import ONE_CYLINDER, CylinderPlace
 from piston_vib_ros.nodes import ros_params
 from piston_vib_ros.nodes.cylinder_outputs import CylinderOutputs
 from piston_vib_ros.nodes.engine_angle import EngineAngle
@@ -126,9 +129,10 @@ from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
 from piston_vib_ros.replay.bulk_outputs import SampleBytes
 from piston_vib_ros.replay.cycles import CycleSettings
+from piston_vib_ros.replay.engine_pressures import EnginePressures
 from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
-from piston_vib_ros.replay.pressure_pairing import UNPAIRED
+from piston_vib_ros.replay.pressure_pairing import UNPAIRED, PairingSettings
 from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
 NODE_NAME = settings.DYNAMICS_NODE
@@ -253,21 +257,23 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 self._cylinder_cycle_settings(),
                 self._marker_settings(),
                 out_qos,
+                self._marker_place(k),
             )
             for k, own in enumerate(self._cylinder_params(self.params), start=1)
         ]
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, 10)
 
         handlers = self.assembler.handlers()
-        if self.engine is not None:  # every cylinder's pressure is modelled (docs/engine.md)
-            del handlers[topics.PRESSURE_TOPIC]
+        inputs = dict(_INPUTS)
+        self.engine_pressures: EnginePressures | None = None
+        if self.engine is not None:  # each cylinder's pressure on its own topic, else modelled (docs/engine.md)
+            handlers, inputs = self._engine_handlers(handlers, inputs, pairing)
         warm_up = getattr(self.pipeline.stream, "warm_up", None)
         if warm_up is not None:
             warm_up()  # the model's compiled kernels, before any input arrives (once per installed version)
         self._subs = {}
-        for topic, msg_type in _INPUTS:
-            if topic not in handlers:
-                continue
+        self._input_types = {topic: topics.TYPE_FLUID_PRESSURE for topic in inputs} | topics.INPUT_TOPICS
+        for topic, msg_type in inputs.items():
             callback = self._make_callback(topic, msg_type, handlers[topic])
             self._subs[topic] = self.create_subscription(msg_type, topic, callback, in_qos, raw=True)
 
@@ -307,6 +313,33 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             return [params]
         return [params.cylinder(k) for k in range(1, params.cylinders + 1)]
 
+    def _engine_handlers(
+        self, handlers: dict[str, Handler], inputs: dict[str, type], pairing: PairingSettings
+    ) -> tuple[dict[str, Handler], dict[str, type]]:
+        """An engine's inputs: no cylinder/pressure (whose would it be?), each cylinder's own pressure topic,
+        and every crank sample through their pairings (replay/engine_pressures.py)."""
+        assert self.engine is not None
+        joined = EnginePressures(self.engine.count, pairing, float(self._p("max_gap_s")))
+        self.engine_pressures = joined
+        a = self.assembler
+        out: dict[str, Handler] = {
+            topics.JOINT_STATE_TOPIC: lambda msg, t: joined.add(a.paired(a.joint_state(msg, t), t), t),
+            topics.ANGLE_TOPIC: handlers[topics.ANGLE_TOPIC],
+            topics.TORQUE_TOPIC: lambda msg, t: [joined.latest(a.torque(msg, t), t)],
+            topics.BATCH_TOPIC: lambda msg, t: joined.latest_for(a.batch(msg, t), t),
+            **joined.handlers(),
+        }
+        inputs = {t: m for t, m in inputs.items() if t != topics.PRESSURE_TOPIC}
+        return out, inputs | {t: FluidPressure for t in joined.handlers()}
+
+    def _marker_place(self, k: int) -> CylinderPlace:
+        """Where cylinder k's piston is drawn: the one cylinder at the origin, an engine's at its place in the
+        layout (position along the crank axis, bank angle)."""
+        if self.engine is None:
+            return ONE_CYLINDER
+        layout = self.engine.layout
+        return CylinderPlace(k, layout.x_m[k - 1], layout.bank_deg[k - 1])
+
     def _marker_settings(self) -> MarkerSettings:
         return MarkerSettings(
             float(self._p("marker_rate_hz")), float(self._p("marker_magnification")), self._p("marker_frame_id")
@@ -314,8 +347,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
 
     def _not_read(self, model: str) -> set[str]:
         """What the node never reads: sweep.quantities' table for crank inputs from outside, less the engine
-        description (it makes an engine node), and for an engine the combustion settings too (its
-        cylinders' pressures are modelled)."""
+        description (it makes an engine node), and for an engine the combustion settings too (a cylinder
+        without its pressure topic runs on its modelled pressure)."""
         unread = not_read_from_inputs(model) - set(ENGINE_NAMES)
         return unread - set(COMBUSTION_NAMES) if self.params.cylinders > 1 else unread
 
@@ -441,7 +474,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             self.counters[received] += 1
             if self.recorder is not None:
                 self.recorder.write(self._subs[topic].topic_name, raw, now)
-            unpaired = self.assembler.counters[UNPAIRED]
+            unpaired = self._unpaired()
             try:
                 samples = handler(decode(raw), now)
             except Rejected as exc:
@@ -472,20 +505,31 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             return False
         return True
 
+    def _unpaired(self) -> int:
+        """Samples dropped so far for want of a pressure near enough (cylinder/pressure, an engine's cylinders')."""
+        joined = self.engine_pressures
+        return self.assembler.counters[UNPAIRED] + (joined.unpaired() if joined is not None else 0)
+
     def _warn_unpaired(self, before: int) -> None:
-        if (n := self.assembler.counters[UNPAIRED] - before) > 0:
+        if (n := self._unpaired() - before) > 0:
+            where = "cylinder_K/pressure" if self.engine_pressures is not None else "cylinder/pressure"
             self._warnings.warn(
                 UNPAIRED,
-                f"{n} crank/joint_state sample(s) dropped: no cylinder/pressure stamped near enough to them "
+                f"{n} crank/joint_state sample(s) dropped: no {where} stamped near enough to them "
                 f"came within pressure_wait_s (pressure_max_gap_s, pressure_tolerance_s)",
             )
 
     def _pairing_expired(self) -> None:
         """Timer: the JointState samples whose wait for a pressure is over, decided and solved."""
-        if not self.assembler.pairing.waiting or (self.stop_request is not None and self.stop_request.requested):
+        joined = self.engine_pressures
+        waiting = self.assembler.pairing.waiting + (joined.waiting if joined is not None else 0)
+        if not waiting or (self.stop_request is not None and self.stop_request.requested):
             return
-        unpaired = self.assembler.counters[UNPAIRED]
-        released = self.assembler.expire(self._now_ns())
+        unpaired = self._unpaired()
+        now = self._now_ns()
+        released = self.assembler.expire(now)
+        if joined is not None:
+            released = joined.add(released, now) + joined.expire(now)
         self._warn_unpaired(unpaired)
         if released:
             self._solve_samples(released)
@@ -516,7 +560,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
             cylinder.publish_one(s.stamp_ns, s.theta_rad, out)
 
     def _solve_engine_one(self, s: Sample) -> None:
-        """Every cylinder on its own crank angle, modelled pressure and torque, then the block's row when all
+        """Every cylinder on its own crank angle, pressure and torque, then the block's row when all
         solved (engine/engine_stream.py says what each gets)."""
         assert self.engine is not None
         if s.omega_rad_s is None:
@@ -525,7 +569,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         cylinders = self.engine
         theta_e = self._engine_angle.one(s.stamp_ns, s.theta_rad)  # over the 720 deg cycle
         theta, omega = np.array([theta_e]), np.array([s.omega_rad_s])
-        pressures = cylinders.model_pressures_pa(theta)
+        pressures = self._engine_pressures(theta, s.cylinder_pressures_pa)
         torques = cylinders.torques_n_m(theta, omega, pressures)
         thetas = [cylinders.cycle_angle_one(c, theta_e) for c in range(1, cylinders.count + 1)]
         solved: list[Any] = []
@@ -542,6 +586,18 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         self.counters["samples_solved"] += 1
         loads = cylinders.outputs(theta, omega, torques, [np.array([out[0]]) for out in solved])
         self._publish_engine(np.array([s.stamp_ns * 1e-9]), theta, loads)
+
+    def _engine_pressures(self, theta: Any, measured: Any) -> list[Any]:
+        """Each cylinder's pressure at the engine angles `theta`: measured where its topic gave one (an array
+        or a float per cylinder, None entries: none), else its model's."""
+        assert self.engine is not None
+        if measured is None or all(p is None for p in measured):
+            return self.engine.model_pressures_pa(theta)
+        modelled = self.engine.model_pressures_pa(theta) if any(p is None for p in measured) else []
+        return [
+            modelled[c] if p is None else np.broadcast_to(np.asarray(p, dtype=float), theta.shape)
+            for c, p in enumerate(measured)
+        ]
 
     def _speed_missing(self, source: str) -> None:
         self.counters["dropped.engine_speed_missing"] += 1
@@ -596,7 +652,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if omega is None:  # a batch always has the column; kept for the types
             self._speed_missing(samples.source)
             return
-        pressures = cylinders.model_pressures_pa(theta)
+        pressures = self._engine_pressures(theta, samples.cylinder_pressures_pa)
         # NaN speeds give NaN torques: every cylinder drops those rows alike (non_finite)
         torques = cylinders.torques_n_m(theta, omega, pressures)
         thetas = [cylinders.cycle_angle_rad(c, theta) for c in range(1, cylinders.count + 1)]
@@ -649,7 +705,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         except (OSError, ValueError) as exc:
             raise StartupError(f"record_path: cannot record to {path}: {exc}") from None
         for topic, sub in self._subs.items():
-            recorder.add_channel(sub.topic_name, topics.INPUT_TOPICS[topic], in_qos)
+            recorder.add_channel(sub.topic_name, self._input_types[topic], in_qos)
         for cylinder in self.cylinders:
             cylinder.record_channels(recorder)
         if self._engine_pub is not None:
@@ -670,6 +726,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
     def close(self) -> None:
         """Finalise the recording and keep the film table's new nodes (called by main on any shutdown)."""
         self.counters["ignored_at_stop"] += self.assembler.pairing.drop_waiting()  # still waiting for a pressure
+        if self.engine_pressures is not None:
+            self.counters["ignored_at_stop"] += self.engine_pressures.drop_waiting()
         for cylinder in self.cylinders:
             save_table = getattr(cylinder.pipeline.stream, "save_film_table", None)
             if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way
@@ -687,8 +745,11 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         first cylinder's: every cylinder judges the same stamps and crank values alike)."""
         merged: dict[str, int] = dict(self.counters)
         merged["input_gaps"], merged["samples_missing"] = self._stamp_gaps.gaps, self._stamp_gaps.missing
-        for key, value in self.assembler.counters.items():
-            merged[key if key in NOTED else f"dropped.{key}"] = value
+        counted = self.assembler.counters
+        if self.engine_pressures is not None:
+            counted = counted + self.engine_pressures.counters
+        for key, value in counted.items():
+            merged[key if key.rsplit("/", 1)[-1] in NOTED else f"dropped.{key}"] = value
         for key, value in self.pipeline.counters.items():
             merged[_PIPELINE_COUNTERS.get(key, f"dropped.{key}")] = value
         return merged

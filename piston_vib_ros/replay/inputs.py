@@ -88,6 +88,7 @@ class Sample:
     torque_n_m: float
     omega_rad_s: float | None = None
     pressure_pa: float | None = None
+    cylinder_pressures_pa: list[float | None] | None = None  # an engine's, per cylinder (engine_pressures.py)
 
 
 @dataclass
@@ -101,9 +102,19 @@ class Samples:
     omega_rad_s: FloatArray | None = None
     pressure_pa: FloatArray | None = None
     t_column_s: FloatArray | None = None  # batch input: the t values, echoed in the output batch
+    cylinder_pressures_pa: list[FloatArray | None] | None = None  # an engine's, per cylinder (engine_pressures.py)
 
     def __len__(self) -> int:
         return int(self.stamp_ns.size)
+
+
+def pressure_problem(p: float, topic: str = topics.PRESSURE_TOPIC) -> tuple[str, str] | None:
+    """(reason, text) when a FluidPressure value on `topic` cannot be used, else None."""
+    if not np.isfinite(p):
+        return "pressure_non_finite", f"{topic} {p!r} dropped; keeping the previous value"
+    if (problem := limit_problem("pressure_pa", p)) is not None:
+        return "pressure_out_of_range", f"{topic} dropped ({problem}); keeping the previous value"
+    return None
 
 
 def stamp_to_ns(stamp: Any) -> int:
@@ -219,12 +230,8 @@ class InputAssembler:
     def pressure(self, msg: Any, arrival_ns: int) -> list[Sample]:
         """Hold a valid pressure; returns the JointState samples that were waiting for it."""
         p = float(msg.fluid_pressure)
-        if not np.isfinite(p):
-            raise self._reject("pressure_non_finite", f"cylinder/pressure {p!r} dropped; keeping the previous value")
-        if (problem := limit_problem("pressure_pa", p)) is not None:
-            raise self._reject(
-                "pressure_out_of_range", f"cylinder/pressure dropped ({problem}); keeping the previous value"
-            )
+        if (problem := pressure_problem(p)) is not None:
+            raise self._reject(*problem)
         self._pressure = (p, arrival_ns)
         stamp = stamp_to_ns(msg.header.stamp) or arrival_ns
         return _with_pressure(self.pairing.add_pressure(stamp, p, arrival_ns))

@@ -31,6 +31,11 @@ HARDWARE_ID = "piston_vib"
 PUBLISHED = {f"{DEMO_NAMESPACE}/{t}": ty for t, ty in topics.OUTPUT_TOPICS.items()}
 PUBLISHED[f"{DEMO_NAMESPACE}/{topics.JOINT_STATE_TOPIC}"] = topics.TYPE_JOINT_STATE  # the bench simulator's
 PUBLISHED[topics.DIAGNOSTICS_TOPIC] = topics.TYPE_DIAGNOSTIC_ARRAY
+# the same graph on the inline-4 preset (`bench.launch.py preset:=lu2018_i4 namespace:=/piston_vib_demo`)
+ENGINE_CYLINDERS = 4
+ENGINE_MARKERS = [
+    f"{DEMO_NAMESPACE}/{topics.cylinder_prefix(k)}{topics.MARKERS_TOPIC}" for k in range(1, ENGINE_CYLINDERS + 1)
+]
 _INDEX = re.compile(r"^(?P<name>\w+)(?P<index>\[(\d+|:)\])?$")
 
 
@@ -114,7 +119,8 @@ def test_foxglove_layout_parses_and_names_only_published_topics_and_fields() -> 
                 assert cfg["xAxisPath"]["value"] == f"{output}.crank_deg[:]"  # the cycle against crank angle
         elif kind == "3D":  # the piston drawn by piston/markers, in their frame
             assert cfg["followTf"] == topics.DEFAULT_MARKER_FRAME_ID
-            assert set(cfg["topics"]) == {f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}"}
+            # the one cylinder's piston, or an inline-4's four at their places (whichever graph runs)
+            assert set(cfg["topics"]) == {f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}", *ENGINE_MARKERS}
             assert all(layer["frameId"] == topics.DEFAULT_MARKER_FRAME_ID for layer in cfg["layers"].values())
             plotted.append(f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}")
         else:
@@ -200,3 +206,19 @@ def test_rviz_config_shows_the_markers_in_their_frame() -> None:
     assert display["Topic"]["Value"] == f"{DEMO_NAMESPACE}/{topics.MARKERS_TOPIC}"
     assert display["Topic"]["Reliability Policy"] == "Reliable"
     assert manager["Views"]["Current"]["Class"] == "rviz_default_plugins/Orbit"
+
+
+def test_engine_rviz_config_shows_every_cylinder_of_the_inline_4() -> None:
+    """The engine's RViz2 config: one MarkerArray display per cylinder topic of the inline-4 preset's node,
+    in the markers' frame."""
+    import yaml
+
+    from piston_vib_core.params_files import load_preset
+    from piston_vib_ros.settings import DYNAMICS
+
+    assert load_preset("lu2018_i4").cylinders == ENGINE_CYLINDERS
+    manager = yaml.safe_load((VIEWS / "piston_vib_engine.rviz").read_text())["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == DYNAMICS["marker_frame_id"].default
+    displays = [d for d in manager["Displays"] if d["Class"] == "rviz_default_plugins/MarkerArray"]
+    assert [d["Topic"]["Value"] for d in displays] == ENGINE_MARKERS
+    assert all(d["Enabled"] is True and d["Topic"]["Reliability Policy"] == "Reliable" for d in displays)

@@ -21,6 +21,7 @@ from piston_vib_ros.markers.cdr import encode_marker_array
 from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
 from piston_vib_ros.markers.scene import (
     LINE_STRIP,
+    CylinderPlace,
     MarkerThrottle,
     PistonScene,
     PistonState,
@@ -110,6 +111,81 @@ def test_skirt_pin_rod_and_crank_positions(theta_deg: float) -> None:
     # the bore walls contain the skirt's travel
     walls = np.array(m["bore"].points)
     assert walls[:, 2].min() < z_top - p.skirt_length_m - 1e-3 and walls[:, 2].max() > z_top + 1e-3
+
+
+def engine_scenes(preset: str) -> tuple[list[PistonScene], object]:
+    """Each cylinder's scene at its place in the preset's layout, as the engine node builds them, and the engine."""
+    from piston_vib_core.engine.engine_stream import EngineCylinders
+
+    params = load_preset(preset)
+    engine = EngineCylinders(params, "seed")
+    lay = engine.layout
+    scenes = [
+        PistonScene.for_model(params.cylinder(k), "seed", 300.0, CylinderPlace(k, lay.x_m[k - 1], lay.bank_deg[k - 1]))
+        for k in range(1, lay.cylinders + 1)
+    ]
+    return scenes, engine
+
+
+@pytest.mark.parametrize("preset", ["lu2018_i4", "moto_v2_90"])
+@pytest.mark.parametrize("theta_deg", [0.0, 71.0, 200.0, 555.0])
+def test_an_engines_cylinders_stand_at_their_places_on_one_crank(preset: str, theta_deg: float) -> None:
+    """Fed its own cycle angle psi_c (what the engine node gives it), every cylinder draws its crank pin at
+    the engine's crank angle plus its throw: cylinders that share a throw draw one crank pin."""
+    scenes, engine = engine_scenes(preset)
+    lay = engine.layout
+    theta = math.radians(theta_deg)
+    pins = []
+    for k, scene in enumerate(scenes, start=1):
+        m = by_ns(scene.markers(PistonState(0, engine.cycle_angle_one(k, theta), 2e-6, 2e-6, 2e-6)))
+        assert all(mk.ns.startswith(f"cylinder{k}/") for mk in scene.markers(PistonState(0, 0.0, 0.0, 0.0, 0.0)))
+        walls = np.array(m["bore"].points)
+        np.testing.assert_allclose(walls[:, 1], lay.x_m[k - 1], atol=1e-15)  # its place along the crank axis
+        # the bore walls run along the cylinder's own axis, turned by its bank angle
+        axis = walls[1] - walls[0]
+        b = math.radians(lay.bank_deg[k - 1])
+        np.testing.assert_allclose(axis / np.linalg.norm(axis), (-math.sin(b), 0.0, math.cos(b)), atol=1e-12)
+        # turning keeps every true length: the crank radius, the rod with the pin on the axis
+        crank_pin = np.array(m["crank"].points[1])
+        assert m["crank"].points[0] == (0.0, lay.x_m[k - 1], 0.0)
+        assert math.hypot(crank_pin[0], crank_pin[2]) == pytest.approx(scene.params.crank_radius_m, rel=1e-12)
+        m0 = by_ns(scene.markers(PistonState(0, engine.cycle_angle_one(k, theta), 0.0, 0.0, 0.0)))
+        assert math.dist(*m0["rod"].points) == pytest.approx(scene.params.rod_length_m, rel=1e-12)
+        # the pin lies on the cylinder's axis, shifted by the magnified displacement along its own lateral
+        pin = np.array(m["pin"].position) - np.array(m0["pin"].position)
+        np.testing.assert_allclose(pin, 300.0 * 2e-6 * np.array([math.cos(b), 0.0, math.sin(b)]), atol=1e-12)
+        pins.append(crank_pin)
+    # the crank pin's angle from z (x = -r sin a, z = r cos a) is the engine's plus its throw
+    first = math.atan2(-pins[0][0], pins[0][2])
+    for k in range(2, lay.cylinders + 1):
+        a = math.atan2(-pins[k - 1][0], pins[k - 1][2]) - first
+        turned = (math.degrees(a) - lay.throw_deg[k - 1] + 180.0) % 360.0 - 180.0
+        assert turned == pytest.approx(0.0, abs=1e-9), f"cylinder {k}: crank pin {turned} deg off its throw"
+
+
+def test_the_v_twins_two_cylinders_share_one_crank_pin() -> None:
+    scenes, engine = engine_scenes("moto_v2_90")
+    for theta_deg in (0.0, 45.0, 300.0):
+        pins = [
+            by_ns(s.markers(PistonState(0, engine.cycle_angle_one(k, math.radians(theta_deg)), 0.0, 0.0, 0.0)))[
+                "crank"
+            ].points[1]
+            for k, s in enumerate(scenes, start=1)
+        ]
+        assert pins[0] == pytest.approx(pins[1], abs=1e-12)
+    # the banks stand 90 deg apart, symmetric about z
+    tops = [np.array(by_ns(s.markers(PistonState(0, 0.0, 0.0, 0.0, 0.0)))["text"].position) for s in scenes]
+    assert tops[0][0] == pytest.approx(-tops[1][0]) and tops[0][0] < 0 < tops[1][0]
+    assert tops[0][2] == pytest.approx(tops[1][2]) and tops[0][0] == pytest.approx(-tops[0][2])
+
+
+def test_a_slap_marker_is_turned_with_its_cylinder() -> None:
+    scenes, _ = engine_scenes("moto_v2_90")
+    ev = {"crank_deg": 10.0, "end": "top", "side": "thrust", "stamp_ns": 1}
+    flat = PistonScene(load_preset("moto_v2_90").cylinder(1), 300.0).slap_marker(ev).position
+    b = math.radians(45.0)
+    turned = (flat[0] * math.cos(b) - flat[2] * math.sin(b), flat[1], flat[0] * math.sin(b) + flat[2] * math.cos(b))
+    assert scenes[0].slap_marker(ev).position == pytest.approx(turned, abs=1e-12)
 
 
 def test_film_colour_runs_from_contact_to_two_clearances() -> None:

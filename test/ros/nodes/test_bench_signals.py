@@ -135,3 +135,20 @@ def test_invalid_motion_is_refused(kwargs: dict[str, float]) -> None:
 def test_unknown_mode_is_refused() -> None:
     with pytest.raises(ValueError, match="mode"):
         BenchSignals(P, "fired")
+
+
+def test_an_engine_gives_each_cylinders_pressure_and_the_sum_of_their_torques() -> None:
+    from piston_vib_core.engine.engine_stream import EngineCylinders
+
+    params = pv.load_preset("lu2018_i4")
+    sig = BenchSignals(params, "pressure", CrankMotion(1680.0, 0.05, 2.0))
+    t = np.linspace(0.0, 0.2, 401)
+    s = sig.at(t)
+    assert s.pressure_pa is None and s.cylinder_pressures_pa is not None and len(s.cylinder_pressures_pa) == 4
+    engine = EngineCylinders(params, "seed")
+    theta, omega, alpha = CrankMotion(1680.0, 0.05, 2.0).at(t)
+    for k, p in enumerate(s.cylinder_pressures_pa):
+        np.testing.assert_array_equal(p, engine.model_pressures_pa(theta)[k])
+        assert p.max() > 30e5  # each cylinder fires in the 0.2 s (5.6 revolutions)
+    torques = engine.torques_n_m(theta, omega, s.cylinder_pressures_pa, alpha)
+    np.testing.assert_allclose(s.torque_n_m, np.sum(torques, axis=0), rtol=1e-12, atol=1e-9)

@@ -1,5 +1,6 @@
-"""The engine graph as real processes: the bench simulator turning an inline-4's crank, the dynamics node
-answering for every cylinder and the block, everything recorded to MCAP and read back by both readers."""
+"""The engine graph as real processes: the bench simulator turning an inline-4's crank and publishing each
+cylinder's pressure, the dynamics node answering for every cylinder and the block, everything recorded to
+MCAP and read back by both readers."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ import pytest
 from mcap_util import assert_valid_mcap, read_mcap_ros2, read_rosbags
 from test_graph_processes import REPO, STARTUP_S, executable, finish
 
+from piston_vib_core.engine.engine_stream import EngineCylinders
+from piston_vib_core.params_files import load_preset
 from piston_vib_ros import topics
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -47,15 +50,22 @@ def test_the_simulator_drives_an_inline_4_and_every_cylinder_and_the_block_are_r
     assert sim_rc == 0, sim_err
     assert dyn_rc == 0 and "Traceback" not in dyn_err, dyn_err
     assert "engine of 4 cylinders, model squeeze" in dyn_err
-    assert "pressure not published" not in sim_err  # the default publish list: pressure left out quietly
     recorded = assert_valid_mcap(record)
     by_rosbags, by_mcap = read_rosbags(record), read_mcap_ros2(record)
     assert sum(len(v) for v in by_rosbags.values()) == recorded == sum(len(v) for v in by_mcap.values())
     ns = ros_namespace
-    assert f"{ns}/{topics.PRESSURE_TOPIC}" not in by_rosbags  # an engine's pressures are modelled per cylinder
+    assert f"{ns}/{topics.PRESSURE_TOPIC}" not in by_rosbags  # an engine's pressures come per cylinder
     joints = by_rosbags[f"{ns}/{topics.JOINT_STATE_TOPIC}"]
     assert len(joints) == SAMPLES
     stamps = [m["header"]["stamp"]["sec"] * 10**9 + m["header"]["stamp"]["nanosec"] for _, m in joints]
+    # the simulator's default publish list gives each cylinder's pressure on its own topic, stamped as the crank
+    cylinders = EngineCylinders(load_preset("lu2018_i4"), "squeeze")
+    modelled = cylinders.model_pressures_pa(np.unwrap(thetas(joints)))
+    for k in range(1, 5):
+        pressures = by_mcap[f"{ns}/{topics.cylinder_pressure_topic(k)}"]
+        got = [m["header"]["stamp"]["sec"] * 10**9 + m["header"]["stamp"]["nanosec"] for _, m in pressures]
+        assert got == stamps, f"cylinder {k}"
+        np.testing.assert_allclose([m["fluid_pressure"] for _, m in pressures], modelled[k - 1], rtol=1e-9)
     for k in range(1, 5):
         disp = by_rosbags[f"{ns}/{topics.cylinder_prefix(k)}{topics.DISPLACEMENT_TOPIC}"]
         got = [m["header"]["stamp"]["sec"] * 10**9 + m["header"]["stamp"]["nanosec"] for _, m in disp]
@@ -87,3 +97,13 @@ def test_the_simulator_drives_an_inline_4_and_every_cylinder_and_the_block_are_r
 
 def thetas(joints: list) -> np.ndarray:
     return np.array([m["position"][0] for _, m in joints])
+
+
+def test_an_engine_simulator_asked_for_pressures_with_batches_only_says_why_and_exits_2(
+    ros_namespace: str, subprocess_env: dict[str, str]
+) -> None:
+    sim = ros_node("bench_simulator_node", ros_namespace, subprocess_env, "publish:=[batch,pressure]")
+    rc, err = finish(sim)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert rc == 2 and len(lines) == 1, err
+    assert "cylinder_K/pressure beside joint_state or pair" in lines[0] and "['batch', 'pressure']" in lines[0]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -191,3 +192,153 @@ def test_a_misspelled_cylinder_override_stops_the_node_naming_the_nearest(
     overrides = {**preset_overrides("lu2018_i4"), "cylinder_3.clearence_m": 80e-6}
     with pytest.raises(UnknownParameterError, match=r"cylinder_3\.clearence_m.*cylinder_3\.clearance_m"):
         Harness(ros_context, ros_namespace, WATCHED, model="squeeze", **overrides)
+
+
+@pytest.mark.parametrize("preset", ["lu2018_i4", "moto_v2_90"])
+def test_every_cylinder_draws_its_piston_at_its_place_and_it_is_recorded(
+    ros_context: object, ros_namespace: str, tmp_path: Path, preset: str
+) -> None:
+    """cylinder_K/piston/markers, read back from the node's recording by mcap-ros2-support: namespaced
+    cylinderK/, standing at the layout's place along the crank axis and bank angle, the pin at cylinder
+    K's displacement (the same stamp's cylinder_K/piston/displacement) times the magnification."""
+    from mcap_util import read_mcap_ros2
+
+    from piston_vib_core.engine.cylinder_layout import CylinderLayout
+
+    cylinders = pv.load_preset(preset).cylinders
+    watched = {topics.cylinder_prefix(k) + topics.DISPLACEMENT_TOPIC: OUTPUT_TYPES[topics.DISPLACEMENT_TOPIC]
+               for k in range(1, cylinders + 1)}  # fmt: skip
+    live = tmp_path / "engine.mcap"
+    h = Harness(ros_context, ros_namespace, watched, model="squeeze", marker_rate_hz=1000.0,
+                marker_magnification=500.0, record_path=str(live), **preset_overrides(preset))  # fmt: skip
+    n = 200
+    data = crank(n, step_deg=3.6)
+    try:
+        pub = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
+        for k in range(n):
+            msg = JointState(name=["crank"], position=[data["theta"][k]], effort=[0.0], velocity=[W])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(data["stamp_ns"][k]), 1_000_000_000)
+            pub.publish(msg)
+            h.executor.spin_once(timeout_sec=0)
+        assert h.spin_until(lambda: all(len(v) >= n for v in (h.outputs[t] for t in watched)))
+        published = [h.counter(f"published.{topics.cylinder_prefix(k)}{topics.MARKERS_TOPIC}")
+                     for k in range(1, cylinders + 1)]  # fmt: skip
+        assert published[0] >= 20 and len(set(published)) == 1  # every cylinder at the same moments
+        disp = {
+            k: {int(m.header.stamp.sec) * 10**9 + m.header.stamp.nanosec: m.vector.x for m in h.outputs[t]}
+            for k, t in enumerate(watched, start=1)
+        }
+    finally:
+        h.close()
+    recorded = read_mcap_ros2(live)
+    layout = CylinderLayout.from_params(pv.load_preset(preset))
+    for k in range(1, cylinders + 1):
+        arrays = recorded[f"{ros_namespace}/{topics.cylinder_prefix(k)}{topics.MARKERS_TOPIC}"]
+        assert len(arrays) == published[k - 1]
+        b = math.radians(layout.bank_deg[k - 1])
+        lateral = np.array([math.cos(b), math.sin(b)])  # the cylinder's own lateral in the frame's x-z
+        moved = 0
+        for _, arr in arrays:
+            named = {mk["ns"]: mk for mk in arr["markers"]}
+            assert all(ns.startswith(f"cylinder{k}/") for ns in named)
+            assert all(mk["header"]["frame_id"] == "engine" for mk in arr["markers"])
+            walls = named[f"cylinder{k}/bore"]["points"]
+            np.testing.assert_allclose([p["y"] for p in walls], layout.x_m[k - 1], atol=1e-15)  # its place
+            axis = np.array([walls[1]["x"] - walls[0]["x"], walls[1]["z"] - walls[0]["z"]])
+            np.testing.assert_allclose(axis / np.linalg.norm(axis), (-math.sin(b), math.cos(b)), atol=1e-12)
+            pin = named[f"cylinder{k}/pin"]
+            stamp = int(pin["header"]["stamp"]["sec"]) * 10**9 + int(pin["header"]["stamp"]["nanosec"])
+            x = disp[k][stamp]
+            pos = np.array([pin["pose"]["position"]["x"], pin["pose"]["position"]["z"]])
+            # the pin's lateral coordinate in its own cylinder is the magnified displacement (no pin offset here)
+            assert float(pos @ lateral) == pytest.approx(500.0 * x, abs=1e-12)
+            moved += abs(x) > 1e-7
+        assert moved > 0  # the displacement shown is not all zero
+
+
+def stamped_pressure(stamp_ns: int, p_pa: float) -> object:
+    from sensor_msgs.msg import FluidPressure
+
+    msg = FluidPressure(fluid_pressure=float(p_pa))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return msg
+
+
+def send_engine(h: Harness, data: dict[str, np.ndarray], measured: dict[int, np.ndarray], skip: set[int]) -> None:
+    """Each sample's measured pressures (cylinder k: measured[k], but not sample `skip`'s of the first), then
+    its JointState; the first sample's pressures are seen by the node before anything else is sent."""
+    from sensor_msgs.msg import FluidPressure
+
+    pubs = {k: h.publisher(topics.cylinder_pressure_topic(k), FluidPressure) for k in measured}
+    seen = [f"received.{topics.cylinder_pressure_topic(k)}" for k in measured]
+    js = h.publisher(topics.JOINT_STATE_TOPIC, JointState)
+    first = min(measured)
+    for i in range(data["stamp_ns"].size):
+        for k, p in measured.items():
+            if not (k == first and i in skip):
+                pubs[k].publish(stamped_pressure(data["stamp_ns"][i], p[i]))
+        if i == 0:  # the pressure streams are seen before the first sample: it waits for its pressures
+            assert h.spin_until(lambda: all(h.counter(name) for name in seen))
+        msg = JointState(name=["crank"], position=[data["theta"][i]], effort=[0.0], velocity=[W])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(data["stamp_ns"][i]), 1_000_000_000)
+        js.publish(msg)
+        h.executor.spin_once(timeout_sec=0)
+
+
+def test_measured_cylinder_pressures_are_paired_per_cylinder_and_the_others_modelled(
+    ros_context: object, ros_namespace: str
+) -> None:
+    """cylinder_2/pressure and cylinder_3/pressure stream (1.2 x the model, so they are seen to be used),
+    cylinders 1 and 4 run on their model: every cylinder and the block equal to the core fed the same."""
+    n = 240
+    watched = {**WATCHED}
+    h = Harness(ros_context, ros_namespace, watched, model="squeeze", marker_rate_hz=0.0, pressure_wait_s=30.0,
+                **preset_overrides("lu2018_i4"))  # fmt: skip
+    try:
+        data = crank(n)
+        modelled = EngineStream(pv.load_preset("lu2018_i4"), "squeeze").cylinders.model_pressures_pa(W * data["t"])
+        measured = {2: 1.2 * modelled[1], 3: 1.2 * modelled[2]}
+        send_engine(h, data, measured, set())
+        assert h.spin_until(lambda: len(h.outputs[topics.ENGINE_FORCES_TOPIC]) >= n)
+        ref = EngineStream(pv.load_preset("lu2018_i4"), "squeeze").process(
+            data["t"], W * data["t"], np.zeros(n), data["omega"], [None, measured[2], measured[3], None]
+        )
+        for k in range(1, CYLINDERS + 1):
+            disp = h.outputs[topics.cylinder_prefix(k) + topics.DISPLACEMENT_TOPIC]
+            assert_close(np.array([m.vector.x for m in disp]), ref.cylinders[k - 1].x_m)
+        got = engine_rows(h)
+        assert_close(got["T_reaction_N_m"], ref.engine["T_reaction_N_m"])
+        plain = EngineStream(pv.load_preset("lu2018_i4"), "squeeze").process(
+            data["t"], W * data["t"], np.zeros(n), data["omega"]
+        )
+        assert np.abs(got["T_reaction_N_m"] - plain.engine["T_reaction_N_m"]).max() > 1.0  # the measured were used
+        assert h.counter("received." + topics.cylinder_pressure_topic(2)) == n
+        # a pressure that is not finite is refused, named and counted under its cylinder; nothing else moves
+        from sensor_msgs.msg import FluidPressure
+
+        h.publisher(topics.cylinder_pressure_topic(3), FluidPressure).publish(stamped_pressure(T0, math.nan))
+        assert h.spin_until(lambda: h.counter(f"dropped.{topics.cylinder_prefix(3)}pressure_non_finite") == 1)
+        assert h.diag_at_least({"samples_solved": n})
+        assert "dropped.pressure_non_finite" not in h.node.all_counters()
+    finally:
+        h.close()
+
+
+def test_a_sample_one_cylinder_cannot_pair_is_dropped_for_the_engine(ros_context: object, ros_namespace: str) -> None:
+    """cylinder_1/pressure streams but misses sample 100's pressure, and the pairing may not bridge it: that
+    sample leaves no cylinder's output and no block row, counted under cylinder 1; the others are solved."""
+    n, lost = 200, 100
+    h = Harness(ros_context, ros_namespace, WATCHED, model="squeeze", marker_rate_hz=0.0, pressure_wait_s=30.0,
+                pressure_max_gap_s=1e-6, pressure_tolerance_s=1e-6, **preset_overrides("lu2018_i4"))  # fmt: skip
+    try:
+        data = crank(n)
+        modelled = EngineStream(pv.load_preset("lu2018_i4"), "squeeze").cylinders.model_pressures_pa(W * data["t"])
+        send_engine(h, data, {1: modelled[0], 4: modelled[3]}, {lost})
+        assert h.spin_until(lambda: len(h.outputs[topics.ENGINE_FORCES_TOPIC]) >= n - 1)
+        assert h.diag_at_least({"samples_solved": n - 1, f"dropped.{topics.cylinder_prefix(1)}pressure_unpaired": 1})
+        stamps = engine_rows(h)["t_s"]
+        assert stamps.size == n - 1 and data["stamp_ns"][lost] * 1e-9 not in stamps
+        for k in range(1, CYLINDERS + 1):
+            assert len(h.outputs[topics.cylinder_prefix(k) + topics.DISPLACEMENT_TOPIC]) == n - 1
+    finally:
+        h.close()
