@@ -75,6 +75,23 @@ class EngineResult:
             "hardest_slap_tied_with": tied,  # cylinders with the same energy (equal cylinders slap alike)
         }
 
+    def kpis(self) -> dict[str, float]:
+        """The engine's KPIs (`kpis.engine_kpi_names`, in that order): peak and RMS of each block load over
+        the cycle, then each cylinder's KPIs (what a sweep of an engine writes per case)."""
+        from piston_vib_core.results.kpis import engine_kpi_names
+
+        block = self.summary()
+        values: dict[str, float] = {}
+        for load in OUTPUT_COLUMNS:
+            values[f"peak_{load}"], values[f"rms_{load}"] = block["peak"][load], block["rms"][load]
+        for entry in block["per_cylinder"]:
+            values.update({f"cylinder_{entry['cylinder']}.{k}": v for k, v in entry["kpis"].items()})
+        names = engine_kpi_names(self.cylinders[0].model, self.layout.cylinders)
+        bad = [name for name in names if not math.isfinite(values[name])]
+        if bad:
+            raise ValueError(f"non-finite KPI {', '.join(f'{n}={values[n]!r}' for n in bad)}")
+        return {name: values[name] for name in names}
+
     def write_csv(self, path: str | Path) -> None:
         """engine.csv: exactly the columns `ENGINE_COLUMNS`, one row per sample of the cycle."""
         cols = np.column_stack([self.outputs[name] for name in ENGINE_COLUMNS])

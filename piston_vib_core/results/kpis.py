@@ -46,6 +46,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from piston_vib_core.params import CYLINDER_KEY
+
 if TYPE_CHECKING:
     from piston_vib_core.results.solution import Solution
 
@@ -86,6 +88,40 @@ def kpi_names(model: str) -> tuple[str, ...]:
 
 # When better is lower (True) or higher (False): "worst" in a plot over other quantities.
 KPI_HIGHER_IS_WORSE: dict[str, bool] = {name: name != "min_film_m" for name in KPI_NAMES}
+
+# An engine of several cylinders (engine_solution.EngineResult.kpis): the block's loads over its 720 deg
+# cycle, peak (max abs) and RMS of each (`peak_F_shake_z_N`, ...), then every cylinder's own KPIs
+# (`cylinder_2.side_force_max_abs_n`, ...).
+ENGINE_STATS = ("peak", "rms")
+
+
+def engine_kpi_names(model: str, cylinders: int) -> tuple[str, ...]:
+    """The KPIs of an engine of `cylinders` solved with `model`, in column order (see ENGINE_STATS)."""
+    from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
+
+    block = tuple(f"{stat}_{load}" for load in OUTPUT_COLUMNS for stat in ENGINE_STATS)
+    return (*block, *(f"cylinder_{k}.{kpi}" for k in range(1, cylinders + 1) for kpi in kpi_names(model)))
+
+
+def _own_kpi(name: str) -> str:
+    """A cylinder's KPI name without its `cylinder_K.` prefix."""
+    match = CYLINDER_KEY.match(name)
+    return match.group(2) if match else name
+
+
+def kpi_unit(name: str) -> str:
+    """The SI unit of a KPI, a cylinder's or an engine's block load (`peak_M_shake_x_N_m`: N m)."""
+    own = _own_kpi(name)
+    if own in KPI_UNITS:
+        return KPI_UNITS[own]
+    if own.startswith(tuple(f"{stat}_" for stat in ENGINE_STATS)):
+        return "N m" if own.endswith("_N_m") else "N"
+    raise KeyError(name)
+
+
+def kpi_higher_is_worse(name: str) -> bool:
+    """Whether a higher value of the KPI is worse (the block's loads: yes)."""
+    return KPI_HIGHER_IS_WORSE.get(_own_kpi(name), True)
 
 
 def kpi_window(sol: Solution) -> slice:
@@ -189,11 +225,15 @@ def kpis(sol: Solution) -> dict[str, float]:
 
 __all__ = [
     "CYCLE_BLOCKS",
+    "ENGINE_STATS",
     "KPI_HIGHER_IS_WORSE",
     "KPI_NAMES",
     "KPI_UNITS",
     "MODEL_KPIS",
     "cycle_block",
+    "engine_kpi_names",
+    "kpi_higher_is_worse",
     "kpi_names",
+    "kpi_unit",
     "kpis",
 ]

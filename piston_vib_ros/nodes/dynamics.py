@@ -272,7 +272,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if warm_up is not None:
             warm_up()  # the model's compiled kernels, before any input arrives (once per installed version)
         self._subs = {}
-        self._input_types = {topic: topics.TYPE_FLUID_PRESSURE for topic in inputs} | topics.INPUT_TOPICS
+        # an engine's cylinder_K/pressure topics carry FluidPressure as cylinder/pressure does
+        self._input_types = {t: topics.INPUT_TOPICS.get(t, topics.TYPE_FLUID_PRESSURE) for t in inputs}
         for topic, msg_type in inputs.items():
             callback = self._make_callback(topic, msg_type, handlers[topic])
             self._subs[topic] = self.create_subscription(msg_type, topic, callback, in_qos, raw=True)
@@ -435,6 +436,8 @@ class DynamicsNode(ros_params.CoreReasonsNode):
                 cylinder.sample_bytes = SampleBytes(self._p("frame_id"))
         if "max_gap_s" in names:
             self.assembler.stale_after_s = float(self._p("max_gap_s"))
+            if self.engine_pressures is not None:
+                self.engine_pressures.stale_after_s = float(self._p("max_gap_s"))
             self._stamp_gaps.max_gap_ns = int(float(self._p("max_gap_s")) * 1e9)
         if names & {"max_gap_s", *_CYCLE_SETTINGS}:
             for cylinder in self.cylinders:

@@ -25,7 +25,7 @@ import numpy as np
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping
 from piston_vib_core.params_files import load_preset
-from piston_vib_core.results.kpis import kpi_names
+from piston_vib_core.results.kpis import engine_kpi_names, kpi_names
 from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_ros import topics
 from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, with_gaps
@@ -255,17 +255,19 @@ def sweep_report(folder: Path, preset: str | None) -> Report:
         raise RunError(f"{folder}/results.csv: no sweep results")
     model = str(spec.get("model", "seed"))
     varied = [name for name in (spec.get("vary") or {})]
-    kpis = [k for k in kpi_names(model) if k in rows[0]]
+    cylinders = int((spec.get("base_params") or {}).get("cylinders", 1))
+    names = engine_kpi_names(model, cylinders) if cylinders > 1 else kpi_names(model)
+    kpis = [k for k in names if k in rows[0]]
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
-    report = Report(f"piston-vib sweep: {model}, {len(rows)} cases", str(folder), "sweep")
+    engine = f" (an engine of {cylinders} cylinders)" if cylinders > 1 else ""
+    report = Report(f"piston-vib sweep: {model}{engine}, {len(rows)} cases", str(folder), "sweep")
     for kpi in kpis:
         for q in varied:
-            xs = np.array([_num(r.get(q)) for r in ok])
+            xs, x_label = _sweep_axis(q, [r.get(q) for r in ok])
             ys = np.array([_num(r.get(kpi)) for r in ok])
-            fx, fy = engineering(q)[1], engineering(kpi)[1]
-            trace = Trace(f"{kpi} ({len(ok)} cases)", xs * fx, ys * fy, mode="markers")
-            report.figures.append(Figure(f"{kpi} against {q}", label(q), label(kpi), [trace]))
+            trace = Trace(f"{kpi} ({len(ok)} cases)", xs, ys * engineering(kpi)[1], mode="markers")
+            report.figures.append(Figure(f"{kpi} against {q}", x_label, label(kpi), [trace]))
     report.tables.append(
         Table(
             f"Failed cases ({len(failed)} of {len(rows)})",
@@ -288,6 +290,17 @@ def sweep_report(folder: Path, preset: str | None) -> Report:
         report.tables.append(params_table(base, preset or str(spec.get("preset") or DEFAULT_PRESET)))
     report.tables.append(versions_table())
     return report
+
+
+def _sweep_axis(q: str, values: list[Any]) -> tuple[np.ndarray, str]:
+    """A varied quantity's values as x and its axis label: numbers in engineering units, or the level's index
+    for a quantity of named levels (firing_order, oil_grade, ...), the levels named in the label."""
+    numbers = np.array([_num(v) for v in values])
+    if np.isfinite(numbers).all():
+        return numbers * engineering(q)[1], label(q)
+    levels = list(dict.fromkeys(str(v) for v in values))
+    index = np.array([float(levels.index(str(v))) for v in values])
+    return index, f"{q} ({', '.join(f'{i}: {lv}' for i, lv in enumerate(levels))})"
 
 
 def _sobol_part(report: Report, path: Path) -> None:

@@ -1,12 +1,12 @@
 """Engineering units for figures and tables (um, bar, kN, deg CA, mJ); files keep SI and the SI names.
 
-The SI unit of a name comes from its suffix (units.py, `unit_of_label`, or `kpis.KPI_UNITS`);
+The SI unit of a name comes from its suffix (units.py, `unit_of_label`, or `kpis.kpi_unit`);
 `engineering(name)` gives the unit a reader expects on a page and the factor from SI to it.
 """
 
 from __future__ import annotations
 
-from piston_vib_core.results.kpis import KPI_UNITS
+from piston_vib_core.results.kpis import kpi_unit
 from piston_vib_ros.units import unit_of_label
 
 # SI unit -> (unit on the page, factor from SI)
@@ -25,7 +25,11 @@ _PLAIN = ("theta_rad",)  # angles shown as they are (the crank angle is on the x
 
 
 def si_unit(name: str) -> str:
-    return KPI_UNITS.get(name) or unit_of_label(name)
+    """A KPI's unit (a cylinder's `cylinder_K.` KPI and an engine's block loads too), else its label's."""
+    try:
+        return kpi_unit(name)
+    except KeyError:
+        return unit_of_label(name)
 
 
 def engineering(name: str) -> tuple[str, float]:

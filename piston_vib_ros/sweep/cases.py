@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from piston_vib_core.engine.load import engine_cylinder_params, heat_release_for_imep, heat_release_for_peak_pressure
-from piston_vib_core.params import PARAM_NAMES, ParameterError, from_mapping
+from piston_vib_core.params import CYLINDER_KEY, PARAM_NAMES, ParameterError, from_mapping
 from piston_vib_core.results.kpis import kpis
 from piston_vib_core.results.solution import Solution
 from piston_vib_core.solve import MODEL_METHODS, solve
@@ -125,7 +125,8 @@ def _failure_of(sol: Solution) -> str | None:
 def solve_case(settings: CaseSettings, values: Mapping[str, Any]) -> tuple[Solution, float | None]:
     """The solve() of one case (raises what the core raises) and the heat release of its load."""
     point = {**settings.fixed, **values}
-    params = from_mapping({**settings.base_params, **{k: v for k, v in point.items() if k in PARAM_NAMES}})
+    given = {k: v for k, v in point.items() if k in PARAM_NAMES or CYLINDER_KEY.match(k)}
+    params = from_mapping({**settings.base_params, **given})
     heat_release = _heat_release(params, point)
     options: dict[str, Any] = {"model": settings.model, "method": settings.solve_method}
     options["excitation"] = settings.excitation
@@ -151,7 +152,7 @@ def run_case(settings: CaseSettings, case: Case) -> CaseResult:
         failure = _failure_of(sol)
         if failure is not None:
             raise ValueError(failure)
-        values = kpis(sol)
+        values = kpis(sol) if sol.engine is None else sol.engine.kpis()  # an engine: its own and its cylinders'
     except ParameterError as exc:
         return _failed(case, str(exc), start, heat_release)
     except (ValueError, ArithmeticError) as exc:

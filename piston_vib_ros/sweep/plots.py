@@ -23,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from piston_vib_core.results.kpis import KPI_HIGHER_IS_WORSE, KPI_UNITS, kpi_names
+from piston_vib_core.results.kpis import kpi_higher_is_worse, kpi_unit
 from piston_vib_ros.sweep.cases import Case
 from piston_vib_ros.sweep.quantities import is_numeric, spec_of
 from piston_vib_ros.sweep.spec import Axis, SweepSpec
@@ -42,7 +42,7 @@ def _worst(values: Sequence[float], kpi: str) -> float:
     finite = [v for v in values if math.isfinite(v)]
     if not finite:
         return math.nan
-    return max(finite) if KPI_HIGHER_IS_WORSE[kpi] else min(finite)
+    return max(finite) if kpi_higher_is_worse(kpi) else min(finite)
 
 
 def _fmt(value: Any) -> str:
@@ -67,9 +67,15 @@ def _positions(axis: Axis, values: Sequence[Any]) -> tuple[list[float], list[str
 
 
 def plot_vs_quantity(
-    spec: SweepSpec, axis: Axis, cases: Sequence[Case], table: dict[str, list[float]], path: Path
+    spec: SweepSpec,
+    axis: Axis,
+    cases: Sequence[Case],
+    table: dict[str, list[float]],
+    path: Path,
+    kpis: Sequence[str] | None = None,
 ) -> None:
-    kpis = kpi_names(spec.model)
+    """`kpis` (default: the first of `spec.kpi_groups`, the model's or an engine block's) against `axis`."""
+    kpis = list(kpis if kpis is not None else next(iter(spec.kpi_groups.values())))
     others = [a for a in spec.axes if a.name != axis.name]
     fig, panels = _panels(len(kpis))
     x, ticks = _positions(axis, [c.values[axis.name] for c in cases])
@@ -91,7 +97,7 @@ def plot_vs_quantity(
                 worst = [_worst([y[i] for i in range(len(x)) if x[i] == lv], kpi) for lv in levels]
                 ax.plot(levels, worst, color="tab:red", lw=1.5, label="worst over the others")
         ax.set_xlabel(_label(axis.name, spec_of(axis.name).unit))
-        ax.set_ylabel(_label(kpi, KPI_UNITS[kpi]))
+        ax.set_ylabel(_label(kpi, kpi_unit(kpi)))
         if axis.scale == "log":
             ax.set_xscale("log")
         if ticks is not None:
@@ -107,9 +113,17 @@ def plot_vs_quantity(
     plt.close(fig)
 
 
-def heatmap_figure(spec: SweepSpec, a: Axis, b: Axis, cases: Sequence[Case], table: dict[str, list[float]]) -> Any:
-    """The heat maps of a pair of grid quantities as a matplotlib figure (labels laid out, see `fit_labels`)."""
-    kpis = kpi_names(spec.model)
+def heatmap_figure(
+    spec: SweepSpec,
+    a: Axis,
+    b: Axis,
+    cases: Sequence[Case],
+    table: dict[str, list[float]],
+    kpis: Sequence[str] | None = None,
+) -> Any:
+    """The heat maps of a pair of grid quantities as a matplotlib figure (labels laid out, see `fit_labels`);
+    `kpis` as `plot_vs_quantity` takes them."""
+    kpis = list(kpis if kpis is not None else next(iter(spec.kpi_groups.values())))
     la, lb = list(a.levels or ()), list(b.levels or ())
     cells: dict[tuple[int, int], list[int]] = {}
     for i, case in enumerate(cases):
@@ -121,8 +135,8 @@ def heatmap_figure(spec: SweepSpec, a: Axis, b: Axis, cases: Sequence[Case], tab
         grid = np.full((len(lb), len(la)), np.nan)
         for (ia, ib), idx in cells.items():
             grid[ib, ia] = _worst([table[kpi][i] for i in idx], kpi)
-        mesh = ax.pcolormesh(np.ma.masked_invalid(grid), cmap="viridis" if KPI_HIGHER_IS_WORSE[kpi] else "viridis_r")
-        fig.colorbar(mesh, ax=ax, label=_label(kpi, KPI_UNITS[kpi]))
+        mesh = ax.pcolormesh(np.ma.masked_invalid(grid), cmap="viridis" if kpi_higher_is_worse(kpi) else "viridis_r")
+        fig.colorbar(mesh, ax=ax, label=_label(kpi, kpi_unit(kpi)))
         ax.set_xticks(np.arange(len(la)) + 0.5, [_fmt(v) for v in la], fontsize="small")
         ax.set_yticks(np.arange(len(lb)) + 0.5, [_fmt(v) for v in lb], fontsize="small")
         ax.set_xlabel(_label(a.name, spec_of(a.name).unit))
@@ -219,9 +233,15 @@ def fit_labels(fig: Any, grids: Sequence[tuple[Any, Any, np.ndarray]]) -> int:
 
 
 def plot_heatmap(
-    spec: SweepSpec, a: Axis, b: Axis, cases: Sequence[Case], table: dict[str, list[float]], path: Path
+    spec: SweepSpec,
+    a: Axis,
+    b: Axis,
+    cases: Sequence[Case],
+    table: dict[str, list[float]],
+    path: Path,
+    kpis: Sequence[str] | None = None,
 ) -> None:
-    fig = heatmap_figure(spec, a, b, cases, table)
+    fig = heatmap_figure(spec, a, b, cases, table, kpis)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -229,7 +249,7 @@ def plot_heatmap(
 def kpi_table(spec: SweepSpec, cases: Sequence[Case], rows: dict[str, dict[str, str]]) -> dict[str, list[float]]:
     """KPI -> value per case in plan order (nan for a failed or missing case)."""
     table: dict[str, list[float]] = {}
-    for kpi in kpi_names(spec.model):
+    for kpi in spec.kpi_names:
         column = []
         for case in cases:
             row = rows.get(case.key)
@@ -244,13 +264,14 @@ def plot_sweep(spec: SweepSpec, cases: Sequence[Case], rows: dict[str, dict[str,
     folder.mkdir(parents=True, exist_ok=True)
     table = kpi_table(spec, cases, rows)
     written = []
-    for axis in spec.axes:
-        path = folder / f"kpis_vs_{axis.name}.png"
-        plot_vs_quantity(spec, axis, cases, table, path)
-        written.append(path)
-    if spec.sample_kind == "grid":
-        for a, b in itertools.combinations(spec.axes, 2):
-            path = folder / f"heatmap_{a.name}__{b.name}.png"
-            plot_heatmap(spec, a, b, cases, table, path)
+    for suffix, kpis in spec.kpi_groups.items():  # an engine: the block's figure, then each cylinder's
+        for axis in spec.axes:
+            path = folder / f"kpis_vs_{axis.name}{suffix}.png"
+            plot_vs_quantity(spec, axis, cases, table, path, kpis)
             written.append(path)
+        if spec.sample_kind == "grid":
+            for a, b in itertools.combinations(spec.axes, 2):
+                path = folder / f"heatmap_{a.name}__{b.name}{suffix}.png"
+                plot_heatmap(spec, a, b, cases, table, path, kpis)
+                written.append(path)
     return written

@@ -1,5 +1,9 @@
 """What a sweep can vary: every canonical parameter, and the engine excitation's operating point.
 
+An engine's sweep (`cylinders` > 1 in its base) can also vary or set one cylinder's own value of a
+parameter, `cylinder_K.NAME` (a per-cylinder override: NAME one of `CYLINDER_PARAM_NAMES`), with NAME's
+unit and range.
+
 The operating point is `rpm` (the engine excitation's constant speed) and the load, given as
 one of `peak_pressure_pa` (the cycle's peak cylinder pressure) or `imep_pa` (its net indicated
 mean effective pressure): the single-zone cylinder model's heat release is solved for the
@@ -14,6 +18,8 @@ from typing import Any
 
 from piston_vib_core.params import (
     COMBUSTION_NAMES,
+    CYLINDER_KEY,
+    CYLINDER_PARAM_NAMES,
     ENGINE_NAMES,
     OPERATING_POINT_SPECS,
     PARAM_NAMES,
@@ -121,15 +127,34 @@ HEAT_RELEASE = "heat_release_j"
 
 def switched_off(name: str, base: Mapping[str, Any], varied: Collection[str]) -> str | None:
     """Why `name` is not read with these base parameters (its switch off and not varied), or None."""
+    own = own_name(name)
     for names, switches, is_on, why in SWITCHED:
-        if name in names and not any(s in varied for s in switches) and not is_on(base):
+        if own in names and not any(s in varied for s in switches) and not is_on(base):
             return why
     return None
 
 
+def own_name(name: str) -> str:
+    """The parameter a quantity sets: NAME of a cylinder's `cylinder_K.NAME`, else the name itself."""
+    match = CYLINDER_KEY.match(name)
+    return match.group(2) if match else name
+
+
+def cylinder_of(name: str) -> int | None:
+    """K of `cylinder_K.NAME`, None for any other quantity."""
+    match = CYLINDER_KEY.match(name)
+    return int(match.group(1)) if match else None
+
+
+def is_quantity(name: str) -> bool:
+    """A quantity a sweep knows: QUANTITIES, or `cylinder_K.NAME` with NAME a per-cylinder parameter."""
+    return name in QUANTITIES or (cylinder_of(name) is not None and own_name(name) in CYLINDER_PARAM_NAMES)
+
+
 def spec_of(name: str) -> ParamSpec:
-    """Unit and allowed range of a quantity (KeyError if it is none)."""
-    return OPERATING_SPECS[name] if name in OPERATING_SPECS else PARAM_SPECS[name]
+    """Unit and allowed range of a quantity (KeyError if it is none; a cylinder's: its parameter's)."""
+    own = own_name(name)
+    return OPERATING_SPECS[own] if own in OPERATING_SPECS else PARAM_SPECS[own]
 
 
 def check_value(name: str, value: Any) -> Any:

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.results.kpis import kpi_names
 from piston_vib_ros.sweep.cases import Case, CaseResult
 from piston_vib_ros.sweep.spec import SweepSpec
 
@@ -37,7 +36,7 @@ def columns(spec: SweepSpec) -> list[str]:
     cols = ["case", "key", *spec.varied]
     if spec.has_load:
         cols.append("heat_release_j")
-    return [*cols, *kpi_names(spec.model), *STATUS_COLUMNS]
+    return [*cols, *spec.kpi_names, *STATUS_COLUMNS]
 
 
 def _text(value: Any) -> str:
@@ -52,7 +51,7 @@ def row_of(spec: SweepSpec, case: Case, result: CaseResult) -> list[str]:
     row: list[Any] = [case.index, case.key, *(case.values[q] for q in spec.varied)]
     if spec.has_load:
         row.append(result.heat_release_j)
-    row.extend(result.kpis.get(k) for k in kpi_names(spec.model))
+    row.extend(result.kpis.get(k) for k in spec.kpi_names)
     row.extend([result.status, result.reason, round(result.seconds, 6)])
     return [_text(v) for v in row]
 

@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 
-from piston_vib_core.results.kpis import kpi_names
 from piston_vib_ros.sweep.cases import case_key
 from piston_vib_ros.sweep.sampling import saltelli_points
 from piston_vib_ros.sweep.spec import SweepSpec
@@ -50,7 +49,7 @@ def sobol_indices(spec: SweepSpec, rows: Mapping[str, Mapping[str, str]]) -> lis
     names = list(spec.varied)
     problem = {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
     out: list[dict[str, Any]] = []
-    for kpi in kpi_names(spec.model):
+    for kpi in spec.kpi_names:
         y = np.array([_kpi_value(rows.get(k), kpi) for k in keys])
         note = ""
         failed = int(np.count_nonzero(~np.isfinite(y)))

@@ -34,6 +34,7 @@ import yaml
 
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import (
+    CYLINDER_PARAM_NAMES,
     DEFAULT_PRESET,
     DEFAULT_RPM,
     ENGINE_NAMES,
@@ -42,6 +43,7 @@ from piston_vib_core.params import (
     from_mapping,
 )
 from piston_vib_core.params_files import operating_point, preset_path, read_param_file, yaml_loader
+from piston_vib_core.results.kpis import engine_kpi_names, kpi_names
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings, solve_method_for
 from piston_vib_ros.sweep.quantities import (
@@ -50,7 +52,10 @@ from piston_vib_ros.sweep.quantities import (
     OPERATING_QUANTITIES,
     QUANTITIES,
     check_value,
+    cylinder_of,
+    is_quantity,
     not_read,
+    own_name,
     spec_of,
     switched_off,
 )
@@ -112,6 +117,24 @@ class SweepSpec:
     @property
     def varied(self) -> tuple[str, ...]:
         return tuple(axis.name for axis in self.axes)
+
+    @property
+    def kpi_names(self) -> tuple[str, ...]:
+        """The columns of results.csv after the varied quantities: the model's KPIs, or an engine's."""
+        cylinders = int(self.settings.base_params.get("cylinders", 1))
+        return engine_kpi_names(self.model, cylinders) if cylinders > 1 else kpi_names(self.model)
+
+    @property
+    def kpi_groups(self) -> dict[str, tuple[str, ...]]:
+        """The KPIs by figure, keyed by the figure's file suffix: "" the model's (an engine: the block's
+        loads), "_cylinder_K" each cylinder of an engine (its KPIs, as a single cylinder's figure has them)."""
+        cylinders = int(self.settings.base_params.get("cylinders", 1))
+        if cylinders == 1:
+            return {"": self.kpi_names}
+        own = kpi_names(self.model)
+        groups = {"": tuple(name for name in self.kpi_names if not name.startswith("cylinder_"))}
+        groups.update({f"_cylinder_{k}": tuple(f"cylinder_{k}.{n}" for n in own) for k in range(1, cylinders + 1)})
+        return groups
 
     @property
     def has_load(self) -> bool:
@@ -302,10 +325,16 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         raise SpecError("set: must be a mapping of quantity: value")
     for section, names in (("vary", vary), ("set", raw_set)):
         for name in names:
-            if name not in QUANTITIES:
+            if cylinder_of(str(name)) is not None and not is_quantity(str(name)):
+                k, own = cylinder_of(str(name)), own_name(str(name))
+                raise SpecError(
+                    f"{section}.{name}: {own} is not a per-cylinder parameter"
+                    f"{_suggest(own, CYLINDER_PARAM_NAMES).replace('mean ', f'mean cylinder_{k}.')}"
+                )
+            if not is_quantity(str(name)):
                 raise SpecError(
                     f"{section}.{name}: unknown quantity{_suggest(str(name), QUANTITIES)} "
-                    "(a canonical parameter, rpm, peak_pressure_pa or imep_pa)"
+                    "(a canonical parameter, rpm, peak_pressure_pa, imep_pa or an engine's cylinder_K.NAME)"
                 )
     both = sorted(set(vary) & set(raw_set))
     if both:
@@ -324,7 +353,7 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
             raise SpecError(f"{op[0]}: applies to the engine excitation only (this spec's is {excitation})")
     ignored = not_read(model, excitation, solve_method)
     for name in named:
-        if name in ignored:
+        if own_name(name) in ignored:
             raise SpecError(f"{name}: not used by the {model} model under the {excitation} excitation ({solve_method})")
 
     fixed = {q: v for q, v in set_values.items() if q in OPERATING_QUANTITIES}
@@ -332,16 +361,11 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
         fixed.setdefault("rpm", stated.get("rpm", DEFAULT_RPM))  # the preset's speed, if it states one
     try:
         base = from_mapping(
-            {k: v for k, v in set_values.items() if k in PARAM_NAMES}, base=from_mapping(base)
+            {k: v for k, v in set_values.items() if k in PARAM_NAMES or cylinder_of(k)}, base=from_mapping(base)
         ).to_dict()
     except ParameterError as exc:
         raise SpecError(f"set: {exc}") from None
-    engine = [name for name in named if name in ENGINE_NAMES]
-    if engine or from_mapping(base).cylinders > 1:  # its row would be one cylinder's KPIs: refused, not misread
-        raise SpecError(
-            f"{(engine or ['cylinders'])[0]}: a sweep solves one cylinder; an engine of several is solved by "
-            "piston-vib solve (docs/engine.md)"
-        )
+    _check_engine(from_mapping(base).cylinders, excitation, list(vary), named)
     try:  # the model's own rules (the secondary's skirt geometry), before any case runs
         check_model_params(from_mapping(base), model)
     except ParameterError as exc:
@@ -352,6 +376,24 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
             raise SpecError(f"{name}: not used: {why}")
     settings = CaseSettings(model, solve_method, excitation, samples, periods, harmonics, base, fixed)
     return SweepSpec(source, model, method, settings, set_values, axes, kind, n, seed)
+
+
+def _check_engine(cylinders: int, excitation: str, varied: list[str], named: list[str]) -> None:
+    """An engine's sweep (docs/sweep.md): its columns are per cylinder, so the number of cylinders is the
+    base's (set, not varied); it runs on its pressures; a cylinder's quantity names one of its cylinders."""
+    if "cylinders" in varied:
+        raise SpecError(
+            "vary.cylinders: the results have columns per cylinder, so a sweep is of one engine (set cylinders; "
+            "vary firing_order, crank_throw_deg, a cylinder's cylinder_K.NAME, ...)"
+        )
+    if cylinders > 1 and excitation != "engine":
+        raise SpecError(f"excitation={excitation}: an engine of {cylinders} cylinders runs on its pressures (engine)")
+    for name in named:
+        k = cylinder_of(name)
+        if k is not None and not 1 <= k <= cylinders:
+            raise SpecError(f"{name}: no cylinder {k} (cylinders={cylinders})")
+        if cylinders == 1 and name in ENGINE_NAMES and name != "cylinders":
+            raise SpecError(f"{name}: not used: a single cylinder (cylinders=1; an engine's preset, e.g. lu2018_i4)")
 
 
 def load_spec(path: Path) -> SweepSpec:

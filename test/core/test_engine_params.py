@@ -156,18 +156,43 @@ def test_cli_refuses_a_bad_firing_order_in_one_line(tmp_path: Path, subprocess_e
 @pytest.mark.parametrize(
     ("spec", "message"),
     [
-        ({"preset": "lu2018_i4", "vary": {"clearance_m": [4e-5, 5e-5]}}, "cylinders: a sweep solves one cylinder"),
         (
             {"preset": "seed_127cc", "excitation": "engine", "vary": {"cylinders": [1, 2]}},
-            "cylinders: a sweep solves one cylinder",
+            "vary.cylinders: the results have columns per cylinder, so a sweep is of one engine",
+        ),
+        (
+            {"preset": "lu2018_i4", "model": "squeeze", "vary": {"cylinder_5.clearance_m": [4e-5, 5e-5]}},
+            "cylinder_5.clearance_m: no cylinder 5 (cylinders=4)",
+        ),
+        (
+            {"preset": "lu2018_i4", "model": "squeeze", "vary": {"cylinder_3.clearence_m": [4e-5, 5e-5]}},
+            "vary.cylinder_3.clearence_m: clearence_m is not a per-cylinder parameter (did you mean "
+            "cylinder_3.clearance_m?)",
+        ),
+        (
+            {"preset": "lu2018_i4", "model": "squeeze", "vary": {"cylinder_3.firing_order": ["1-2-3-4"]}},
+            "firing_order is not a per-cylinder parameter",
+        ),
+        (
+            {"preset": "lu2018_i4", "excitation": "step", "vary": {"clearance_m": [4e-5, 5e-5]}},
+            "excitation=step: an engine of 4 cylinders runs on its pressures",
+        ),
+        (
+            {"preset": "moto_127cc", "model": "squeeze", "vary": {"firing_order": ["1"]}},
+            "firing_order: not used: a single cylinder",
+        ),
+        (
+            {"preset": "lu2018_i4", "model": "squeeze", "vary": {"cylinder_2.clearance_m": [1.0]}},
+            "vary.cylinder_2.clearance_m[0]=1.0: a finite number in (0, 0.01] [m]",
         ),
     ],
 )
-def test_a_sweep_refuses_an_engine_rather_than_report_one_cylinder(spec: dict, message: str) -> None:
+def test_a_bad_engine_sweep_is_one_error_naming_it(spec: dict, message: str) -> None:
     from piston_vib_ros.sweep.spec import SpecError, parse_spec
 
-    with pytest.raises(SpecError, match=message):
+    with pytest.raises(SpecError) as info:
         parse_spec(spec, Path("."))
+    assert message in str(info.value) and "\n" not in str(info.value), str(info.value)
 
 
 def test_replay_counts_the_engine_description_as_not_read() -> None:

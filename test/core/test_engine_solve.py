@@ -180,3 +180,25 @@ def test_the_cylinder_with_the_widest_clearance_is_named_the_hardest_slapper() -
     cycle = block["per_cylinder"][2]["cycle"]  # the model's own cycle block, per cylinder
     assert len(cycle["slap_events"]) == block["per_cylinder"][2]["kpis"]["slap_count"] > 0
     json.dumps(block)
+
+
+def test_an_engines_kpis_name_the_block_and_every_cylinder_with_their_units() -> None:
+    from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
+    from piston_vib_core.results.kpis import engine_kpi_names, kpi_higher_is_worse, kpi_names, kpi_unit
+
+    sol = pv.solve(pv.load_preset("lu2018_i4"), model="squeeze", rpm=1680.0, samples_per_period=360)
+    assert sol.engine is not None
+    values = sol.engine.kpis()
+    names = engine_kpi_names("squeeze", 4)
+    assert list(values) == list(names)
+    summary = sol.summary()["engine"]
+    for load in OUTPUT_COLUMNS:
+        assert values[f"peak_{load}"] == summary["peak"][load] and values[f"rms_{load}"] == summary["rms"][load]
+    for entry in summary["per_cylinder"]:
+        assert {f"cylinder_{entry['cylinder']}.{k}": v for k, v in entry["kpis"].items()}.items() <= values.items()
+    assert len(names) == 2 * len(OUTPUT_COLUMNS) + 4 * len(kpi_names("squeeze"))
+    assert kpi_unit("peak_M_shake_x_N_m") == "N m" and kpi_unit("rms_F_side_sum_N") == "N"
+    assert kpi_unit("cylinder_3.min_film_m") == "m" and kpi_unit("side_force_max_abs_n") == "N"
+    assert not kpi_higher_is_worse("cylinder_2.min_film_m") and kpi_higher_is_worse("peak_F_shake_z_N")
+    with pytest.raises(KeyError):
+        kpi_unit("cylinder_3.nonsense")
