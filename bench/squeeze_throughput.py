@@ -4,7 +4,8 @@ Case: the moto_127cc preset (22 um, half film, 9.3 mPa s, rigid rod) driven by t
 excitation (cylinder pressure at 3000 rpm, full load) sampled every 0.144 deg (5000 samples per
 720 deg cycle, 8 us). Measured:
 - samples/s of `make_stream(p, "squeeze").process(...)`, whole array and in chunks of
-  10 000, 100 and 1 samples (forces, kinematics, film, contact, outputs: everything);
+  10 000, 100 and 1 samples (forces, kinematics, film, contact, outputs: everything), and of `step()`,
+  one sample in plain floats (what the dynamics node calls per single sample);
 - accuracy: x of one cycle against a reference, scipy's Radau at rtol 1e-10 on the same ODE
   with the same force (linear between samples) and the same film table;
 - baseline: Radau at rtol 1e-6 on the same cycle (the lateral ODE only, no forces), its error
@@ -13,7 +14,8 @@ Absolute times on a shared machine mean little; the ratio is what to read.
 
     .venv/bin/python bench/squeeze_throughput.py [--quick]
 
-Ends with: RESULT squeeze_ksps=... chunk100_ksps=... ratio_vs_solve_ivp=... max_rel_err=...
+Ends with: RESULT squeeze_ksps=... chunk100_ksps=... chunk1_ksps=... step_ksps=... ratio_vs_solve_ivp=...
+max_rel_err=...
 """
 
 from __future__ import annotations
@@ -83,6 +85,17 @@ def main() -> None:
 
         rates[chunk] = m / best_of(chunked, 1)
         print(f"squeeze stream, chunks of {chunk:>6}: {rates[chunk] / 1e3:8.1f} k samples/s ({m} samples)")
+    m = min(n, 20_000)
+    samples = list(zip(t[:m].tolist(), theta[:m].tolist(), torque[:m].tolist(), omega[:m].tolist(),
+                       pressure[:m].tolist(), strict=True))  # fmt: skip
+
+    def stepped() -> None:
+        s = SqueezeStream(params)
+        for sample in samples:
+            s.step(*sample)
+
+    step_rate = m / best_of(stepped, 1)
+    print(f"squeeze stream, step() per sample: {step_rate / 1e3:8.1f} k samples/s ({m} samples; the node's path)")
 
     # Accuracy and baseline on one cycle (a tenth of it in --quick: the reference is slow).
     span = 500 if args.quick else 5000
@@ -111,6 +124,7 @@ def main() -> None:
     print(f"  ratio (Radau 1e-6 time / ours): {ratio:.0f}x")
     print(
         f"RESULT squeeze_ksps={whole / 1e3:.1f} chunk100_ksps={rates[100] / 1e3:.1f} chunk1_ksps={rates[1] / 1e3:.2f} "
+        f"step_ksps={step_rate / 1e3:.2f} "
         f"ratio_vs_solve_ivp={ratio:.0f} max_rel_err={err_ours:.2e}"
     )
 

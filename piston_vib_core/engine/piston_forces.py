@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -149,10 +150,18 @@ def kinematics(
     (L cos phi), phi'' = [rc (alpha cos th - w^2 sin th) + L phi'^2 sin phi] / (L cos phi),
     D = rc sin(theta + phi) / cos(phi), a = -rc (w^2 cos th + alpha sin th) - L (phi'' sin phi +
     phi'^2 cos phi); without one, the closed forms below (the same values).
+
+    Three plain floats give scalars (numpy float64: the same operations one sample at a time, without an
+    array's set-up; a single-sample path's cost), anything else arrays of theta's shape.
     """
-    th = np.asarray(theta_rad, dtype=float)
-    w = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), th.shape)
-    al = np.broadcast_to(np.asarray(alpha_rad_s2, dtype=float), th.shape)
+    if type(theta_rad) is float and type(omega_rad_s) is float and type(alpha_rad_s2) is float:
+        th: Any = theta_rad
+        w: Any = omega_rad_s
+        al: Any = alpha_rad_s2
+    else:
+        th = np.asarray(theta_rad, dtype=float)
+        w = np.broadcast_to(np.asarray(omega_rad_s, dtype=float), th.shape)
+        al = np.broadcast_to(np.asarray(alpha_rad_s2, dtype=float), th.shape)
     rc, lam = model.crank_radius_m, model.lam
     s, c = np.sin(th), np.cos(th)
     if model.pin_offset_m != 0.0:
@@ -205,7 +214,7 @@ def _inertia_only(model: CrankTrainModel, k: Kinematics) -> tuple[FloatArray, Fl
     """(FN0, T0) [N, N m]: side force and crank torque with no gas force."""
     rc, j, mr = model.crank_radius_m, model.rod_mass_ratio, model.rod_mass_kg
     alpha = k.alpha_rad_s2
-    tan_phi = k.tan_phi
+    tan_phi = k.sin_phi / k.cos_phi  # (the property's asarray would make a scalar an array)
     if model.side_force_model == "lumped":
         fp0 = model.reciprocating_mass_kg * k.a_pin_m_per_s2
         return fp0 * tan_phi, fp0 * k.lever_m - (1.0 - j) * mr * rc * rc * alpha
@@ -243,13 +252,18 @@ def forces_from_pressure(
     pressure_pa: ArrayLike,
     alpha_rad_s2: ArrayLike = 0.0,
 ) -> PistonForces:
-    """Forces and crank torque from cylinder pressure [Pa, absolute] and crank motion."""
+    """Forces and crank torque from cylinder pressure [Pa, absolute] and crank motion (plain floats:
+    scalars, as `kinematics` gives them)."""
     k = kinematics(model, theta_rad, omega_rad_s, alpha_rad_s2)
-    fg = (np.asarray(pressure_pa, dtype=float) - model.crankcase_pressure_pa) * model.piston_area_m2
+    one = type(pressure_pa) is float and not isinstance(k.sin_theta, np.ndarray)
+    p: Any = pressure_pa if one else np.asarray(pressure_pa, dtype=float)
+    fg = (p - model.crankcase_pressure_pa) * model.piston_area_m2
     fn0, t0 = _inertia_only(model, k)
-    fn = fn0 + fg * k.tan_phi
+    fn = fn0 + fg * k.sin_phi / k.cos_phi
     torque = t0 + fg * k.lever_m
     py = fg + model.piston_mass_kg * k.a_pin_m_per_s2
+    if one:
+        return PistonForces(fn, py, fg, torque, k)
     return PistonForces(np.asarray(fn), np.asarray(py), np.asarray(fg), np.asarray(torque), k)
 
 
@@ -268,7 +282,8 @@ def forces_from_torque(
     if model.pin_offset_m != 0.0:
         raise ValueError("forces_from_torque: the torque inversion assumes a centred pin (pin_offset_m = 0)")
     k = kinematics(model, theta_rad, omega_rad_s, alpha_rad_s2)
-    torque = np.asarray(torque_n_m, dtype=float)
+    one = type(torque_n_m) is float and not isinstance(k.sin_theta, np.ndarray)  # scalars, as `kinematics`
+    torque: Any = torque_n_m if one else np.asarray(torque_n_m, dtype=float)
     fn0, t0 = _inertia_only(model, k)
     rc, lam = model.crank_radius_m, model.lam
     gain = lam / (rc * (k.cos_phi + lam * k.cos_theta))  # tan(phi) / D, never singular
@@ -277,6 +292,8 @@ def forces_from_torque(
     delta = rc * math.sin(model.dead_centre_window_rad)
     fg = k.lever_m * excess / (k.lever_m * k.lever_m + delta * delta)
     py = fg + model.piston_mass_kg * k.a_pin_m_per_s2
+    if one:
+        return PistonForces(fn, py, fg, torque, k)
     return PistonForces(np.asarray(fn), np.asarray(py), np.asarray(fg), np.asarray(torque), k)
 
 

@@ -319,8 +319,10 @@ class SqueezeStream:
         self.reset()
 
     def forces(
-        self, theta: FloatArray, omega: FloatArray, alpha: FloatArray, torque: FloatArray, pressure: FloatArray | None
+        self, theta: ArrayLike, omega: ArrayLike, alpha: ArrayLike, torque: ArrayLike, pressure: ArrayLike | None
     ) -> PistonForces:
+        """The crank train's forces from the pressure when there is one, else from the torque (arrays, or
+        plain floats for one sample: piston_forces.kinematics)."""
         if pressure is not None:
             return forces_from_pressure(self.crank, theta, omega, pressure, alpha)
         return forces_from_torque(self.crank, theta, omega, torque, alpha)
@@ -371,21 +373,21 @@ class SqueezeStream:
         """One sample in plain floats: `process`'s (fx, fy, x, y, vx, vy) without its extra outputs.
 
         The live node's single-sample path: the same functions as `process` (the crank speed's `step`,
-        the crank-train forces and the compiled lateral steps on one-element arrays), without checking
+        the crank-train forces on plain floats and the compiled lateral steps on one sample), without checking
         the inputs again (its caller, DynamicsPipeline, has: finite, in range, time not going back) and
         without the film, contact and gas outputs nobody reads there (test_squeeze_stream holds it to
         `process`).
         """
         omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
-        th = np.array([theta_rad])
-        pressure = None if pressure_pa is None else np.array([pressure_pa])
-        frc = self.forces(th, np.array([omega]), np.array([alpha]), np.array([torque_n_m]), pressure)
+        # the crank train on plain floats (scalars: piston_forces.kinematics), the lateral steps on one sample
+        pressure = None if pressure_pa is None else float(pressure_pa)
+        frc = self.forces(float(theta_rad), float(omega), float(alpha), float(torque_n_m), pressure)
         scale = None
         if self.shear_thinning is not None:
-            scale = self.shear_thinning.factor(frc.kin.v_pin_m_per_s / self.film.clearance_m)
-        x, vx = self.lateral.process(np.array([t_s]), frc.side_force_n, th, scale)
-        return (float(frc.side_force_n[0]), float(frc.pin_force_n[0]), float(x[0]),
-                float(frc.kin.y_pin_m[0] - self._y_offset), float(vx[0]), float(frc.kin.v_pin_m_per_s[0]))  # fmt: skip
+            scale = self.shear_thinning.factor(np.array([frc.kin.v_pin_m_per_s / self.film.clearance_m]))
+        x, vx = self.lateral.process(np.array([t_s]), np.array([frc.side_force_n]), np.array([theta_rad]), scale)
+        return (float(frc.side_force_n), float(frc.pin_force_n), float(x[0]),
+                float(frc.kin.y_pin_m - self._y_offset), float(vx[0]), float(frc.kin.v_pin_m_per_s))  # fmt: skip
 
     process.__doc__ = stream_process_doc(
         "The squeeze model's response: exact crank-train forces, the skirt's lateral motion on the squeeze film.",

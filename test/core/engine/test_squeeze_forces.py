@@ -246,3 +246,34 @@ def test_default_rod_inertia_is_the_two_mass_value_and_a_uniform_bar_would_be_of
         - forces_from_pressure(LUMPED, theta, w, 1e5).side_force_n
     )
     assert np.abs(diff).max() == pytest.approx(max_rotary_inertia_correction_n(RIGID, w), rel=1e-9)
+
+
+OFFSET = CrankTrainModel.from_params(SEED.replace(pin_offset_m=1.5e-3))
+
+
+@pytest.mark.parametrize("model", [LUMPED, RIGID, OFFSET], ids=["lumped", "rigid_rod", "pin_offset"])
+def test_one_sample_in_plain_floats_is_the_array_result_bit_for_bit(model: CrankTrainModel) -> None:
+    """The single-sample path (plain floats in, scalars out) runs the same operations as the array path."""
+    t = np.linspace(0.0, 0.04, 97)
+    theta, omega, alpha = crank_motion(t)
+    pressure = 1e5 + 5e6 * np.exp(-(((np.mod(theta, 4 * np.pi) - 0.3) / 0.5) ** 2))
+    torque = 40.0 * np.sin(2 * theta)
+    arrays = forces_from_pressure(model, theta, omega, pressure, alpha)
+    for i in range(t.size):
+        one = forces_from_pressure(model, float(theta[i]), float(omega[i]), float(pressure[i]), float(alpha[i]))
+        assert not isinstance(one.side_force_n, np.ndarray)  # scalars: no array set up per sample
+        got = (one.side_force_n, one.pin_force_n, one.torque_n_m, one.kin.y_pin_m, one.kin.v_pin_m_per_s)
+        want = (
+            arrays.side_force_n,
+            arrays.pin_force_n,
+            arrays.torque_n_m,
+            arrays.kin.y_pin_m,
+            arrays.kin.v_pin_m_per_s,
+        )
+        assert [float(v) for v in got] == [float(v[i]) for v in want]
+    if model.pin_offset_m == 0.0:  # the torque inversion (a centred pin only)
+        arrays = forces_from_torque(model, theta, omega, torque, alpha)
+        for i in range(t.size):
+            one = forces_from_torque(model, float(theta[i]), float(omega[i]), float(torque[i]), float(alpha[i]))
+            assert float(one.side_force_n) == float(arrays.side_force_n[i])
+            assert float(one.pin_force_n) == float(arrays.pin_force_n[i])
