@@ -259,7 +259,7 @@ def forces_from_pressure(
     p: Any = pressure_pa if one else np.asarray(pressure_pa, dtype=float)
     fg = (p - model.crankcase_pressure_pa) * model.piston_area_m2
     fn0, t0 = _inertia_only(model, k)
-    fn = fn0 + fg * k.sin_phi / k.cos_phi
+    fn = fn0 + fg * (k.sin_phi / k.cos_phi)  # tan(phi), as the property gives it, without its asarray
     torque = t0 + fg * k.lever_m
     py = fg + model.piston_mass_kg * k.a_pin_m_per_s2
     if one:

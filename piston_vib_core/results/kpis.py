@@ -103,6 +103,11 @@ def engine_kpi_names(model: str, cylinders: int) -> tuple[str, ...]:
     return (*block, *(f"cylinder_{k}.{kpi}" for k in range(1, cylinders + 1) for kpi in kpi_names(model)))
 
 
+def solve_kpi_names(model: str, cylinders: int) -> tuple[str, ...]:
+    """The KPIs a solve reports: the model's for one cylinder, the engine's (`engine_kpi_names`) for several."""
+    return engine_kpi_names(model, cylinders) if cylinders > 1 else kpi_names(model)
+
+
 def _own_kpi(name: str) -> str:
     """A cylinder's KPI name without its `cylinder_K.` prefix."""
     match = CYLINDER_KEY.match(name)
@@ -236,4 +241,5 @@ __all__ = [
     "kpi_names",
     "kpi_unit",
     "kpis",
+    "solve_kpi_names",
 ]

@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 
 from piston_vib_ros import topics
-from piston_vib_ros.replay.inputs import Rejected, Sample, Samples, pressure_problem, stamp_to_ns
-from piston_vib_ros.replay.pressure_pairing import STREAM_SILENT, UNPAIRED, PairingSettings, PressurePairing
+from piston_vib_ros.replay.inputs import Rejected, Sample, Samples, fresh_value, pressure_problem, stamp_to_ns
+from piston_vib_ros.replay.pressure_pairing import UNPAIRED, PairingSettings, PressurePairing
 
 Waiting = tuple[Sample, list[float | None]]  # a sample and its cylinders' pressures so far
 
@@ -82,11 +82,15 @@ class EnginePressures:
     def _from(self, stage: int, items: list[Waiting], arrival_ns: int) -> list[Sample]:
         """Samples that left stage `stage` - 1 (0: new ones) through the stages from `stage` on: those done."""
         for pairing in self._stages[stage:]:
-            moved: list[Waiting] = []
-            for item in items:
-                moved += self._fill(pairing.add_sample(item[0].stamp_ns, item, arrival_ns))
-            items = moved
+            items = self._push(pairing, items, arrival_ns)
         return self._done(items)
+
+    def _push(self, pairing: PressurePairing[Waiting], items: list[Waiting], arrival_ns: int) -> list[Waiting]:
+        """`items` into one cylinder's pairing, in order: those that leave it now (earlier ones too)."""
+        moved: list[Waiting] = []
+        for item in items:
+            moved += self._fill(pairing.add_sample(item[0].stamp_ns, item, arrival_ns))
+        return moved
 
     @staticmethod
     def _done(items: list[Waiting]) -> list[Sample]:
@@ -122,10 +126,7 @@ class EnginePressures:
         """The samples whose wait for some cylinder's pressure is over by `now_ns` (the node's timer)."""
         items: list[Waiting] = []
         for pairing in self._stages:
-            moved: list[Waiting] = []
-            for item in items:
-                moved += self._fill(pairing.add_sample(item[0].stamp_ns, item, now_ns))
-            items = moved + self._fill(pairing.expire(now_ns))
+            items = self._push(pairing, items, now_ns) + self._fill(pairing.expire(now_ns))
         return self._done(items)
 
     def drop_waiting(self) -> int:
@@ -135,10 +136,7 @@ class EnginePressures:
     # ---- samples without a stamp to pair by ---------------------------------------------------
 
     def _fresh(self, k: int, arrival_ns: int) -> float | None:
-        held = self._latest[k - 1]
-        if held is None or arrival_ns - held[1] > self.stale_after_s * 1e9:
-            return None
-        return held[0]
+        return fresh_value(self._latest[k - 1], arrival_ns, self.stale_after_s)
 
     def latest(self, sample: Sample, arrival_ns: int) -> Sample:
         """The angle/torque pair: each cylinder's latest fresh pressure (None: its model)."""
@@ -153,4 +151,4 @@ class EnginePressures:
         return samples
 
 
-__all__ = ["STREAM_SILENT", "UNPAIRED", "EnginePressures"]
+__all__ = ["EnginePressures"]

@@ -117,6 +117,13 @@ def pressure_problem(p: float, topic: str = topics.PRESSURE_TOPIC) -> tuple[str,
     return None
 
 
+def fresh_value(held: tuple[float, int] | None, arrival_ns: int, stale_after_s: float) -> float | None:
+    """The held (value, arrival [ns]) if it arrived within `stale_after_s` before `arrival_ns`, else None."""
+    if held is None or arrival_ns - held[1] > stale_after_s * 1e9:
+        return None
+    return held[0]
+
+
 def stamp_to_ns(stamp: Any) -> int:
     """builtin_interfaces/Time -> integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
@@ -181,9 +188,7 @@ class InputAssembler:
         return Rejected(reason, text)
 
     def _fresh(self, held: tuple[float, int] | None, arrival_ns: int) -> float | None:
-        if held is None or arrival_ns - held[1] > self.stale_after_s * 1e9:
-            return None
-        return held[0]
+        return fresh_value(held, arrival_ns, self.stale_after_s)
 
     def _pressure_for(self, n: int, arrival_ns: int) -> FloatArray | None:
         p = self._fresh(self._pressure, arrival_ns)

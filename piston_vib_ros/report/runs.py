@@ -25,7 +25,7 @@ import numpy as np
 from piston_vib_core.errors import PistonVibError
 from piston_vib_core.params import DEFAULT_PRESET, ParameterError, from_mapping
 from piston_vib_core.params_files import load_preset
-from piston_vib_core.results.kpis import engine_kpi_names, kpi_names
+from piston_vib_core.results.kpis import solve_kpi_names
 from piston_vib_core.results.validity import ValidityMonitor
 from piston_vib_ros import topics
 from piston_vib_ros.report.content import F64, Figure, Report, Table, Trace, cycle_axis, fmt, with_gaps
@@ -256,8 +256,7 @@ def sweep_report(folder: Path, preset: str | None) -> Report:
     model = str(spec.get("model", "seed"))
     varied = [name for name in (spec.get("vary") or {})]
     cylinders = int((spec.get("base_params") or {}).get("cylinders", 1))
-    names = engine_kpi_names(model, cylinders) if cylinders > 1 else kpi_names(model)
-    kpis = [k for k in names if k in rows[0]]
+    kpis = [k for k in solve_kpi_names(model, cylinders) if k in rows[0]]
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
     engine = f" (an engine of {cylinders} cylinders)" if cylinders > 1 else ""

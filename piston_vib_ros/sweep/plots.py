@@ -45,6 +45,11 @@ def _worst(values: Sequence[float], kpi: str) -> float:
     return max(finite) if kpi_higher_is_worse(kpi) else min(finite)
 
 
+def _drawn(spec: SweepSpec, kpis: Sequence[str] | None) -> list[str]:
+    """The KPIs a figure draws: `kpis`, or the first of `spec.kpi_groups` (the model's, an engine block's)."""
+    return list(kpis if kpis is not None else next(iter(spec.kpi_groups.values())))
+
+
 def _fmt(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
@@ -75,7 +80,7 @@ def plot_vs_quantity(
     kpis: Sequence[str] | None = None,
 ) -> None:
     """`kpis` (default: the first of `spec.kpi_groups`, the model's or an engine block's) against `axis`."""
-    kpis = list(kpis if kpis is not None else next(iter(spec.kpi_groups.values())))
+    kpis = _drawn(spec, kpis)
     others = [a for a in spec.axes if a.name != axis.name]
     fig, panels = _panels(len(kpis))
     x, ticks = _positions(axis, [c.values[axis.name] for c in cases])
@@ -123,7 +128,7 @@ def heatmap_figure(
 ) -> Any:
     """The heat maps of a pair of grid quantities as a matplotlib figure (labels laid out, see `fit_labels`);
     `kpis` as `plot_vs_quantity` takes them."""
-    kpis = list(kpis if kpis is not None else next(iter(spec.kpi_groups.values())))
+    kpis = _drawn(spec, kpis)
     la, lb = list(a.levels or ()), list(b.levels or ())
     cells: dict[tuple[int, int], list[int]] = {}
     for i, case in enumerate(cases):

@@ -43,7 +43,7 @@ from piston_vib_core.params import (
     from_mapping,
 )
 from piston_vib_core.params_files import operating_point, preset_path, read_param_file, yaml_loader
-from piston_vib_core.results.kpis import engine_kpi_names, kpi_names
+from piston_vib_core.results.kpis import kpi_names, solve_kpi_names
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros.sweep.cases import DEFAULT_EXCITATION, MODELS, CaseSettings, solve_method_for
 from piston_vib_ros.sweep.quantities import (
@@ -119,16 +119,19 @@ class SweepSpec:
         return tuple(axis.name for axis in self.axes)
 
     @property
+    def cylinders(self) -> int:
+        return int(self.settings.base_params.get("cylinders", 1))
+
+    @property
     def kpi_names(self) -> tuple[str, ...]:
         """The columns of results.csv after the varied quantities: the model's KPIs, or an engine's."""
-        cylinders = int(self.settings.base_params.get("cylinders", 1))
-        return engine_kpi_names(self.model, cylinders) if cylinders > 1 else kpi_names(self.model)
+        return solve_kpi_names(self.model, self.cylinders)
 
     @property
     def kpi_groups(self) -> dict[str, tuple[str, ...]]:
         """The KPIs by figure, keyed by the figure's file suffix: "" the model's (an engine: the block's
         loads), "_cylinder_K" each cylinder of an engine (its KPIs, as a single cylinder's figure has them)."""
-        cylinders = int(self.settings.base_params.get("cylinders", 1))
+        cylinders = self.cylinders
         if cylinders == 1:
             return {"": self.kpi_names}
         own = kpi_names(self.model)
@@ -326,10 +329,10 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
     for section, names in (("vary", vary), ("set", raw_set)):
         for name in names:
             if cylinder_of(str(name)) is not None and not is_quantity(str(name)):
-                k, own = cylinder_of(str(name)), own_name(str(name))
+                known = tuple(f"cylinder_{cylinder_of(str(name))}.{n}" for n in CYLINDER_PARAM_NAMES)
                 raise SpecError(
-                    f"{section}.{name}: {own} is not a per-cylinder parameter"
-                    f"{_suggest(own, CYLINDER_PARAM_NAMES).replace('mean ', f'mean cylinder_{k}.')}"
+                    f"{section}.{name}: {own_name(str(name))} is not a per-cylinder parameter"
+                    f"{_suggest(str(name), known)}"
                 )
             if not is_quantity(str(name)):
                 raise SpecError(
@@ -360,9 +363,8 @@ def parse_spec(data: Any, folder: Path) -> SweepSpec:
     if excitation == "engine" and "rpm" not in vary:
         fixed.setdefault("rpm", stated.get("rpm", DEFAULT_RPM))  # the preset's speed, if it states one
     try:
-        base = from_mapping(
-            {k: v for k, v in set_values.items() if k in PARAM_NAMES or cylinder_of(k)}, base=from_mapping(base)
-        ).to_dict()
+        given = {k: v for k, v in set_values.items() if k in PARAM_NAMES or cylinder_of(k) is not None}
+        base = from_mapping(given, base=from_mapping(base)).to_dict()
     except ParameterError as exc:
         raise SpecError(f"set: {exc}") from None
     _check_engine(from_mapping(base).cylinders, excitation, list(vary), named)
