@@ -34,7 +34,8 @@ from piston_vib_core import load_preset
 from piston_vib_ros import topics
 from piston_vib_ros.bag import BagWriter, cdr, open_bag
 from piston_vib_ros.demo.synthetic import write_joint_state_bag
-from piston_vib_ros.replay.engine import OUTPUT_QOS, replay_file
+from piston_vib_ros.replay.cylinder_records import OUTPUT_QOS
+from piston_vib_ros.replay.engine import replay_file
 
 
 def baseline(in_path: Path, out_path: Path, limit: int) -> tuple[int, float]:

@@ -26,6 +26,7 @@ ORDER = (
     "secondary_throughput.py",
     "engine_throughput.py",
     "replay_throughput.py",
+    "engine_replay_throughput.py",
     "export_throughput.py",
     "report_memory.py",
     "sweep_throughput.py",

@@ -38,7 +38,7 @@ from piston_vib_core.core_types import StreamInput, StreamOutput
 from piston_vib_core.engine.cylinder_layout import CylinderLayout
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
 from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
-from piston_vib_core.engine.shaking import OUTPUT_COLUMNS, engine_outputs, group_cylinders
+from piston_vib_core.engine.shaking import OUTPUT_COLUMNS, engine_outputs, group_cylinders, inertia_loads_one
 from piston_vib_core.params import PistonParams
 
 FloatArray = NDArray[np.float64]
@@ -119,6 +119,21 @@ class EngineCylinders:
             for c, torque in zip(members, torque_from_pressure(crank, psi, omega_rad_s, p, alpha_rad_s2), strict=True):
                 out[c - 1] = torque
         return out
+
+    def torques_one(self, theta_rad: float, omega_rad_s: float, pressures_pa: Sequence[float]) -> list[float]:
+        """`torques_n_m` of one sample in plain floats (the node's single-sample path; alpha 0)."""
+        return [
+            float(torque_from_pressure(crank, theta_rad - phase, omega_rad_s, p))
+            for crank, phase, p in zip(self._torque_cranks, self._phase_rad, pressures_pa, strict=True)
+        ]
+
+    def outputs_one(
+        self, theta_rad: float, omega_rad_s: float, torques_n_m: Sequence[float], side_forces_n: Sequence[float]
+    ) -> list[float]:
+        """`outputs` of one sample in plain floats, in `shaking.OUTPUT_COLUMNS` order (the node's single-sample
+        path: `shaking.inertia_loads_one`)."""
+        force, moment = inertia_loads_one(self.layout, self.cranks, theta_rad, omega_rad_s)
+        return [*force, *moment, -float(sum(torques_n_m)), float(sum(side_forces_n))]
 
     def outputs(
         self,

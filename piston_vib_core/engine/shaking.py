@@ -23,6 +23,7 @@ crankshaft's inertia torque under a speed variation.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TypeVar
 
@@ -104,6 +105,42 @@ def inertia_loads(
         force += (f_rec + f_rot).sum(axis=0)
         moment += (np.cross(pin, f_rec) + np.cross(big_end, f_rot)).sum(axis=0)
     return force, moment
+
+
+def inertia_loads_one(
+    layout: CylinderLayout,
+    crank_trains: Sequence[CrankTrainModel],
+    theta_rad: float,
+    omega_rad_s: float,
+    alpha_rad_s2: float = 0.0,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """`inertia_loads` of one sample in plain floats: (F, M) as (x, y, z) tuples [N, N m].
+
+    The live node's single-sample path: the same arithmetic per cylinder on the scalar crank train
+    (`piston_forces.kinematics` given floats), without setting up arrays (about 20 times cheaper for one
+    sample). test/core/engine/test_shaking_one.py holds it to the array path.
+    """
+    fx = fy = fz = mx = my = mz = 0.0
+    for c, crank in enumerate(crank_trains, start=1):
+        k = kinematics(crank, theta_rad + math.radians(layout.crank_offset_deg[c - 1]), omega_rad_s, alpha_rad_s2)
+        b = math.radians(layout.bank_deg[c - 1])
+        v1, v2 = -math.sin(b), math.cos(b)  # layout.axis(c) = (0, v1, v2), layout.lateral(c) = (0, u1, u2)
+        u1, u2 = math.cos(b), math.sin(b)
+        x, d, y = layout.x_m[c - 1], crank.pin_offset_m, float(k.y_pin_m)
+        pin = (x, d * u1 + y * v1, d * u2 + y * v2)
+        a = -crank.reciprocating_mass_kg * float(k.a_pin_m_per_s2)
+        f_rec = (0.0, a * v1, a * v2)
+        abu, abv = (float(a_b) for a_b in crank_pin_acceleration(crank, k))
+        rc, cos_t, sin_t = crank.crank_radius_m, float(k.cos_theta), float(k.sin_theta)
+        end = (x, rc * (cos_t * v1 - sin_t * u1), rc * (cos_t * v2 - sin_t * u2))
+        m = -crank.rotating_mass_kg
+        f_rot = (0.0, m * (abu * u1 + abv * v1), m * (abu * u2 + abv * v2))
+        fy += f_rec[1] + f_rot[1]
+        fz += f_rec[2] + f_rot[2]
+        mx += (pin[1] * f_rec[2] - pin[2] * f_rec[1]) + (end[1] * f_rot[2] - end[2] * f_rot[1])
+        my += (-pin[0] * f_rec[2]) + (-end[0] * f_rot[2])
+        mz += (pin[0] * f_rec[1]) + (end[0] * f_rot[1])
+    return (fx, fy, fz), (mx, my, mz)
 
 
 def group_cylinders(per_cylinder: Sequence[T]) -> list[tuple[T, list[int]]]:

@@ -282,6 +282,11 @@ class FilmDamping:
         self._approach = np.array(self.table_approach)
         self._recede = np.array(self.table_recede)
 
+    def __deepcopy__(self, memo: dict[int, object]) -> FilmDamping:
+        """Nothing here changes after construction, so a copy (a stream's snapshot, replay/pipeline.py)
+        shares it: copying the two 2049-entry tables took 3 ms of a 3.5 ms snapshot."""
+        return self
+
     def factor(self, e: ArrayLike, v: ArrayLike | None = None) -> FloatArray:
         """f at eccentricity e (held beyond e_cap), for the direction of velocity v (half film).
 

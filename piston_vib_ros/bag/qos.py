@@ -118,11 +118,16 @@ def profiles_yaml(profiles: Sequence[Mapping[str, Any]] | None) -> str:
     return "\n".join(lines)
 
 
+# libyaml's loader where PyYAML has it (the same safe schema): 9 ms -> about 1 ms per channel, paid for
+# every channel of every file closed (the bag's metadata record) and read
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def parse_profiles(text: str) -> list[dict[str, Any]]:
     """Profiles from `offered_qos_profiles` text (rosbag2 version 9 strings or older ints)."""
     if not text.strip():
         return []
-    data = yaml.safe_load(text)
+    data = yaml.load(text, Loader=_LOADER)
     if not isinstance(data, list):
         raise ValueError("offered_qos_profiles is not a YAML list")
     return [normalize_profile({k: v for k, v in item.items() if k in _ORDER}) for item in data]

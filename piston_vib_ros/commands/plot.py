@@ -17,7 +17,8 @@ writes DIR/<name>_secondary.png (its last complete cycle: skirt ends, tilt, side
 friction, slaps; plots/secondary.py). An engine's recording (cylinder_K/ namespaces, the parameters
 the node recorded): each cylinder's figures as <name>_cylinder_K_*.png, over its own cycle (the
 engine's crank inputs unwrapped as the node does, nodes/engine_angle.py, at the cylinder's cycle
-angle, with its modelled pressure), and DIR/<name>_engine.png from engine/forces (plots/engine.py).
+angle, with its recorded cylinder_K/pressure where the file has it, else its modelled pressure), and
+DIR/<name>_engine.png from engine/forces (plots/engine.py).
 """
 
 from __future__ import annotations
@@ -168,6 +169,7 @@ class _Space:
     secondary: Any
     cylinder: int = 0  # an engine's cylinder (1-based), 0 for a single one
     slap_j: float | None = None  # its mean transverse kinetic energy per complete cycle (secondary)
+    pressure_from: str = ""  # an engine's cylinder: what its crank-angle figure's pressure is
 
 
 @dataclass
@@ -286,7 +288,7 @@ def _read_space(bag: BagReader, space: str, args: argparse.Namespace, engine: _E
 
         stamp, theta, _ = _crank_angles(bag, engine.base)
         theta_e = EngineAngle(args.cycle_offset_deg, DYNAMICS["max_gap_s"].default).many(stamp, theta)
-        pressure = engine.cylinders.model_pressures_pa(theta_e)[cylinder - 1]
+        pressure, pressure_from = _cylinder_pressure(bag, engine, cylinder, stamp, theta_e)
         inputs = (stamp, engine.cylinders.cycle_angle_rad(cylinder, theta_e), pressure)
     cycle_fields, cycles = _recorded_cycles(
         bag, _topic_ids(bag, topics.CYCLE_TOPIC, topics.TYPE_FLOAT64_MULTI_ARRAY, space)
@@ -298,7 +300,31 @@ def _read_space(bag: BagReader, space: str, args: argparse.Namespace, engine: _E
 
         complete = [s for s, _ in read_secondary_topics(bag, space)[1] if s.get("complete") == 1.0]
         slap = float(np.mean([s["transverse_kinetic_energy_j"] for s in complete])) if complete else math.nan
-    return _Space(space, data, inputs, cycle_fields, cycles, secondary, cylinder, slap)
+    return _Space(space, data, inputs, cycle_fields, cycles, secondary, cylinder, slap,
+                  pressure_from if engine is not None else "")  # fmt: skip
+
+
+def _cylinder_pressure(
+    bag: BagReader, engine: _Engine, cylinder: int, stamp: NDArray[np.int64], theta_e: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], str]:
+    """(pressure [Pa] at each crank sample, what it is): the recorded cylinder_K/pressure where the file has it
+    (linear between its stamps, as the node's pairing interpolates), the modelled pressure elsewhere."""
+    model = engine.cylinders.model_pressures_pa(theta_e)[cylinder - 1]
+    topic = topics.cylinder_pressure_topic(cylinder)
+    measured = _decode(bag, _topic_ids(bag, topic, topics.TYPE_FLUID_PRESSURE, engine.base),
+                       topics.TYPE_FLUID_PRESSURE, ("fluid_pressure",))  # fmt: skip
+    t, p = measured["stamp_ns"], measured["fluid_pressure"]
+    ok = np.isfinite(p)
+    t, p = t[ok], p[ok]
+    if t.size < 2:
+        return model, "its modelled pressure, phased by the firing order"
+    order = np.argsort(t, kind="stable")
+    t, p = t[order], p[order]
+    inside = (stamp >= t[0]) & (stamp <= t[-1])
+    pressure = np.where(inside, np.interp(stamp.astype(float), t.astype(float), p), model)
+    if inside.all():
+        return pressure, f"its recorded {topic}"
+    return pressure, f"its recorded {topic} ({int(inside.sum())} of {stamp.size} samples; the model elsewhere)"
 
 
 def _engine_rows(bag: BagReader, base: str) -> dict[str, NDArray] | None:
@@ -341,16 +367,15 @@ def _plot_space(one: _Space, stem: str, args: argparse.Namespace, clearance: flo
     prefix = f"cylinder {one.cylinder}: " if one.cylinder else ""
     if matched.samples >= 2:
         how = (
-            "its modelled pressure, phased by the firing order"
+            one.pressure_from
             if one.cylinder
             else "four-stroke: the file has cylinder pressure"
             if matched.has_pressure
             else "no cylinder pressure"
         )
         written.append(out_dir / f"{stem}_crank_angle.png")
-        notes.append(
-            prefix + plot_cycles(matched.run, outputs.path(written[-1].name), settings.cycle_deg, clearance, how)
-        )
+        note = plot_cycles(matched.run, outputs.path(written[-1].name), settings.cycle_deg, clearance, how)
+        notes.append(prefix + note + (f" (pressure: {how})" if one.cylinder else ""))
     else:
         notes.append(prefix + "no crank inputs matching the outputs' stamps in the file: no crank-angle plot")
     if cycles:

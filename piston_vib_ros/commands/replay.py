@@ -6,6 +6,10 @@ pipeline as the live dynamics node with the given parameters, and writes OUT wit
 as recorded and the node's outputs (piston/force, piston/wrench, piston/displacement,
 piston/velocity; piston/batch for batched input; piston/markers for the viewers, rate-limited as the
 node's, see --marker-*), each output logged at its input's log time.
+An engine (a preset or --set with cylinders > 1, docs/engine.md) is replayed as an engine node runs
+it: every cylinder from the one crank, each on its recorded cylinder_K/pressure or else its modelled
+pressure, its outputs under cylinder_K/, and the block's loads on engine/forces
+(replay/engine_replay.py); --cycle-offset-deg says where cylinder 1 fires on the recorded angle.
 OUT appears only when complete: it is written as OUT.part and renamed at the end; on any
 failure, Ctrl-C or SIGTERM nothing is left behind. A run in which no sample was solved (e.g.
 a --joint-name the file does not have) is an error (exit 1) and writes nothing. Missing
@@ -31,7 +35,7 @@ from piston_vib_ros.commands.replay_options import (
     cycle_settings,
     measurement_input,
 )
-from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args, single_cylinder
+from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args
 from piston_vib_ros.settings import DYNAMICS, PAIRING_SETTINGS, pairing_settings
 
 MARKER_OPTIONS = ("marker_rate_hz", "marker_magnification", "marker_frame_id")  # the node's settings
@@ -68,10 +72,11 @@ def _run(args: argparse.Namespace) -> int:
     from piston_vib_ros.replay.engine import ReplayError, replay_file  # loads rclpy's message modules: only when needed
     from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
-    # the recorded inputs are the excitation: the engine's operating point and cylinder model are not read
-    ignored = not_read_from_inputs(args.model)
+    # the recorded inputs are the excitation: the engine's operating point (and one cylinder's pressure
+    # model) are not read
+    params = params_from_args(args)
+    ignored = not_read_from_inputs(args.model, params.cylinders)
     check_overrides(args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)")
-    params = single_cylinder(params_from_args(args), "replay")
     from piston_vib_ros.markers.output import MarkerSettings
 
     try:

@@ -49,6 +49,7 @@ if _HERE not in sys.path:
 from fmu_exit import binary_path, error_path_references, release_at_exit  # noqa: E402  (next to this file, as the core)
 
 from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation  # noqa: E402
+from piston_vib_core.models.secondary.cycle import summary_values  # noqa: E402
 from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
 from piston_vib_core.stream import make_stream  # noqa: E402
 
@@ -132,7 +133,6 @@ SECONDARY_DESCRIPTIONS = {
     "max_abs_eps_bottom": "largest abs(e_bottom_m) / clearance of the cycle",
     "max_tilt_rad": "largest abs(tilt) of the cycle",
 }
-_SIDES = {"thrust": 1.0, "anti-thrust": -1.0}
 
 # Units: the parameters' (PARAM_SPECS) and those in the outputs' names (the project's suffixes),
 # each with its SI base units (kg, m, s, K, rad) and factor/offset, for UnitDefinitions.
@@ -414,15 +414,7 @@ class PistonVib(Fmi2Slave):
 
 def cycle_row(block: dict[str, Any]) -> dict[str, float]:
     """The piston/cycle_summary values of a core cycle block as floats, times on the FMU's clock
-    (t_s: the cycle's end), as the ROS side writes them (replay.secondary_outputs.cycle_summary_row)."""
-    events = block["slap_events"]
-    values = {k: v for k, v in block.items() if isinstance(v, (int, float))}
-    values.update(
-        t_s=float(block["end_t_s"]),
-        duration_s=float(block["end_t_s"] - block["start_t_s"]),
-        complete=1.0 if block["complete"] else 0.0,
-        slap_count=float(len(events)),
-        impact_velocity_max_m_per_s=max((float(ev["impact_velocity_m_per_s"]) for ev in events), default=0.0),
-        min_film_side=_SIDES[block["min_film_side"]],
-    )
-    return {k: float(v) for k, v in values.items()}
+    (t_s: the cycle's end), as the ROS side writes them (the core's cycle.summary_values)."""
+    values = {k: float(v) for k, v in block.items() if isinstance(v, (int, float))}
+    values.update(summary_values(block, float(block["end_t_s"])))
+    return values

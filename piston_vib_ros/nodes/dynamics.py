@@ -94,6 +94,7 @@ params file (a preset carries every model's keys); a runtime change of one is re
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable
@@ -112,7 +113,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from piston_vib_core.engine.engine_stream import EngineCylinders
 from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
-from piston_vib_core.params import COMBUSTION_NAMES, ENGINE_NAMES, PARAM_SPECS, ParameterError, PistonParams
+from piston_vib_core.params import ENGINE_NAMES, PARAM_SPECS, ParameterError, PistonParams
 from piston_vib_core.results.validity import WARNING_PREFIX
 from piston_vib_core.stream import check_model_params
 from piston_vib_ros import settings, topics
@@ -127,7 +128,7 @@ from piston_vib_ros.nodes.messages import engine_message
 from piston_vib_ros.nodes.node_main import StartupError
 from piston_vib_ros.nodes.stamp_gaps import StampGaps
 from piston_vib_ros.nodes.stop_signals import StopInterrupt, StopRequest
-from piston_vib_ros.replay.bulk_outputs import SampleBytes
+from piston_vib_ros.replay.bulk_outputs import EngineForcesBytes, SampleBytes
 from piston_vib_ros.replay.cycles import CycleSettings
 from piston_vib_ros.replay.engine_pressures import EnginePressures
 from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
@@ -246,6 +247,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if self.params.cylinders > 1:
             self.engine = EngineCylinders(self.params, self._p("model"))
             self._engine_pub = self.create_publisher(Float64MultiArray, topics.ENGINE_FORCES_TOPIC, out_qos)
+        self._engine_bytes = EngineForcesBytes()  # one sample's engine/forces, serialised without rclpy
         self.cylinders = [
             CylinderOutputs(
                 self,
@@ -347,11 +349,9 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         )
 
     def _not_read(self, model: str) -> set[str]:
-        """What the node never reads: sweep.quantities' table for crank inputs from outside, less the engine
-        description (it makes an engine node), and for an engine the combustion settings too (a cylinder
-        without its pressure topic runs on its modelled pressure)."""
-        unread = not_read_from_inputs(model) - set(ENGINE_NAMES)
-        return unread - set(COMBUSTION_NAMES) if self.params.cylinders > 1 else unread
+        """What the node never reads: sweep.quantities' table for crank inputs from outside (an engine reads
+        the combustion settings: a cylinder without its pressure topic runs on its modelled pressure)."""
+        return not_read_from_inputs(model, self.params.cylinders)
 
     # ---- what the cylinders need of the node (cylinder_outputs.Host) ----------------------------
 
@@ -569,26 +569,28 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if s.omega_rad_s is None:
             self._speed_missing(s.source)
             return
-        cylinders = self.engine
+        cylinders, omega = self.engine, s.omega_rad_s
         theta_e = self._engine_angle.one(s.stamp_ns, s.theta_rad)  # over the 720 deg cycle
-        theta, omega = np.array([theta_e]), np.array([s.omega_rad_s])
-        pressures = self._engine_pressures(theta, s.cylinder_pressures_pa)
-        torques = cylinders.torques_n_m(theta, omega, pressures)
+        # one sample in plain floats (the array path's arithmetic: test/core/engine/test_shaking_one.py)
+        pressures = [float(p[0]) for p in self._engine_pressures(np.array([theta_e]), s.cylinder_pressures_pa)]
+        torques = cylinders.torques_one(theta_e, omega, pressures)
         thetas = [cylinders.cycle_angle_one(c, theta_e) for c in range(1, cylinders.count + 1)]
         solved: list[Any] = []
         with self._interruptible():
             for cylinder, theta_c, p_c, torque_c in zip(self.cylinders, thetas, pressures, torques, strict=True):
-                solved.append(
-                    cylinder.solve_one(s.stamp_ns, theta_c, float(torque_c[0]), s.omega_rad_s, float(p_c[0]), s.source)
-                )
+                solved.append(cylinder.solve_one(s.stamp_ns, theta_c, torque_c, omega, p_c, s.source))
         for c, (cylinder, theta_c, out) in enumerate(zip(self.cylinders, thetas, solved, strict=True)):
             if out is not None and not cylinder.publish_one(s.stamp_ns, theta_c, out):
                 solved[c] = None
         if any(out is None for out in solved):  # the block's loads need every cylinder
             return
         self.counters["samples_solved"] += 1
-        loads = cylinders.outputs(theta, omega, torques, [np.array([out[0]]) for out in solved])
-        self._publish_engine(np.array([s.stamp_ns * 1e-9]), theta, loads)
+        row = [s.stamp_ns * 1e-9, theta_e % (4.0 * math.pi),
+               *cylinders.outputs_one(theta_e, omega, torques, [out[0] for out in solved])]  # fmt: skip
+        if not math.isfinite(sum(row)):
+            self._engine_not_finite(1)
+            return
+        self._publish_engine_bytes(self._engine_bytes.encode(row))
 
     def _engine_pressures(self, theta: Any, measured: Any) -> list[Any]:
         """Each cylinder's pressure at the engine angles `theta`: measured where its topic gave one (an array
@@ -616,10 +618,15 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         cycle = np.mod(theta_rad, 4.0 * np.pi)  # the engine's angle over its 720 deg cycle
         table = np.column_stack([t_s, cycle, *(loads[name] for name in OUTPUT_COLUMNS)])
         if not np.isfinite(table).all():
-            self.counters["output_non_finite"] += int((~np.isfinite(table).all(axis=1)).sum())
-            self._warnings.warn("output_non_finite", "non-finite engine loads: not published")
+            self._engine_not_finite(int((~np.isfinite(table).all(axis=1)).sum()))
             return
-        data = serialize_message(engine_message(table))
+        self._publish_engine_bytes(serialize_message(engine_message(table)))
+
+    def _engine_not_finite(self, rows: int) -> None:
+        self.counters["output_non_finite"] += rows
+        self._warnings.warn("output_non_finite", "non-finite engine loads: not published")
+
+    def _publish_engine_bytes(self, data: bytes) -> None:
         self._engine_pub.publish(data)
         self.counters[f"published.{topics.ENGINE_FORCES_TOPIC}"] += 1
         if self.recorder is not None:

@@ -77,7 +77,7 @@ def _empty_block() -> SampleBlock:
     return SampleBlock(np.empty(0, np.intp), np.empty(0, np.int64), f, f, f, b, f, b, b, f)
 
 
-def _concat_blocks(blocks: list[SampleBlock]) -> SampleBlock:
+def concat_blocks(blocks: list[SampleBlock]) -> SampleBlock:
     if not blocks:
         return _empty_block()
     if len(blocks) == 1:
@@ -135,7 +135,7 @@ class BulkAssembler:
         return have & ~((arrival - when) > self.stale_after_s * 1e9)
 
     # -- decoding -------------------------------------------------------------------------------
-    def _decode_scalars(self, type_name: str, field: str, table: MessageTable, rows: NDArray[np.intp]) -> tuple:
+    def decode_scalars(self, type_name: str, field: str, table: MessageTable, rows: NDArray[np.intp]) -> tuple:
         """(value, valid, header stamp [ns] or 0) per row of a one-value message type."""
         out = np.full(rows.size, np.nan)
         ok = np.zeros(rows.size, bool)
@@ -164,12 +164,12 @@ class BulkAssembler:
         is_torque = kinds == KIND_TORQUE
         is_pressure = kinds == KIND_PRESSURE
         f64_rows = np.flatnonzero(is_angle | is_torque)
-        f64_val, f64_ok, _ = self._decode_scalars(topics.TYPE_FLOAT64, "data", table, f64_rows)
+        f64_val, f64_ok, _ = self.decode_scalars(topics.TYPE_FLOAT64, "data", table, f64_rows)
         scalar = np.full(n, np.nan)
         scalar_ok = np.zeros(n, bool)
         scalar[f64_rows], scalar_ok[f64_rows] = f64_val, f64_ok
         p_rows = np.flatnonzero(is_pressure)
-        p_val, p_ok, p_stamp = self._decode_scalars(topics.TYPE_FLUID_PRESSURE, "fluid_pressure", table, p_rows)
+        p_val, p_ok, p_stamp = self.decode_scalars(topics.TYPE_FLUID_PRESSURE, "fluid_pressure", table, p_rows)
         scalar[p_rows], scalar_ok[p_rows] = p_val, p_ok
         stamp_of = np.zeros(n, np.int64)
         stamp_of[p_rows] = np.where(p_stamp == 0, arrival[p_rows], p_stamp)  # unstamped: on arrival
@@ -217,7 +217,7 @@ class BulkAssembler:
             i = int(np.flatnonzero(p_valid)[-1])
             self.pressure = (float(scalar[i]), int(arrival[i]))
         # back into message order (a batch message's samples stay together)
-        return _reorder(_concat_blocks([b for _, b in blocks]))
+        return _reorder(concat_blocks([b for _, b in blocks]))
 
     def _paired(
         self,
@@ -342,7 +342,7 @@ class BulkAssembler:
                 stamp = np.where(zero, arrival[msg_rows], stamp)
             omega = cols.get("velocity")
             parts.append(self._singles(msg_rows, stamp, cols["position"], cols["effort"], omega, p_fresh, p_held))
-        block = _concat_blocks(parts)
+        block = concat_blocks(parts)
         return block.message, block
 
     def _one_batch(

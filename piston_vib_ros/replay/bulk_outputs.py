@@ -8,7 +8,8 @@ codec's layout builders (bag/cdr.py):
 - piston/displacement: Vector3Stamped, header, vector (x, y, 0);
 - piston/velocity: Vector3Stamped, header, vector (vx, vy, 0);
 - piston/batch: Float64MultiArray, dims (samples, N, 7N) and (BATCH_OUT_LABEL, 7, 7), data the
-  N x 7 table of batch_table().
+  N x 7 table of batch_table();
+- engine/forces: Float64MultiArray, dims (samples, N, N F) and (ENGINE_FORCES_LABEL, F, F).
 test_mcap_cdr.py serialises the node's own messages with rclpy for random samples and frame ids
 and checks that these records carry the same bytes (every byte but CDR padding, which rclpy
 leaves uninitialised) and decode to the same values: "replay writes what the node publishes"
@@ -17,8 +18,11 @@ is a test, not an rclpy import at run time.
 
 from __future__ import annotations
 
+import operator
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,6 +78,30 @@ def batch_layout(n: int) -> cdr.Layout:
     return cdr.multi_array_layout(
         [(topics.SAMPLES_LABEL, n, n * fields), (topics.BATCH_OUT_LABEL, fields, fields)], 0, n * fields
     )
+
+
+def engine_forces_layout(n: int) -> cdr.Layout:
+    """engine/forces of n rows (nodes/messages.engine_message's layout): dims (samples, n, n F), (fields, F, F)."""
+    width = len(topics.ENGINE_FORCES_FIELDS)
+    return cdr.multi_array_layout(
+        [(topics.SAMPLES_LABEL, n, n * width), (topics.ENGINE_FORCES_LABEL, width, width)], 0, n * width
+    )
+
+
+class EngineForcesBytes:
+    """One sample's engine/forces (one row of topics.ENGINE_FORCES_FIELDS) as the serialised message the live
+    node publishes: the values packed into a copy of the one-row layout's template."""
+
+    def __init__(self) -> None:
+        layout = engine_forces_layout(1)
+        self._template = bytes(layout.template)
+        self._offset, _, count = layout.values["data"]
+        self._pack = struct.Struct("<" + "d" * count)
+
+    def encode(self, row: list[float]) -> bytes:
+        buf = bytearray(self._template)
+        self._pack.pack_into(buf, self._offset, *row)
+        return bytes(buf)
 
 
 class SampleEncoder:
@@ -165,29 +193,39 @@ class SampleBytes:
     (`bench/node_latency.py` prints both in its in-process line).
     """
 
+    _NAMES = ("sec", "nanosec", "fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")  # encode()'s values
+
     def __init__(self, frame_id: str):
         self.frame_id = frame_id
-        # per message: (template, [(offset, packer, element sources)])
-        self._plans: list[tuple[bytes, list[tuple[int, struct.Struct, tuple[str | float, ...]]]]] = []
+        # per message: (template with its constant fields packed, [(offset, packer, values getter)])
+        self._plans: list[tuple[bytes, list[tuple[int, struct.Struct, Callable[..., Any]]]]] = []
         for layout, sources in sample_layouts(frame_id):
+            template = bytearray(layout.template)
             packs = []
             for src in sources:
                 offset, dtype, count = layout.values[src.name]
-                packs.append((offset, struct.Struct("<" + _STRUCT_CODE[dtype] * count), tuple(src.elements)))
-            self._plans.append((bytes(layout.template), packs))
+                packer = struct.Struct("<" + _STRUCT_CODE[dtype] * count)
+                if not any(isinstance(e, str) for e in src.elements):  # a constant: in the template once
+                    packer.pack_into(template, offset, *src.elements)
+                    continue
+                if not all(isinstance(e, str) for e in src.elements):
+                    raise ValueError(f"{src.name}: a field of values and constants at once")
+                index = [self._NAMES.index(str(e)) for e in src.elements]
+                get = operator.itemgetter(*index) if len(index) > 1 else (lambda v, i=index[0]: (v[i],))
+                packs.append((offset, packer, get))
+            self._plans.append((bytes(template), packs))
 
     def encode(
         self, stamp_ns: int, fx_n: float, fy_n: float, x_m: float, y_m: float, vx_m_per_s: float, vy_m_per_s: float
     ) -> list[bytes]:
         """(force, wrench, displacement, velocity) of one sample as serialised messages."""
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        values = {"sec": sec, "nanosec": nanosec, "fx_n": fx_n, "fy_n": fy_n, "x_m": x_m, "y_m": y_m,
-                  "vx_m_per_s": vx_m_per_s, "vy_m_per_s": vy_m_per_s}  # fmt: skip
+        values = (sec, nanosec, fx_n, fy_n, x_m, y_m, vx_m_per_s, vy_m_per_s)
         out = []
         for template, packs in self._plans:
             buf = bytearray(template)
-            for offset, packer, elements in packs:
-                packer.pack_into(buf, offset, *[values[e] if isinstance(e, str) else e for e in elements])
+            for offset, packer, get in packs:
+                packer.pack_into(buf, offset, *get(values))
             out.append(bytes(buf))
         return out
 

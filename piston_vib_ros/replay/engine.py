@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import struct
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -50,7 +49,7 @@ from piston_vib_ros.bag.cdr import gather_rows
 from piston_vib_ros.bag.qos import parse_profiles
 from piston_vib_ros.bag.records import MessageTable
 from piston_vib_ros.bag.run_params import PARAMS_METADATA, params_metadata
-from piston_vib_ros.markers.output import MarkerOutput, MarkerSettings
+from piston_vib_ros.markers.output import MarkerSettings
 from piston_vib_ros.replay.bulk_inputs import (
     KIND_BATCH,
     KIND_JOINT_STATE,
@@ -59,18 +58,12 @@ from piston_vib_ros.replay.bulk_inputs import (
     BulkAssembler,
     SampleBlock,
 )
-from piston_vib_ros.replay.bulk_outputs import BatchEncoder, SampleEncoder
-from piston_vib_ros.replay.cycle_records import CycleRecords
 from piston_vib_ros.replay.cycles import CycleSettings
+from piston_vib_ros.replay.cylinder_records import OUT_FIELDS, CylinderRecords, RecordCounts, RecordParts, output_of
 from piston_vib_ros.replay.inputs import NOTED
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
 from piston_vib_ros.replay.pressure_pairing import DEFAULT_PAIRING, PairingSettings
-from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, CycleSummaryEncoder, SecondaryEncoder
-
-# What the node's publishers offer (dynamics_node: reliable, keep_last, qos_depth default 1000);
-# a recording of a live run keeps the profiles recorded for its outputs instead.
-OUTPUT_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "volatile"}]
-_OUT_FIELDS = ("fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
+from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES
 
 
 class ReplayError(PistonVibError):
@@ -95,6 +88,13 @@ class ReplayReport:
     slap_events: int = 0  # secondary model
     cycle_summaries: int = 0
     marker_messages: int = 0  # piston/markers (not in output_messages)
+
+    def add_counts(self, counts: RecordCounts) -> None:
+        """What the output records counted (cylinder_records.py)."""
+        self.output_messages += counts.output_messages
+        self.marker_messages += counts.marker_messages
+        self.slap_events += counts.slap_events
+        self.cycle_summaries += counts.cycle_summaries
 
 
 @dataclass
@@ -160,45 +160,20 @@ class ReplayEngine:
         self.reader, self.writer, self.pipeline, self.inputs = reader, writer, pipeline, inputs
         self.assembler = BulkAssembler(joint_name, pipeline.max_gap_s, pairing)
         self.report = ReplayReport(namespace=inputs.namespace)
-        ns = inputs.namespace
-        self._in_map = np.zeros(65536, np.uint16)  # input channel id -> output channel id
-        self._kind = np.full(65536, -1, np.int8)
-        for cid, kind in sorted(inputs.kinds.items()):
-            info = reader.channels[cid]
-            qos = _profiles(info.metadata.get("offered_qos_profiles", ""))
-            self._in_map[cid] = writer.add_channel(info.topic, info.type_name, qos)
-            self._kind[cid] = kind
-            self.report.input_topics.append(info.topic)
-        recorded = {c.topic: _profiles(c.metadata.get("offered_qos_profiles", "")) for c in reader.channels.values()}
-
-        def out_channel(suffix: str) -> int:
-            topic = f"{ns}/{suffix}"
-            return writer.add_channel(topic, topics.ALL_OUTPUT_TOPICS[suffix], recorded.get(topic) or OUTPUT_QOS)
-
-        out_ids = [out_channel(t) for t in topics.SAMPLE_TOPICS]
-        self.samples_out = SampleEncoder(frame_id, out_ids)
-        self._batch_cid: int | None = None
-        if KIND_BATCH in inputs.kinds.values():
-            self._batch_cid = out_channel(topics.BATCH_OUT_TOPIC)
-            self.batch_out = BatchEncoder(self._batch_cid)
-        cycles = CycleSettings() if cycles is None else cycles
-        self.cycles = (
-            CycleRecords(out_channel(topics.CYCLE_TOPIC), cycles, pipeline.max_gap_s) if cycles.enabled else None
+        self.counts = RecordCounts()
+        self._in_map, self._kind = input_channels(reader, writer, inputs, self.report)
+        self.out = CylinderRecords(
+            writer,
+            pipeline,
+            inputs.namespace,
+            recorded_profiles(reader),
+            frame_id,
+            KIND_BATCH in inputs.kinds.values(),
+            CycleSettings() if cycles is None else cycles,
+            MarkerSettings() if markers is None else markers,
+            self.counts,
         )
-        self.secondary_out: SecondaryEncoder | None = None
-        self.summary_out: CycleSummaryEncoder | None = None
-        self._fields: tuple[str, ...] = _OUT_FIELDS
-        if pipeline.model == "secondary":
-            self.secondary_out = SecondaryEncoder(out_channel(topics.SECONDARY_TOPIC))
-            self.summary_out = CycleSummaryEncoder(out_channel(topics.CYCLE_SUMMARY_TOPIC))
-            self._fields = (*_OUT_FIELDS, *OUTPUT_NAMES)
-        markers = MarkerSettings() if markers is None else markers
-        self.markers: MarkerOutput | None = None
-        self._marker_cid = 0
-        if markers.rate_hz > 0:
-            self.markers = MarkerOutput(pipeline.params, pipeline.model, markers)
-            topic = f"{ns}/{topics.MARKERS_TOPIC}"
-            self._marker_cid = writer.add_channel(topic, topics.TYPE_MARKER_ARRAY, recorded.get(topic) or OUTPUT_QOS)
+        self._fields = self.out.fields
 
     # -- solving -----------------------------------------------------------------------------
     def _solve(self, block: SampleBlock) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:
@@ -229,10 +204,7 @@ class ReplayEngine:
         return accepted, {k: np.concatenate(v) if v else np.empty(0) for k, v in outs.items()}
 
     def _collect(self, output: StreamOutput, outs: dict[str, list[NDArray[np.float64]]]) -> None:
-        for k in _OUT_FIELDS:
-            outs[k].append(getattr(output, k))
-        for k in self._fields[len(_OUT_FIELDS) :]:
-            outs[k].append(output.extra[k])
+        collect(output, self._fields, outs)
 
     def _process(self, block: SampleBlock, seg: slice | NDArray[np.intp]) -> PipelineResult:
         res = self.pipeline.process(
@@ -257,7 +229,7 @@ class ReplayEngine:
             if not len(res):
                 continue
             if not _finite(res.output):
-                bad = ~_finite_rows(res.output)
+                bad = ~finite_rows(res.output)
                 self.report.dropped["output_non_finite"] += int(bad.sum())
                 self.pipeline.reset()
                 continue
@@ -278,171 +250,59 @@ class ReplayEngine:
         acc_single = ~block.batch[acc_idx]
         s_msg = block.message[acc_idx[acc_single]]  # input row of each accepted single sample
         stamps = block.stamp_ns[acc_idx[acc_single]]
-        out = _output(outs, acc_single)
+        out = output_of(outs, acc_single)
         log = table.log_time
-        cycles = self._cycle_records(block, acc_idx, outs, log)
+        acc_log = log[block.message[acc_idx]]
+        cycles = self.out.cycle_records(block.stamp_ns[acc_idx], block.theta_rad[acc_idx], outs, acc_log)
         n_in = len(table)
         sizes = table.record_size
         if (
             s_msg.size == n_in
-            and self.secondary_out is None
+            and self.out.secondary_out is None
             and np.all(kinds == KIND_JOINT_STATE)
             and np.all(sizes == sizes[0])
             and np.array_equal(s_msg, np.arange(n_in))
         ):
             self._interleaved(table, stamps, out, int(sizes[0]))
-            self._write_cycles(cycles)
-            self._write_markers(block, acc_idx, outs, log)
-            return
-        # general case: the chunk's input records, then their outputs
-        in_data, in_offsets = _input_records(table, self._in_map)
-        parts = [in_data]
-        offsets = [in_offsets]
-        chans = [self._in_map[table.channel_id]]
-        times = [log]
-        base = int(in_data.size)
-        if s_msg.size:
-            rows = self.samples_out.encode(stamps, log[s_msg], out)
-            g = self.samples_out.group_size
-            rec = np.asarray(self.samples_out.record_offsets, np.int64)
-            parts.append(rows.reshape(-1))
-            offsets.append((base + np.arange(s_msg.size, dtype=np.int64)[:, None] * g + rec).reshape(-1))
-            chans.append(np.tile(self.samples_out.channel_ids, s_msg.size))
-            times.append(np.repeat(log[s_msg], rec.size))
-            base += rows.size
-            if self.secondary_out is not None:
-                rows = self.secondary_out.singles(stamps, log[s_msg], out)
-                parts.append(rows.reshape(-1))
-                offsets.append(base + np.arange(s_msg.size, dtype=np.int64) * rows.shape[1])
-                chans.append(np.full(s_msg.size, self.secondary_out.channel_id, np.uint16))
-                times.append(log[s_msg])
-                base += rows.size
-        b_msg = block.message[acc_idx[~acc_single]]
-        for m in np.unique(b_msg).tolist():
-            sel = ~acc_single & (block.message[acc_idx] == m)
-            t_column = block.t_column_s[acc_idx[sel]]
-            blobs = [(self.batch_out.encode(t_column, _output(outs, sel), int(log[m])), self._batch_cid)]
-            if self.secondary_out is not None:
-                sec = self.secondary_out
-                blobs.append((sec.batch(t_column, _output(outs, sel), int(log[m])), sec.channel_id))
-            for rec_bytes, cid in blobs:
-                parts.append(np.frombuffer(rec_bytes, np.uint8))
-                offsets.append(np.array([base], np.int64))
-                chans.append(np.array([cid], np.uint16))
-                times.append(np.array([log[m]], np.int64))
-                base += len(rec_bytes)
-        rep.output_messages += sum(c.size for c in chans) - n_in
-        self.writer.write_records(
-            np.concatenate(parts), np.concatenate(offsets), np.concatenate(chans), np.concatenate(times)
-        )
-        self._write_cycles(cycles)
-        self._write_markers(block, acc_idx, outs, log)
-        self._write_summaries(block.stamp_ns[acc_idx], log[block.message[acc_idx]], int(log[-1]))
+        else:  # general case: the chunk's input records, then their outputs
+            parts = RecordParts()
+            parts.add(*input_records(table, self._in_map), self._in_map[table.channel_id], log)
+            self.out.singles(parts, stamps, log[s_msg], out)
+            b_msg = block.message[acc_idx[~acc_single]]
+            for m in np.unique(b_msg).tolist():
+                sel = ~acc_single & (block.message[acc_idx] == m)
+                self.out.batch(parts, block.t_column_s[acc_idx[sel]], output_of(outs, sel), int(log[m]))
+            self.counts.output_messages += parts.count - n_in
+            parts.write(self.writer)
+        self.out.write_cycles(cycles)
+        self.out.write_markers(block.stamp_ns[acc_idx], block.theta_rad[acc_idx], outs, acc_log)
+        self.out.write_summaries(block.stamp_ns[acc_idx], acc_log, int(log[-1]))
         self.writer.flush()
-
-    # -- piston/cycle (replay/cycles.py) ------------------------------------------------------------
-    def _cycle_records(
-        self,
-        block: SampleBlock,
-        acc_idx: NDArray[np.intp],
-        outs: dict[str, NDArray[np.float64]],
-        log: NDArray[np.int64],
-    ) -> tuple[list[bytes], list[int]]:
-        if self.cycles is None or acc_idx.size == 0:
-            return [], []
-        columns = [outs[k] for k in _OUT_FIELDS]
-        extra = {k: outs[k] for k in self._fields[len(_OUT_FIELDS) :]} or None
-        return self.cycles.records(
-            block.stamp_ns[acc_idx], block.theta_rad[acc_idx], columns, log[block.message[acc_idx]], extra
-        )
-
-    def _write_cycles(self, cycles: tuple[list[bytes], list[int]]) -> None:
-        blobs, times = cycles
-        self._write_blobs(blobs, times, self.cycles.channel_id if self.cycles else 0)
-
-    # -- piston/markers (markers/output.py) --------------------------------------------------------
-    def _write_markers(
-        self,
-        block: SampleBlock,
-        acc_idx: NDArray[np.intp],
-        outs: dict[str, NDArray[np.float64]],
-        log: NDArray[np.int64],
-    ) -> None:
-        if self.markers is None or acc_idx.size == 0:
-            return
-        secondary = self.secondary_out is not None
-        due = self.markers.due_messages(
-            block.stamp_ns[acc_idx],
-            block.theta_rad[acc_idx],
-            outs["x_m"],
-            outs["e_top_m"] if secondary else None,
-            outs["e_bottom_m"] if secondary else None,
-        )
-        in_log = log[block.message[acc_idx]]
-        self._write_marker_blobs([raw for _, raw in due], [int(in_log[i]) for i, _ in due])
-
-    def _write_marker_blobs(self, messages: list[bytes], times: list[int]) -> None:
-        """MarkerArray CDR `messages` as MCAP Message records at `times` (publish time = log time)."""
-        if messages:
-            cid = self._marker_cid
-            blobs = [
-                struct.pack("<BQHIQQ", 0x05, 22 + len(m), cid, 0, t, t) + m
-                for m, t in zip(messages, times, strict=True)
-            ]
-            self._write_blobs(blobs, times, cid)
-            self.report.output_messages -= len(blobs)  # counted apart
-            self.report.marker_messages += len(blobs)
-
-    def _write_blobs(self, blobs: list[bytes], times: list[int], channel_id: int) -> None:
-        if not blobs:
-            return
-        sizes = np.array([len(b) for b in blobs], np.int64)
-        offsets = np.concatenate(([0], np.cumsum(sizes)[:-1]))
-        chans = np.full(len(blobs), channel_id, np.uint16)
-        data = np.frombuffer(b"".join(blobs), np.uint8)
-        self.writer.write_records(data, offsets, chans, np.asarray(times, np.int64))
-        self.report.output_messages += len(blobs)
-
-    def _write_summaries(self, stamps: NDArray[np.int64], log: NDArray[np.int64], last_log: int) -> None:
-        """piston/cycle_summary of the blocks completed in this chunk, each at the log time of the input
-        message of the sample that completed it (the chunk's last input if it is not among them)."""
-        if self.summary_out is None:
-            return
-        slaps = self.pipeline.pop_slap_events()
-        self.report.slap_events += len(slaps)
-        if self.markers is not None and slaps:
-            for ev in slaps:
-                i = int(np.searchsorted(stamps, ev["stamp_ns"]))
-                raw = self.markers.slap_message([ev])
-                if raw is not None:
-                    self._write_marker_blobs([raw], [int(log[i]) if i < stamps.size else last_log])
-        blocks = self.pipeline.pop_cycle_blocks()
-        blobs, times = [], []
-        for blk in blocks:
-            i = int(np.searchsorted(stamps, blk["final_stamp_ns"] - 1))  # rounding of t to ns: within 1 ns
-            at = int(log[i]) if i < stamps.size and abs(int(stamps[i]) - blk["final_stamp_ns"]) <= 1 else last_log
-            blobs.append(self.summary_out.encode(blk, at))
-            times.append(at)
-        order = np.argsort(np.asarray(times, np.int64), kind="stable")
-        self._write_blobs([blobs[k] for k in order], [times[k] for k in order], self.summary_out.channel_id)
-        self.report.cycle_summaries += len(blocks)
 
     def _interleaved(self, table: MessageTable, stamps: NDArray[np.int64], out: StreamOutput, size_in: int) -> None:
         n = len(table)
-        g = self.samples_out.group_size
+        g = self.out.samples_out.group_size
         row = size_in + g
         buf = np.empty((n, row), np.uint8)
         buf[:, :size_in] = gather_rows(table.buf, table.record_offset, size_in)
         buf[:, 9:11] = np.frombuffer(np.uint16(self._in_map[int(table.channel_id[0])]).tobytes(), np.uint8)
-        buf[:, size_in:] = self.samples_out.template
-        self.samples_out.fill(buf, stamps, table.log_time, out, shift=size_in)
-        rec = np.concatenate(([0], size_in + np.asarray(self.samples_out.record_offsets, np.int64)))
+        buf[:, size_in:] = self.out.samples_out.template
+        self.out.samples_out.fill(buf, stamps, table.log_time, out, shift=size_in)
+        rec = np.concatenate(([0], size_in + np.asarray(self.out.samples_out.record_offsets, np.int64)))
         offsets = (np.arange(n, dtype=np.int64)[:, None] * row + rec).reshape(-1)
-        chans = np.tile(np.concatenate(([self._in_map[int(table.channel_id[0])]], self.samples_out.channel_ids)), n)
+        chans = np.tile(np.concatenate(([self._in_map[int(table.channel_id[0])]], self.out.samples_out.channel_ids)), n)
         times = np.repeat(table.log_time, rec.size)
-        self.report.output_messages += n * (rec.size - 1)
+        self.counts.output_messages += n * (rec.size - 1)
         self.writer.write_records(buf.reshape(-1), offsets, chans.astype(np.uint16), times)
         self.writer.flush()
+
+    def output_bytes_per_sample(self) -> int:
+        """What a single sample's outputs take in the output (sizes the output chunks)."""
+        return self.out.samples_out.group_size
+
+    def counters(self) -> dict[str, int]:
+        """The inputs' drops (not the counts of how a solved sample was taken)."""
+        return {reason: n for reason, n in self.assembler.counters.items() if reason not in NOTED}
 
     def run(self, progress: Callable[[int, int], None] | None = None) -> ReplayReport:
         t0 = time.perf_counter()
@@ -452,7 +312,8 @@ class ReplayEngine:
         for table in self.reader.tables(self.inputs.kinds):
             # slices whose inputs and outputs fill about one output chunk: chunks stay disjoint in time
             est = table.record_size + np.where(self._kind[table.channel_id] == KIND_BATCH, table.record_size, 0)
-            est += np.isin(self._kind[table.channel_id], (KIND_JOINT_STATE, KIND_TORQUE)) * self.samples_out.group_size
+            singles = np.isin(self._kind[table.channel_id], (KIND_JOINT_STATE, KIND_TORQUE))
+            est += singles * self.output_bytes_per_sample()
             cuts = np.searchsorted(np.cumsum(est), np.arange(budget, int(est.sum()), budget))
             for lo, hi in zip([0, *cuts.tolist()], [*cuts.tolist(), len(table)], strict=True):
                 if hi > lo:  # one chunk behind, so the last one is known as such
@@ -467,14 +328,43 @@ class ReplayEngine:
             self.chunk(pending, last=True)
             if self.writer.error is not None:
                 raise ReplayError(self.writer.error)
-        for reason, count in self.assembler.counters.items():
-            if reason not in NOTED:
-                self.report.dropped[reason] += count
+        for reason, count in self.counters().items():
+            self.report.dropped[reason] += count
+        self.report.add_counts(self.counts)
         self.report.seconds = time.perf_counter() - t0
         return self.report
 
 
-def _finite_rows(out: StreamOutput) -> NDArray[np.bool_]:
+def input_channels(
+    reader: BagReader, writer: BulkWriter, inputs: InputChannels, report: ReplayReport
+) -> tuple[NDArray[np.uint16], NDArray[np.int8]]:
+    """The output channel of each input channel (inputs are copied as recorded) and each one's KIND_*
+    (-1: not an input), both indexed by the input channel id; the input topics go into `report`."""
+    in_map = np.zeros(65536, np.uint16)
+    kind = np.full(65536, -1, np.int8)
+    for cid, k in sorted(inputs.kinds.items()):
+        info = reader.channels[cid]
+        qos = _profiles(info.metadata.get("offered_qos_profiles", ""))
+        in_map[cid] = writer.add_channel(info.topic, info.type_name, qos)
+        kind[cid] = k
+        report.input_topics.append(info.topic)
+    return in_map, kind
+
+
+def recorded_profiles(reader: BagReader) -> dict[str, list[dict] | None]:
+    """topic -> the QoS profiles the input file recorded for it (a live run's outputs keep theirs)."""
+    return {c.topic: _profiles(c.metadata.get("offered_qos_profiles", "")) for c in reader.channels.values()}
+
+
+def collect(output: StreamOutput, fields: tuple[str, ...], outs: dict[str, list[NDArray[np.float64]]]) -> None:
+    """Append a call's outputs to the chunk's columns (the common ones, then the model's extra)."""
+    for k in OUT_FIELDS:
+        outs[k].append(getattr(output, k))
+    for k in fields[len(OUT_FIELDS) :]:
+        outs[k].append(output.extra[k])
+
+
+def finite_rows(out: StreamOutput) -> NDArray[np.bool_]:
     """The node's check (dynamics_node._solve): the outputs' sum per row, and the secondary's outputs."""
     ok = np.isfinite(out.fx_n + out.fy_n + out.x_m + out.y_m + out.vx_m_per_s + out.vy_m_per_s)
     for k in OUTPUT_NAMES:
@@ -484,13 +374,7 @@ def _finite_rows(out: StreamOutput) -> NDArray[np.bool_]:
 
 
 def _finite(out: StreamOutput) -> bool:
-    return bool(_finite_rows(out).all())
-
-
-def _output(outs: dict[str, NDArray[np.float64]], mask: NDArray[np.bool_]) -> StreamOutput:
-    cols = {k: v[mask] for k, v in outs.items() if k in _OUT_FIELDS}
-    extra = {k: v[mask] for k, v in outs.items() if k not in _OUT_FIELDS}
-    return StreamOutput(t_s=np.zeros(int(mask.sum())), **cols, extra=extra)
+    return bool(finite_rows(out).all())
 
 
 def _profiles(text: str) -> list[dict] | None:
@@ -500,7 +384,7 @@ def _profiles(text: str) -> list[dict] | None:
         return None
 
 
-def _input_records(table: MessageTable, in_map: NDArray[np.uint16]) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
+def input_records(table: MessageTable, in_map: NDArray[np.uint16]) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
     """The table's records back to back, channel ids rewritten for the output: (bytes, offsets)."""
     sizes = table.record_size
     n = sizes.size
@@ -546,7 +430,6 @@ def replay_file(
     in_path, out_path = Path(in_path), Path(out_path)
     joint_name_given = joint_name is not None
     joint_name = topics.DEFAULT_JOINT_NAME if joint_name is None else joint_name
-    pipeline = DynamicsPipeline(params, model, max_gap_s)
     with BagReader(in_path, recover=recover) as reader:
         inputs = find_inputs(reader, namespace)
         writer: BulkWriter | None = None
@@ -558,19 +441,28 @@ def replay_file(
                 raise ReplayError(
                     f"--joint-name applies to {topics.JOINT_STATE_TOPIC} inputs, and this file has none", exit_code=2
                 )
-            writer.add_metadata(PARAMS_METADATA, params_metadata(params, pipeline.model, "piston-vib replay"))
-            engine = ReplayEngine(
-                reader,
-                writer,
-                pipeline,
-                inputs,
-                joint_name,
-                frame_id,
-                cycles,
-                markers,
-                pairing,
-            )
-            report = engine.run(progress)
+            replay: ReplayEngine
+            if params.cylinders > 1:  # every cylinder of the engine (engine_replay.py)
+                from piston_vib_ros.replay.engine_replay import EngineReplay
+
+                replay = EngineReplay(
+                    reader,
+                    writer,
+                    params,
+                    model,
+                    inputs,
+                    joint_name,
+                    frame_id,
+                    max_gap_s,
+                    CycleSettings() if cycles is None else cycles,
+                    MarkerSettings() if markers is None else markers,
+                    pairing,
+                )
+            else:
+                pipeline = DynamicsPipeline(params, model, max_gap_s)
+                replay = ReplayEngine(reader, writer, pipeline, inputs, joint_name, frame_id, cycles, markers, pairing)
+            writer.add_metadata(PARAMS_METADATA, params_metadata(params, replay.pipeline.model, "piston-vib replay"))
+            report = replay.run(progress)
             if report.accepted == 0:
                 reasons = ", ".join(f"{k} {v}" for k, v in sorted(report.dropped.items())) or "no samples"
                 hint = (

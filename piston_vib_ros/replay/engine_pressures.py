@@ -109,8 +109,12 @@ class EnginePressures:
         return self._from(0, [(s, []) for s in samples], arrival_ns)
 
     def pressure(self, k: int, msg: Any, arrival_ns: int) -> list[Sample]:
-        """Hold cylinder k's valid pressure; returns the samples done now."""
-        p = float(msg.fluid_pressure)
+        """Hold cylinder k's valid pressure (a FluidPressure message); returns the samples done now."""
+        return self.add_pressure(k, float(msg.fluid_pressure), stamp_to_ns(msg.header.stamp), arrival_ns)
+
+    def add_pressure(self, k: int, p: float, stamp_ns: int, arrival_ns: int) -> list[Sample]:
+        """Hold cylinder k's pressure p [Pa] stamped `stamp_ns` (0: stamped on arrival) if valid (raises
+        Rejected if not); returns the samples done now."""
         problem = pressure_problem(p, self.topic(k))
         if problem is not None:
             reason, text = problem
@@ -118,7 +122,7 @@ class EnginePressures:
             self._own[key] += 1
             raise Rejected(key, text)
         self._latest[k - 1] = (p, arrival_ns)
-        stamp = stamp_to_ns(msg.header.stamp) or arrival_ns
+        stamp = stamp_ns or arrival_ns
         before = self._fill(self._stages[k - 1].add_pressure(stamp, p, arrival_ns))
         return self._from(k, before, arrival_ns)
 
@@ -127,6 +131,14 @@ class EnginePressures:
         items: list[Waiting] = []
         for pairing in self._stages:
             items = self._push(pairing, items, now_ns) + self._fill(pairing.expire(now_ns))
+        return self._done(items)
+
+    def finish(self, arrival_ns: int) -> list[Sample]:
+        """End of input (a replay's last message arrived at `arrival_ns`): every waiting sample is decided
+        with the pressures held, stage by stage."""
+        items: list[Waiting] = []
+        for pairing in self._stages:
+            items = self._push(pairing, items, arrival_ns) + self._fill(pairing.finish())
         return self._done(items)
 
     def drop_waiting(self) -> int:

@@ -20,12 +20,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from piston_vib_core.core_types import StreamOutput
+from piston_vib_core.models.secondary.cycle import SIDE_SIGN, summary_values
 from piston_vib_ros import topics
 from piston_vib_ros.bag import cdr
 
 F64 = NDArray[np.float64]
 OUTPUT_NAMES = topics.SECONDARY_FIELDS[1:]  # the model's extra outputs, in order
-_SIDES = {"thrust": 1.0, "anti-thrust": -1.0}
 _ENDS = {"top": 1.0, "bottom": -1.0}
 
 
@@ -47,17 +47,8 @@ def secondary_layout(rows: int) -> cdr.Layout:
 
 def cycle_summary_row(block: Mapping[str, Any]) -> list[float]:
     """The CYCLE_SUMMARY_FIELDS values of a pipeline cycle block (times on the stamp clock)."""
-    events: Sequence[Mapping[str, Any]] = block["slap_events"]
-    values = {
-        "t_s": block["stamp_ns"] * 1e-9,
-        "cycle": float(block["cycle"]),
-        "duration_s": float(block["end_t_s"] - block["start_t_s"]),
-        "complete": 1.0 if block["complete"] else 0.0,
-        "slap_count": float(len(events)),
-        "impact_velocity_max_m_per_s": max((float(ev["impact_velocity_m_per_s"]) for ev in events), default=0.0),
-        "min_film_side": _SIDES[block["min_film_side"]],
-    }
-    return [float(values[name]) if name in values else float(block[name]) for name in topics.CYCLE_SUMMARY_FIELDS]
+    values = summary_values(block, block["stamp_ns"] * 1e-9)
+    return [values[name] if name in values else float(block[name]) for name in topics.CYCLE_SUMMARY_FIELDS]
 
 
 def event_rows(block: Mapping[str, Any]) -> list[list[float]]:
@@ -66,7 +57,7 @@ def event_rows(block: Mapping[str, Any]) -> list[list[float]]:
         [
             float(ev["crank_deg"]),
             _ENDS[ev["end"]],
-            _SIDES[ev["side"]],
+            SIDE_SIGN[ev["side"]],
             float(ev["impact_velocity_m_per_s"]),
             float(ev["kinetic_energy_j"]),
         ]
@@ -80,7 +71,7 @@ def crossing_rows(block: Mapping[str, Any]) -> list[list[float]]:
         [
             float(c["crank_deg"]),
             _ENDS[c["end"]],
-            _SIDES[c["side"]],
+            SIDE_SIGN[c["side"]],
             float(c["peak_velocity_m_per_s"]),
             float(c["peak_kinetic_energy_j"]),
             float(c["approach_dissipation_j"]),

@@ -20,7 +20,6 @@ from piston_vib_core.params import (
     COMBUSTION_NAMES,
     CYLINDER_KEY,
     CYLINDER_PARAM_NAMES,
-    ENGINE_NAMES,
     OPERATING_POINT_SPECS,
     PARAM_NAMES,
     PARAM_SPECS,
@@ -112,13 +111,14 @@ def not_read(model: str, excitation: str, method: str) -> set[str]:
     return ignored
 
 
-def not_read_from_inputs(model: str) -> set[str]:
+def not_read_from_inputs(model: str, cylinders: int = 1) -> set[str]:
     """The parameters `model` never reads when the crank inputs come from outside (replay of a
-    recording, the live dynamics node): the engine's operating point and cylinder model are in
-    the inputs, so the combustion settings are not read either; nor the engine description
-    (cylinders, layout, ...: replay serves one cylinder). The dynamics node reads both for an
-    engine (it models its cylinders' pressures, docs/engine.md) and takes them off this set."""
-    return not_read(model, "engine", "replay") | set(COMBUSTION_NAMES) | set(ENGINE_NAMES)
+    recording, the live dynamics node): the engine's operating point is in the inputs, and so is a
+    single cylinder's pressure, so its combustion settings are not read either. An engine
+    (`cylinders` > 1, docs/engine.md) reads them: a cylinder without its own pressure topic runs on
+    its modelled pressure."""
+    unread = not_read(model, "engine", "replay")
+    return unread if cylinders > 1 else unread | set(COMBUSTION_NAMES)
 
 
 # The load given as a design quantity replaces the cylinder's heat release: not both.

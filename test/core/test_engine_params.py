@@ -195,12 +195,17 @@ def test_a_bad_engine_sweep_is_one_error_naming_it(spec: dict, message: str) -> 
     assert message in str(info.value) and "\n" not in str(info.value), str(info.value)
 
 
-def test_replay_counts_the_engine_description_as_not_read() -> None:
-    """(The live node serves an engine: test/ros/nodes/test_engine_node.py.)"""
+def test_inputs_from_outside_read_the_engine_and_an_engines_combustion_settings() -> None:
+    """Replay and the live node take the engine description (it makes an engine); a single cylinder's
+    pressure comes from the inputs, an engine's cylinders without a pressure topic run on their model."""
+    from piston_vib_core.params import COMBUSTION_NAMES
     from piston_vib_ros.sweep.quantities import not_read_from_inputs
 
     for model in ("seed", "squeeze", "secondary"):
-        assert set(ENGINE_NAMES) <= not_read_from_inputs(model)
+        assert not set(ENGINE_NAMES) & not_read_from_inputs(model, 1)
+        assert not set(ENGINE_NAMES) & not_read_from_inputs(model, 4)
+        assert set(COMBUSTION_NAMES) <= not_read_from_inputs(model, 1)
+        assert not set(COMBUSTION_NAMES) & not_read_from_inputs(model, 4)
 
 
 def test_fmu_refuses_an_engine_of_several_cylinders_in_one_line(tmp_path: Path, subprocess_env: dict[str, str]) -> None:

@@ -38,6 +38,7 @@ point, so any chunking gives the same blocks.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,6 +85,24 @@ class CycleInputs:
     # virtual point's is the next sample's; None: the row's own time).
     real: NDArray[np.bool_] | None = None
     sample_t_s: FloatArray | None = None
+
+
+SIDE_SIGN = {"thrust": 1.0, "anti-thrust": -1.0}  # a side as a number (+1 thrust), as the outputs carry it
+
+
+def summary_values(block: Mapping[str, Any], t_s: float) -> dict[str, float]:
+    """The values of a cycle block's one-row summary (piston/cycle_summary, the FMU's cycle outputs) that
+    the block does not hold as numbers: its time `t_s` (the caller's clock), duration, completeness, slap
+    count, largest impact speed and the side of its minimum film; every other value is the block's own."""
+    events: Sequence[Mapping[str, Any]] = block["slap_events"]
+    return {
+        "t_s": float(t_s),
+        "duration_s": float(block["end_t_s"] - block["start_t_s"]),
+        "complete": 1.0 if block["complete"] else 0.0,
+        "slap_count": float(len(events)),
+        "impact_velocity_max_m_per_s": max((float(ev["impact_velocity_m_per_s"]) for ev in events), default=0.0),
+        "min_film_side": SIDE_SIGN[block["min_film_side"]],
+    }
 
 
 def _at_cycle_start(angle_rad: float, index: int) -> bool:

@@ -93,6 +93,7 @@ def test_the_simulator_drives_an_inline_4_and_every_cylinder_and_the_block_are_r
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == sorted([*per_cylinder, "engine_engine.png"])
     for k in range(1, 5):
         assert f"cylinder {k}: " in res.stdout and "firing TDC from the cylinder pressure" in res.stdout
+        assert f"(pressure: its recorded {topics.cylinder_pressure_topic(k)})" in res.stdout  # what it ran on
 
 
 def thetas(joints: list) -> np.ndarray:

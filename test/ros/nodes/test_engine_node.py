@@ -254,6 +254,23 @@ def test_every_cylinder_draws_its_piston_at_its_place_and_it_is_recorded(
             assert float(pos @ lateral) == pytest.approx(500.0 * x, abs=1e-12)
             moved += abs(x) > 1e-7
         assert moved > 0  # the displacement shown is not all zero
+    # the recording replays to what the node published: every cylinder, its markers, the block
+    from piston_vib_ros.markers.output import MarkerSettings
+    from piston_vib_ros.replay.engine import replay_file
+
+    again = tmp_path / "replayed.mcap"
+    replay_file(live, again, pv.load_preset(preset), "squeeze", markers=MarkerSettings(1000.0, 500.0))
+    replayed = read_mcap_ros2(again)
+    for topic in [f"{topics.cylinder_prefix(k)}{t}" for k in range(1, cylinders + 1)
+                  for t in (topics.DISPLACEMENT_TOPIC, topics.FORCE_TOPIC, topics.MARKERS_TOPIC)] + [
+                      topics.ENGINE_FORCES_TOPIC]:  # fmt: skip
+        mine, node = replayed[f"{ros_namespace}/{topic}"], recorded[f"{ros_namespace}/{topic}"]
+        assert len(mine) == len(node), topic
+        for (_, a), (_, b) in zip(mine, node, strict=True):
+            if "vector" in a:
+                assert_close(np.array([a["vector"]["x"]]), np.array([b["vector"]["x"]]))
+            elif "data" in a:
+                assert_close(np.asarray(a["data"]), np.asarray(b["data"]))
 
 
 def stamped_pressure(stamp_ns: int, p_pa: float) -> object:
