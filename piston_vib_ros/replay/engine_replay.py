@@ -170,10 +170,10 @@ class EngineReplay(ReplayEngine):
         return out
 
     # -- samples and their cylinders' pressures -------------------------------------------------------
-    def _samples(self, table: MessageTable, last: bool) -> tuple[SampleBlock, NDArray[np.intp], F64]:
+    def _samples(self, table: MessageTable, last: bool) -> tuple[SampleBlock, F64]:
         """(the chunk's crank samples in the order they are solved, with `message` the row whose arrival let
-        each go; the row of each in the assembler's block; each cylinder's measured pressure per sample, NaN
-        where it runs on its model: (cylinders, samples))."""
+        each go; each cylinder's measured pressure per sample, NaN where it runs on its model: (cylinders,
+        samples))."""
         kinds = self._kind[table.channel_id]
         crank_rows = np.flatnonzero(kinds != KIND_CYLINDER_PRESSURE)
         block = self.assembler.assemble(table.take(crank_rows), kinds[crank_rows], last)
@@ -181,12 +181,12 @@ class EngineReplay(ReplayEngine):
         n = len(block)
         self.report.samples += n  # assembled (an unpaired sample is dropped in the chain)
         if self.pressures is None:
-            return block, np.arange(n), np.full((self.cylinders.count, n), np.nan)
+            return block, np.full((self.cylinders.count, n), np.nan)
         return self._paired(block, table, kinds, last)
 
     def _paired(
         self, block: SampleBlock, table: MessageTable, kinds: NDArray[np.int8], last: bool
-    ) -> tuple[SampleBlock, NDArray[np.intp], F64]:
+    ) -> tuple[SampleBlock, F64]:
         """The samples through the node's chain of per-cylinder pairings, message by message in file order."""
         joined = self.pressures
         assert joined is not None
@@ -237,7 +237,7 @@ class EngineReplay(ReplayEngine):
             [[np.nan if v is None else v for v in (p or [None] * self.cylinders.count)] for p in pressures], float
         ).reshape(idx.size, self.cylinders.count)
         moved = _take(combined, idx)
-        return dataclasses.replace(moved, message=np.asarray(rows, np.intp)), idx, held.T
+        return dataclasses.replace(moved, message=np.asarray(rows, np.intp)), held.T
 
     # -- solving ----------------------------------------------------------------------------------------
     def _refuse(self, block: SampleBlock) -> NDArray[np.bool_]:
@@ -295,7 +295,7 @@ class EngineReplay(ReplayEngine):
 
     # -- one chunk ----------------------------------------------------------------------------------------
     def chunk(self, table: MessageTable, last: bool = False) -> None:
-        block, _, measured = self._samples(table, last)
+        block, measured = self._samples(table, last)
         rep = self.report
         rep.input_messages += len(table)
         ok = self._refuse(block)
