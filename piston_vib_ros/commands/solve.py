@@ -95,7 +95,7 @@ def params_from_args(args: argparse.Namespace) -> PistonParams:
 
 def single_cylinder(params: PistonParams, what: str) -> PistonParams:
     """`params` if they are one cylinder's; CommandError for an engine of several, which `what` (a command
-    that serves one cylinder: replay, fmu) would otherwise run as its first cylinder without a word."""
+    that serves one cylinder: fmu) would otherwise run as its first cylinder without a word."""
     if params.cylinders > 1:
         raise CommandError(
             f"cylinders={params.cylinders}: {what} serves one cylinder; an engine of several is solved by "
