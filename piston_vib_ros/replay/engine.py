@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -174,6 +175,16 @@ class ReplayEngine:
             self.counts,
         )
         self._fields = self.out.fields
+        engine_topics = sorted(
+            info.topic
+            for info in reader.channels.values()
+            if info.message_count and re.fullmatch(re.escape(inputs.namespace) + r"/cylinder_\d+/pressure", info.topic)
+        )
+        if engine_topics:  # an engine's recording replayed as one cylinder: say what is not read
+            self.report.events.append(
+                f"{', '.join(engine_topics)} not read: one cylinder reads {topics.PRESSURE_TOPIC}; to replay an "
+                "engine, give its parameters (docs/engine.md)"
+            )
 
     # -- solving -----------------------------------------------------------------------------
     def _solve(self, block: SampleBlock) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:

@@ -6,6 +6,7 @@ own namespace; the subprocess tests of the executables are in test_graph_process
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -119,10 +120,15 @@ def test_angle_torque_pairs_are_solved_with_their_arrival_stamps(harness: Harnes
         assert harness.spin_until(lambda k=k: len(harness.outputs[topics.DISPLACEMENT_TOPIC]) == k + 1)
     out = collected(harness)
     assert np.all(np.diff(out["stamp_ns"]) > 0)
-    ref = offline(out["stamp_ns"], data["theta"], data["torque"])  # no omega: the seed does not need it
-    assert_close(out["x"], ref.x_m)
-    assert_close(out["y"], ref.y_m)
-    assert_close(out["fx"], ref.fx_n)
+    # stamped on arrival: on a loaded machine two arrivals may lie more than max_gap_s (0.5 s) apart, and the
+    # node restarts its run there as it must; the reference restarts at the same arrival gaps
+    starts = [0, *(np.flatnonzero(np.diff(out["stamp_ns"]) > 0.5e9) + 1).tolist(), n]
+    parts = [
+        offline(out["stamp_ns"][a:b], data["theta"][a:b], data["torque"][a:b])  # no omega: the seed needs none
+        for a, b in itertools.pairwise(starts)
+    ]
+    for got, name in (("x", "x_m"), ("y", "y_m"), ("fx", "fx_n")):
+        assert_close(out[got], np.concatenate([getattr(part, name) for part in parts]))
 
 
 def test_batches_give_batches_equal_to_the_offline_core(harness: Harness) -> None:

@@ -307,3 +307,15 @@ def test_a_sample_still_waiting_at_the_end_of_the_file_is_decided_with_the_press
     read = read_mcap_ros2(out)
     stamps = engine_table(read[f"/bench/{topics.ENGINE_FORCES_TOPIC}"])["t_s"]
     np.testing.assert_array_equal(stamps, data["stamp_ns"] * 1e-9)
+
+
+def test_an_engine_recording_replayed_as_one_cylinder_says_its_pressures_are_not_read(tmp_path: Path) -> None:
+    data = crank(20)
+    src = tmp_path / "engine.mcap"
+    write_engine_recording(src, data, {2: modelled(data)[1]})
+    proc = run_cli("replay", str(src), "-o", str(tmp_path / "one.mcap"), "--preset", "lu2018")
+    assert proc.returncode == 0, proc.stderr
+    assert (
+        f"event: /bench/{topics.cylinder_pressure_topic(2)} not read: one cylinder reads {topics.PRESSURE_TOPIC}"
+        in proc.stdout
+    )
