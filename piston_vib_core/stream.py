@@ -84,7 +84,7 @@ def check_model_params(params: PistonParams, model: str) -> None:
 
 
 @cites(SOURCE_PAPER, LU_2018)
-def make_stream(params: PistonParams, model: str = "seed", **options: object) -> PistonStream:
+def make_stream(params: PistonParams, model: str = "seed", **options: object) -> SteppablePistonStream:
     """A streaming solver of `model` for `params`: samples in, the model's outputs out.
 
     Parameters
@@ -102,7 +102,7 @@ def make_stream(params: PistonParams, model: str = "seed", **options: object) ->
 
     Returns
     -------
-    PistonStream
+    SteppablePistonStream
         Its `process(t_s, theta_rad, torque_n_m, omega_rad_s=None, pressure_pa=None)` returns a
         `StreamOutput`; `reset()` starts again at rest; every model's `step(...)` takes one
         sample in plain floats.

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from piston_vib_core.core_types import StreamInput, StreamOutput
+from piston_vib_core.core_types import StepResult, StreamInput, StreamOutput, limit_problem
 from piston_vib_core.engine.cylinder_layout import CylinderLayout
 from piston_vib_core.engine.cylinder_pressure import CylinderPressureModel
 from piston_vib_core.engine.piston_forces import CrankTrainModel, torque_from_pressure
@@ -147,6 +147,17 @@ class EngineCylinders:
         theta = np.asarray(theta_rad, dtype=float)
         out = engine_outputs(self.layout, self.cranks, theta, theta, omega_rad_s, torques_n_m, side_forces_n)
         return {name: out[name] for name in OUTPUT_COLUMNS}
+
+
+@dataclass
+class EngineStep:
+    """One sample's outputs (`EngineStream.step`): each cylinder's (fx, fy, x, y, vx, vy), its pressure and
+    torque, and the block's `shaking.OUTPUT_COLUMNS` in order, all plain floats."""
+
+    cylinders: list[StepResult]
+    pressure_pa: list[float]
+    torque_n_m: list[float]
+    engine: list[float]
 
 
 @dataclass
@@ -265,3 +276,45 @@ class EngineStream:
         ]
         engine = self.cylinders.outputs(inp.theta_rad, omega, torques, [o.fx_n for o in outs])
         return EngineStreamOutput(outs, pressures, torques, engine)
+
+    def step(
+        self,
+        t_s: float,
+        theta_rad: float,
+        omega_rad_s: float,
+        pressures_pa: Sequence[float | None] | None = None,
+    ) -> EngineStep:
+        """One sample in plain floats (an FMU's doStep): the same inputs, rules and results as `process`
+        of one sample, through each cylinder's `step` and the one-sample block loads
+        (`EngineCylinders.torques_one`, `outputs_one`); test/core/engine/test_engine_step.py holds the two
+        equal. The bench torque is not an argument: no cylinder reads it (module docstring).
+
+        Raises
+        ------
+        ValueError
+            As `process`: a non-finite or out-of-range value (naming the cylinder for a pressure), a time
+            before the previous sample's, or a pressure list whose length is not the number of cylinders.
+            Nothing is solved then.
+        """
+        n = self.cylinders.count
+        given: Sequence[float | None] = [None] * n if pressures_pa is None else pressures_pa
+        if len(given) != n:
+            raise ValueError(f"pressures_pa: {len(given)} entries for {n} cylinders")
+        for name, value in (("t_s", t_s), ("theta_rad", theta_rad), ("omega_rad_s", omega_rad_s)):
+            if (problem := limit_problem(name, value)) is not None:
+                raise ValueError(problem)
+        for c, p in enumerate(given, start=1):
+            if p is not None and (problem := limit_problem("pressure_pa", p)) is not None:
+                raise ValueError(f"cylinder {c}: {problem}")
+        last = self.last_time_s
+        if last is not None and t_s < last:
+            raise ValueError(f"sample time {t_s!r} is before the previous sample {last!r}")
+        modelled = self.cylinders.model_pressures_pa(np.array([theta_rad])) if any(p is None for p in given) else []
+        pressures = [float(modelled[c][0]) if p is None else float(p) for c, p in enumerate(given)]
+        torques = self.cylinders.torques_one(theta_rad, omega_rad_s, pressures)
+        outs = [
+            stream.step(t_s, self.cylinders.cycle_angle_one(c, theta_rad), torque, omega_rad_s, p)
+            for c, (stream, torque, p) in enumerate(zip(self.streams, torques, pressures, strict=True), start=1)
+        ]
+        engine = self.cylinders.outputs_one(theta_rad, omega_rad_s, torques, [out[0] for out in outs])
+        return EngineStep(outs, pressures, torques, engine)

@@ -50,6 +50,17 @@ ENGINE_COLUMNS: tuple[str, ...] = (
     "F_side_sum_N",
 )
 OUTPUT_COLUMNS: tuple[str, ...] = ENGINE_COLUMNS[2:]
+# What each output column is (module docstring; the frame is `cylinder_layout`'s).
+OUTPUT_DESCRIPTIONS: dict[str, str] = {
+    "F_shake_x_N": "shaking force on the block along the crank axis",
+    "F_shake_y_N": "shaking force on the block across the cylinder axis (y completes x, z)",
+    "F_shake_z_N": "shaking force on the block along the cylinder axis (V, boxer: the banks' bisector)",
+    "M_shake_x_N_m": "shaking moment on the block about x, about the block point midway along the crank axis",
+    "M_shake_y_N_m": "shaking moment on the block about y (rocking), about the block point",
+    "M_shake_z_N_m": "shaking moment on the block about z (yawing), about the block point",
+    "T_reaction_N_m": "reaction torque on the block: minus the sum of the cylinders' crank torques",
+    "F_side_sum_N": "sum of the cylinders' side forces, each + towards its own thrust side",
+}
 
 
 def cylinder_crank_angle_rad(layout: CylinderLayout, c: int, theta_rad: ArrayLike) -> FloatArray:

@@ -6,7 +6,9 @@
 Inputs theta_rad, omega_rad_s, torque_n_m, pressure_pa (or, with --excitation engine, none: the
 core's engine excitation at the parameter rpm); outputs Fx_N, Fy_N, x_m, y_m, vx_m_per_s,
 vy_m_per_s, for secondary also its per-sample quantities and the last cycle's metrics; every
-physical parameter a parameter with the preset's value as start value. Built with pythonfmu;
+physical parameter the model reads a parameter with the preset's value as start value. An engine
+(--preset lu2018_i4, cylinders > 1): inputs theta_rad, omega_rad_s and cylinder_K.pressure_pa, every
+cylinder's outputs as cylinder_K.<name> and the block's loads (F_shake_x_N, ...). Built with pythonfmu;
 the FMU carries the core's sources, so the target needs a Python 3 with numpy and scipy (not
 piston_vib). One doStep(t, h) is one sample of the core at t + h.
 See docs/fmu.md.
@@ -17,10 +19,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from piston_vib_core.params import COMBUSTION_NAMES
 from piston_vib_core.stream import MODELS
 from piston_vib_ros.commands import CommandError
-from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args, single_cylinder
+from piston_vib_ros.commands.solve import add_param_arguments, check_overrides, params_from_args, speed_from_args
 
 HELP = "FMI 2.0 co-simulation FMU of the model (pythonfmu)"
 
@@ -39,31 +40,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--use-pressure-input",
         action="store_true",
-        help="start value of use_pressure_input: the pressure input drives the side force",
+        help="start value of use_pressure_input: the pressure input drives the side force (an engine: of every "
+        "cylinder's cylinder_K.use_pressure_input)",
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    from piston_vib_ros.export.fmu import FmuError, build_fmu
+    from piston_vib_ros.export.fmu import FmuError, build_fmu, unread_parameters
 
     if args.output.suffix.lower() != ".fmu":
         raise CommandError(f"{args.output.name}: an FMU's file name ends in .fmu")
     if args.use_pressure_input and args.excitation == "engine":
         raise CommandError("--use-pressure-input is for --excitation inputs (the engine excitation has its pressure)")
-    from piston_vib_ros.sweep.quantities import not_read
-
-    ignored = not_read(args.model, "engine", "fmu")
-    if args.excitation == "inputs":
-        # as replay: the FMU's inputs are the excitation, so the engine's cylinder model is not read
-        ignored |= set(COMBUSTION_NAMES)
-    check_overrides(args.overrides, ignored, f"the {args.model} model's FMU (excitation {args.excitation})")
-    params = single_cylinder(params_from_args(args), "an FMU")
+    params = params_from_args(args)
+    ignored = unread_parameters(args.model, args.excitation, params.cylinders)
+    check_overrides(args.overrides, ignored, f"the {args.model} model's FMU (excitation {args.excitation})", params)
+    rpm = speed_from_args(args)[0] if args.excitation == "engine" else None
     try:
         out = build_fmu(
-            args.output, params, args.model, use_pressure_input=args.use_pressure_input, excitation=args.excitation
+            args.output,
+            params,
+            args.model,
+            use_pressure_input=args.use_pressure_input,
+            excitation=args.excitation,
+            rpm=rpm,
         )
     except FmuError as exc:
         raise CommandError(str(exc), exit_code=1) from None
     size_kib = out.stat().st_size // 1024
-    print(f"wrote {out} (FMI 2.0 co-simulation, model {args.model}, excitation {args.excitation}, {size_kib} KiB)")
+    engine = f"engine of {params.cylinders} cylinders, " if params.cylinders > 1 else ""
+    print(
+        f"wrote {out} (FMI 2.0 co-simulation, {engine}model {args.model}, excitation {args.excitation}, {size_kib} KiB)"
+    )
     return 0

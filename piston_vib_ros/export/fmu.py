@@ -3,10 +3,16 @@
 The FMU holds, in its resources folder: the slave (export/fmu_slave.py) and what makes its host
 exit cleanly (export/fmu_exit.py), pythonfmu's Python side (its builder puts it there),
 piston_vib_core's sources (so the target needs neither
-piston_vib nor pythonfmu installed) and `piston_vib_fmu.json` (model and parameters, which
-are also the parameters' start values in modelDescription.xml). pythonfmu's binary for
+piston_vib nor pythonfmu installed) and `piston_vib_fmu.json` (model, excitation, the parameters
+the FMU exposes with their start values, and those fixed at build). pythonfmu's binary for
 linux64 and win64 calls into the Python of the process that loads it (a Python host such as
 FMPy); on the target: a Python 3 with numpy and scipy.
+
+Which parameters are FMU parameters (`fmu_parameters`): those the model reads under the FMU's
+excitation, each settable before initialisation; fixed at build are the engine description
+(cylinders, layout, firing order, throws, bank angle, pitch: they decide the FMU's variables and its
+phasing), list and free-text values (no FMI type holds them) and the parameters the model does not read
+(an FMU parameter that changes nothing would be a silent one).
 """
 
 from __future__ import annotations
@@ -17,9 +23,10 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from piston_vib_core.errors import PistonVibError
-from piston_vib_core.params import PistonParams
+from piston_vib_core.params import CYLINDER_KEY, ENGINE_NAMES, PARAM_SPECS, PistonParams
 from piston_vib_core.stream import MODELS
 
 SLAVE = Path(__file__).with_name("fmu_slave.py")
@@ -31,12 +38,39 @@ class FmuError(PistonVibError):
     """An FMU that cannot be built (one line for the user)."""
 
 
+def unread_parameters(model: str, excitation: str, cylinders: int) -> set[str]:
+    """The parameters an FMU of `model` under `excitation` never reads. Its inputs are the crank's as a
+    replay's are (`not_read_from_inputs`: a single cylinder's pressure is an input, an engine's cylinders
+    without one run on their model); the engine excitation reads what `solve` under it reads."""
+    from piston_vib_ros.sweep.quantities import not_read, not_read_from_inputs
+
+    if excitation == "inputs":
+        return not_read_from_inputs(model, cylinders)
+    return not_read(model, "engine", "fmu")
+
+
+def fmu_parameters(params: PistonParams, model: str, excitation: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(FMU parameters, fixed at build): name -> value of each, split as the module docstring says; a
+    per-cylinder override `cylinder_K.NAME` goes where NAME goes."""
+    unread = unread_parameters(model, excitation, params.cylinders)
+    free: dict[str, Any] = {}
+    fixed: dict[str, Any] = {}
+    for name, value in params.to_dict().items():
+        match = CYLINDER_KEY.match(name)
+        own = match.group(2) if match else name
+        spec = PARAM_SPECS[own]
+        settable = own not in ENGINE_NAMES and own not in unread and spec.kind is not list and not spec.form
+        (free if settable else fixed)[name] = value
+    return free, fixed
+
+
 def build_fmu(
     out: str | os.PathLike[str],
     params: PistonParams,
     model: str,
     use_pressure_input: bool = False,
     excitation: str = "inputs",
+    rpm: float | None = None,
 ) -> Path:
     """Write the FMU to `out` (complete, or not at all).
 
@@ -45,9 +79,18 @@ def build_fmu(
     out : path of the FMU to write.
     params : the physical parameters (their values are the FMU parameters' start values).
     model : one of MODELS.
-    use_pressure_input : start value of the FMU's use_pressure_input (excitation "inputs").
-    excitation : "inputs" (crank angle, speed, torque, pressure are FMU inputs) or "engine"
-        (the core's engine excitation drives the model; no inputs).
+    use_pressure_input : start value of the FMU's use_pressure_input (excitation "inputs"; an engine's:
+        of every cylinder's cylinder_K.use_pressure_input).
+    excitation : "inputs" (crank angle, speed, torque, pressure are FMU inputs; an engine's: crank angle,
+        speed and each cylinder's pressure) or "engine" (the core's engine excitation drives the model;
+        no inputs).
+    rpm : start value of the engine excitation's `rpm` (the preset's operating point).
+
+    Raises
+    ------
+    FmuError
+        An unknown model or excitation, a path that cannot be written, or pythonfmu's failure; nothing
+        is left at `out` then.
     """
     from pythonfmu.builder import FmuBuilder
 
@@ -72,12 +115,14 @@ def build_fmu(
         shutil.copy2(SLAVE, script)
         shutil.copy2(EXIT, src / EXIT.name)
         config = src / "piston_vib_fmu.json"
-        values = params.to_dict()
+        free, fixed = fmu_parameters(params, model, excitation)
         config.write_text(
             json.dumps(
                 {
                     "model": model,
-                    "params": values,
+                    "params": free,
+                    "fixed": fixed,
+                    "rpm": rpm,
                     "excitation": excitation,
                     "use_pressure_input": use_pressure_input,
                     # the secondary's cycle outputs: the piston/cycle_summary row's fields

@@ -18,12 +18,18 @@ Variables (docs/fmu.md lists them per model; test/ros/export/test_fmu.py checks 
   as `last_cycle.<field>` (the piston/cycle_summary row, updated once per cycle, 0 until the
   first cycle is complete);
 - parameters (fixed: set before initialisation, validated then): `model`, every physical
-  parameter under its canonical name with the preset's value as start value (optional ones
-  -1 for "derived", as on the ROS graph), `use_omega_input` (false: speed derived from the
-  angle) and `use_pressure_input` (true: the pressure input drives the side force); with the
-  engine excitation `rpm`, `speed_variation`, `speed_variation_order` and `fired` instead of the
-  last two. A list-valued parameter (the secondary model's skirt_profile_table) has no FMI type:
-  it is fixed at build time.
+  parameter the model reads under the FMU's excitation, under its canonical name with the preset's
+  value as start value (optional ones -1 for "derived", as on the ROS graph), `use_omega_input`
+  (false: speed derived from the angle) and `use_pressure_input` (true: the pressure input drives the
+  side force); with the engine excitation `rpm`, `speed_variation`, `speed_variation_order` and
+  `fired` instead of the last two. The build fixes the rest (`piston_vib_fmu.json`'s "fixed": the
+  engine description, list and free-text values, the parameters the model does not read).
+- an engine (`cylinders` > 1, fixed at build): `EngineStream` runs every cylinder from the one crank;
+  the inputs are theta_rad (the engine's angle from cylinder 1's firing TDC, over the 720 deg cycle),
+  omega_rad_s (always read: the torques and shaking forces follow it) and `cylinder_K.pressure_pa`,
+  read where `cylinder_K.use_pressure_input` (else the cylinder's modelled pressure); every output above
+  is cylinder K's as `cylinder_K.<name>`, and the block's loads (`shaking.OUTPUT_COLUMNS`) are outputs
+  under their own names; a per-cylinder override is the parameter `cylinder_K.NAME`.
 Time: every doStep(t, h) is one sample of the core at time t + h with the inputs as set for
 the step (held over it, the co-simulation convention); the outputs are the core's at t + h.
 The state starts from rest at the first step.
@@ -48,9 +54,11 @@ if _HERE not in sys.path:
 
 from fmu_exit import binary_path, error_path_references, release_at_exit  # noqa: E402  (next to this file, as the core)
 
+from piston_vib_core.engine.engine_stream import EngineStream  # noqa: E402
 from piston_vib_core.engine.excitation import CrankMotion, EngineExcitation  # noqa: E402
+from piston_vib_core.engine.shaking import OUTPUT_COLUMNS, OUTPUT_DESCRIPTIONS  # noqa: E402
 from piston_vib_core.models.secondary.cycle import summary_values  # noqa: E402
-from piston_vib_core.params import PARAM_SPECS, from_mapping  # noqa: E402
+from piston_vib_core.params import CYLINDER_KEY, PARAM_SPECS, from_mapping  # noqa: E402
 from piston_vib_core.stream import make_stream  # noqa: E402
 
 CONFIG = "piston_vib_fmu.json"
@@ -65,6 +73,16 @@ INPUTS = {
     "torque_n_m": ("N m", "crank torque from the gas force (drives the side force without pressure)"),
     "pressure_pa": ("Pa", "cylinder pressure (read when use_pressure_input)"),
 }
+# an engine's inputs instead (cylinder K's pressure: PRESSURE_INPUT, its switch USE_PRESSURE)
+ENGINE_INPUTS = {
+    "theta_rad": (
+        "rad",
+        "engine crank angle, 0 = cylinder 1's firing TDC, over the 720 deg cycle (unwrapped or in [0, 4 pi))",
+    ),
+    "omega_rad_s": ("rad/s", "crank speed"),
+}
+PRESSURE_INPUT = "pressure_pa"
+USE_PRESSURE = "use_pressure_input"
 OUTPUTS = {
     "Fx_N": ("N", "lateral force on the piston, + towards thrust"),
     "Fy_N": ("N", "reciprocating force on the piston"),
@@ -231,14 +249,14 @@ class PistonVib(Fmi2Slave):
         if self.excitation not in EXCITATIONS:
             raise ValueError(f"excitation {self.excitation!r}: one of {', '.join(EXCITATIONS)}")
         self._units: dict[str, str] = {}  # variable name -> unit (for the model description)
+        self._values: dict[str, Any] = {}  # every parameter's value but `model`, by name
         self._register("model", String, Fmi2Causality.parameter, "solver model", "")
+        self._fixed: dict[str, Any] = dict(config.get("fixed", {}))  # fixed at build (module docstring)
+        self.cylinders = int(self._fixed.get("cylinders", 1))
         self._param_names = []
-        self._fixed: dict[str, Any] = {}  # list-valued parameters: no FMI type holds them, fixed at build
         for name, value in config["params"].items():
-            spec = PARAM_SPECS[name]
-            if spec.kind is list or spec.form:  # lists and free text (firing order, throws): fixed at build
-                self._fixed[name] = value
-                continue
+            match = CYLINDER_KEY.match(name)
+            spec = PARAM_SPECS[match.group(2) if match else name]
             var: Any
             start: Any
             if spec.choices:
@@ -248,41 +266,58 @@ class PistonVib(Fmi2Slave):
                 var = {bool: Boolean, int: Integer}.get(spec.kind, Real)
                 start = spec.kind(value) if var is not Real else (DERIVED if value is None else float(value))
                 desc = spec.description + (f"; {DERIVED:g} = derived" if spec.optional else "")
-            setattr(self, name, start)
-            self._register(name, var, Fmi2Causality.parameter, desc, spec.unit if var is Real else "")
+            desc = f"cylinder {match.group(1)}: {desc}" if match else desc
+            self._parameter(name, var, start, desc, spec.unit if var is Real else "")
             self._param_names.append(name)
         self._inputs: dict[str, float] = {}
-        if self.excitation == "inputs":
-            self.use_omega_input = True
-            self.use_pressure_input = bool(config.get("use_pressure_input", False))
-            self._register("use_omega_input", Boolean, Fmi2Causality.parameter, "false: speed derived from the angle")
-            self._register(
-                "use_pressure_input", Boolean, Fmi2Causality.parameter, "true: the pressure input drives the side force"
-            )
+        use_pressure = bool(config.get("use_pressure_input", False))
+        if self.excitation == "inputs" and self.cylinders > 1:
+            for name, (unit, desc) in ENGINE_INPUTS.items():
+                self._input(name, unit, desc)
+            for k in range(1, self.cylinders + 1):
+                desc = f"true: cylinder_{k}.{PRESSURE_INPUT} is cylinder {k}'s pressure; false: its model's"
+                self._parameter(f"cylinder_{k}.{USE_PRESSURE}", Boolean, use_pressure, desc)
+            for k in range(1, self.cylinders + 1):
+                self._input(
+                    f"cylinder_{k}.{PRESSURE_INPUT}",
+                    "Pa",
+                    f"cylinder {k}'s pressure (read when cylinder_{k}.{USE_PRESSURE})",
+                )
+        elif self.excitation == "inputs":
+            self._parameter("use_omega_input", Boolean, True, "false: speed derived from the angle")
+            self._parameter(USE_PRESSURE, Boolean, use_pressure, "true: the pressure input drives the side force")
             for name, (unit, desc) in INPUTS.items():
-                self._inputs[name] = 0.0
-                self._register(name, Real, Fmi2Causality.input, desc, unit, store=self._inputs)
+                self._input(name, unit, desc)
         else:
             for name, (unit, desc, default) in ENGINE_PARAMETERS.items():
-                setattr(self, name, default)
-                var = Boolean if isinstance(default, bool) else Real
-                self._register(name, var, Fmi2Causality.parameter, desc, unit)
+                if name == "rpm" and config.get("rpm") is not None:
+                    default = float(config["rpm"])  # the preset's operating point
+                self._parameter(name, Boolean if isinstance(default, bool) else Real, default, desc, unit)
         self._outputs: dict[str, float] = {}
-        for name, (unit, desc) in OUTPUTS.items():
-            self._register_output(name, desc, unit)
         self._step_outputs: tuple[str, ...] = ()
         self._cycle_fields: tuple[str, ...] = tuple(config.get("cycle_fields", ()))
         if self.model == "secondary":
             from piston_vib_core.models.secondary.stream import STEP_OUTPUTS
 
             self._step_outputs = STEP_OUTPUTS
-            for name in STEP_OUTPUTS:
-                self._register_output(name, SECONDARY_DESCRIPTIONS.get(name, name), unit_of(name))
+        # each cylinder's outputs, under cylinder_K. on an engine
+        self._prefixes = [""] if self.cylinders == 1 else [f"cylinder_{k}." for k in range(1, self.cylinders + 1)]
+        for prefix in self._prefixes:
+            which = f"cylinder {prefix[9:-1]}: " if prefix else ""
+            for name, (unit, desc) in OUTPUTS.items():
+                self._register_output(prefix + name, which + desc, unit)
+            for name in self._step_outputs:
+                self._register_output(prefix + name, which + SECONDARY_DESCRIPTIONS.get(name, name), unit_of(name))
             for name in self._cycle_fields:
-                desc = "last complete cycle: " + SECONDARY_DESCRIPTIONS.get(name, name)
-                self._register_output(CYCLE_PREFIX + name, desc, unit_of(name), discrete=True)
-        self._stream: Any = None
-        self._engine: Any = None
+                desc = f"{which}last complete cycle: " + SECONDARY_DESCRIPTIONS.get(name, name)
+                self._register_output(prefix + CYCLE_PREFIX + name, desc, unit_of(name), discrete=True)
+        if self.cylinders > 1:
+            for name in OUTPUT_COLUMNS:
+                self._register_output(name, OUTPUT_DESCRIPTIONS[name], unit_of(name))
+        self._stream: Any = None  # a single cylinder's
+        self._engine: Any = None  # a single cylinder's engine excitation
+        self._engine_stream: EngineStream | None = None
+        self._motion: CrankMotion | None = None  # an engine's crank under the engine excitation
 
     # --- variables ---------------------------------------------------------------------------------
     def _register(
@@ -297,6 +332,14 @@ class PistonVib(Fmi2Slave):
         self.register_variable(var(name, **kwargs), nested=False)
         if unit:
             self._units[name] = unit
+
+    def _parameter(self, name: str, var: Any, start: Any, description: str, unit: str = "") -> None:
+        self._values[name] = start
+        self._register(name, var, Fmi2Causality.parameter, description, unit, store=self._values)
+
+    def _input(self, name: str, unit: str, description: str) -> None:
+        self._inputs[name] = 0.0
+        self._register(name, Real, Fmi2Causality.input, description, unit, store=self._inputs)
 
     def _register_output(self, name: str, description: str, unit: str, discrete: bool = False) -> None:
         self._outputs[name] = 0.0
@@ -360,56 +403,84 @@ class PistonVib(Fmi2Slave):
     def _build_model(self) -> None:
         values = dict(self._fixed)
         for name in self._param_names:
-            value = getattr(self, name)
-            values[name] = None if PARAM_SPECS[name].optional and value == DERIVED else value
+            value = self._values[name]
+            match = CYLINDER_KEY.match(name)
+            optional = PARAM_SPECS[match.group(2) if match else name].optional
+            values[name] = None if optional and value == DERIVED else value
+        v = self._values
         try:
+            if self.excitation == "engine":
+                motion = CrankMotion(float(v["rpm"]), float(v["speed_variation"]), float(v["speed_variation_order"]))
+            if self.cylinders > 1:
+                if self.excitation == "engine" and not v["fired"]:  # motored: every cylinder's heat release 0
+                    values |= {k: 0.0 for k in values if k.split(".")[-1] == "heat_release_j"}
+                self._engine_stream = EngineStream(from_mapping(values), self.model)
+                self._motion = motion if self.excitation == "engine" else None
+                return
             params = from_mapping(values)
             self._stream = make_stream(params, self.model)
             if self.excitation == "engine":
-                motion = CrankMotion(float(self.rpm), float(self.speed_variation), float(self.speed_variation_order))
-                self._engine = EngineExcitation(params, motion, fired=bool(self.fired))
+                self._engine = EngineExcitation(params, motion, fired=bool(v["fired"]))
         except ValueError as exc:  # ParameterError, an unknown model, a bad speed: one line naming the value
             self.log(str(exc), Fmi2Status.error, "logStatusError")
             raise
 
     def _sample(self, t: float) -> tuple[float, float, float | None, float | None]:
-        """(theta, torque, omega, pressure) of the sample at t: the inputs held over the step, or
-        the engine excitation at t."""
+        """(theta, torque, omega, pressure) of a single cylinder's sample at t: the inputs held over the
+        step, or the engine excitation at t."""
         if self._engine is not None:
             e = self._engine.at([t])
             return float(e.theta_rad[0]), float(e.torque_n_m[0]), float(e.omega_rad_s[0]), float(e.pressure_pa[0])
-        i = self._inputs
-        omega = float(i["omega_rad_s"]) if self.use_omega_input else None
-        pressure = float(i["pressure_pa"]) if self.use_pressure_input else None
+        i, v = self._inputs, self._values
+        omega = float(i["omega_rad_s"]) if v["use_omega_input"] else None
+        pressure = float(i[PRESSURE_INPUT]) if v[USE_PRESSURE] else None
         return float(i["theta_rad"]), float(i["torque_n_m"]), omega, pressure
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         with error_path_references(self):
-            self._step(current_time + step_size)
+            if self._engine_stream is not None:
+                self._step_engine(self._engine_stream, current_time + step_size)
+            else:
+                self._step(current_time + step_size)
         return True
 
     def _step(self, t: float) -> None:
         theta, torque, omega, pressure = self._sample(t)
-        step = getattr(self._stream, "step", None)
-        if step is not None:
-            out = step(t, theta, torque, omega, pressure)
+        self._cylinder_outputs("", self._stream.step(t, theta, torque, omega, pressure), self._stream)
+
+    def _step_engine(self, engine: EngineStream, t: float) -> None:
+        """Every cylinder and the block at t: the engine excitation's crank (its cylinders' modelled
+        pressures), or the inputs held over the step."""
+        if self._motion is not None:
+            theta, omega, _ = (float(x) for x in self._motion.at(t))
+            pressures: list[float | None] | None = None
         else:
-            res = self._stream.process(
-                [t], [theta], [torque], None if omega is None else [omega], None if pressure is None else [pressure]
-            )
-            out = (res.fx_n[0], res.fy_n[0], res.x_m[0], res.y_m[0], res.vx_m_per_s[0], res.vy_m_per_s[0])
+            i = self._inputs
+            theta, omega = float(i["theta_rad"]), float(i["omega_rad_s"])
+            pressures = [
+                float(i[f"{prefix}{PRESSURE_INPUT}"]) if self._values[prefix + USE_PRESSURE] else None
+                for prefix in self._prefixes
+            ]
+        result = engine.step(t, theta, omega, pressures)
+        for prefix, out, stream in zip(self._prefixes, result.cylinders, engine.streams, strict=True):
+            self._cylinder_outputs(prefix, out, stream)
+        for name, value in zip(OUTPUT_COLUMNS, result.engine, strict=True):
+            self._outputs[name] = value
+
+    def _cylinder_outputs(self, prefix: str, out: tuple[float, ...], stream: Any) -> None:
+        """One cylinder's outputs after its step (`prefix`: "cylinder_K." on an engine)."""
         outputs = self._outputs
         for name, value in zip(OUTPUTS, out, strict=True):
-            outputs[name] = float(value)
+            outputs[prefix + name] = float(value)
         if self._step_outputs:
-            for name, value in zip(self._step_outputs, self._stream.last_outputs, strict=True):
-                outputs[name] = float(value)
-            blocks = self._stream.pop_cycle_summaries()
-            self._stream.pop_events()  # in the blocks too; not kept twice
+            for name, value in zip(self._step_outputs, stream.last_outputs, strict=True):
+                outputs[prefix + name] = float(value)
+            blocks = stream.pop_cycle_summaries()
+            stream.pop_events()  # in the blocks too; not kept twice
             if blocks:
                 row = cycle_row(blocks[-1])
                 for name in self._cycle_fields:
-                    outputs[CYCLE_PREFIX + name] = row[name]
+                    outputs[prefix + CYCLE_PREFIX + name] = row[name]
 
 
 def cycle_row(block: dict[str, Any]) -> dict[str, float]:

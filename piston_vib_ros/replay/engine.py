@@ -29,6 +29,7 @@ bit); /diagnostics is not replayed (it is timer driven).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import os
 import re
@@ -37,6 +38,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,26 +78,22 @@ class ReplayError(PistonVibError):
 
 
 @dataclass
-class ReplayReport:
+class ReplayReport(RecordCounts):
+    """What a replay read, solved, dropped and wrote (its output counts: RecordCounts's fields)."""
+
     input_messages: int = 0
     samples: int = 0
     accepted: int = 0
-    output_messages: int = 0
     dropped: Counter[str] = field(default_factory=Counter)
     events: list[str] = field(default_factory=list)
     namespace: str = ""
     input_topics: list[str] = field(default_factory=list)
     seconds: float = 0.0
-    slap_events: int = 0  # secondary model
-    cycle_summaries: int = 0
-    marker_messages: int = 0  # piston/markers (not in output_messages)
 
     def add_counts(self, counts: RecordCounts) -> None:
         """What the output records counted (cylinder_records.py)."""
-        self.output_messages += counts.output_messages
-        self.marker_messages += counts.marker_messages
-        self.slap_events += counts.slap_events
-        self.cycle_summaries += counts.cycle_summaries
+        for f in dataclasses.fields(RecordCounts):
+            setattr(self, f.name, getattr(self, f.name) + getattr(counts, f.name))
 
 
 @dataclass
@@ -198,20 +196,10 @@ class ReplayEngine:
         cuts = np.flatnonzero(np.diff(key)) + 1
         bounds = [0, *cuts.tolist(), n]
         for lo, hi in itertools.pairwise(bounds):
-            seg = slice(lo, hi)
-            snapshot = self.pipeline.snapshot()
-            report_state = (Counter(self.report.dropped), len(self.report.events))
-            res = self._process(block, seg)
-            if not _finite(res.output):
-                # The node drops a call's outputs and resets when they are not finite: redo the run
-                # message by message from the same state to drop exactly what the node drops.
-                self.pipeline.restore(snapshot)
-                self.report.dropped = report_state[0]
-                del self.report.events[report_state[1] :]
-                self._per_message(block, lo, hi, accepted, outs)
-                continue
-            accepted[lo + res.index] = True
-            self._collect(res.output, outs)
+            solve = lambda a, b: self._process(block, slice(a, b))  # noqa: E731
+            for a, res in solve_as_the_node(block.message, lo, hi, solve, self.pipeline, self.report):
+                accepted[a + res.index] = True
+                self._collect(res.output, outs)
         return accepted, {k: np.concatenate(v) if v else np.empty(0) for k, v in outs.items()}
 
     def _collect(self, output: StreamOutput, outs: dict[str, list[NDArray[np.float64]]]) -> None:
@@ -228,24 +216,6 @@ class ReplayEngine:
         self.report.dropped.update(res.dropped)
         self.report.events.extend(res.events)
         return res
-
-    def _per_message(
-        self, block: SampleBlock, lo: int, hi: int, accepted: NDArray[np.bool_], outs: dict[str, list]
-    ) -> None:
-        msg = block.message[lo:hi]
-        starts = np.flatnonzero(np.concatenate(([True], msg[1:] != msg[:-1]))) + lo
-        ends = np.append(starts[1:], hi)
-        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
-            res = self._process(block, slice(a, b))
-            if not len(res):
-                continue
-            if not _finite(res.output):
-                bad = ~finite_rows(res.output)
-                self.report.dropped["output_non_finite"] += int(bad.sum())
-                self.pipeline.reset()
-                continue
-            accepted[a + res.index] = True
-            self._collect(res.output, outs)
 
     # -- one chunk -------------------------------------------------------------------------------
     def chunk(self, table: MessageTable, last: bool = False) -> None:
@@ -384,8 +354,42 @@ def finite_rows(out: StreamOutput) -> NDArray[np.bool_]:
     return np.asarray(ok)
 
 
-def _finite(out: StreamOutput) -> bool:
-    return bool(finite_rows(out).all())
+def solve_as_the_node(
+    message: NDArray[np.int64],
+    lo: int,
+    hi: int,
+    solve: Callable[[int, int], PipelineResult],
+    pipeline: DynamicsPipeline,
+    report: Any,
+    reason: str = "output_non_finite",
+) -> list[tuple[int, PipelineResult]]:
+    """Samples [lo, hi) solved as the node solves them: `solve(a, b)` of all in one call; if its outputs are
+    not finite, the pipeline and `report` (its `dropped` counter and `events` list) go back to their state
+    before, and each input message's samples (`message`: the message of each sample) are solved on their
+    own: a message whose outputs are not finite is dropped, counted in report.dropped[reason], and the
+    pipeline reset, as the node drops a call's outputs. Returns (first sample, result) of each solved part."""
+    snapshot = pipeline.snapshot()
+    before = (Counter(report.dropped), len(report.events))
+    res = solve(lo, hi)
+    if finite_rows(res.output).all():
+        return [(lo, res)]
+    pipeline.restore(snapshot)
+    report.dropped = before[0]
+    del report.events[before[1] :]
+    msg = message[lo:hi]
+    starts = np.flatnonzero(np.concatenate(([True], msg[1:] != msg[:-1]))) + lo
+    parts = []
+    for a, b in itertools.pairwise([*starts.tolist(), hi]):
+        res = solve(a, b)
+        if not len(res):
+            continue
+        bad = ~finite_rows(res.output)
+        if bad.any():
+            report.dropped[reason] += int(bad.sum())
+            pipeline.reset()
+            continue
+        parts.append((a, res))
+    return parts
 
 
 def _profiles(text: str) -> list[dict] | None:

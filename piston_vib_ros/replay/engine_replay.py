@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import itertools
 from typing import Any
 
 import numpy as np
@@ -62,10 +61,10 @@ from piston_vib_ros.replay.engine import (
     ReplayEngine,
     ReplayReport,
     collect,
-    finite_rows,
     input_channels,
     input_records,
     recorded_profiles,
+    solve_as_the_node,
 )
 from piston_vib_ros.replay.engine_pressures import EnginePressures
 from piston_vib_ros.replay.inputs import NOTED, Rejected, Sample
@@ -268,29 +267,12 @@ class EngineReplay(ReplayEngine):
             return res
 
         if n:
-            snapshot = pipeline.snapshot()
-            report_state = (self.report.dropped.copy(), len(self.report.events))
-            res = run(slice(0, n))
-            if finite_rows(res.output).all():
-                accepted[res.index] = True
+            solve = lambda a, b: run(slice(a, b))  # noqa: E731
+            for a, res in solve_as_the_node(
+                block.message, 0, n, solve, pipeline, self.report, label + "output_non_finite"
+            ):
+                accepted[a + res.index] = True
                 collect(res.output, fields, outs)
-            else:  # as the node: the non-finite message's outputs dropped and the state reset; redo by message
-                pipeline.restore(snapshot)
-                self.report.dropped = report_state[0]
-                del self.report.events[report_state[1] :]
-                msg = block.message
-                starts = np.flatnonzero(np.concatenate(([True], msg[1:] != msg[:-1])))
-                for a, b in itertools.pairwise([*starts.tolist(), n]):
-                    res = run(slice(a, b))
-                    if not len(res):
-                        continue
-                    bad = ~finite_rows(res.output)
-                    if bad.any():
-                        self.report.dropped[label + "output_non_finite"] += int(bad.sum())
-                        pipeline.reset()
-                        continue
-                    accepted[a + res.index] = True
-                    collect(res.output, fields, outs)
         return accepted, {k: np.concatenate(v) if v else np.empty(0) for k, v in outs.items()}
 
     # -- one chunk ----------------------------------------------------------------------------------------

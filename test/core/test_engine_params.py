@@ -206,20 +206,3 @@ def test_inputs_from_outside_read_the_engine_and_an_engines_combustion_settings(
         assert not set(ENGINE_NAMES) & not_read_from_inputs(model, 4)
         assert set(COMBUSTION_NAMES) <= not_read_from_inputs(model, 1)
         assert not set(COMBUSTION_NAMES) & not_read_from_inputs(model, 4)
-
-
-def test_fmu_refuses_an_engine_of_several_cylinders_in_one_line(tmp_path: Path, subprocess_env: dict[str, str]) -> None:
-    out = tmp_path / "engine.fmu"
-    res = subprocess.run(
-        [str(EXE), "fmu", "-o", str(out), "--preset", "lu2018_i4"],
-        capture_output=True,
-        text=True,
-        env=subprocess_env,
-        timeout=300,
-    )
-    assert res.returncode == 2
-    assert res.stderr.strip().splitlines() == [
-        "piston-vib fmu: error: cylinders=4: an FMU serves one cylinder; an engine of several is solved by "
-        "piston-vib solve (docs/engine.md)"
-    ]
-    assert not out.exists()

@@ -312,3 +312,35 @@ def test_decode_joint_state_reads_what_rclpy_deserialises() -> None:
     for bad in (b"", b"\x00\x01\x00\x00", good[:-3], good + bytes(40), b"\x01" + good[1:]):
         with pytest.raises(cdr.CdrError):
             cdr.decode_joint_state(bad)
+
+
+def test_engine_forces_bytes_are_rclpys_engine_message() -> None:
+    """engine/forces three ways: the live node's one-sample bytes (EngineForcesBytes) and replay's n-row layout
+    (engine_forces_layout) against rclpy's serialisation of messages.engine_message of the same rows."""
+    from piston_vib_ros.nodes.messages import engine_message
+    from piston_vib_ros.replay.bulk_outputs import EngineForcesBytes, engine_forces_layout
+
+    rng = np.random.default_rng(13)
+    width = len(topics.ENGINE_FORCES_FIELDS)
+    one = EngineForcesBytes()
+    for _ in range(30):
+        row = (rng.normal(size=width) * 10.0 ** rng.integers(-6, 5, width)).tolist()
+        ours = one.encode(row)
+        msg = engine_message(np.array([row]))
+        assert plain(deserialize_message(ours, Float64MultiArray)) == plain(msg)
+        layout = engine_forces_layout(1)
+        theirs = np.frombuffer(bytes(serialize_message(msg)), np.uint8)[: len(ours)]
+        meaningful = np.asarray(layout.structural) | _value_bytes(layout)
+        assert len(ours) == layout.size and np.array_equal(
+            np.frombuffer(ours, np.uint8)[meaningful], theirs[meaningful]
+        )
+    for n in (2, 17):
+        table = rng.normal(size=(n, width))
+        layout = engine_forces_layout(n)  # as replay writes a batch's engine/forces record
+        rec = cdr.encode_records(layout, 5, np.array([7], np.int64), {"data": table.reshape(1, n * width)})
+        buf = rec[0, cdr.RECORD_HEADER_SIZE :].tobytes()
+        msg = engine_message(table)
+        assert plain(deserialize_message(bytes(buf), Float64MultiArray)) == plain(msg)
+        theirs = np.frombuffer(bytes(serialize_message(msg)), np.uint8)[: layout.size]
+        meaningful = np.asarray(layout.structural) | _value_bytes(layout)
+        assert np.array_equal(np.frombuffer(bytes(buf), np.uint8)[meaningful], theirs[meaningful])

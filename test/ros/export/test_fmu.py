@@ -17,6 +17,7 @@ import subprocess
 import sys
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -215,6 +216,36 @@ print(json.dumps(validate_fmu(sys.argv[1])))
 """
 
 
+def _validated_description(target_python: Path, fmu: Path, tmp: Path) -> Any:
+    """The FMU's modelDescription.xml (an lxml root), after FMPy's validator (nothing reported) and the
+    FMI 2.0 XSD (libxml2) have passed it."""
+    from lxml import etree
+
+    proc = subprocess.run(
+        [str(target_python), "-c", _VALIDATE, str(fmu)],
+        capture_output=True, text=True, cwd=tmp, env=_target_env(), timeout=300, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout) == []  # FMPy's validator: schema, names, units, model structure
+    with zipfile.ZipFile(fmu) as z:
+        xml = z.read("modelDescription.xml")
+    schema = etree.XMLSchema(etree.parse(str(SCHEMA)))
+    root = etree.fromstring(xml)
+    assert schema.validate(root), schema.error_log  # libxml2 against the standard's XSD
+    assert root.get("fmiVersion") == "2.0" and root.find("CoSimulation") is not None
+    return root
+
+
+def _doc_units() -> dict[str, str]:
+    """name -> unit of every three-column table row of docs/fmu.md."""
+    listed = {}
+    for line in (REPO / "docs" / "fmu.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| ") and len(cells) == 3:
+            listed[cells[0]] = cells[1]
+    return listed
+
+
 def _build(tmp: Path, model: str, excitation: str = "inputs", pressure: bool = False) -> Path:
     fmu = tmp / f"{model}_{excitation}.fmu"
     args = ["fmu", "-o", str(fmu), "--preset", "moto_127cc", "--model", model, "--excitation", excitation]
@@ -230,22 +261,8 @@ def _build(tmp: Path, model: str, excitation: str = "inputs", pressure: bool = F
 def test_model_description_is_valid_fmi2_for_fmpy_and_the_schema(
     target_python: Path, tmp_path: Path, model: str, excitation: str
 ) -> None:
-    from lxml import etree
-
     fmu = _build(tmp_path, model, excitation)
-    proc = subprocess.run(
-        [str(target_python), "-c", _VALIDATE, str(fmu)],
-        capture_output=True, text=True, cwd=tmp_path, env=_target_env(), timeout=300, check=False,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert json.loads(proc.stdout) == []  # FMPy's validator: schema, names, units, model structure
-    with zipfile.ZipFile(fmu) as z:
-        xml = z.read("modelDescription.xml")
-    schema = etree.XMLSchema(etree.parse(str(SCHEMA)))
-    root = etree.fromstring(xml)
-    assert schema.validate(root), schema.error_log  # libxml2 against the standard's XSD
-    assert root.get("fmiVersion") == "2.0" and root.find("CoSimulation") is not None
-
+    root = _validated_description(target_python, fmu, tmp_path)
     variables = root.findall("ModelVariables/ScalarVariable")
     by_causality: dict[str, list[str]] = {}
     for v in variables:
@@ -290,19 +307,20 @@ def test_model_description_is_valid_fmi2_for_fmpy_and_the_schema(
         cycle_vars = [v for v in variables if v.get("name").startswith("last_cycle.")]
         assert all(v.get("variability") == "discrete" for v in cycle_vars)
     # docs/fmu.md lists every input, output and engine parameter, with its unit
-    doc = (REPO / "docs" / "fmu.md").read_text()
-    listed = {}
-    for line in doc.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("| ") and len(cells) == 3:
-            listed[cells[0]] = cells[1]
+    listed = _doc_units()
     engine = ["rpm", "speed_variation", "speed_variation_order", "fired"] if excitation == "engine" else []
     for name in [*inputs, *outputs, *engine]:
         assert name in listed, f"docs/fmu.md does not list {name}"
         assert listed[name] == (unit.get(name) or "1"), name
     params = load_preset("moto_127cc", **(SECONDARY_SET if model == "secondary" else {}))
     starts = {v.get("name"): v[0].get("start") for v in variables}
-    assert float(starts["stiffness_angle_rad"]) == params.stiffness_angle_rad  # round-trips, all 17 digits
+    name = "stiffness_angle_rad" if model == "seed" else "clearance_m"  # seed's has 17 digits
+    assert float(starts[name]) == getattr(params, name)  # round-trips, all digits
+    # only what the model reads is a parameter: no engine description, no setting of another model or method
+    parameters = set(by_causality["parameter"])
+    assert not {"cylinders", "layout", "cylinder_pitch_m", "harmonics", "max_cycles"} & parameters
+    assert ("stiffness_angle_rad" in parameters) == (model == "seed")
+    assert ("heat_release_j" in parameters) == (excitation == "engine")  # the inputs give the pressure
 
 
 # --- driven by a bench's signals, the same as replay -----------------------------------------------
@@ -403,6 +421,154 @@ def test_fmu_with_the_engine_excitation_equals_the_core(target_python: Path, tmp
     assert np.abs(out.fx_n).max() > 0
     for name, want in zip(BASIC, (out.fx_n, out.fy_n, out.x_m, out.y_m, out.vx_m_per_s, out.vy_m_per_s), strict=True):
         _close(res[name][1:], want, name)
+
+
+# --- an engine: every cylinder and the block -------------------------------------------------------
+
+ENGINE_W = 2 * math.pi * 1680.0 / 60  # lu2018_i4's speed
+
+
+def _engine_inputs(cylinders: int, measured: dict[int, float]) -> np.ndarray:
+    """The engine's crank (unwrapped, speed varying 3 %) and cylinder K's pressure for K in `measured`
+    (its model's times the factor given), as FMPy's input table."""
+    from piston_vib_core.engine.engine_stream import EngineCylinders
+
+    t = np.arange(N + 1) * H * 4  # 0.4 s: 5.6 revolutions
+    omega = ENGINE_W * (1 + 0.03 * np.sin(2 * math.pi * 14 * t))
+    theta = np.cumsum(np.concatenate(([0.0], omega[:-1] * H * 4)))
+    names = [f"cylinder_{k}.pressure_pa" for k in range(1, cylinders + 1)]
+    rec = np.zeros(N + 1, [("time", "f8"), ("theta_rad", "f8"), ("omega_rad_s", "f8")] + [(n, "f8") for n in names])
+    rec["time"], rec["theta_rad"], rec["omega_rad_s"] = t, theta, omega
+    model = EngineCylinders(load_preset("lu2018_i4"), "squeeze").model_pressures_pa(theta)
+    for k, factor in measured.items():
+        rec[f"cylinder_{k}.pressure_pa"] = factor * model[k - 1]
+    return rec
+
+
+def test_engine_fmu_equals_the_engine_stream(target_python: Path, tmp_path: Path) -> None:
+    """lu2018_i4: cylinders 2 and 3 on measured pressures (1.2 x their model), 1 and 4 on their model, and
+    cylinder 3's own clearance set at initialisation: every cylinder's outputs and the block's equal
+    EngineStream.process of the same samples."""
+    from piston_vib_core.engine.engine_stream import EngineStream
+    from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
+    from piston_vib_core.params import from_mapping
+
+    fmu = tmp_path / "engine.fmu"
+    args = ["fmu", "-o", str(fmu), "--preset", "lu2018_i4", "--model", "squeeze", "--use-pressure-input"]
+    proc = run_cli(*args, "--set", "cylinder_3.clearance_m=60e-6")
+    assert proc.returncode == 0, proc.stderr
+    assert "engine of 4 cylinders" in proc.stdout
+    rec = _engine_inputs(4, {2: 1.2, 3: 1.2})
+    start = {"cylinder_1.use_pressure_input": False, "cylinder_4.use_pressure_input": False,
+             "cylinder_3.clearance_m": 70e-6}  # fmt: skip
+    res, _ = _simulate(target_python, fmu, rec, start, tmp_path)
+    params = from_mapping({**load_preset("lu2018_i4").to_dict(), "cylinder_3.clearance_m": 70e-6})
+    measured = [None, rec["cylinder_2.pressure_pa"][:-1], rec["cylinder_3.pressure_pa"][:-1], None]
+    t, theta, omega = rec["time"][1:], rec["theta_rad"][:-1], rec["omega_rad_s"][:-1]
+    want = EngineStream(params, "squeeze").process(t, theta, np.zeros(N), omega, measured)
+    worst = 0.0
+    for k, cylinder in enumerate(want.cylinders, start=1):
+        refs = (cylinder.fx_n, cylinder.fy_n, cylinder.x_m, cylinder.y_m, cylinder.vx_m_per_s, cylinder.vy_m_per_s)
+        for name, ref in zip(BASIC, refs, strict=True):
+            assert np.abs(ref).max() > 0, name
+            worst = max(worst, _close(res[f"cylinder_{k}.{name}"][1:], ref, f"cylinder_{k}.{name}"))
+    for name in OUTPUT_COLUMNS:
+        worst = max(worst, _close(res[name][1:], want.engine[name], name))
+    # the measured pressures and cylinder 3's clearance were used: the all-model engine of the preset differs
+    plain = EngineStream(load_preset("lu2018_i4"), "squeeze").process(t, theta, np.zeros(N), omega)
+    assert np.abs(plain.engine["T_reaction_N_m"] - res["T_reaction_N_m"][1:]).max() > 1.0
+    assert np.abs(plain.cylinders[2].x_m - res["cylinder_3.x_m"][1:]).max() > 1e-7
+    print(f"engine FMU vs EngineStream, largest difference {worst:.2e} of the signal")
+
+
+def test_secondary_engine_fmu_under_the_engine_excitation_equals_the_engine_stream(
+    target_python: Path, tmp_path: Path
+) -> None:
+    """moto_v2_90 (two cylinders, secondary): the engine excitation's crank, every cylinder's outputs, its
+    per-sample secondary quantities and its last cycle's metrics equal EngineStream.process."""
+    from piston_vib_core.engine.engine_stream import EngineStream
+    from piston_vib_core.engine.excitation import CrankMotion
+    from piston_vib_core.models.secondary.stream import STEP_OUTPUTS
+
+    fmu = tmp_path / "v2.fmu"
+    args = ["fmu", "-o", str(fmu), "--preset", "moto_v2_90", "--model", "secondary", "--excitation", "engine"]
+    for key, value in SECONDARY_SET.items():
+        args += ["--set", f"{key}={json.dumps(value)}"]
+    proc = run_cli(*args)
+    assert proc.returncode == 0, proc.stderr
+    time_only = np.zeros(2, [("time", "f8")])
+    steps = 600
+    res, _ = _simulate(target_python, fmu, time_only, {"rpm": 3000.0, "speed_variation": 0.02}, tmp_path,
+                       steps * H, H)  # fmt: skip
+    t = res["time"][1:]
+    theta, omega, _ = CrankMotion(3000.0, 0.02, 0.5).at(t)
+    params = load_preset("moto_v2_90", **SECONDARY_SET)
+    engine = EngineStream(params, "secondary")
+    want = engine.process(t, theta, np.zeros(t.size), omega)
+    for k, cylinder in enumerate(want.cylinders, start=1):
+        _close(res[f"cylinder_{k}.x_m"][1:], cylinder.x_m, f"cylinder_{k}.x_m")
+        _close(res[f"cylinder_{k}.Fx_N"][1:], cylinder.fx_n, f"cylinder_{k}.Fx_N")
+        for name in ("e_top_m", "tilt_rad", "F_film_N", "h_min_m"):
+            _close(res[f"cylinder_{k}.{name}"][1:], cylinder.extra[name], f"cylinder_{k}.{name}")
+        assert f"cylinder_{k}.{STEP_OUTPUTS[0]}" in res.dtype.names
+    _close(res["F_shake_z_N"][1:], want.engine["F_shake_z_N"], "F_shake_z_N")
+    _close(res["F_side_sum_N"][1:], want.engine["F_side_sum_N"], "F_side_sum_N")
+    # each cylinder's last complete cycle (3000 rpm over 0.15 s: 3.75 cycles, cylinder 2 fires 270 deg later)
+    for k, stream in enumerate(engine.streams, start=1):
+        blocks = [b for b in stream.pop_cycle_summaries() if b.get("complete")]
+        assert blocks, k
+        got = res[f"cylinder_{k}.last_cycle.fmep_pa"]
+        assert got[-1] == pytest.approx(blocks[-1]["fmep_pa"], rel=1e-12), k
+        assert got[0] == 0.0
+
+
+def test_engine_fmu_model_description(target_python: Path, tmp_path: Path) -> None:
+    from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
+
+    fmu = tmp_path / "engine.fmu"
+    proc = run_cli("fmu", "-o", str(fmu), "--preset", "lu2018_i4", "--model", "squeeze",
+                   "--set", "cylinder_3.clearance_m=60e-6")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    root = _validated_description(target_python, fmu, tmp_path)
+    variables = root.findall("ModelVariables/ScalarVariable")
+    by_causality: dict[str, list[str]] = {}
+    for v in variables:
+        by_causality.setdefault(v.get("causality", "local"), []).append(v.get("name"))
+        assert v.get("description"), v.get("name")
+    cylinders = [f"cylinder_{k}." for k in range(1, 5)]
+    assert by_causality["input"] == ["theta_rad", "omega_rad_s", *(c + "pressure_pa" for c in cylinders)]
+    assert by_causality["output"] == [c + name for c in cylinders for name in BASIC] + list(OUTPUT_COLUMNS)
+    parameters = set(by_causality["parameter"])
+    assert {c + "use_pressure_input" for c in cylinders} <= parameters
+    assert {"cylinder_3.clearance_m", "heat_release_j", "clearance_m"} <= parameters  # the model's pressures
+    assert not {"cylinders", "layout", "firing_order", "crank_throw_deg", "use_omega_input", "torque_n_m"} & (
+        parameters | set(by_causality["input"])
+    )
+    starts = {v.get("name"): v[0].get("start") for v in variables}
+    assert float(starts["cylinder_3.clearance_m"]) == 60e-6
+    assert starts["cylinder_1.use_pressure_input"] == "false"
+    unit = {v.get("name"): v.find("Real").get("unit") for v in variables if v.find("Real") is not None}
+    assert unit["M_shake_y_N_m"] == "N m" and unit["cylinder_2.pressure_pa"] == "Pa"
+    # docs/fmu.md lists the engine's inputs and outputs (cylinder K's as cylinder_K.<name>)
+    listed = _doc_units()
+    for name in [*by_causality["input"], *by_causality["output"]]:
+        own = name.split(".", 1)[1] if name.startswith("cylinder_") else name
+        key = "cylinder_K." + own if own == "pressure_pa" else own
+        assert key in listed, f"docs/fmu.md does not list {key}"
+        assert listed[key] == (unit.get(name) or "1"), name
+
+
+def test_engine_fmu_refuses_what_it_does_not_read(tmp_path: Path) -> None:
+    out = tmp_path / "engine.fmu"
+    assert_one_line_error(
+        run_cli("fmu", "-o", str(out), "--preset", "lu2018_i4", "--model", "squeeze", "--set", "harmonics=50"),
+        "--set harmonics: not used by the squeeze model's FMU",
+    )
+    assert_one_line_error(
+        run_cli("fmu", "-o", str(out), "--preset", "moto_127cc", "--set", "heat_release_j=300"),
+        "--set heat_release_j: not used by the seed model's FMU (excitation inputs)",
+    )
+    assert not out.exists()
 
 
 # --- a clean exit of the host, whatever its thread settings ----------------------------------------
