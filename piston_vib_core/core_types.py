@@ -33,6 +33,7 @@ F52_MODELS = ("power_fit", "exact")
 FILM_FLOWS = ("both", "axial_only", "circumferential_only")
 CAVITATED_SHEAR = ("model", "full", "film_fraction")
 THERMAL_PROFILES = ("off", "linear")
+FILM_TEMPERATURE_SOURCES = ("oil", "liner", "mean")  # what sets the film's viscosity (PistonParams)
 FILM_SOLVERS = ("direct", "table")
 SLAP_METRICS = ("impact", "traverse_peak")
 

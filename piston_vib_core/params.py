@@ -29,6 +29,7 @@ from piston_vib_core.core_types import (
     FILM_FLOWS,
     FILM_MODELS,
     FILM_SOLVERS,
+    FILM_TEMPERATURE_SOURCES,
     SIDE_FORCE_MODELS,
     SKIRT_PROFILES,
     SLAP_METRICS,
@@ -350,6 +351,17 @@ class PistonParams:
     viscosity_pa_s: float | None = param(
         None,
         _pos("Pa s", "dynamic viscosity override (null: from oil grade and temperature)", high=10.0, optional=True),
+    )
+    film_temperature_source: str = param(
+        "oil",
+        ParamSpec(
+            "",
+            "temperature of the skirt-liner oil film, for its viscosity: oil (oil_temperature_c), liner "
+            "(liner_temperature_c: the wall the film runs on) or mean (of liner_temperature_c and "
+            "piston_temperature_c)",
+            kind=str,
+            choices=FILM_TEMPERATURE_SOURCES,
+        ),
     )
     step_force_n: float = param(5.0, ParamSpec("N", "F0: amplitude of the step excitation", low=-1e7, high=1e7))
     step_period_s: float = param(0.1, _pos("s", "tau: period of the step excitation (one crank revolution)", high=1e3))
@@ -710,6 +722,17 @@ class PistonParams:
         ParamSpec("deg C", "skirt temperature at its bottom edge (thermal_profile linear)", low=-50.0, high=500.0),
         group="secondary",
     )
+    skirt_temperature_pin_delta_c: float = param(
+        0.0,
+        ParamSpec(
+            "deg C",
+            "thermal ovality (thermal_profile linear): how much hotter the skirt is on its pin axis than on its "
+            "thrust axis (the pin bosses' metal); the hot ovality is skirt_ovality_m - 2 R a_p x this",
+            low=-200.0,
+            high=200.0,
+        ),
+        group="secondary",
+    )
     surface_roughness_m: float = param(
         0.5e-6, _pos("m", "combined RMS roughness sigma = sqrt(s1^2 + s2^2)", high=1e-4), group="secondary"
     )
@@ -877,6 +900,20 @@ class PistonParams:
             raise ParameterError(
                 "rod_length_m", self.rod_length_m, f"must exceed crank_radius_m = {self.crank_radius_m:g} m"
             )
+        if self.film_temperature_source != "oil" and self.viscosity_pa_s is None:
+            t = self.film_temperature_c
+            if not TEMPERATURE_MIN_C <= t <= TEMPERATURE_MAX_C:
+                key = "liner_temperature_c"
+                if self.film_temperature_source == "mean" and abs(self.piston_temperature_c - t) > abs(
+                    self.liner_temperature_c - t
+                ):
+                    key = "piston_temperature_c"  # the farther of the two from the mean: the one to lower
+                raise ParameterError(
+                    key,
+                    getattr(self, key),
+                    f"gives a film temperature of {t:g} C (film_temperature_source {self.film_temperature_source}), "
+                    f"outside the viscosity fit's [{TEMPERATURE_MIN_C:g}, {TEMPERATURE_MAX_C:g}] C",
+                )
         if self.viscosity_shear_model != "newtonian":
             try:
                 self.shear_thinning  # noqa: B018 - validates the law's parameters
@@ -991,18 +1028,32 @@ class PistonParams:
             return None
         return ShearThinning.for_grade(
             self.oil_grade,
-            self.oil_temperature_c,
+            self.film_temperature_c,
             self.viscosity_hths_pa_s,
             self.shear_thinning_critical_rate_per_s,
             self.shear_thinning_exponent,
         )
 
     @property
+    def film_temperature_c(self) -> float:
+        """The film's temperature [deg C] its viscosity is taken at (`film_temperature_source`)."""
+        source = self.film_temperature_source
+        if source == "liner":
+            return self.liner_temperature_c
+        if source == "mean":
+            return 0.5 * (self.liner_temperature_c + self.piston_temperature_c)
+        return self.oil_temperature_c
+
+    def film_temperature_entry(self) -> dict[str, float]:
+        """{"film_temperature_c": ...} for a summary's coefficients, or {} when viscosity_pa_s overrides it."""
+        return {"film_temperature_c": self.film_temperature_c} if self.viscosity_pa_s is None else {}
+
+    @property
     def viscosity(self) -> float:
-        """Dynamic viscosity in use [Pa s]: the override, else the grade at the oil temperature."""
+        """Dynamic viscosity in use [Pa s]: the override, else the grade at the film's temperature."""
         if self.viscosity_pa_s is not None:
             return self.viscosity_pa_s
-        return oil_viscosity_pa_s(self.oil_grade, self.oil_temperature_c)
+        return oil_viscosity_pa_s(self.oil_grade, self.film_temperature_c)
 
     @property
     def piston_area_m2(self) -> float:

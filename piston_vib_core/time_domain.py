@@ -109,7 +109,7 @@ def squeeze_coefficients(stream: SqueezeStream) -> dict[str, float]:
         "reciprocating_mass_kg": stream.crank.reciprocating_mass_kg,
         "piston_assembly_mass_kg": stream.crank.piston_mass_kg,
         "rod_inertia_cg_kg_m2": stream.crank.rod_inertia_cg_kg_m2,
-    }
+    } | p.film_temperature_entry()
 
 
 def _inputs(

@@ -76,7 +76,9 @@ def _run(args: argparse.Namespace) -> int:
     # model) are not read
     params = params_from_args(args)
     ignored = not_read_from_inputs(args.model, params.cylinders)
-    check_overrides(args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)")
+    check_overrides(
+        args.overrides, ignored, f"replay with the {args.model} model (the inputs come from the file)", params
+    )
     from piston_vib_ros.markers.output import MarkerSettings
 
     try:

@@ -93,17 +93,6 @@ def params_from_args(args: argparse.Namespace) -> PistonParams:
     return from_mapping(values)
 
 
-def single_cylinder(params: PistonParams, what: str) -> PistonParams:
-    """`params` if they are one cylinder's; CommandError for an engine of several, which `what` (a command
-    that serves one cylinder: fmu) would otherwise run as its first cylinder without a word."""
-    if params.cylinders > 1:
-        raise CommandError(
-            f"cylinders={params.cylinders}: {what} serves one cylinder; an engine of several is solved by "
-            "piston-vib solve (docs/engine.md)"
-        )
-    return params
-
-
 def speed_from_args(args: argparse.Namespace) -> tuple[float, str]:
     """(engine speed [rpm], where it came from): --rpm, else the operating point the preset or
     --params file states, else DEFAULT_RPM (the file states none). ParameterError if the file's is invalid."""
@@ -211,14 +200,22 @@ def check_options(args: argparse.Namespace) -> tuple[str, str]:
     return method, excitation
 
 
-def check_overrides(overrides: list[str], ignored: Collection[str], where: str) -> None:
+def check_overrides(
+    overrides: list[str], ignored: Collection[str], where: str, params: PistonParams | None = None
+) -> None:
     """A --set of a parameter the run never reads (`ignored`) is an error naming it and `where`
-    (it would change nothing). Presets and --params files keep every parameter of every model:
-    only --set is checked."""
+    (it would change nothing); so is one whose feature `params` has off (the thermal clearance's
+    temperatures while clearance_cold_m is null, ...: `sweep.quantities.SWITCHED`), naming the switch.
+    Presets and --params files keep every parameter of every model: only --set is checked."""
+    from piston_vib_ros.sweep.quantities import switched_off
+
+    base = params.to_dict() if params is not None else None
     for text in overrides:
         name = text.partition("=")[0].strip()
         if name in ignored:
             raise CommandError(f"--set {name}: not used by {where}")
+        if base is not None and (why := switched_off(name, base, ())) is not None:
+            raise CommandError(f"--set {name}: not read: {why}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -235,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
     args.engine = params is not None and params.cylinders > 1
     method, excitation = check_options(args)
     where = f"the {args.model} model under the {excitation} excitation ({method})"
-    check_overrides(args.overrides, not_read(args.model, excitation, method), where)
+    check_overrides(args.overrides, not_read(args.model, excitation, method), where, params)
     if params is None:
         raise refused
     if excitation == "engine":

@@ -74,19 +74,43 @@ NOT_READ: dict[tuple[str, str], tuple[str, ...]] = {
 # none of its switches is varied is refused too.
 SWITCHED: tuple[tuple[tuple[str, ...], tuple[str, ...], Callable[[Mapping[str, Any]], bool], str], ...] = (
     (
-        ("liner_temperature_c", "liner_expansion_per_k", "thermal_reference_temperature_c"),
+        ("liner_expansion_per_k", "thermal_reference_temperature_c"),
         ("clearance_cold_m",),
         lambda p: p["clearance_cold_m"] is not None,
         "the thermal clearance is off (clearance_cold_m is null)",
     ),
     (
-        ("piston_temperature_c", "piston_expansion_per_k"),  # also the hot skirt profile's reference
+        ("liner_temperature_c",),  # also the film's temperature (film_temperature_source liner or mean)
+        ("clearance_cold_m", "film_temperature_source"),
+        lambda p: p["clearance_cold_m"] is not None or p["film_temperature_source"] != "oil",
+        "the thermal clearance is off (clearance_cold_m is null) and the film is at oil_temperature_c "
+        "(film_temperature_source oil)",
+    ),
+    (
+        ("piston_expansion_per_k",),  # also the hot skirt profile's
         ("clearance_cold_m", "thermal_profile"),
         lambda p: p["clearance_cold_m"] is not None or p["thermal_profile"] == "linear",
         "the thermal clearance is off (clearance_cold_m is null) and so is the skirt's thermal_profile",
     ),
     (
-        ("piston_temperature_top_c", "piston_temperature_bottom_c"),
+        ("piston_temperature_c",),  # also the hot skirt profile's reference and the mean film temperature
+        ("clearance_cold_m", "thermal_profile", "film_temperature_source"),
+        lambda p: (
+            p["clearance_cold_m"] is not None
+            or p["thermal_profile"] == "linear"
+            or p["film_temperature_source"] == "mean"
+        ),
+        "the thermal clearance is off (clearance_cold_m is null), so is the skirt's thermal_profile, and the "
+        "film's temperature is not the mean (film_temperature_source)",
+    ),
+    (
+        ("oil_temperature_c",),
+        ("film_temperature_source",),
+        lambda p: p["film_temperature_source"] == "oil",
+        "the film's temperature is not the oil's (film_temperature_source)",
+    ),
+    (
+        ("piston_temperature_top_c", "piston_temperature_bottom_c", "skirt_temperature_pin_delta_c"),
         ("thermal_profile",),
         lambda p: p["thermal_profile"] == "linear",
         "the skirt's thermal_profile is off",

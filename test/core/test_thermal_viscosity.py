@@ -123,3 +123,32 @@ def test_squeeze_film_thins_with_the_sliding_shear_rate() -> None:
     base = _run(MOTO)
     assert np.abs(_run(thin).x_m).max() > np.abs(base.x_m).max()
     assert math.isfinite(float(np.abs(out.x_m).max()))
+
+
+def test_the_film_viscosity_at_the_liner_or_the_mean_temperature() -> None:
+    """film_temperature_source: the grade's viscosity (and its Cross law) at the liner's temperature, or at the
+    mean of liner and piston, instead of oil_temperature_c; a given viscosity_pa_s still wins."""
+    base = MOTO.replace(oil_temperature_c=80.0, liner_temperature_c=120.0, piston_temperature_c=160.0)
+    grade = base.oil_grade
+    assert base.viscosity == oil_viscosity_pa_s(grade, 80.0)  # oil: as before
+    liner = base.replace(film_temperature_source="liner")
+    assert liner.film_temperature_c == 120.0 and liner.viscosity == oil_viscosity_pa_s(grade, 120.0)
+    mean = base.replace(film_temperature_source="mean")
+    assert mean.film_temperature_c == 140.0 and mean.viscosity == oil_viscosity_pa_s(grade, 140.0)
+    assert mean.viscosity < liner.viscosity < base.viscosity  # hotter, thinner
+    assert liner.replace(viscosity_pa_s=0.02).viscosity == 0.02
+    cross = liner.replace(viscosity_shear_model="cross")
+    assert cross.shear_thinning == ShearThinning.for_grade(grade, 120.0)  # its g_c shifted to the film's 120 C
+    assert cross.shear_thinning != ShearThinning.for_grade(grade, 80.0)
+    # the model runs on it: the liner source at 120 C is the oil at 120 C, bit for bit
+    a, b = _run(liner), _run(base.replace(oil_temperature_c=120.0))
+    np.testing.assert_array_equal(a.x_m, b.x_m)
+    assert np.abs(a.x_m - _run(base).x_m).max() > 1e-7  # and differs from the oil at 80 C
+    with pytest.raises(ParameterError, match="outside the viscosity fit") as info:
+        base.replace(film_temperature_source="liner", liner_temperature_c=260.0)
+    assert info.value.key == "liner_temperature_c"
+    with pytest.raises(ParameterError, match="film_temperature_source"):
+        base.replace(film_temperature_source="crankcase")
+    coefficients = pv.solve(liner, model="squeeze", method="time", samples_per_period=200, periods=1).coefficients
+    assert coefficients["film_temperature_c"] == 120.0
+    assert coefficients["viscosity_pa_s"] == pytest.approx(liner.viscosity, rel=1e-12)

@@ -107,7 +107,7 @@ class SkirtGeometry:
             params.skirt_length_m,
             params.clearance_m,
             params.skirt_top_from_pin_m,
-            params.skirt_ovality_m,
+            params.running_ovality_m,  # the hot one with thermal_profile linear
             params.skirt_arc_rad,
             params.film_min_thickness_m,
             SkirtProfile(params),

@@ -44,6 +44,7 @@ def secondary_coefficients(stream: SecondaryStream) -> dict[str, float]:
     zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
     return {
         "viscosity_pa_s": p.viscosity,
+        "running_ovality_m": p.running_ovality_m,
         "c0_n_s_per_m": squeeze_c0_n_s_per_m(p.piston_radius_m, p.skirt_length_m, p.clearance_m, p.viscosity),
         "running_clearance_m": p.clearance_m,
         "piston_assembly_mass_kg": p.mass_lateral_kg,
@@ -54,4 +55,4 @@ def secondary_coefficients(stream: SecondaryStream) -> dict[str, float]:
         "skirt_bottom_from_pin_m": zb,
         "displacement_m3": p.displacement_m3,
         "film_grid_nodes_per_pad": float(stream.grid.nv * stream.grid.nz),
-    }
+    } | p.film_temperature_entry()

@@ -45,7 +45,8 @@ __all__ = [
 ]
 
 # The PistonParams fields of the other models the secondary reads (the viscosity is resolved from
-# oil_grade/oil_temperature_c/viscosity_pa_s, the rod inertia from rod_inertia_cg_kg_m2).
+# oil_grade/viscosity_pa_s at the film's temperature (film_temperature_source), the rod inertia from
+# rod_inertia_cg_kg_m2).
 REUSED_FIELDS = (
     "crank_radius_m",
     "rod_length_m",
@@ -135,6 +136,13 @@ class SecondaryParams(PistonParams):
             raise ParameterError(
                 "skirt_ovality_m", self.skirt_ovality_m, f"|value| must be below 2 clearance_m = {2 * c:g} m"
             )
+        if abs(self.running_ovality_m) >= 2.0 * c:
+            raise ParameterError(
+                "skirt_temperature_pin_delta_c",
+                self.skirt_temperature_pin_delta_c,
+                f"gives a hot ovality of {self.running_ovality_m:.4g} m: |value| must stay below 2 clearance_m = "
+                f"{2 * c:g} m",
+            )
         if self.grid_circumferential % 2 == 0:
             raise ParameterError(
                 "grid_circumferential", self.grid_circumferential, "must be odd (a node on each pad's centre)"
@@ -170,6 +178,15 @@ class SecondaryParams(PistonParams):
     @property
     def full_circumference(self) -> bool:
         return self.skirt_arc_rad >= math.pi / 2 - 1e-12
+
+    @property
+    def running_ovality_m(self) -> float:
+        """The hot skirt's diametral ovality D_ov [m]: skirt_ovality_m (cold) less the pin axis's extra growth
+        2 R a_p dT_pin when thermal_profile is linear (docs/secondary.md, section 2)."""
+        if self.thermal_profile == "off":
+            return self.skirt_ovality_m
+        growth = 2.0 * self.piston_radius_m * self.piston_expansion_per_k * self.skirt_temperature_pin_delta_c
+        return self.skirt_ovality_m - growth
 
     @property
     def skirt_bottom_from_pin_m(self) -> float:

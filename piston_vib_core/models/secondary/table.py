@@ -85,7 +85,7 @@ def table_key(params: SecondaryParams, res: TableResolution) -> dict[str, Any]:
         "skirt_profile_table": [list(x) for x in p.skirt_profile_table]
         if p.skirt_profile == "table" and p.skirt_profile_table is not None
         else None,
-        "skirt_ovality_m": p.skirt_ovality_m,
+        "skirt_ovality_m": p.running_ovality_m,  # the cold one unless thermal_profile is linear
         "skirt_arc_rad": p.skirt_arc_rad,
         "film_min_thickness_m": p.film_min_thickness_m,
         "viscosity_pa_s": p.viscosity,

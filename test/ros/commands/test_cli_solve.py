@@ -98,6 +98,10 @@ def test_messages_name_what_is_wrong(tmp_path: Path, subprocess_env: dict[str, s
         ("--set", "film_solver=table"): "--set film_solver: not used by the seed model under the step excitation",
         ("--model", "squeeze", "--set", "max_cycles=5"): "--set max_cycles: not used by the squeeze model under the "
         "engine excitation (time)",
+        # a temperature whose feature is off: named with its switch
+        ("--set", "film_temperature_source=liner", "--set", "oil_temperature_c=50"): "--set oil_temperature_c: not "
+        "read: the film's temperature is not the oil's (film_temperature_source)",
+        ("--set", "liner_temperature_c=120"): "--set liner_temperature_c: not read: the thermal clearance is off",
     }
     for args, text in cases.items():
         res = run("solve", *args, "--out", str(tmp_path / "o"), env=subprocess_env)

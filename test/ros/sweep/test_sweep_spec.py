@@ -203,7 +203,7 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
         "slap_metric": "traverse_peak", "pin_friction_coefficient": 0.05, "pin_radius_m": 0.01,
         "cavitated_shear": "full", "thermal_profile": "linear", "piston_temperature_top_c": 155.0,
-        "piston_temperature_bottom_c": 145.0,
+        "piston_temperature_bottom_c": 145.0, "skirt_temperature_pin_delta_c": 10.0,
     }  # fmt: skip
     for name in NOT_READ[(model, excitation)]:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)
@@ -240,13 +240,15 @@ def test_the_documented_example_spec_is_valid() -> None:
 
 
 SWITCH_ON = {"clearance_cold_m": [None, 2e-5], "viscosity_shear_model": ["newtonian", "cross"],
-             "thermal_profile": ["off", "linear"]}  # fmt: skip
+             "thermal_profile": ["off", "linear"], "film_temperature_source": ["oil", "liner"]}  # fmt: skip
+# a feature the preset has on, switched off for the test (the oil's temperature is the film's by default)
+SWITCH_OFF = {"oil_temperature_c": {"film_temperature_source": "liner"}}
 
 
 @pytest.mark.parametrize(("names", "switches"), [(names, switches) for names, switches, _, _ in SWITCHED])
 def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...], switches: tuple[str, ...]) -> None:
-    base = pv.load_preset("moto_127cc", film_model="full")
-    assert switched_off(names[0], base.to_dict(), ()) is not None  # off in the preset
+    base = pv.load_preset("moto_127cc", film_model="full", **SWITCH_OFF.get(names[0], {}))
+    assert switched_off(names[0], base.to_dict(), ()) is not None  # off in the preset (or as SWITCH_OFF says)
     # the squeeze model, or the secondary's on a coarse film grid for the skirt's own thermal profile
     model = "secondary" if switches == ("thermal_profile",) else "squeeze"
     if model == "secondary":
@@ -257,7 +259,8 @@ def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...
         "piston_temperature_c": 200.0, "liner_temperature_c": 150.0, "piston_expansion_per_k": 25e-6,
         "liner_expansion_per_k": 12e-6, "thermal_reference_temperature_c": 30.0, "viscosity_hths_pa_s": 2e-3,
         "shear_thinning_critical_rate_per_s": 1e5, "shear_thinning_exponent": 0.6,
-        "piston_temperature_top_c": 200.0, "piston_temperature_bottom_c": 100.0,
+        "piston_temperature_top_c": 200.0, "piston_temperature_bottom_c": 100.0, "oil_temperature_c": 60.0,
+        "skirt_temperature_pin_delta_c": 30.0,
     }  # fmt: skip
     for name in names:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)

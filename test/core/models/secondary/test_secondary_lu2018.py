@@ -188,3 +188,30 @@ def test_lu2018_pin_friction_variant_drags_the_tilt_with_the_rod() -> None:
     assert cy["friction_loss_pin_j"] > 0.3 * cy["friction_loss_j"]
     total = cy["friction_loss_viscous_j"] + cy["friction_loss_boundary_j"] + cy["friction_loss_pin_j"]
     assert cy["friction_loss_j"] == pytest.approx(total) and cy["fmep_pa"] > 1.5 * base.cycle["fmep_pa"]
+
+
+# The hot variant (docs/secondary.md section 9, assumed temperatures): Lu's 50 um as the running clearance where
+# the skirt is at 175 C, 195 C at its top edge and 155 C at its bottom, the pin axis 10 K hotter than the thrust axis.
+HOT = {"thermal_profile": "linear", "piston_temperature_c": 175.0, "piston_temperature_top_c": 195.0,
+       "piston_temperature_bottom_c": 155.0, "skirt_temperature_pin_delta_c": 10.0}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_lu2018_hot_variant_holds_the_top_end_and_rubs_more() -> None:
+    """The hot crown narrows the top's gap by R a_p x 20 K = 23 um and the pin axis's growth makes the skirt
+    23 um oval (wider across the pin): the top end no longer crosses onto thrust after firing, nothing impacts,
+    the tilt and the secondary motion's energy fall, and the narrower film rubs more."""
+    base = lu_periodic("direct").cycle
+    p = lu2018_params(**HOT)
+    assert p.running_ovality_m == pytest.approx(-2 * 0.055 * 21e-6 * 10.0, rel=1e-12)
+    res = periodic_steady_state_secondary(p, LU2018_RPM, lu2018_pressure_pa, 1440)
+    assert res.converged
+    hot = res.cycle
+    main = [x for x in base["crossings"] if (x["end"], x["side"]) == ("top", "thrust") and -30 < x["crank_deg"] < 60]
+    assert len(main) == 1 and main[0]["impact"]  # cold: the main crossing and its late impact
+    assert not [x for x in hot["crossings"] if x["end"] == "top" and -30 < x["crank_deg"] < 60]
+    assert hot["transverse_kinetic_energy_j"] == 0.0 < base["transverse_kinetic_energy_j"]
+    assert hot["max_kinetic_energy_j"] < 0.3 * base["max_kinetic_energy_j"]
+    assert hot["max_tilt_rad"] < 0.85 * base["max_tilt_rad"]
+    assert hot["friction_loss_j"] > 1.05 * base["friction_loss_j"]
+    assert hot["min_centred_gap_m"] < base["min_centred_gap_m"] == C  # the hot top, below the cold crown's c

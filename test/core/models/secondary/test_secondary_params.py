@@ -41,6 +41,7 @@ NEW_NAMES = [
     "thermal_profile",
     "piston_temperature_top_c",
     "piston_temperature_bottom_c",
+    "skirt_temperature_pin_delta_c",
     "surface_roughness_m",
     "asperity_eta_beta_sigma",
     "asperity_sigma_over_beta",
@@ -201,3 +202,41 @@ def test_a_linear_skirt_temperature_tapers_the_hot_profile() -> None:
     with pytest.raises(ParameterError, match="close the gap") as info:
         base.replace(thermal_profile="linear", piston_temperature_top_c=150.0, piston_temperature_bottom_c=190.0)
     assert info.value.key == "piston_temperature_bottom_c"
+
+
+def test_a_hotter_pin_axis_makes_the_hot_skirt_rounder() -> None:
+    """Thermal ovality (thermal_profile linear): a skirt hotter by dT on its pin axis than on its thrust axis grows
+    2 R a_p dT more across the pin: the hot ovality is skirt_ovality_m - 2 R a_p dT, in the film's thickness, its
+    table and the coefficients; off, the temperature changes nothing."""
+    import numpy as np
+
+    from piston_vib_core.models.secondary.geometry import SkirtGeometry
+    from piston_vib_core.models.secondary.offline import secondary_coefficients
+    from piston_vib_core.models.secondary.stream import SecondaryStream
+    from piston_vib_core.models.secondary.table import TableResolution, table_key
+
+    base = moto_127cc_params(film_solver="direct", grid_circumferential=5, grid_axial=7, skirt_ovality_m=20e-6)
+    k = 2.0 * base.piston_radius_m * base.piston_expansion_per_k  # 1.19e-6 m/K on moto_127cc
+    assert base.replace(skirt_temperature_pin_delta_c=10.0).running_ovality_m == 20e-6  # thermal_profile off
+    hot = base.replace(thermal_profile="linear", skirt_temperature_pin_delta_c=10.0)
+    assert hot.running_ovality_m == pytest.approx(20e-6 - 10.0 * k, rel=1e-12)
+    z = np.linspace(0.0, base.skirt_length_m, 9)
+    geom = SkirtGeometry.from_params(hot)
+    np.testing.assert_allclose(  # across the pin (vt = 90 deg) the film is half the hot ovality thicker
+        geom.base_m(np.full(z.size, np.pi / 2), z) - geom.base_m(np.zeros(z.size), z),
+        0.5 * hot.running_ovality_m, rtol=1e-9,
+    )  # fmt: skip
+    # the same film as a skirt ground to the hot ovality: same table key, same motion
+    same = hot.replace(skirt_temperature_pin_delta_c=0.0, skirt_ovality_m=hot.running_ovality_m)
+    res = TableResolution()
+    assert table_key(hot, res) == table_key(same, res) != table_key(hot.replace(skirt_temperature_pin_delta_c=0.0), res)
+    w = 2 * np.pi * 3000 / 60
+    t = np.arange(60) * np.radians(2.0) / w
+    args = (t, w * t - np.pi, np.zeros(t.size), np.full(t.size, w), np.full(t.size, 2e6))
+    a, b = SecondaryStream(hot).process(*args), SecondaryStream(same).process(*args)
+    np.testing.assert_array_equal(a.x_m, b.x_m)
+    assert secondary_coefficients(SecondaryStream(hot))["running_ovality_m"] == hot.running_ovality_m
+    # a pin axis so hot that the hot ovality reaches 2 c is refused, naming the temperature
+    with pytest.raises(ParameterError, match="hot ovality") as info:
+        base.replace(thermal_profile="linear", skirt_temperature_pin_delta_c=-40.0)
+    assert info.value.key == "skirt_temperature_pin_delta_c"
