@@ -904,10 +904,11 @@ class PistonParams:
             t = self.film_temperature_c
             if not TEMPERATURE_MIN_C <= t <= TEMPERATURE_MAX_C:
                 key = "liner_temperature_c"
-                if self.film_temperature_source == "mean" and abs(self.piston_temperature_c - t) > abs(
-                    self.liner_temperature_c - t
-                ):
-                    key = "piston_temperature_c"  # the farther of the two from the mean: the one to lower
+                if self.film_temperature_source == "mean":  # the one farther beyond the fit's range
+                    key = max(
+                        ("liner_temperature_c", "piston_temperature_c"),
+                        key=lambda n: max(TEMPERATURE_MIN_C - getattr(self, n), getattr(self, n) - TEMPERATURE_MAX_C),
+                    )
                 raise ParameterError(
                     key,
                     getattr(self, key),

@@ -89,7 +89,9 @@ never reads (sweep.quantities.not_read_from_inputs, the table `solve --set` and 
 use: `film_solver` on a seed node, the combustion settings, which come with the inputs of one
 cylinder and which an engine node reads, since it models its cylinders' pressures) stops
 the node the same way when given by `-p`, and is named in one warning when it comes from a
-params file (a preset carries every model's keys); a runtime change of one is refused.
+params file (a preset carries every model's keys); a runtime change of one is refused. So does a
+`-p` of a parameter whose feature the parameters switch off (`liner_temperature_c` with the thermal
+clearance off and the film at the oil's temperature: sweep.quantities.SWITCHED, as `solve --set`).
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ from piston_vib_ros.replay.engine_pressures import EnginePressures
 from piston_vib_ros.replay.inputs import NOTED, Handler, InputAssembler, Rejected, Sample, Samples
 from piston_vib_ros.replay.pipeline import DynamicsPipeline, PipelineResult
 from piston_vib_ros.replay.pressure_pairing import UNPAIRED, PairingSettings
-from piston_vib_ros.sweep.quantities import not_read_from_inputs
+from piston_vib_ros.sweep.quantities import not_read_from_inputs, switched_off
 
 NODE_NAME = settings.DYNAMICS_NODE
 _CYCLE_SETTINGS = {"cycle_deg", "cycle_resolution_deg", "cycle_offset_deg"}
@@ -376,6 +378,10 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         refused = [name for name in unused if name in command_line]
         if refused:
             raise StartupError(f"{', '.join(refused)}: not read by the {model} model (it would change nothing)")
+        base = self.params.to_dict()  # a feature switched off by these parameters (`solve --set`'s rule)
+        for name in sorted(command_line & set(self._parameter_overrides)):
+            if (why := switched_off(name, base, ())) is not None:
+                raise StartupError(f"{name}: not read: {why}")
         if not unused:
             return ""
         return f"{len(unused)} parameter(s) of the params file not read by the {model} model, ignored: " + ", ".join(

@@ -147,6 +147,9 @@ def test_the_film_viscosity_at_the_liner_or_the_mean_temperature() -> None:
     with pytest.raises(ParameterError, match="outside the viscosity fit") as info:
         base.replace(film_temperature_source="liner", liner_temperature_c=260.0)
     assert info.value.key == "liner_temperature_c"
+    with pytest.raises(ParameterError, match="film temperature of 205 C") as info:
+        base.replace(film_temperature_source="mean", piston_temperature_c=300.0, liner_temperature_c=110.0)
+    assert info.value.key == "piston_temperature_c"  # the one beyond the fit's range
     with pytest.raises(ParameterError, match="film_temperature_source"):
         base.replace(film_temperature_source="crankcase")
     coefficients = pv.solve(liner, model="squeeze", method="time", samples_per_period=200, periods=1).coefficients

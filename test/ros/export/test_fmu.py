@@ -522,6 +522,30 @@ def test_secondary_engine_fmu_under_the_engine_excitation_equals_the_engine_stre
         assert got[0] == 0.0
 
 
+def test_motored_engine_fmu_runs_every_cylinder_without_heat_release(target_python: Path, tmp_path: Path) -> None:
+    """lu2018_i4 under the engine excitation with fired false: every cylinder on its motored pressure (heat
+    release 0, also where a cylinder has its own), as EngineStream of the motored parameters."""
+    from piston_vib_core.engine.engine_stream import EngineStream
+    from piston_vib_core.engine.excitation import CrankMotion
+    from piston_vib_core.params import from_mapping
+
+    fmu = tmp_path / "motored.fmu"
+    proc = run_cli("fmu", "-o", str(fmu), "--preset", "lu2018_i4", "--model", "squeeze", "--excitation", "engine",
+                   "--set", "cylinder_2.heat_release_j=3000")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    time_only = np.zeros(2, [("time", "f8")])
+    res, _ = _simulate(target_python, fmu, time_only, {"fired": False}, tmp_path, N * H * 4, H * 4)
+    t = res["time"][1:]
+    theta, omega, _ = CrankMotion(1680.0).at(t)  # the preset's operating point: the FMU's rpm start value
+    values = {**load_preset("lu2018_i4").to_dict(), "heat_release_j": 0.0, "cylinder_2.heat_release_j": 0.0}
+    want = EngineStream(from_mapping(values), "squeeze").process(t, theta, np.zeros(t.size), omega)
+    fired = EngineStream(load_preset("lu2018_i4"), "squeeze").process(t, theta, np.zeros(t.size), omega)
+    for name in ("T_reaction_N_m", "F_side_sum_N"):
+        _close(res[name][1:], want.engine[name], name)
+        assert np.abs(fired.engine[name] - want.engine[name]).max() > 0.1 * np.abs(want.engine[name]).max()
+    _close(res["cylinder_2.Fx_N"][1:], want.cylinders[1].fx_n, "cylinder_2.Fx_N")
+
+
 def test_engine_fmu_model_description(target_python: Path, tmp_path: Path) -> None:
     from piston_vib_core.engine.shaking import OUTPUT_COLUMNS
 

@@ -398,6 +398,12 @@ def test_a_parameter_the_model_never_reads_is_refused_from_p_and_named_from_a_pa
     lines = [line for line in err.splitlines() if line.strip()]
     assert rc == 2 and len(lines) == 1, err
     assert "film_solver: not read by the seed model" in lines[0], err
+    # a parameter whose feature is off (the film at the oil's temperature, no thermal clearance): named with it
+    proc = start("piston_dynamics_node", ros_namespace, subprocess_env, "liner_temperature_c:=120.0")
+    rc, err = finish(proc)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert rc == 2 and len(lines) == 1, err
+    assert "liner_temperature_c: not read: the thermal clearance is off" in lines[0], err
     # from a params file: a warning naming it, and the node runs (stopped once it is up)
     params = tmp_path / "extra.yaml"
     params.write_text("/**:\n  ros__parameters:\n    film_solver: table\n")
