@@ -215,3 +215,58 @@ def test_lu2018_hot_variant_holds_the_top_end_and_rubs_more() -> None:
     assert hot["max_tilt_rad"] < 0.85 * base["max_tilt_rad"]
     assert hot["friction_loss_j"] > 1.05 * base["friction_loss_j"]
     assert hot["min_centred_gap_m"] < base["min_centred_gap_m"] == C  # the hot top, below the cold crown's c
+
+
+def _lu(rpm: float = LU2018_RPM, **changes: object) -> dict:
+    res = periodic_steady_state_secondary(lu2018_params(**changes), rpm, lu2018_pressure_pa, 1440)
+    assert res.converged
+    return res.cycle
+
+
+def _main_crossing(cycle: dict) -> dict:
+    """The crossing whose end moves fastest (the slap an engineer names first)."""
+    return max(cycle["crossings"], key=lambda x: x["peak_velocity_m_per_s"])
+
+
+@pytest.mark.slow
+def test_lu2018_trends_clearance_raises_slap_speed_and_viscosity_raise_friction() -> None:
+    """The trends a piston engineer expects (docs/secondary.md section 9, "Effects and trends"), on lu2018:
+    a wider clearance slaps harder (TKE, the crossing's speed and the peak lateral kinetic energy) and rubs
+    less; friction per cycle rises with speed and with viscosity."""
+    base = lu_periodic("direct").cycle
+    tight, loose = _lu(clearance_m=30e-6), _lu(clearance_m=70e-6)
+    assert (
+        tight["transverse_kinetic_energy_j"]
+        < base["transverse_kinetic_energy_j"]
+        < loose["transverse_kinetic_energy_j"]
+    )
+    assert tight["max_kinetic_energy_j"] < base["max_kinetic_energy_j"] < loose["max_kinetic_energy_j"]
+    speeds = [_main_crossing(c)["peak_velocity_m_per_s"] for c in (tight, base, loose)]
+    assert speeds == sorted(speeds) and speeds[2] > 2 * speeds[0]
+    assert tight["friction_loss_j"] > base["friction_loss_j"] > loose["friction_loss_j"]
+    slow, fast = _lu(1200.0), _lu(2400.0)
+    assert slow["friction_loss_j"] < base["friction_loss_j"] < fast["friction_loss_j"]
+    thin, thick = _lu(viscosity_pa_s=4e-3), _lu(viscosity_pa_s=8e-3)
+    assert thin["friction_loss_j"] < base["friction_loss_j"] < thick["friction_loss_j"]
+
+
+@pytest.mark.slow
+def test_lu2018_pin_offset_towards_thrust_crosses_in_two_stages_and_slower() -> None:
+    """A 1 mm pin offset towards thrust: the bottom end crosses onto thrust before firing TDC, where the gas
+    force is low, and the top end follows after TDC, slower than the centred pin's crossing (the mechanism
+    engineers offset the pin for). What the model does not give (docs/secondary.md section 9): a lower TKE;
+    the top end's late impact is faster (5.7 against 3.6 mm/s: TKE 26 against 11 uJ)."""
+    base = lu_periodic("direct").cycle
+    offset = _lu(pin_offset_m=1e-3)
+
+    def bottom_onto_thrust_before_tdc(cycle: dict) -> list[dict]:
+        return [
+            x for x in cycle["crossings"] if (x["end"], x["side"]) == ("bottom", "thrust") and -60 < x["crank_deg"] < 0
+        ]
+
+    assert not bottom_onto_thrust_before_tdc(base) and bottom_onto_thrust_before_tdc(offset)
+    main_base, main = _main_crossing(base), _main_crossing(offset)
+    assert (main_base["end"], main_base["side"]) == (main["end"], main["side"]) == ("top", "thrust")
+    assert 0.0 < main_base["crank_deg"] < main["crank_deg"] < 60.0  # after TDC, later
+    assert main["peak_velocity_m_per_s"] < 0.8 * main_base["peak_velocity_m_per_s"]
+    assert offset["transverse_kinetic_energy_j"] > base["transverse_kinetic_energy_j"]  # as documented
