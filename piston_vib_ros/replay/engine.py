@@ -30,6 +30,7 @@ bit); /diagnostics is not replayed (it is timer driven).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import os
 import re
@@ -38,7 +39,6 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -196,7 +196,7 @@ class ReplayEngine:
         cuts = np.flatnonzero(np.diff(key)) + 1
         bounds = [0, *cuts.tolist(), n]
         for lo, hi in itertools.pairwise(bounds):
-            solve = lambda a, b: self._process(block, slice(a, b))  # noqa: E731
+            solve = functools.partial(self._process, block)
             for a, res in solve_as_the_node(block.message, lo, hi, solve, self.pipeline, self.report):
                 accepted[a + res.index] = True
                 self._collect(res.output, outs)
@@ -358,19 +358,19 @@ def solve_as_the_node(
     message: NDArray[np.int64],
     lo: int,
     hi: int,
-    solve: Callable[[int, int], PipelineResult],
+    solve: Callable[[slice], PipelineResult],
     pipeline: DynamicsPipeline,
-    report: Any,
+    report: ReplayReport,
     reason: str = "output_non_finite",
 ) -> list[tuple[int, PipelineResult]]:
-    """Samples [lo, hi) solved as the node solves them: `solve(a, b)` of all in one call; if its outputs are
+    """Samples [lo, hi) solved as the node solves them: `solve(slice(lo, hi))`, all in one call; if its outputs are
     not finite, the pipeline and `report` (its `dropped` counter and `events` list) go back to their state
     before, and each input message's samples (`message`: the message of each sample) are solved on their
     own: a message whose outputs are not finite is dropped, counted in report.dropped[reason], and the
     pipeline reset, as the node drops a call's outputs. Returns (first sample, result) of each solved part."""
     snapshot = pipeline.snapshot()
     before = (Counter(report.dropped), len(report.events))
-    res = solve(lo, hi)
+    res = solve(slice(lo, hi))
     if finite_rows(res.output).all():
         return [(lo, res)]
     pipeline.restore(snapshot)
@@ -380,7 +380,7 @@ def solve_as_the_node(
     starts = np.flatnonzero(np.concatenate(([True], msg[1:] != msg[:-1]))) + lo
     parts = []
     for a, b in itertools.pairwise([*starts.tolist(), hi]):
-        res = solve(a, b)
+        res = solve(slice(a, b))
         if not len(res):
             continue
         bad = ~finite_rows(res.output)

@@ -267,9 +267,8 @@ class EngineReplay(ReplayEngine):
             return res
 
         if n:
-            solve = lambda a, b: run(slice(a, b))  # noqa: E731
             for a, res in solve_as_the_node(
-                block.message, 0, n, solve, pipeline, self.report, label + "output_non_finite"
+                block.message, 0, n, run, pipeline, self.report, label + "output_non_finite"
             ):
                 accepted[a + res.index] = True
                 collect(res.output, fields, outs)

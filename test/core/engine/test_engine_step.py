@@ -1,7 +1,7 @@
 """`EngineStream.step` (one sample in plain floats, an FMU's path) against `EngineStream.process` (the reference).
 
 Two engines fed the same crank samples, one sample per call; measured pressures for some cylinders, the
-model for the others; for `secondary` the per-sample outputs each cylinder's `step` leaves and its cycle blocks.
+model for the others; for `secondary` also the per-sample outputs each cylinder's `step` leaves.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ CASES = [
 NAMES = ("fx_n", "fy_n", "x_m", "y_m", "vx_m_per_s", "vy_m_per_s")
 
 
-def _crank(params: pv.PistonParams, n: int, step_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _crank(n: int, step_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     w = 2 * math.pi * 1680.0 / 60
     t = np.arange(n) * math.radians(step_deg) / w
     omega = w * (1 + 0.02 * np.sin(2 * t * w))  # not constant: the speed is read sample by sample
@@ -35,7 +35,7 @@ def _crank(params: pv.PistonParams, n: int, step_deg: float) -> tuple[np.ndarray
 def test_step_equals_process_sample_by_sample(preset: str, model: str, changes: dict) -> None:
     params = pv.load_preset(preset, **changes)
     n = 240 if model != "secondary" else 150
-    t, theta, omega = _crank(params, n, 6.0 if model != "secondary" else 10.0)
+    t, theta, omega = _crank(n, 6.0 if model != "secondary" else 10.0)
     reference = EngineStream(params, model)
     measured = [None] * params.cylinders
     probe = EngineStream(params, model).cylinders.model_pressures_pa(theta)

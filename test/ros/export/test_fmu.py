@@ -236,6 +236,15 @@ def _validated_description(target_python: Path, fmu: Path, tmp: Path) -> Any:
     return root
 
 
+def _by_causality(variables: list[Any]) -> dict[str, list[str]]:
+    """causality -> the variables' names in order; every variable has a description."""
+    out: dict[str, list[str]] = {}
+    for v in variables:
+        out.setdefault(v.get("causality", "local"), []).append(v.get("name"))
+        assert v.get("description"), v.get("name")
+    return out
+
+
 def _doc_units() -> dict[str, str]:
     """name -> unit of every three-column table row of docs/fmu.md."""
     listed = {}
@@ -264,10 +273,7 @@ def test_model_description_is_valid_fmi2_for_fmpy_and_the_schema(
     fmu = _build(tmp_path, model, excitation)
     root = _validated_description(target_python, fmu, tmp_path)
     variables = root.findall("ModelVariables/ScalarVariable")
-    by_causality: dict[str, list[str]] = {}
-    for v in variables:
-        by_causality.setdefault(v.get("causality", "local"), []).append(v.get("name"))
-        assert v.get("description"), v.get("name")
+    by_causality = _by_causality(variables)
     outputs = by_causality["output"]
     want = list(BASIC)
     if model == "secondary":
@@ -555,10 +561,7 @@ def test_engine_fmu_model_description(target_python: Path, tmp_path: Path) -> No
     assert proc.returncode == 0, proc.stderr
     root = _validated_description(target_python, fmu, tmp_path)
     variables = root.findall("ModelVariables/ScalarVariable")
-    by_causality: dict[str, list[str]] = {}
-    for v in variables:
-        by_causality.setdefault(v.get("causality", "local"), []).append(v.get("name"))
-        assert v.get("description"), v.get("name")
+    by_causality = _by_causality(variables)
     cylinders = [f"cylinder_{k}." for k in range(1, 5)]
     assert by_causality["input"] == ["theta_rad", "omega_rad_s", *(c + "pressure_pa" for c in cylinders)]
     assert by_causality["output"] == [c + name for c in cylinders for name in BASIC] + list(OUTPUT_COLUMNS)
