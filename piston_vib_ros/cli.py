@@ -106,12 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     interrupts = _Interrupts().install()
     try:
-        return _main(argv)
+        return _main(argv, interrupts)
     finally:
         interrupts.restore()
 
 
-def _main(argv: Sequence[str] | None) -> int:
+def _main(argv: Sequence[str] | None, interrupts: _Interrupts) -> int:
     command = "piston-vib"
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
@@ -134,15 +134,24 @@ def _main(argv: Sequence[str] | None) -> int:
             print(f"{command}: error: {exc}", file=sys.stderr)
             return exc.exit_code
     except (KeyboardInterrupt, Terminated) as exc:
-        term = isinstance(exc, Terminated)
-        what = "terminated (SIGTERM)" if term else "interrupted (SIGINT)"
-        _quiet_print(f"{command}: {what}" + (f": {exc}" if str(exc) else ""))
-        return EXIT_TERMINATED if term else EXIT_INTERRUPTED
+        return _stopped(command, isinstance(exc, Terminated), str(exc))
     except BrokenPipeError:
         # The reader of stdout went away (`info | head`): stop quietly, as shell tools do; point
         # stdout at /dev/null so that the interpreter's final flush does not fail again.
         _silence_stdout()
         return EXIT_BROKEN_PIPE
+    except Exception:  # after BrokenPipeError, which is one
+        if interrupts.signum is None:
+            raise
+        # The signal's exception, turned into another by the code it interrupted (numpy's C-extension
+        # import re-raises it as an ImportError): the stop all the same, not a failure to report.
+        return _stopped(command, interrupts.signum == signal.SIGTERM, "")
+
+
+def _stopped(command: str, term: bool, detail: str) -> int:
+    what = "terminated (SIGTERM)" if term else "interrupted (SIGINT)"
+    _quiet_print(f"{command}: {what}" + (f": {detail}" if detail else ""))
+    return EXIT_TERMINATED if term else EXIT_INTERRUPTED
 
 
 def _quiet_print(text: str) -> None:

@@ -223,3 +223,25 @@ def test_outputs_of_a_failing_writer_are_all_or_nothing(tmp_path: Path) -> None:
     with OutputSet(out) as outputs:
         outputs.path("a.txt").write_text("a")
     assert _outputs(out) == {"a.txt"}
+
+
+def test_an_exception_the_stop_signal_turned_into_another_is_the_stop(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A signal that lands inside a C extension's import comes out as that import's ImportError (numpy re-raises
+    the handler's exception so): after a stop signal any exception is the stop (exit 143, one line); without one
+    it is a failure and propagates."""
+    from piston_vib_ros import cli
+    from piston_vib_ros.commands import solve
+
+    def interrupted_import(args: object) -> int:
+        raise ImportError('PyCapsule_Import could not import module "datetime"')
+
+    monkeypatch.setattr(solve, "run", interrupted_import)
+    stopped = cli._Interrupts()
+    stopped.signum = signal.SIGTERM
+    argv = ["solve", "--out", str(tmp_path / "o")]
+    assert cli._main(argv, stopped) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err.strip() == "piston-vib solve: terminated (SIGTERM)"
+    with pytest.raises(ImportError, match="datetime"):
+        cli._main(argv, cli._Interrupts())
