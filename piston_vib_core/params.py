@@ -16,6 +16,7 @@ import dataclasses
 import difflib
 import itertools
 import math
+import os
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from piston_vib_core.core_types import (
     FILM_SOLVERS,
     FILM_TEMPERATURE_SOURCES,
     SIDE_FORCE_MODELS,
+    SKIRT_COMPLIANCES,
     SKIRT_PROFILES,
     SLAP_METRICS,
     THERMAL_PROFILES,
@@ -241,6 +243,13 @@ def normalize_firing_order(value: Any) -> str:
             raise ValueError("not a cylinder number")
         out.append(str(int(item)))
     return "-".join(out)
+
+
+def normalize_path(value: Any) -> str:
+    """A file's path as text (a leading ~ expanded); empty text is refused."""
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError("not a path")
+    return os.path.expanduser(value.strip())
 
 
 def normalize_throws(value: Any) -> str:
@@ -730,6 +739,41 @@ class PistonParams:
             "thrust axis (the pin bosses' metal); the hot ovality is skirt_ovality_m - 2 R a_p x this",
             low=-200.0,
             high=200.0,
+        ),
+        group="secondary",
+    )
+    skirt_compliance: str = param(
+        "none",
+        ParamSpec(
+            "",
+            "elastic skirt: none (rigid), winkler (every point of the skirt recedes by p R^2 / (E t) under the film "
+            "pressure p: the membrane compliance of a ring of wall thickness t) or file (a compliance matrix "
+            "exported by an FE tool, skirt_compliance_file); needs film_solver direct",
+            kind=str,
+            choices=SKIRT_COMPLIANCES,
+        ),
+        group="secondary",
+    )
+    skirt_modulus_pa: float = param(
+        7.0e10,
+        _pos("Pa", "Young's modulus E of the skirt's alloy (skirt_compliance winkler)", high=1e13),
+        group="secondary",
+    )
+    skirt_wall_thickness_m: float = param(
+        3.0e-3,
+        _pos("m", "wall thickness t of the skirt (skirt_compliance winkler)", high=0.1),
+        group="secondary",
+    )
+    skirt_compliance_file: str | None = param(
+        None,
+        ParamSpec(
+            "",
+            "the skirt's compliance matrix exported by an FE tool (skirt_compliance file): a CSV file, one row per "
+            "FE node: vt_rad, z_m, then the node's row of the matrix [m/N] (docs/secondary.md, section 4.4)",
+            kind=str,
+            form="a path to a CSV file",
+            normalize=normalize_path,
+            optional=True,
         ),
         group="secondary",
     )

@@ -116,6 +116,18 @@ SWITCHED: tuple[tuple[tuple[str, ...], tuple[str, ...], Callable[[Mapping[str, A
         "the skirt's thermal_profile is off",
     ),
     (
+        ("skirt_modulus_pa", "skirt_wall_thickness_m"),
+        ("skirt_compliance",),
+        lambda p: p["skirt_compliance"] == "winkler",
+        "the skirt is not winkler-elastic (skirt_compliance)",
+    ),
+    (
+        ("skirt_compliance_file",),
+        ("skirt_compliance",),
+        lambda p: p["skirt_compliance"] == "file",
+        "the skirt's compliance is not read from a file (skirt_compliance)",
+    ),
+    (
         ("viscosity_hths_pa_s", "shear_thinning_critical_rate_per_s", "shear_thinning_exponent"),
         ("viscosity_shear_model",),
         lambda p: p["viscosity_shear_model"] == "cross",

@@ -41,6 +41,10 @@ class FilmDetails:
     # each pad's part of F_h and M_h (thrust, anti-thrust): the film's power on the lateral motion per pad
     pad_force_n: tuple[float, float] = (0.0, 0.0)
     pad_moment_n_m: tuple[float, float] = (0.0, 0.0)
+    # elastic skirt: the largest deflection C p [m], and the smallest film of the deformed skirt over the grid
+    # nodes (raw, h_rigid + C p) [m]; NaN for a rigid skirt (the stream reports h_min_m there)
+    deflection_max_m: float = 0.0
+    film_min_deformed_m: float = math.nan
 
 
 class FilmIntegrals:
@@ -111,6 +115,7 @@ class DirectFilm:
         self._last_good: FilmStage = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._sol1: FilmSolution | None = None
         self._rates1 = (0.0, 0.0, 0.0)
+        self._ends1 = (0.0, 0.0)
 
     # --- state handling (jfo) ---------------------------------------------------------------------
     def state(self) -> object:
@@ -164,6 +169,7 @@ class DirectFilm:
             return self._last_good
         self._sol1 = sol
         self._rates1 = (v_t, v_b, u)
+        self._ends1 = (e_t, e_b)
         self._last_good = out
         return out
 
@@ -197,6 +203,10 @@ class DirectFilm:
         ff, cf = self._friction(sol, self._rates1[2])
         floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
         pads = (p @ self.integrals.w_pads).tolist()
+        defl, film_min = 0.0, math.nan
+        if sol.deflection_m is not None:
+            defl = float(sol.deflection_m.max())
+            film_min = float((self.grid.film_at_nodes(*self._ends1) + sol.deflection_m).min())
         return FilmDetails(
             float(p @ self.integrals.w_thrust),
             float(p @ self.integrals.w_anti),
@@ -207,4 +217,6 @@ class DirectFilm:
             sol.solves,
             (pads[0], pads[1]),
             (pads[2], pads[3]),
+            defl,
+            film_min,
         )

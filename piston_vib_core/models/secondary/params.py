@@ -29,8 +29,10 @@ from ...params import (
     PistonParams,
     check_profile_table,
 )
+from .compliance_file import read_compliance_csv
 
 TABLE_CAVITATION_MODELS = ("reynolds", "gumbel")
+ELASTIC_CAVITATION_MODELS = ("reynolds", "none")
 SECONDARY_PARAM_SPECS = {name: PARAM_SPECS[name] for name in SECONDARY_NAMES}
 __all__ = [
     "CAVITATION_MODELS",
@@ -166,6 +168,26 @@ class SecondaryParams(PistonParams):
             raise ParameterError(
                 "film_solver", self.film_solver, f"table needs cavitation_model reynolds or gumbel, not {cav}"
             )
+        if self.skirt_compliance != "none":
+            if self.film_solver != "direct":
+                raise ParameterError(
+                    "film_solver",
+                    self.film_solver,
+                    f"skirt_compliance {self.skirt_compliance} needs film_solver direct: the table holds a rigid "
+                    "skirt's film, linear in the velocities, and an elastic one is not",
+                )
+            if cav not in ELASTIC_CAVITATION_MODELS:
+                raise ParameterError(
+                    "cavitation_model",
+                    cav,
+                    f"skirt_compliance {self.skirt_compliance} needs cavitation_model reynolds or none: gumbel clips "
+                    "a pressure the skirt has already yielded to, and jfo's film-fraction balance would need the "
+                    "rate of the deformation",
+                )
+        if self.skirt_compliance == "file":
+            if self.skirt_compliance_file is None:
+                raise ParameterError("skirt_compliance_file", None, "needed when skirt_compliance is file")
+            read_compliance_csv(self.skirt_compliance_file)  # a bad file is named now, not at the first solve
         if self.film_flow == "circumferential_only" and self.full_circumference and cav != "none":
             raise ParameterError(
                 "film_flow",

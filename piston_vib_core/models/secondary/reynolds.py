@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dgbsv, dpbsv
 
+from .elastic import SkirtCompliance, solve_elastic
 from .geometry import FilmGrid, SkirtGeometry
 from .params import SecondaryParams
 
@@ -65,6 +66,7 @@ class FilmSolution:
     unconstrained_pa: FloatArray | None = None  # gumbel: the solution before clipping
     f_u: FloatArray | None = None  # the wedge right-hand side per unit U
     h_vf_m: FloatArray | None = None  # clipped film at the vt faces
+    deflection_m: FloatArray | None = None  # elastic skirt: delta = C p per node (None: rigid)
 
 
 class ReynoldsSolver:
@@ -87,6 +89,8 @@ class ReynoldsSolver:
         self._top_edge = g.j == 0
         self._bottom_edge = g.j == g.nz - 1
         self.stats = {"solves": 0, "calls": 0, "not_converged": 0}
+        self.compliance = SkirtCompliance.from_params(params, self.grid)  # None: the rigid skirt
+        self.warm_elastic: tuple[FloatArray | None, BoolArray | None] = (None, None)
 
     # --- assembly ---------------------------------------------------------------------------------
     def conductances(self, e_t: float, e_b: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -184,6 +188,10 @@ class ReynoldsSolver:
         returned with converged = False (and counted in `stats`).
         """
         self.stats["calls"] += 1
+        if self.compliance is not None:
+            if basis or theta is not None:
+                raise ValueError("the elastic skirt's film has no basis responses (not linear in v) and no jfo state")
+            return solve_elastic(self, e_t, e_b, v_t, v_b, u, warm, adjoint)
         g = self.grid
         hn, hz, hv, gv, gz = self.conductances(e_t, e_b)
         diag = self.diagonal(gv, gz)
@@ -294,6 +302,7 @@ class ReynoldsSolver:
 
     def reset(self) -> None:
         self._warm_cav = None
+        self.warm_elastic = (None, None)
 
     # --- jfo state --------------------------------------------------------------------------------
     def inlet_theta(self, h_f: FloatArray, u: float) -> FloatArray:

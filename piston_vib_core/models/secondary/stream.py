@@ -107,6 +107,8 @@ EXTRA_KEYS = (
     "U_m_per_s",
     "omega_rad_s",
     "film_floor_share",
+    "skirt_deflection_max_m",
+    "h_min_deformed_m",
     "film_solves",
     "integrator_steps",
 )
@@ -597,7 +599,11 @@ class SecondaryStream:
             w_an = np.array([d.load_anti_n for d in dets])
             floor = np.array([d.floor_share for d in dets])
             solves = np.array([float(d.solves) for d in dets])
+            deflection = np.array([d.deflection_max_m for d in dets])
+            h_min_deformed = np.array([d.film_min_deformed_m for d in dets])
+            h_min_deformed = np.where(np.isnan(h_min_deformed), views.h_min_m[real], h_min_deformed)
         else:
+            deflection, h_min_deformed = np.zeros(n), views.h_min_m[real]
             w_th, w_an, floor = self.film.pad_loads_and_floor(et, eb, vt, vbt, u)
             solves = np.zeros(n)
         angles = views.cycle_angle_rad[real]
@@ -650,6 +656,8 @@ class SecondaryStream:
             "U_m_per_s": u,
             "omega_rad_s": omega,
             "film_floor_share": floor,
+            "skirt_deflection_max_m": deflection,
+            "h_min_deformed_m": h_min_deformed,
             "film_solves": solves,
             "integrator_steps": np.bincount(sample, weights=r_all[:, _R["steps"]], minlength=n),
         }

@@ -240,7 +240,9 @@ def test_the_documented_example_spec_is_valid() -> None:
 
 
 SWITCH_ON = {"clearance_cold_m": [None, 2e-5], "viscosity_shear_model": ["newtonian", "cross"],
-             "thermal_profile": ["off", "linear"], "film_temperature_source": ["oil", "liner"]}  # fmt: skip
+             "thermal_profile": ["off", "linear"], "film_temperature_source": ["oil", "liner"],
+             "skirt_compliance": ["none", "winkler"]}  # fmt: skip
+SECONDARY_SWITCHES = ("thermal_profile", "skirt_compliance")
 # a feature the preset has on, switched off for the test (the oil's temperature is the film's by default)
 SWITCH_OFF = {"oil_temperature_c": {"film_temperature_source": "liner"}}
 
@@ -250,7 +252,7 @@ def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...
     base = pv.load_preset("moto_127cc", film_model="full", **SWITCH_OFF.get(names[0], {}))
     assert switched_off(names[0], base.to_dict(), ()) is not None  # off in the preset (or as SWITCH_OFF says)
     # the squeeze model, or the secondary's on a coarse film grid for the skirt's own thermal profile
-    model = "secondary" if switches == ("thermal_profile",) else "squeeze"
+    model = "secondary" if switches[0] in SECONDARY_SWITCHES else "squeeze"
     if model == "secondary":
         base = base.replace(grid_circumferential=5, grid_axial=7, film_solver="direct")
     args = {"model": model, "method": "time", "samples_per_period": 400, "periods": 1}
@@ -260,13 +262,14 @@ def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...
         "liner_expansion_per_k": 12e-6, "thermal_reference_temperature_c": 30.0, "viscosity_hths_pa_s": 2e-3,
         "shear_thinning_critical_rate_per_s": 1e5, "shear_thinning_exponent": 0.6,
         "piston_temperature_top_c": 200.0, "piston_temperature_bottom_c": 100.0, "oil_temperature_c": 60.0,
-        "skirt_temperature_pin_delta_c": 30.0,
+        "skirt_temperature_pin_delta_c": 30.0, "skirt_modulus_pa": 2e11, "skirt_wall_thickness_m": 5e-3,
+        "skirt_compliance_file": "/no/such/file.csv",  # not even looked at while skirt_compliance is none
     }  # fmt: skip
     for name in names:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)
         assert np.array_equal(sol.x_m, ref.x_m) and np.array_equal(sol.fx_n, ref.fx_n), name
     # ... and a spec may vary them together with the switch.
     for switch in switches:
-        spec_model = "secondary" if switch == "thermal_profile" else "squeeze"
+        spec_model = "secondary" if switch in SECONDARY_SWITCHES else "squeeze"
         on = {switch: SWITCH_ON[switch]}
         parse_spec({"preset": "moto_127cc", "model": spec_model, "vary": {**on, names[0]: [changes[names[0]]]}}, HERE)

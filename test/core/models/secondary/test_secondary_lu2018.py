@@ -217,6 +217,27 @@ def test_lu2018_hot_variant_holds_the_top_end_and_rubs_more() -> None:
     assert hot["min_centred_gap_m"] < base["min_centred_gap_m"] == C  # the hot top, below the cold crown's c
 
 
+@pytest.mark.slow
+def test_lu2018_elastic_skirt_yields_damps_less_and_slaps_harder() -> None:
+    """The winkler skirt (docs/secondary.md sections 4.4 and 9; 3 mm of aluminium, 14.4 um per MPa): the film
+    opens where it is loaded, so it damps the main crossing less (faster, with a harder and earlier impact);
+    the deformed film is never thinner than the rigid gap, and the friction falls a little."""
+    base = lu_periodic("direct").cycle
+    res = periodic_steady_state_secondary(lu2018_params(skirt_compliance="winkler"), LU2018_RPM,
+                                          lu2018_pressure_pa, 1440)  # fmt: skip
+    assert res.converged
+    el, s = res.cycle, res.samples
+    assert s["skirt_deflection_max_m"].max() > 0.5 * C  # tens of um: far from a rigid skirt
+    assert np.all(s["h_min_deformed_m"] >= s["h_min_m"] - 1e-15)  # p >= 0 opens the film, never closes it
+    main, main_base = _main_crossing(el), _main_crossing(base)
+    assert (main["end"], main["side"]) == (main_base["end"], main_base["side"]) == ("top", "thrust")
+    assert main["peak_velocity_m_per_s"] > 1.5 * main_base["peak_velocity_m_per_s"]
+    assert el["transverse_kinetic_energy_j"] > 5 * base["transverse_kinetic_energy_j"] > 0.0
+    (ev,) = el["slap_events"]
+    assert ev["crank_deg"] < base["slap_events"][0]["crank_deg"] - 10.0
+    assert 0.9 * base["friction_loss_j"] < el["friction_loss_j"] < base["friction_loss_j"]
+
+
 def _lu(rpm: float = LU2018_RPM, **changes: object) -> dict:
     res = periodic_steady_state_secondary(lu2018_params(**changes), rpm, lu2018_pressure_pa, 1440)
     assert res.converged
