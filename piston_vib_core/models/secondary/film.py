@@ -15,10 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ... import _jit
 from .friction import friction_moment_n_m, rupture_film_fraction, viscous_friction
 from .geometry import FilmGrid
 from .params import SecondaryParams
 from .reynolds import FilmSolution, ReynoldsSolver
+from .reynolds_kernel import R_CF, R_CONVERGED, R_FF, R_FINITE, R_SOLVES, CompiledFilmStage
 
 FloatArray = NDArray[np.float64]
 # The tuple the integrator reads from a stage-1 film evaluation: (F_h [N], M_h [N m],
@@ -91,7 +93,7 @@ class DirectFilm:
     an active set that has not settled after its iteration limit is counted too (its last iterate is used).
     """
 
-    def __init__(self, params: SecondaryParams):
+    def __init__(self, params: SecondaryParams, compiled: bool | None = None):
         self.params = params
         self.solver = ReynoldsSolver(params)
         self.grid = self.solver.grid
@@ -107,15 +109,25 @@ class DirectFilm:
         else:
             self._q_c = "jfo" if self.jfo else "rupture"
         self.failures: dict[str, int] = {"active_set_not_converged": 0, "linalg_error": 0, "non_finite": 0}
+        # The compiled solve (reynolds_kernel) where it applies and numba compiles it (`compiled` None); the
+        # numpy solver is its reference (and the path of jfo, the elastic skirt and the rupture's film fraction).
+        applies = not self.jfo and self.solver.compliance is None and self._q_c == "full"
+        use = (_jit.COMPILED if compiled is None else compiled) and applies
+        self._compiled = (
+            CompiledFilmStage(self.solver, self.integrals.w_force, self.integrals.w_moment) if use else None
+        )
         self.reset()
 
     def reset(self) -> None:
         self.solver.reset()
+        if getattr(self, "_compiled", None) is not None:
+            self._compiled.reset()  # type: ignore[union-attr]
         self.theta: FloatArray | None = self.solver.initial_theta() if self.jfo else None
         self._last_good: FilmStage = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._sol1: FilmSolution | None = None
         self._rates1 = (0.0, 0.0, 0.0)
         self._ends1 = (0.0, 0.0)
+        self._friction1: tuple[float, float] | None = None  # the compiled stage 1's (F_f, C_f)
 
     # --- state handling (jfo) ---------------------------------------------------------------------
     def state(self) -> object:
@@ -157,7 +169,45 @@ class DirectFilm:
             return viscous_friction(self.grid, sol, self.mu, u, rupture_film_fraction(self.grid, sol, u))
         return viscous_friction(self.grid, sol, self.mu, u)
 
+    def _run_compiled(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> bool:
+        """The compiled solve; False (counted) where it failed."""
+        ck = self._compiled
+        assert ck is not None
+        stats = self.solver.stats
+        stats["calls"] += 1
+        if not ck.run(e_t, e_b, v_t, v_b, u, jac):
+            self.failures["linalg_error"] += 1
+            return False
+        stats["solves"] += int(ck.res[R_SOLVES])
+        if ck.res[R_CONVERGED] == 0.0:
+            stats["not_converged"] += 1
+            self.failures["active_set_not_converged"] += 1
+        if ck.res[R_FINITE] == 0.0:
+            self.failures["non_finite"] += 1
+            return False
+        return True
+
+    def _stage1_compiled(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
+        if not self._run_compiled(e_t, e_b, v_t, v_b, u, True):
+            return self._last_good
+        ck = self._compiled
+        assert ck is not None
+        r = ck.res.tolist()
+        mf = friction_moment_n_m(self.radius, self.pin_offset, r[R_FF], r[R_CF])
+        out = (r[0], r[1], r[2], r[3], r[4], r[5], r[R_FF], mf, r[6], r[7], r[8], r[9], r[10], r[11])
+        self._sol1 = FilmSolution(
+            ck.p.copy(), np.zeros((ck.p.size, 0)), ck.free.copy(), ck.hn.copy(), ck.hz.copy(), solves=int(r[R_SOLVES]),
+            converged=r[R_CONVERGED] != 0.0,
+        )  # fmt: skip
+        self._rates1 = (v_t, v_b, u)
+        self._ends1 = (e_t, e_b)
+        self._friction1 = (r[R_FF], r[R_CF])
+        self._last_good = out
+        return out
+
     def stage1(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
+        if self._compiled is not None:
+            return self._stage1_compiled(e_t, e_b, v_t, v_b, u)
         sol = self._solve(e_t, e_b, v_t, v_b, u, True)
         if sol is None:
             return self._last_good
@@ -174,6 +224,13 @@ class DirectFilm:
         return out
 
     def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]:
+        if self._compiled is not None:
+            if not self._run_compiled(e_t, e_b, v_t, v_b, u, False):
+                lg = self._last_good
+                return lg[0], lg[1], lg[6], lg[7]
+            r = self._compiled.res
+            ff, cf = float(r[R_FF]), float(r[R_CF])
+            return float(r[0]), float(r[1]), ff, friction_moment_n_m(self.radius, self.pin_offset, ff, cf)
         sol = self._solve(e_t, e_b, v_t, v_b, u, False)
         if sol is None:
             lg = self._last_good
@@ -200,7 +257,7 @@ class DirectFilm:
         if sol is None:
             return FilmDetails(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
         p = sol.pressure_pa
-        ff, cf = self._friction(sol, self._rates1[2])
+        ff, cf = self._friction1 if self._friction1 is not None else self._friction(sol, self._rates1[2])
         floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
         pads = (p @ self.integrals.w_pads).tolist()
         defl, film_min = 0.0, math.nan

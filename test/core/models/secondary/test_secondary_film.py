@@ -220,7 +220,7 @@ def test_film_fraction_downstream_of_a_rupture_is_the_flux_it_carries() -> None:
         film(**SLIDER, skirt_arc_rad=1.0, cavitation_model="reynolds", cavitated_shear=s).stage1(0, 0, 0, 0, 10.0)[6]
         for s in ("full", "film_fraction")
     ]
-    assert conv[0] == conv[1] != 0.0
+    assert conv[0] == pytest.approx(conv[1], rel=1e-12) and conv[0] != 0.0  # (the full film's solve may be compiled)
 
 
 def test_jfo_shear_follows_its_own_film_fraction_unless_told_full() -> None:

@@ -6,14 +6,17 @@ docs/secondary.md sections 6 and 7.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 from test_secondary_common import TABLE_DIR, engine_samples
 
+from piston_vib_core import _jit
 from piston_vib_core.engine.piston_forces import forces_from_torque, torque_from_pressure
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
+from piston_vib_core.models.secondary.reynolds_kernel import CompiledFilmStage
 from piston_vib_core.models.secondary.stream import EXTRA_KEYS, STEP_OUTPUTS, SecondaryStream
 
 MOTO_P = moto_127cc_pressure_model().pressure_pa
@@ -131,19 +134,33 @@ def test_bad_input_raises_before_any_state_change(args: tuple, fragment: str) ->
     np.testing.assert_array_equal(ra.x_m, rb.x_m)
 
 
-def test_failed_film_solves_are_counted_and_never_give_nan(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("compiled", [False, True])
+def test_failed_film_solves_are_counted_and_never_give_nan(monkeypatch: pytest.MonkeyPatch, compiled: bool) -> None:
+    """Every third film solve fails (numpy's LAPACK error; the compiled solve's lost definiteness)."""
+    if compiled and not _jit.COMPILED:
+        pytest.skip("numba is not installed: no compiled film solve")
+    monkeypatch.setattr(_jit, "COMPILED", compiled)
     p = moto_127cc_params()
     s = SecondaryStream(p)
-    real = ReynoldsSolver.solve
     calls = {"n": 0}
+    if compiled:
+        real_run = CompiledFilmStage.run
 
-    def flaky(self: ReynoldsSolver, *a: object, **k: object) -> object:
-        calls["n"] += 1
-        if calls["n"] % 3 == 0:
-            raise np.linalg.LinAlgError("injected")
-        return real(self, *a, **k)  # type: ignore[arg-type]
+        def flaky_run(self: CompiledFilmStage, *a: Any) -> bool:
+            calls["n"] += 1
+            return False if calls["n"] % 3 == 0 else real_run(self, *a)
 
-    monkeypatch.setattr(ReynoldsSolver, "solve", flaky)
+        monkeypatch.setattr(CompiledFilmStage, "run", flaky_run)
+    else:
+        real = ReynoldsSolver.solve
+
+        def flaky(self: ReynoldsSolver, *a: object, **k: object) -> object:
+            calls["n"] += 1
+            if calls["n"] % 3 == 0:
+                raise np.linalg.LinAlgError("injected")
+            return real(self, *a, **k)  # type: ignore[arg-type]
+
+        monkeypatch.setattr(ReynoldsSolver, "solve", flaky)
     e = _window(60)
     out = s.process(e["t"], e["theta"], np.zeros(60), e["omega"], e["pressure"])
     assert s.film_failures["linalg_error"] == calls["n"] // 3 > 0

@@ -1,0 +1,405 @@
+"""The direct film's solve of one state as a compiled kernel: `film_stage` (docs/secondary.md, section 6.3).
+
+The same arithmetic as `reynolds.ReynoldsSolver.solve` with the adjoint weights of `film.FilmIntegrals`,
+`film.adjoint_jacobian` and `friction.viscous_friction` (full-film Couette), which stay the numpy
+reference: test/core/models/secondary/test_reynolds_kernel.py holds the kernel to them (and to itself
+interpreted). For cavitation reynolds, gumbel and none on a rigid skirt; jfo, the elastic skirt and the
+rupture's film fraction take the numpy path.
+
+Why by hand: the banded Cholesky of the film matrix (bandwidth = nodes per block row, 9 on the production
+grid) is a short loop, and LAPACK's through scipy costs more in its Python call, the band's assembly and
+the masking around it than in the factorisation (80 us of the 320 us a film call took on lu2018, where
+this kernel takes the whole call in about 30 us; `bench/secondary_throughput.py` measures the direct film
+with and without it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..._jit import kernel
+
+if TYPE_CHECKING:
+    from .reynolds import ReynoldsSolver
+
+FloatArray = NDArray[np.float64]
+CAV_NONE, CAV_GUMBEL, CAV_REYNOLDS = 0, 1, 2
+# res: F_h, M_h, the 10 Jacobian entries of film.adjoint_jacobian, F_f, C_f, solves, converged, and whether
+# every output and pressure is finite
+N_RES = 17
+R_FF, R_CF, R_SOLVES, R_CONVERGED, R_FINITE = 12, 13, 14, 15, 16
+MAX_ACTIVE_SET_ITERATIONS = 60  # reynolds.MAX_ACTIVE_SET_ITERATIONS
+
+
+@kernel
+def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb: FloatArray) -> bool:
+    """Cholesky L L^T of the symmetric band matrix with diagonal `diag`, first subdiagonal `sub1` and w-th
+    `subw` (A[j+1, j], A[j+w, j]), bandwidth w >= 2, by columns: lb[j, d] = L[j + d, j]. False if not
+    positive definite.
+
+    Right-looking: each column, once final, updates the band below it, along contiguous rows of lb (which
+    the compiled loop vectorises)."""
+    n = diag.size
+    for j in range(n):
+        for d in range(w + 1):
+            lb[j, d] = 0.0
+        lb[j, 0] = diag[j]
+        lb[j, 1] = sub1[j]
+        lb[j, w] = subw[j]
+    for j in range(n):
+        piv = lb[j, 0]
+        if not piv > 0.0:
+            return False
+        ljj = math.sqrt(piv)
+        lb[j, 0] = ljj
+        inv = 1.0 / ljj
+        m = min(w, n - 1 - j)
+        for d in range(1, m + 1):
+            lb[j, d] *= inv
+        for d2 in range(1, m + 1):
+            lkj = lb[j, d2]
+            if lkj != 0.0:
+                k = j + d2
+                for d1 in range(d2, m + 1):
+                    lb[k, d1 - d2] -= lb[j, d1] * lkj
+    return True
+
+
+@kernel
+def band_solve(lb: FloatArray, w: int, b: FloatArray) -> None:
+    """Solve L L^T x = b in place (b: one right-hand side per column), L by columns as `band_factor` leaves
+    it: each column's forward sweep along contiguous rows of lb, its backward sweep a contiguous dot."""
+    n, m = b.shape
+    v = np.empty(n)
+    for c in range(m):
+        for i in range(n):
+            v[i] = b[i, c]
+        for j in range(n):  # L y = b
+            yj = v[j] / lb[j, 0]
+            v[j] = yj
+            if yj != 0.0:
+                for d in range(1, min(w, n - 1 - j) + 1):
+                    v[j + d] -= lb[j, d] * yj
+        for j in range(n - 1, -1, -1):  # L^T x = y
+            s = v[j]
+            for d in range(1, min(w, n - 1 - j) + 1):
+                s -= lb[j, d] * v[j + d]
+            v[j] = s / lb[j, 0]
+        for i in range(n):
+            b[i, c] = v[i]
+
+
+@kernel
+def _solve_free(
+    diag: FloatArray, gv: FloatArray, gz: FloatArray, vtf_p: NDArray[np.int64], zf_p: NDArray[np.int64],
+    nv: int, free: NDArray[np.bool_], rhs: FloatArray, lb: FloatArray, sub1: FloatArray, subw: FloatArray,
+) -> bool:  # fmt: skip
+    """K x = rhs on the free nodes (x = 0 elsewhere; non-free nodes are identity rows), in place in rhs."""
+    n = diag.size
+    dd = np.empty(n)
+    for i in range(n):
+        dd[i] = diag[i] if free[i] else 1.0
+        sub1[i] = 0.0
+        subw[i] = 0.0
+        if not free[i]:
+            for c in range(rhs.shape[1]):
+                rhs[i, c] = 0.0
+    for f in range(vtf_p.size):
+        a = vtf_p[f]
+        if free[a] and free[a + 1]:
+            sub1[a] = -gv[f]
+    for f in range(zf_p.size):
+        a = zf_p[f]
+        if free[a] and free[a + nv]:
+            subw[a] = -gz[f]
+    if not band_factor(dd, sub1, subw, nv, lb):
+        return False
+    band_solve(lb, nv, rhs)
+    return True
+
+
+@kernel
+def _apply(
+    p: FloatArray, diag: FloatArray, gv: FloatArray, gz: FloatArray, vtf_p: NDArray[np.int64],
+    vtf_q: NDArray[np.int64], zf_p: NDArray[np.int64], zf_q: NDArray[np.int64], out: FloatArray,
+) -> None:  # fmt: skip
+    """out = K p (the full matrix)."""
+    for i in range(p.size):
+        out[i] = diag[i] * p[i]
+    for f in range(vtf_p.size):
+        a, b = vtf_p[f], vtf_q[f]
+        out[a] -= gv[f] * p[b]
+        out[b] -= gv[f] * p[a]
+    for f in range(zf_p.size):
+        a, b = zf_p[f], zf_q[f]
+        out[a] -= gz[f] * p[b]
+        out[b] -= gz[f] * p[a]
+
+
+@kernel
+def film_stage(
+    geo_n: FloatArray, geo_z: FloatArray, geo_v: FloatArray, zf_p: NDArray[np.int64], zf_q: NDArray[np.int64],
+    vtf_p: NDArray[np.int64], vtf_q: NDArray[np.int64], node: FloatArray, fixed: NDArray[np.bool_], nv: int,
+    consts: FloatArray, cav_model: int, wedge: bool, state: FloatArray, jac: bool,
+    warm_cav: NDArray[np.bool_], p_out: FloatArray, free_out: NDArray[np.bool_], hn_out: FloatArray,
+    hz_out: FloatArray, res: FloatArray,
+) -> bool:  # fmt: skip
+    """One film evaluation of the direct solver at state = (e_t, e_b, v_t, v_b, U) [m, m/s].
+
+    geo_n (5, n): base film, cos w_t, cos w_b at the nodes, then the node's weight and cos vt; geo_z (7, nf):
+    base, cw_t, cw_b, geometric conductance, width, cos of the z faces, 0; geo_v (5, nv_faces): base, cw_t,
+    cw_b, conductance factor, 0 of the vt faces; node (4, n): b_t, b_b (f per unit e_t', e_b'), w_force,
+    w_moment; consts: h_floor, mu, warm flag (1: warm_cav holds the last set). Writes p, the free set, the
+    clipped films at the nodes and z faces, and res (N_RES; its Jacobian entries 0 unless jac). False if the
+    matrix lost definiteness.
+    """
+    n = fixed.size
+    nzf, nvf = zf_p.size, vtf_p.size
+    floor, mu = consts[0], consts[1]
+    e_t, e_b, v_t, v_b, u = state[0], state[1], state[2], state[3], state[4]
+    hz = hz_out
+    gz = np.empty(nzf)
+    hv = np.empty(nvf)
+    gv = np.empty(nvf)
+    for i in range(n):
+        hn_out[i] = max(geo_n[0, i] - e_t * geo_n[1, i] - e_b * geo_n[2, i], floor)
+    for f in range(nzf):
+        h = max(geo_z[0, f] - e_t * geo_z[1, f] - e_b * geo_z[2, f], floor)
+        hz[f] = h
+        gz[f] = geo_z[3, f] * h * h * h
+    for f in range(nvf):
+        h = max(geo_v[0, f] - e_t * geo_v[1, f] - e_b * geo_v[2, f], floor)
+        hv[f] = h
+        gv[f] = geo_v[3, f] * h * h * h
+    diag = np.zeros(n)
+    for f in range(nvf):
+        diag[vtf_p[f]] += gv[f]
+        diag[vtf_q[f]] += gv[f]
+    for f in range(nzf):
+        diag[zf_p[f]] += gz[f]
+        diag[zf_q[f]] += gz[f]
+    f_u = np.zeros(n)
+    if wedge:
+        for f in range(nzf):
+            flux = 6.0 * mu * geo_z[4, f] * hz[f]
+            f_u[zf_q[f]] += flux
+            f_u[zf_p[f]] -= flux
+    f0 = np.empty(n)
+    for i in range(n):
+        f0[i] = v_t * node[0, i] + v_b * node[1, i] + u * f_u[i]
+    ncol = 3 if jac else 1
+    rhs = np.empty((n, ncol))
+    x = np.zeros((n, ncol))
+    lb = np.empty((n, nv + 1))
+    sub1 = np.empty(n)
+    subw = np.empty(n)
+    kp = np.empty(n)
+    free = free_out
+    solves = 0
+    converged = True
+    unconstrained = np.zeros(n)
+    if cav_model != CAV_REYNOLDS:
+        for i in range(n):
+            free[i] = not fixed[i]
+            rhs[i, 0] = f0[i]
+            if jac:
+                rhs[i, 1] = node[2, i]
+                rhs[i, 2] = node[3, i]
+        if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, free, rhs, lb, sub1, subw):
+            return False
+        solves = 1
+        for i in range(n):
+            unconstrained[i] = rhs[i, 0]
+            x[i, 0] = rhs[i, 0]
+        if cav_model == CAV_GUMBEL:
+            for i in range(n):
+                free[i] = rhs[i, 0] > 0.0
+                x[i, 0] = rhs[i, 0] if free[i] else 0.0
+            if jac:  # the adjoint on the unclipped matrix, its weights masked by p > 0
+                for i in range(n):
+                    rhs[i, 0] = 0.0
+                    rhs[i, 1] = node[2, i] if free[i] else 0.0
+                    rhs[i, 2] = node[3, i] if free[i] else 0.0
+                nonfixed = np.empty(n, dtype=np.bool_)
+                for i in range(n):
+                    nonfixed[i] = not fixed[i]
+                if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, nonfixed, rhs, lb, sub1, subw):
+                    return False
+                solves += 1
+        if jac:
+            for i in range(n):
+                x[i, 1] = rhs[i, 1]
+                x[i, 2] = rhs[i, 2]
+    else:
+        cav = np.zeros(n, dtype=np.bool_)
+        if consts[2] != 0.0:
+            for i in range(n):
+                cav[i] = warm_cav[i] and not fixed[i]
+        scale_f = 0.0
+        for i in range(n):
+            scale_f = max(scale_f, abs(f0[i]))
+        if scale_f == 0.0:
+            scale_f = 1.0
+        converged = False
+        for _ in range(MAX_ACTIVE_SET_ITERATIONS):
+            for i in range(n):
+                free[i] = not (fixed[i] or cav[i])
+                rhs[i, 0] = f0[i]
+                if jac:
+                    rhs[i, 1] = node[2, i]
+                    rhs[i, 2] = node[3, i]
+            if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, free, rhs, lb, sub1, subw):
+                return False
+            solves += 1
+            scale_p = 0.0
+            for i in range(n):
+                for c in range(ncol):
+                    x[i, c] = rhs[i, c]
+                scale_p = max(scale_p, abs(rhs[i, 0]))
+            if scale_p == 0.0:
+                scale_p = 1.0
+            _apply(x[:, 0].copy(), diag, gv, gz, vtf_p, vtf_q, zf_p, zf_q, kp)
+            same = True
+            for i in range(n):
+                new = False
+                if not fixed[i]:
+                    mult = kp[i] - f0[i]
+                    new = (cav[i] and mult >= -1e-11 * scale_f) or ((not cav[i]) and x[i, 0] < -1e-13 * scale_p)
+                if new != cav[i]:
+                    same = False
+                kp[i] = 1.0 if new else 0.0  # the new set, kept here until the loop is over
+            if same:
+                converged = True
+                break
+            for i in range(n):
+                cav[i] = kp[i] != 0.0
+        for i in range(n):
+            free[i] = not (fixed[i] or cav[i])
+            warm_cav[i] = cav[i]
+            x[i, 0] = max(x[i, 0], 0.0) if free[i] else 0.0
+            unconstrained[i] = x[i, 0]
+            if jac and not free[i]:
+                x[i, 1] = 0.0
+                x[i, 2] = 0.0
+        consts[2] = 1.0
+    # forces, full-film Couette friction
+    fh = 0.0
+    mh = 0.0
+    ff = 0.0
+    cf = 0.0
+    for i in range(n):
+        p_out[i] = x[i, 0]
+        fh += node[2, i] * x[i, 0]
+        mh += node[3, i] * x[i, 0]
+        couette = mu * u / hn_out[i]
+        ff -= geo_n[3, i] * couette
+        cf -= geo_n[3, i] * geo_n[4, i] * couette
+    for f in range(nzf):
+        pois = hz[f] * (x[zf_q[f], 0] - x[zf_p[f], 0]) * geo_z[4, f]
+        ff += pois
+        cf += pois * geo_z[5, f]
+    res[0], res[1] = fh, mh
+    for k in range(2, R_FF):
+        res[k] = 0.0
+    res[R_FF], res[R_CF] = ff, cf
+    res[R_SOLVES] = solves
+    res[R_CONVERGED] = 1.0 if converged else 0.0
+    if jac:
+        # film.adjoint_jacobian: lambda . (b_t, b_b, f_u, position_rhs)
+        pr = unconstrained  # reynolds.position_rhs reads the unclipped solution (gumbel), else p
+        for k in range(2):
+            lam = x[:, 1 + k]
+            jt = 0.0
+            jb = 0.0
+            ju = 0.0
+            for i in range(n):
+                jt += lam[i] * node[0, i]
+                jb += lam[i] * node[1, i]
+                ju += lam[i] * f_u[i]
+            pos_t = 0.0
+            pos_b = 0.0
+            for f in range(nzf):
+                a, b = zf_p[f], zf_q[f]
+                live = 1.0 if hz[f] > floor else 0.0
+                dpz = pr[a] - pr[b]
+                dgt = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[1, f] * live)
+                dgb = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[2, f] * live)
+                rt = dgt * dpz
+                rb = dgb * dpz
+                if wedge and u != 0.0:
+                    rt -= u * 6.0 * mu * geo_z[4, f] * geo_z[1, f] * live
+                    rb -= u * 6.0 * mu * geo_z[4, f] * geo_z[2, f] * live
+                pos_t += rt * (lam[b] - lam[a])
+                pos_b += rb * (lam[b] - lam[a])
+            for f in range(nvf):
+                a, b = vtf_p[f], vtf_q[f]
+                live = 1.0 if hv[f] > floor else 0.0
+                dpv = pr[a] - pr[b]
+                dgt = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[1, f] * live)
+                dgb = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[2, f] * live)
+                pos_t -= dgt * dpv * (lam[a] - lam[b])
+                pos_b -= dgb * dpv * (lam[a] - lam[b])
+            if k == 0:
+                res[2], res[3], res[6], res[8], res[9] = jt, jb, ju, pos_t, pos_b
+            else:
+                res[4], res[5], res[7], res[10], res[11] = jt, jb, ju, pos_t, pos_b
+    finite = True
+    for i in range(n):
+        if not math.isfinite(p_out[i]):
+            finite = False
+    for k in range(R_SOLVES):
+        if not math.isfinite(res[k]):
+            finite = False
+    res[R_FINITE] = 1.0 if finite else 0.0
+    return True
+
+
+class CompiledFilmStage:
+    """`film_stage` bound to one solver's grid and weights: its arrays packed once, its outputs reused."""
+
+    def __init__(self, solver: ReynoldsSolver, w_force: FloatArray, w_moment: FloatArray):
+        g = solver.grid
+        f64 = np.float64
+        self.geo_n = np.ascontiguousarray(np.vstack([g.base, g.cw_t, g.cw_b, g.weight, g.cos]), dtype=f64)
+        nzf = g.zf_p.size
+        self.geo_z = np.ascontiguousarray(
+            np.vstack([g.zf_base, g.zf_cw_t, g.zf_cw_b, g.zf_geo, g.zf_width, g.zf_cos, np.zeros(nzf)]), dtype=f64
+        )
+        self.geo_v = np.ascontiguousarray(
+            np.vstack([g.vtf_base, g.vtf_cw_t, g.vtf_cw_b, g.vtf_geo, np.zeros(g.vtf_p.size)]).reshape(5, -1),
+            dtype=f64,
+        )
+        self.zf_p, self.zf_q = g.zf_p.astype(np.int64), g.zf_q.astype(np.int64)
+        self.vtf_p, self.vtf_q = g.vtf_p.astype(np.int64), g.vtf_q.astype(np.int64)
+        self.node = np.ascontiguousarray(np.vstack([solver._bt, solver._bb, w_force, w_moment]), dtype=f64)
+        self.fixed = np.ascontiguousarray(g.fixed, dtype=np.bool_)
+        self.nv = int(g.bandwidth)
+        self.consts = np.array([solver.h_floor, solver.mu, 0.0])
+        self.cav_model = {"none": CAV_NONE, "gumbel": CAV_GUMBEL, "reynolds": CAV_REYNOLDS}[solver.cavitation]
+        self.wedge = bool(solver.wedge)
+        self.warm_cav = np.zeros(g.n, dtype=np.bool_)
+        self.p = np.zeros(g.n)
+        self.free = np.zeros(g.n, dtype=np.bool_)
+        self.hn = np.zeros(g.n)
+        self.hz = np.zeros(nzf)
+        self.res = np.zeros(N_RES)
+        self._state = np.zeros(5)
+
+    def reset(self) -> None:
+        self.consts[2] = 0.0  # no warm cavitation set
+
+    def run(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> bool:
+        """One evaluation into p, free, hn, hz, res; False if the film matrix lost definiteness."""
+        st = self._state
+        st[0], st[1], st[2], st[3], st[4] = e_t, e_b, v_t, v_b, u
+        return bool(
+            film_stage(
+                self.geo_n, self.geo_z, self.geo_v, self.zf_p, self.zf_q, self.vtf_p, self.vtf_q, self.node,
+                self.fixed, self.nv, self.consts, self.cav_model, self.wedge, st, jac, self.warm_cav, self.p,
+                self.free, self.hn, self.hz, self.res,
+            )
+        )  # fmt: skip
