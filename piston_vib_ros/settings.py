@@ -337,3 +337,31 @@ def ros_type_name(value: Any) -> str:
     """The ROS type name of a default value (for help texts)."""
     names = {bool: "bool", int: "integer", float: "double", str: "string", list: "string array"}
     return names.get(type(value), type(value).__name__)
+
+
+def to_ros_value(name: str, value: Any) -> Any:
+    """Core value -> ROS parameter value (None -> DERIVED for optional parameters)."""
+    spec = PARAM_SPECS[name]
+    if spec.kind is list:
+        return [] if value is None else [float(v) for pair in value for v in pair]
+    if spec.form:  # free text (a firing order, throw angles): "" = null
+        return "" if value is None else str(value)
+    if value is None and spec.optional:
+        return DERIVED
+    if spec.kind is float:
+        return float(value)
+    return value
+
+
+def from_ros_value(name: str, value: Any) -> Any:
+    """ROS parameter value -> core value (DERIVED -> None for optional parameters)."""
+    spec = PARAM_SPECS[name]
+    if spec.kind is list:
+        if value is None or (not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0):
+            return None
+        return value if isinstance(value, str) else list(value)
+    if spec.form:
+        return None if value in (None, "") else value
+    if spec.optional and (value is None or (isinstance(value, float) and value == DERIVED)):
+        return None
+    return value

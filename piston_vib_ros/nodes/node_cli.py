@@ -127,13 +127,18 @@ def usage(executable: str, node: str) -> str:
         flag = "runtime" if not (s.read_only or s.fixed) else ("fixed" if s.fixed else "")
         lines.append(_param_line(name, settings.ros_type_name(s.default), repr(s.default), s.allowed(), flag))
     runtime = "read-only" if node == settings.SIMULATOR_NODE else "runtime"
-    lines += ["", f"Physical parameters (both nodes; {runtime}; optional ones take {settings.DERIVED:g} = derived):"]
+    lines += [
+        "",
+        f"Physical parameters (both nodes; {runtime}; optional ones take {settings.DERIVED:g} = derived, the text "
+        'ones "" and the lists []):',
+    ]
     from piston_vib_core.params import PistonParams
 
     defaults = PistonParams().to_dict()
     for name, spec in PARAM_SPECS.items():
-        default = settings.DERIVED if defaults[name] is None else defaults[name]
-        lines.append(_param_line(name, settings.ros_type_name(default), repr(default), spec.allowed(), ""))
+        default = settings.to_ros_value(name, defaults[name])  # what the node declares: "" / [] / -1 = derived
+        kind = "double array" if spec.kind is list else settings.ros_type_name(default)
+        lines.append(_param_line(name, kind, repr(default), spec.allowed(), ""))
         lines.append(f"      {spec.description}")
     lines += [
         "",

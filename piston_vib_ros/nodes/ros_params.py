@@ -52,7 +52,7 @@ from piston_vib_core.params import (
     nearest_name,
 )
 from piston_vib_ros import settings
-from piston_vib_ros.settings import DERIVED, Setting
+from piston_vib_ros.settings import DERIVED, Setting, from_ros_value, to_ros_value
 
 _ROS_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
@@ -119,34 +119,6 @@ def _add_range(desc: ParameterDescriptor, spec: ParamSpec) -> None:
         low_i = -(2**63) if spec.low is None else math.ceil(spec.low)
         high_i = 2**63 - 1 if spec.high is None else math.floor(spec.high)
         desc.integer_range = [IntegerRange(from_value=low_i, to_value=high_i, step=1)]
-
-
-def to_ros_value(name: str, value: Any) -> Any:
-    """Core value -> ROS parameter value (None -> DERIVED for optional parameters)."""
-    spec = PARAM_SPECS[name]
-    if spec.kind is list:
-        return [] if value is None else [float(v) for pair in value for v in pair]
-    if spec.form:  # free text (a firing order, throw angles): "" = null
-        return "" if value is None else str(value)
-    if value is None and spec.optional:
-        return DERIVED
-    if spec.kind is float:
-        return float(value)
-    return value
-
-
-def from_ros_value(name: str, value: Any) -> Any:
-    """ROS parameter value -> core value (DERIVED -> None for optional parameters)."""
-    spec = PARAM_SPECS[name]
-    if spec.kind is list:
-        if value is None or (not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0):
-            return None
-        return value if isinstance(value, str) else list(value)
-    if spec.form:
-        return None if value in (None, "") else value
-    if spec.optional and (value is None or (isinstance(value, float) and value == DERIVED)):
-        return None
-    return value
 
 
 def declare_settings(node: Node, table: Mapping[str, Setting]) -> None:

@@ -336,6 +336,9 @@ def test_help_prints_usage_and_starts_nothing(name: str, subprocess_env: dict[st
         assert res.returncode == 0, res.stderr
         assert res.stdout.startswith(f"usage: {name}") and res.stdout.rstrip().endswith("no rclpy"), res.stdout
         assert "clearance_m (double, default 0.0005): a finite number in (0, 0.01] [m]" in res.stdout
+        # what the node declares for a null: "" for text, [] for a list (not the numbers' -1)
+        assert "  firing_order (string, default ''): " in res.stdout
+        assert "  skirt_profile_table (double array, default []): " in res.stdout
         assert "crank/joint_state" in res.stdout and res.stderr == ""
     res = subprocess.run([executable(name), "--help"], env=subprocess_env, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and "Exit codes:" in res.stdout
