@@ -124,6 +124,7 @@ _ROSDEP = {
     "plotly": "python3-plotly",
     "SALib": "python3-salib",
     "numba": "python3-numba",
+    "threadpoolctl": "python3-threadpoolctl",
 }
 
 

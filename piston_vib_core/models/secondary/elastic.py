@@ -18,10 +18,12 @@ rigid film gets from K^-1 w. C = 0 (`none`) never comes here: the rigid solver r
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.interpolate import LinearNDInterpolator
 from scipy.linalg import lu_factor, lu_solve, solve_banded
@@ -206,6 +208,17 @@ def _face_terms(
     return out
 
 
+def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
+    """BLAS on one thread for the dense LU of a few hundred unknowns: OpenBLAS's threads made it 10x slower
+    on a busy 2-core machine (60 ms against 5 ms for 225 free nodes, measured). threadpoolctl where it is
+    installed (the virtualenv pins it); without it the LU runs as BLAS decides, with the same results."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 class _Jacobian:
     """J = K + (dr/d delta) C on the free nodes (fixed and cavitated nodes as identity rows), factored.
 
@@ -238,16 +251,19 @@ class _Jacobian:
             self._band = ab
         else:
             assert comp.matrix is not None
-            cm = comp.matrix
             j = np.zeros((n, n))
             j[np.arange(n), np.arange(n)] = st.diag
+            rows, cols, vals = [], [], []
             for fp, fq, cond, a_p, a_q in terms:
-                j[fp, fq] -= cond
+                j[fp, fq] -= cond  # no face twice within a type: plain fancy indexing
                 j[fq, fp] -= cond
-                both = cm[fp] + cm[fq]  # (D C)[P, :] = a_P (C[P, :] + C[Q, :]), the same for Q
-                np.add.at(j, fp, a_p[:, None] * both)
-                np.add.at(j, fq, a_q[:, None] * both)
-            self._lu = lu_factor(j[np.ix_(self._idx, self._idx)], check_finite=False)
+                rows += [fp, fp, fq, fq]
+                cols += [fp, fq, fp, fq]
+                vals += [a_p, a_p, a_q, a_q]
+            d = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+            j += d @ comp.matrix  # D is sparse (4 entries per face): D C costs nnz(D) n, not n^3
+            with _one_blas_thread():
+                self._lu = lu_factor(j[np.ix_(self._idx, self._idx)], check_finite=False)
 
     def solve(self, b: FloatArray, transpose: bool = False) -> FloatArray:
         """J x = b (J^T x = b) on the free nodes, x = 0 elsewhere; b (n,) or (n, k)."""

@@ -285,17 +285,23 @@ def test_node_counts_failed_film_solves_reports_each_reason_once_and_publishes_n
     ros_context: object, ros_namespace: str, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
 ) -> None:
     from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
+    from piston_vib_core.models.secondary.reynolds_kernel import CompiledFilmStage
 
-    real = ReynoldsSolver.solve
+    real, real_run = ReynoldsSolver.solve, CompiledFilmStage.run
     calls = {"n": 0}
 
-    def flaky(self: ReynoldsSolver, *a: object, **k: object) -> object:
+    def flaky(self: ReynoldsSolver, *a: object, **k: object) -> object:  # the numpy solve: LAPACK fails
         calls["n"] += 1
         if calls["n"] % 5 == 0:
             raise np.linalg.LinAlgError("injected")
         return real(self, *a, **k)  # type: ignore[arg-type]
 
+    def flaky_run(self: CompiledFilmStage, *a: object) -> bool:  # the compiled solve: lost definiteness
+        calls["n"] += 1
+        return False if calls["n"] % 5 == 0 else real_run(self, *a)  # type: ignore[arg-type]
+
     monkeypatch.setattr(ReynoldsSolver, "solve", flaky)
+    monkeypatch.setattr(CompiledFilmStage, "run", flaky_run)
     h = Harness(ros_context, ros_namespace, model="secondary", **overrides())
     h.probe.create_subscription(Float64MultiArray, topics.SECONDARY_TOPIC, h._store(topics.SECONDARY_TOPIC), 1000)
     try:

@@ -204,6 +204,8 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "slap_metric": "traverse_peak", "pin_friction_coefficient": 0.05, "pin_radius_m": 0.01,
         "cavitated_shear": "full", "thermal_profile": "linear", "piston_temperature_top_c": 155.0,
         "piston_temperature_bottom_c": 145.0, "skirt_temperature_pin_delta_c": 10.0,
+        "skirt_compliance": "winkler", "skirt_modulus_pa": 1e11, "skirt_wall_thickness_m": 5e-3,
+        "skirt_compliance_file": "/no/such/file.csv",
     }  # fmt: skip
     for name in NOT_READ[(model, excitation)]:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)
