@@ -253,14 +253,16 @@ class _Jacobian:
             assert comp.matrix is not None
             j = np.zeros((n, n))
             j[np.arange(n), np.arange(n)] = st.diag
-            rows, cols, vals = [], [], []
+            d_rows: list[IntArray] = []
+            d_cols: list[IntArray] = []
+            d_vals: list[FloatArray] = []
             for fp, fq, cond, a_p, a_q in terms:
                 j[fp, fq] -= cond  # no face twice within a type: plain fancy indexing
                 j[fq, fp] -= cond
-                rows += [fp, fp, fq, fq]
-                cols += [fp, fq, fp, fq]
-                vals += [a_p, a_p, a_q, a_q]
-            d = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+                d_rows += [fp, fp, fq, fq]
+                d_cols += [fp, fq, fp, fq]
+                d_vals += [a_p, a_p, a_q, a_q]
+            d = sp.csr_matrix((np.concatenate(d_vals), (np.concatenate(d_rows), np.concatenate(d_cols))), shape=(n, n))
             j += d @ comp.matrix  # D is sparse (4 entries per face): D C costs nnz(D) n, not n^3
             with _one_blas_thread():
                 self._lu = lu_factor(j[np.ix_(self._idx, self._idx)], check_finite=False)

@@ -85,7 +85,8 @@ def adjoint_jacobian(
 
 
 class DirectFilm:
-    """The film solved on the skirt grid at every call (the reference `film_solver: direct`).
+    """The film solved on the skirt grid at every call (the reference `film_solver: direct`): by the compiled
+    `reynolds_kernel.film_stage` where it applies and numba is installed, else by `ReynoldsSolver` (numpy).
 
     `stage1` returns the forces with their velocity Jacobian and keeps the solution (for `details`, and
     for jfo the film-fraction update `accept`); `stage2` returns forces only. A solve that fails
@@ -120,8 +121,8 @@ class DirectFilm:
 
     def reset(self) -> None:
         self.solver.reset()
-        if getattr(self, "_compiled", None) is not None:
-            self._compiled.reset()  # type: ignore[union-attr]
+        if self._compiled is not None:
+            self._compiled.reset()
         self.theta: FloatArray | None = self.solver.initial_theta() if self.jfo else None
         self._last_good: FilmStage = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._sol1: FilmSolution | None = None
