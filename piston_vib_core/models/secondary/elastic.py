@@ -10,8 +10,8 @@ stress p R / t); or `file`, an FE tool's flexibility matrix (`compliance_file`) 
 The squeeze term keeps the rigid skirt's dh/dt: the deformation's own rate is left out.
 
 The coupled film r(p) = K(h(p)) p - f(h(p)) = 0 (h in the conductances and the wedge flux, at the
-faces from the nodes' delta) is solved by Newton's method on the free nodes, J = K + (dr/dh) C, inside
-the same primal-dual active set as the rigid film's Swift-Stieber cavitation; from p = 0 the first
+faces from the nodes' delta) is solved by a semismooth Newton method, J = K + (dr/dh) C on the free
+nodes, the Swift-Stieber set updated after each step by the rigid film's rule; from p = 0 the first
 Newton step is the rigid solution. The adjoint lambda = J^-T w gives the film's exact Jacobians the
 rigid film gets from K^-1 w. C = 0 (`none`) never comes here: the rigid solver runs as it is.
 """
@@ -337,6 +337,8 @@ def solve_elastic(
             if float(np.abs(np.where(free, trial.r, 0.0)).max()) <= r_norm:
                 break
             step = 0.5 * step
+        else:  # no halving helped: take the last, smallest step, with its own state
+            trial = _state(solver, comp, rigid, p + step, v_t, v_b, u)
         p, st = p + step, trial
         small = np.abs(step).max() <= NEWTON_STEP_TOLERANCE * (np.abs(p).max() or 1.0)
         if none:
