@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..._jit import kernel
+from .reynolds import MAX_ACTIVE_SET_ITERATIONS
 
 if TYPE_CHECKING:
     from .reynolds import ReynoldsSolver
@@ -32,7 +33,6 @@ CAV_NONE, CAV_GUMBEL, CAV_REYNOLDS = 0, 1, 2
 # every output and pressure is finite
 N_RES = 17
 R_FF, R_CF, R_SOLVES, R_CONVERGED, R_FINITE = 12, 13, 14, 15, 16
-MAX_ACTIVE_SET_ITERATIONS = 60  # reynolds.MAX_ACTIVE_SET_ITERATIONS
 
 
 @kernel
