@@ -8,6 +8,7 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
   timed on its own line, and is timed on the samples), `direct`, and `direct` on the elastic skirt
   (`skirt_compliance: winkler`, 3 mm of aluminium);
 - `step()` per 18 deg sample, the live node's path at 1 kHz and 3000 rpm (table film);
+- one direct film call on lu2018, compiled and numpy, beside LAPACK's banded Cholesky alone;
 - `solve(lu2018, model="secondary", method="periodic")` at 1680 rpm (direct film), unless --quick;
 - start-up of a fresh process to its first `step()` output (import, stream, table from its cache, one
   sample): cold (an empty kernel cache: numba compiles) and warm (the cache that run left);
@@ -86,6 +87,31 @@ def start_up(cache: str, kernel_cache: str) -> float:
     return float(proc.stdout.split()[-1])
 
 
+def film_call_us(reps: int = 2000) -> tuple[float, float, float]:
+    """CPU us per stage-1 film call on lu2018 (17 x 25 nodes per pad, warm set): the compiled solve, the
+    numpy solver, and LAPACK's banded Cholesky (pbsv) alone on a matrix of the same size and band."""
+    from scipy.linalg.lapack import dpbsv
+
+    from piston_vib_core.models.secondary.film import DirectFilm
+    from piston_vib_core.models.secondary.presets import lu2018_params
+
+    p = lu2018_params()
+    c = p.clearance_m
+    state = (0.5 * c, -0.3 * c, 0.01, -0.02, 6.0)
+    out = []
+    for compiled in (True, False):
+        film = DirectFilm(p, compiled=compiled)
+        film.stage1(*state)
+        cpu, _, _ = timed(lambda: [film.stage1(*state) for _ in range(reps)])  # noqa: B023
+        out.append(cpu / reps * 1e6)
+    n, w = film.grid.n, film.grid.bandwidth
+    ab = np.zeros((w + 1, n))
+    ab[w], ab[w - 1, 1:], ab[0, w:] = 4.0, -1.0, -1.0
+    b = np.ones((n, 3))
+    cpu, _, _ = timed(lambda: [dpbsv(ab, b, lower=0) for _ in range(reps)])
+    return out[0], out[1], cpu / reps * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smoke-test sizes")
@@ -155,6 +181,9 @@ def main() -> None:
             for line in buf.getvalue().splitlines():
                 if "(" in line and "/" in line:
                     print("   ", line.strip()[:150])
+        k_us, np_us, lapack_us = film_call_us(200 if args.quick else 2000)
+        print(f"  a film call (lu2018, stage 1): compiled {k_us:.1f} us, numpy {np_us:.1f} us; LAPACK pbsv alone "
+              f"(3 right-hand sides) {lapack_us:.1f} us (CPU)")  # fmt: skip
         lu_s = float("nan")
         if not args.quick:
             lu = pv.load_preset("lu2018")
@@ -167,7 +196,7 @@ def main() -> None:
             f"RESULT table_ksps={n / t_cpu / 1e3:.2f} direct_ksps={nd / d_cpu / 1e3:.3f} "
             f"step_18deg_us={s_cpu / m * 1e6:.1f} lu2018_periodic_s={lu_s:.1f} cold_start_s={cold:.1f} "
             f"warm_start_s={warm_s:.1f} table_ksps_wall={n / t_wall / 1e3:.2f} squeeze_ksps={n / sq_cpu / 1e3:.1f} "
-            f"direct_winkler_ksps={nd / e_cpu / 1e3:.3f}"
+            f"direct_winkler_ksps={nd / e_cpu / 1e3:.3f} film_call_us={k_us:.1f} film_call_numpy_us={np_us:.1f}"
         )
     finally:
         shutil.rmtree(cache, ignore_errors=True)

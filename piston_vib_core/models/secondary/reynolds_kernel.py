@@ -6,11 +6,10 @@ reference: test/core/models/secondary/test_reynolds_kernel.py holds the kernel t
 interpreted). For cavitation reynolds, gumbel and none on a rigid skirt; jfo, the elastic skirt and the
 rupture's film fraction take the numpy path.
 
-Why by hand: the banded Cholesky of the film matrix (bandwidth = nodes per block row, 9 on the production
-grid) is a short loop, and LAPACK's through scipy costs more in its Python call, the band's assembly and
-the masking around it than in the factorisation (80 us of the 320 us a film call took on lu2018, where
-this kernel takes the whole call in about 30 us; `bench/secondary_throughput.py` measures the direct film
-with and without it).
+Why by hand: LAPACK's banded Cholesky through scipy (`pbsv`) takes longer on its own than this kernel's whole
+call, and the numpy solver around it adds the band's assembly and masking: 93 us for `pbsv` alone, 316 us a
+numpy call, 72 us a compiled one (`bench/secondary_throughput.py`'s film_call_us, lu2018, 17 x 25 nodes per
+pad, bandwidth 9).
 """
 
 from __future__ import annotations
@@ -76,8 +75,12 @@ def band_solve(lb: FloatArray, w: int, b: FloatArray) -> None:
     n, m = b.shape
     v = np.empty(n)
     for c in range(m):
+        nonzero = False
         for i in range(n):
             v[i] = b[i, c]
+            nonzero = nonzero or v[i] != 0.0
+        if not nonzero:  # x = 0 (gumbel's adjoint columns on its first solve)
+            continue
         for j in range(n):  # L y = b
             yj = v[j] / lb[j, 0]
             v[j] = yj
@@ -91,6 +94,15 @@ def band_solve(lb: FloatArray, w: int, b: FloatArray) -> None:
             v[j] = s / lb[j, 0]
         for i in range(n):
             b[i, c] = v[i]
+
+
+@kernel
+def _load_rhs(f0: FloatArray, node: FloatArray, adjoint: bool, rhs: FloatArray) -> None:
+    """rhs[:, 0] = f0 and, where rhs has them, the adjoint columns: the force and moment weights (or 0)."""
+    for i in range(f0.size):
+        rhs[i, 0] = f0[i]
+        for c in range(1, rhs.shape[1]):
+            rhs[i, c] = node[1 + c, i] if adjoint else 0.0
 
 
 @kernel
@@ -205,10 +217,8 @@ def film_stage(
     if cav_model != CAV_REYNOLDS:
         for i in range(n):
             free[i] = not fixed[i]
-            rhs[i, 0] = f0[i]
-            if jac:
-                rhs[i, 1] = node[2, i]
-                rhs[i, 2] = node[3, i]
+        # gumbel's adjoint weights are masked by the solution's p > 0: solved after it, on the same factor
+        _load_rhs(f0, node, cav_model == CAV_NONE, rhs)
         if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, free, rhs, lb, sub1, subw):
             return False
         solves = 1
@@ -219,16 +229,12 @@ def film_stage(
             for i in range(n):
                 free[i] = rhs[i, 0] > 0.0
                 x[i, 0] = rhs[i, 0] if free[i] else 0.0
-            if jac:  # the adjoint on the unclipped matrix, its weights masked by p > 0
+            if jac:  # the adjoint on the unclipped matrix (its factor in lb), the weights masked by p > 0
                 for i in range(n):
                     rhs[i, 0] = 0.0
                     rhs[i, 1] = node[2, i] if free[i] else 0.0
                     rhs[i, 2] = node[3, i] if free[i] else 0.0
-                nonfixed = np.empty(n, dtype=np.bool_)
-                for i in range(n):
-                    nonfixed[i] = not fixed[i]
-                if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, nonfixed, rhs, lb, sub1, subw):
-                    return False
+                band_solve(lb, nv, rhs)
                 solves += 1
         if jac:
             for i in range(n):
@@ -248,10 +254,7 @@ def film_stage(
         for _ in range(MAX_ACTIVE_SET_ITERATIONS):
             for i in range(n):
                 free[i] = not (fixed[i] or cav[i])
-                rhs[i, 0] = f0[i]
-                if jac:
-                    rhs[i, 1] = node[2, i]
-                    rhs[i, 2] = node[3, i]
+            _load_rhs(f0, node, True, rhs)
             if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, free, rhs, lb, sub1, subw):
                 return False
             solves += 1

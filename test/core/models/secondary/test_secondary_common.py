@@ -69,3 +69,24 @@ def test_shared_geometry_is_the_verification_skirt() -> None:
     p = geometry_g()
     assert p.skirt_profile == "none" and p.full_circumference and p.piston_radius_m == 0.055
     assert p.clearance_m == 50e-6 and p.viscosity == 0.0056 and p.skirt_length_m == 0.0828
+
+
+# A state of geometry G's barrel skirt where both pads carry load, and the finite-difference steps of each of
+# its five components (e_t, e_b [m], e_t', e_b' [m/s], U [m/s]) with the stage-1 outputs they check.
+FD_STATE = (-0.3e-5, -2.2e-5, 0.012, -0.004, 4.0)
+FD_COLUMNS = {0: (10, 12, 1e-9), 1: (11, 13, 1e-9), 2: (2, 4, 1e-7), 3: (3, 5, 1e-7), 4: (8, 9, 1e-4)}
+
+
+def assert_jacobians_match_finite_differences(film: Any) -> tuple[float, ...]:
+    """A direct film's stage-1 Jacobians of (F_h, M_h) against central differences (rel 1e-4); its output."""
+    import pytest
+
+    r = film.stage1(*FD_STATE)
+    for i, (jf, jm, d) in FD_COLUMNS.items():
+        up, dn = list(FD_STATE), list(FD_STATE)
+        up[i] += d
+        dn[i] -= d
+        fp, fm = film.stage1(*up), film.stage1(*dn)
+        assert (fp[0] - fm[0]) / (2 * d) == pytest.approx(r[jf], rel=1e-4)
+        assert (fp[1] - fm[1]) / (2 * d) == pytest.approx(r[jm], rel=1e-4, abs=1e-6 * abs(r[jm]) + 1e-9)
+    return tuple(r)

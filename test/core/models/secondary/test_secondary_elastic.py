@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_bvp
-from test_secondary_common import geometry_g
+from test_secondary_common import FD_STATE, assert_jacobians_match_finite_differences, geometry_g
 
 from piston_vib_core.models.secondary.compliance_file import write_compliance_csv
 from piston_vib_core.models.secondary.elastic import mirrored_vt_rad, winkler_compliance_m_per_pa
@@ -175,17 +175,8 @@ def test_elastic_film_jacobians_match_finite_differences() -> None:
     """The adjoint J^-T w of the coupled film gives the integrator exact derivatives, as the rigid one's K^-1 w."""
     f = DirectFilm(geometry_g(cavitation_model="reynolds", skirt_profile="barrel", skirt_arc_rad=1.047,
                               skirt_compliance="winkler"))  # fmt: skip
-    st = [-0.3e-5, -2.2e-5, 0.012, -0.004, 4.0]
-    r = f.stage1(*st)
-    cols = {0: (10, 12, 1e-9), 1: (11, 13, 1e-9), 2: (2, 4, 1e-7), 3: (3, 5, 1e-7), 4: (8, 9, 1e-4)}
-    for i, (jf, jm, d) in cols.items():
-        up, dn = list(st), list(st)
-        up[i] += d
-        dn[i] -= d
-        fp, fm = f.stage1(*up), f.stage1(*dn)
-        assert (fp[0] - fm[0]) / (2 * d) == pytest.approx(r[jf], rel=1e-4)
-        assert (fp[1] - fm[1]) / (2 * d) == pytest.approx(r[jm], rel=1e-4, abs=1e-6 * abs(r[jm]) + 1e-9)
+    r = assert_jacobians_match_finite_differences(f)
     assert f.failures == {"active_set_not_converged": 0, "linalg_error": 0, "non_finite": 0}
-    again = f.stage1(*st)  # warm-started from another state: the same solution
+    again = f.stage1(*FD_STATE)  # warm-started from another state: the same solution
     assert again[:2] == pytest.approx(r[:2], rel=1e-9)
     assert r[0] == pytest.approx(float(f._sol1.pressure_pa @ FilmIntegrals(f.grid).w_force), rel=1e-12)  # type: ignore[union-attr]

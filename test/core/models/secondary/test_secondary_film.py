@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from test_secondary_common import geometry_g, lu_periodic
+from test_secondary_common import assert_jacobians_match_finite_differences, geometry_g, lu_periodic
 
 from piston_vib_core.models.secondary.film import DirectFilm
 from piston_vib_core.models.secondary.friction import rupture_film_fraction
@@ -153,17 +153,9 @@ def test_d_per_sample_dissipation_identity(cav: str) -> None:
 
 
 def test_adjoint_jacobians_match_finite_differences() -> None:
-    f = DirectFilm(geometry_g(cavitation_model="reynolds", skirt_profile="barrel", skirt_arc_rad=1.047))
-    st = [-0.3e-5, -2.2e-5, 0.012, -0.004, 4.0]
-    r = f.stage1(*st)
-    cols = {0: (10, 12, 1e-9), 1: (11, 13, 1e-9), 2: (2, 4, 1e-7), 3: (3, 5, 1e-7), 4: (8, 9, 1e-4)}
-    for i, (jf, jm, d) in cols.items():
-        up, dn = list(st), list(st)
-        up[i] += d
-        dn[i] -= d
-        fp, fm = f.stage1(*up), f.stage1(*dn)
-        assert (fp[0] - fm[0]) / (2 * d) == pytest.approx(r[jf], rel=1e-4)
-        assert (fp[1] - fm[1]) / (2 * d) == pytest.approx(r[jm], rel=1e-4, abs=1e-6 * abs(r[jm]) + 1e-9)
+    assert_jacobians_match_finite_differences(
+        DirectFilm(geometry_g(cavitation_model="reynolds", skirt_profile="barrel", skirt_arc_rad=1.047))
+    )
 
 
 @pytest.mark.slow
