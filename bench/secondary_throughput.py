@@ -5,8 +5,9 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
 720 deg cycle), from rest at -180 deg, default tolerances and steps. Measured:
 - samples/s of `SecondaryStream.process` on whole arrays, `film_solver: table` (after a pass that fills
   its nodes and loads the kernels, in a cache directory of its own; a new stream then reads that table,
-  timed on its own line, and is timed on the samples), `direct`, and `direct` on the elastic skirt
-  (`skirt_compliance: winkler`, 3 mm of aluminium);
+  timed on its own line, and is timed on the samples), `direct`, `direct` on the elastic skirt
+  (`skirt_compliance: winkler`, 3 mm of aluminium) and `direct` with jfo cavitation (flooded), its film
+  fraction solved with the pressure (`jfo_scheme: mass_conserving`) and advanced explicitly;
 - `step()` per 18 deg sample, the live node's path at 1 kHz and 3000 rpm (table film);
 - one direct film call on lu2018, compiled and numpy, beside LAPACK's banded Cholesky alone;
 - `solve(lu2018, model="secondary", method="periodic")` at 1680 rpm (direct film), unless --quick;
@@ -19,7 +20,8 @@ Every rate is given per CPU second of this process (time.process_time) and per w
     .venv/bin/python bench/secondary_throughput.py [--quick]
 
 Ends with: RESULT table_ksps=... direct_ksps=... step_18deg_us=... lu2018_periodic_s=... cold_start_s=...
-warm_start_s=... table_ksps_wall=... squeeze_ksps=... direct_winkler_ksps=... (CPU-second rates;
+warm_start_s=... table_ksps_wall=... squeeze_ksps=... direct_winkler_ksps=... direct_jfo_ksps=...
+direct_jfo_explicit_ksps=... (CPU-second rates;
 lu2018_periodic_s and the starts in wall seconds)
 """
 
@@ -139,6 +141,11 @@ def main() -> None:
         d_cpu, d_wall, _ = timed(lambda: run(SecondaryStream(p_direct), sd))
         p_elastic = moto_127cc_params(film_solver="direct", skirt_compliance="winkler")
         e_cpu, e_wall, _ = timed(lambda: run(SecondaryStream(p_elastic), sd))
+        jfo = {
+            scheme: timed(lambda scheme=scheme: run(SecondaryStream(moto_127cc_params(  # type: ignore[misc]
+                film_solver="direct", cavitation_model="jfo", jfo_scheme=scheme)), sd))[:2]
+            for scheme in ("mass_conserving", "explicit")
+        }  # fmt: skip
         sq = SqueezeStream(pv.load_preset("moto_127cc"))
         run(sq, {k: v[:2] for k, v in s.items()})  # its kernels loaded, as the table's first pass loads ours
         sq.reset()
@@ -164,6 +171,9 @@ def main() -> None:
         print(f"  direct, arrays: {nd / d_cpu / 1e3:8.3f} k samples/CPU s, {nd / d_wall / 1e3:8.3f} k/wall s")
         print(f"  direct, elastic skirt (winkler): {nd / e_cpu / 1e3:8.3f} k samples/CPU s, "
               f"{nd / e_wall / 1e3:8.3f} k/wall s")  # fmt: skip
+        for scheme, (j_cpu, j_wall) in jfo.items():
+            print(f"  direct, jfo ({scheme}): {nd / j_cpu / 1e3:8.3f} k samples/CPU s, "
+                  f"{nd / j_wall / 1e3:8.3f} k/wall s")  # fmt: skip
         print(f"  squeeze (baseline): {n / sq_cpu / 1e3:8.1f} k samples/CPU s, {n / sq_wall / 1e3:8.1f} k/wall s")
         print(f"  step(), 18 deg: {s_cpu / m * 1e6:8.1f} us/sample CPU, {s_wall / m * 1e6:8.1f} us wall "
               f"({steps_per:.0f} steps per sample)")  # fmt: skip
@@ -196,7 +206,9 @@ def main() -> None:
             f"RESULT table_ksps={n / t_cpu / 1e3:.2f} direct_ksps={nd / d_cpu / 1e3:.3f} "
             f"step_18deg_us={s_cpu / m * 1e6:.1f} lu2018_periodic_s={lu_s:.1f} cold_start_s={cold:.1f} "
             f"warm_start_s={warm_s:.1f} table_ksps_wall={n / t_wall / 1e3:.2f} squeeze_ksps={n / sq_cpu / 1e3:.1f} "
-            f"direct_winkler_ksps={nd / e_cpu / 1e3:.3f} film_call_us={k_us:.1f} film_call_numpy_us={np_us:.1f}"
+            f"direct_winkler_ksps={nd / e_cpu / 1e3:.3f} direct_jfo_ksps={nd / jfo['mass_conserving'][0] / 1e3:.3f} "
+            f"direct_jfo_explicit_ksps={nd / jfo['explicit'][0] / 1e3:.3f} film_call_us={k_us:.1f} "
+            f"film_call_numpy_us={np_us:.1f}"
         )
     finally:
         shutil.rmtree(cache, ignore_errors=True)

@@ -1,10 +1,12 @@
-"""Figures and numbers of docs/secondary.md: the Lu 2018 cycle, table against direct, starvation.
+"""Figures and numbers of docs/secondary.md: the Lu 2018 cycle, table against direct, starvation, jfo's mesh.
 
-    .venv/bin/python docs/secondary_figures.py [--starvation]
+    .venv/bin/python docs/secondary_figures.py [--starvation] [--jfo-mesh] [--no-main]
 
 Writes docs/figures/secondary_lu2018_cycle.png, secondary_table_vs_direct.png and (with --starvation, some
 minutes: jfo with contact needs small steps at the impacts) secondary_starvation.png, and prints the numbers
-the document quotes. Film tables go to a temporary directory.
+the document quotes; --jfo-mesh adds the mesh study of jfo (section 8: 9 x 13, 17 x 25 and 33 x 49 nodes per
+pad, about 5 minutes), --no-main leaves out the first part (the Lu and moto runs and their figures). Film
+tables go to a temporary directory.
 """
 
 from __future__ import annotations
@@ -107,7 +109,7 @@ def cycle_figure(runs: dict[str, PeriodicResult]) -> None:
 def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult]]) -> dict[str, Any]:
     """Per preset: the direct film and the table, at the same (default) tolerances."""
     fig, ax = plt.subplots(len(runs), 1, figsize=(9, 7), sharex=True)
-    out = {}
+    out: dict[str, Any] = {}
     for a, (label, (d, t)) in zip(ax, runs.items(), strict=True):
         s = d.samples
         c = 50e-6 if label == "lu2018" else 22e-6
@@ -147,12 +149,14 @@ def table_figure(runs: dict[str, tuple[PeriodicResult, PeriodicResult]]) -> dict
 
 
 def starvation_figure(cache: str) -> dict[str, Any]:
-    grid = {"grid_circumferential": 9, "grid_axial": 13, "max_cycles": 8}
-    cases = {"reynolds, flooded": {"cavitation_model": "reynolds"}, "jfo, flooded": {"cavitation_model": "jfo"},
-             "jfo, h_oil 5 um": {"cavitation_model": "jfo", "oil_film_inlet_m": 5e-6},
-             "jfo, h_oil 3 um": {"cavitation_model": "jfo", "oil_film_inlet_m": 3e-6}}  # fmt: skip
+    grid: dict[str, Any] = {"grid_circumferential": 9, "grid_axial": 13, "max_cycles": 8}
+    cases: dict[str, dict[str, Any]] = {
+        "reynolds, flooded": {"cavitation_model": "reynolds"}, "jfo, flooded": {"cavitation_model": "jfo"},
+        "jfo, h_oil 5 um": {"cavitation_model": "jfo", "oil_film_inlet_m": 5e-6},
+        "jfo, h_oil 3 um": {"cavitation_model": "jfo", "oil_film_inlet_m": 3e-6},
+    }  # fmt: skip
     fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-    out = {}
+    out: dict[str, Any] = {}
     for label, kw in cases.items():
         res = lu(cache, **grid, **kw)
         s = res.samples
@@ -176,12 +180,54 @@ def starvation_figure(cache: str) -> dict[str, Any]:
     return out
 
 
+def jfo_mesh_study() -> dict[str, Any]:
+    """lu2018 with jfo (flooded, mass conserving, the impact metric) on three grids: the cycle's slap and
+    friction, and every crossing's peak speed."""
+    out = {}
+    for nv, nz in ((9, 13), (17, 25), (33, 49)):
+        p = lu2018_params(cavitation_model="jfo", grid_circumferential=nv, grid_axial=nz)
+        res = periodic_steady_state_secondary(p, LU2018_RPM, lu2018_pressure_pa, 1440)
+        cy = res.cycle
+        out[f"{nv} x {nz}"] = {
+            "cycles_used": res.cycles_used,
+            "impacts": [
+                (round(e["crank_deg"], 1), e["end"], round(e["impact_velocity_m_per_s"], 4)) for e in cy["slap_events"]
+            ],
+            "tke_uj": cy["transverse_kinetic_energy_j"] * 1e6,
+            "max_ks_mj": cy["max_kinetic_energy_j"] * 1e3,
+            "crossings": [
+                (round(x["crank_deg"], 1), x["end"], round(x["peak_velocity_m_per_s"], 4)) for x in cy["crossings"]
+            ],
+            "friction_j": cy["friction_loss_j"],
+            "fmep_kpa": cy["fmep_pa"] / 1e3,
+            "min_film_um": cy["min_film_m"] * 1e6,
+            "min_film_deg": cy["min_film_crank_deg"],
+            "max_tilt_mrad": cy["max_tilt_rad"] * 1e3,
+            "film_mass_balance_ratio": cy["film_mass_balance_ratio"],
+        }
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--starvation", action="store_true", help="also the jfo starvation runs (minutes)")
+    ap.add_argument("--jfo-mesh", action="store_true", help="also jfo's mesh study (minutes)")
+    ap.add_argument("--no-main", action="store_true", help="without the Lu and moto runs and their figures")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     cache = tempfile.mkdtemp(prefix="piston_vib_docs_")
+    numbers: dict[str, Any] = {}
+    if not args.no_main:
+        numbers |= main_runs(cache)
+    if args.starvation:
+        numbers["starvation"] = starvation_figure(cache)
+    if args.jfo_mesh:
+        numbers["jfo_mesh"] = jfo_mesh_study()
+    print(json.dumps(numbers, indent=1, default=lambda o: float(o) if isinstance(o, np.floating) else str(o)))
+
+
+def main_runs(cache: str) -> dict[str, Any]:
+    """The Lu and moto runs: the cycle figure, table against direct, moto at 6000 rpm, Lu's grid doubling."""
     rey, gum = lu(cache), lu(cache, cavitation_model="gumbel")
     cycle_figure({"reynolds": rey, "gumbel": gum})
     numbers: dict[str, Any] = {"lu2018_reynolds": summary(rey), "lu2018_gumbel": summary(gum)}
@@ -191,7 +237,7 @@ def main() -> None:
     moto = [periodic_steady_state_secondary(moto_127cc_params(**METRIC, **kw), 3000.0, pm, 1440, cache_dir=cache)
             for kw in ({}, {"film_solver": "table"})]  # fmt: skip
     numbers["moto_127cc"] = summary(moto[0], 22e-6)
-    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t), "moto_127cc": (moto[0], moto[1])})  # type: ignore[dict-item]
+    numbers["table_vs_direct"] = table_figure({"lu2018": (rey, rey_t), "moto_127cc": (moto[0], moto[1])})
     m6 = {cav: periodic_steady_state_secondary(moto_127cc_params(**METRIC, cavitation_model=cav), 6000.0, pm, 1440)
           for cav in ("gumbel", "reynolds")}  # fmt: skip
     numbers["moto_6000rpm"] = {
@@ -209,9 +255,7 @@ def main() -> None:
         k: float(np.abs(s[k] - f[k]).max() / np.abs(s[k]).max())
         for k in ("F_film_N", "M_film_N_m", "F_friction_N", "e_top_m", "e_bottom_m", "tilt_rad")
     }
-    if args.starvation:
-        numbers["starvation"] = starvation_figure(cache)
-    print(json.dumps(numbers, indent=1, default=lambda o: float(o) if isinstance(o, np.floating) else str(o)))
+    return numbers
 
 
 if __name__ == "__main__":

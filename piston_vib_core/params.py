@@ -31,6 +31,7 @@ from piston_vib_core.core_types import (
     FILM_MODELS,
     FILM_SOLVERS,
     FILM_TEMPERATURE_SOURCES,
+    JFO_SCHEMES,
     SIDE_FORCE_MODELS,
     SKIRT_COMPLIANCES,
     SKIRT_PROFILES,
@@ -694,6 +695,18 @@ class PistonParams:
             "film cavitation: reynolds (Swift-Stieber), gumbel (half-Sommerfeld), jfo (mass conserving), none (tests)",
             kind=str,
             choices=CAVITATION_MODELS,
+        ),
+        group="secondary",
+    )
+    jfo_scheme: str = param(
+        "mass_conserving",
+        ParamSpec(
+            "",
+            "jfo's film fraction over a step: mass_conserving (solved with the pressure at the step's end, "
+            "backward Euler, a complementarity problem: oil is conserved to round-off) or explicit (advanced from "
+            "the step's start and clipped to [0, 1], the oil lost at the clip not accounted for)",
+            kind=str,
+            choices=JFO_SCHEMES,
         ),
         group="secondary",
     )

@@ -122,6 +122,12 @@ SWITCHED: tuple[tuple[tuple[str, ...], tuple[str, ...], Callable[[Mapping[str, A
         "the skirt is not winkler-elastic (skirt_compliance)",
     ),
     (
+        ("jfo_scheme",),
+        ("cavitation_model",),
+        lambda p: p["cavitation_model"] == "jfo",
+        "the film's cavitation_model is not jfo",
+    ),
+    (
         ("skirt_compliance_file",),
         ("skirt_compliance",),
         lambda p: p["skirt_compliance"] == "file",

@@ -85,6 +85,10 @@ class CycleInputs:
     # virtual point's is the next sample's; None: the row's own time).
     real: NDArray[np.bool_] | None = None
     sample_t_s: FloatArray | None = None
+    # jfo: the film's oil balance since the stream's start at each point [m^3] (inflow - outflow - storage
+    # change, and the oil across the film's boundary either way); None: no balance (other cavitation models)
+    oil_residual_m3: FloatArray | None = None
+    oil_throughput_m3: FloatArray | None = None
 
 
 SIDE_SIGN = {"thrust": 1.0, "anti-thrust": -1.0}  # a side as a number (+1 thrust), as the outputs carry it
@@ -123,6 +127,8 @@ class _Open:
     w_visc: float = 0.0
     w_bound: float = 0.0
     w_pin: float = 0.0
+    oil_residual: float = 0.0
+    oil_throughput: float = 0.0
     end_t: float = 0.0
     end_sample_t: float = 0.0  # the sample whose point began the next cycle
     final_t: float = 0.0
@@ -153,6 +159,7 @@ class CycleTracker:
         displacement_m3: float,
         metric: str = "impact",
         min_centred_gap_m: float | None = None,
+        mass_balance: bool = False,
     ):
         if metric not in ("impact", "traverse_peak"):
             raise ValueError(f"slap metric {metric!r}: impact or traverse_peak")
@@ -162,6 +169,7 @@ class CycleTracker:
         self.gap = gap_ratio * clearance_m
         self.m_eq = impact_masses_kg
         self.v_d = displacement_m3
+        self.mass_balance = mass_balance  # the film reports its oil balance (jfo): film_mass_balance_ratio
         self.reset()
 
     def reset(self) -> None:
@@ -170,7 +178,8 @@ class CycleTracker:
         self._done: list[dict[str, Any]] = []
         self._events: list[dict[str, Any]] = []
         self._xstate = xk.new_state()  # each end's last point and open crossing (crossing_kernel)
-        self._prev: tuple[float, float, float, float, int] | None = None  # t, P visc, P bound, P pin, cycle index
+        # t, P visc, P bound, P pin, oil residual, oil throughput, cycle index
+        self._prev: tuple[float, float, float, float, float, float, int] | None = None
         self._pending: list[tuple[str, dict[str, Any], int]] = []  # (list, item, cycle) whose cycle is not open
         self._resolved: list[tuple[float, float, float]] = []  # (t0, t1, t1's sample) of crossings ended
 
@@ -181,15 +190,19 @@ class CycleTracker:
         sample_t = c.t_s if c.sample_t_s is None else c.sample_t_s
         idx = np.floor((c.cycle_angle_rad + TWO_PI) / FOUR_PI).astype(np.int64)
         t = c.t_s
-        # friction work per interval, attributed to the cycle of the interval's first point
+        # friction work and the oil balance per interval, attributed to the cycle of the interval's first point
         pv, pb, pp = c.friction_power_viscous_w, c.friction_power_boundary_w, c.friction_power_pin_w
-        cols = np.array([t, pv, pb, pp])
-        first = cols[:, 0] if self._prev is None else np.array(self._prev[:4])
+        zeros = np.zeros(n)
+        res = c.oil_residual_m3 if c.oil_residual_m3 is not None else zeros
+        thr = c.oil_throughput_m3 if c.oil_throughput_m3 is not None else zeros
+        cols = np.array([t, pv, pb, pp, res, thr])
+        first = cols[:, 0] if self._prev is None else np.array(self._prev[:6])
         prevs = np.concatenate((first[:, None], cols[:, :-1]), axis=1)
         dt = t - prevs[0]
-        dw = 0.5 * (cols[1:] + prevs[1:]) * dt  # rows: viscous, boundary, pin
-        idx_first = int(idx[0]) if self._prev is None else self._prev[4]
-        self._prev = (float(t[-1]), float(pv[-1]), float(pb[-1]), float(pp[-1]), int(idx[-1]))
+        dw = np.concatenate((0.5 * (cols[1:4] + prevs[1:4]) * dt, cols[4:] - prevs[4:]))  # rows: W visc, bound,
+        # pin, oil residual, oil throughput
+        idx_first = int(idx[0]) if self._prev is None else self._prev[6]
+        self._prev = (*(float(x) for x in cols[:, -1]), int(idx[-1]))  # type: ignore[assignment]
         # points by cycle (contiguous runs; idx is non-decreasing for forward rotation)
         bounds = (np.flatnonzero(np.diff(idx)) + 1).tolist()
         starts, ends = [0, *bounds], [*bounds, n]
@@ -218,6 +231,8 @@ class CycleTracker:
                 target.w_visc += w[0]
                 target.w_bound += w[1]
                 target.w_pin += w[2]
+                target.oil_residual += w[3]
+                target.oil_throughput += w[4]
         self._flush()
 
     def _place(self, kind: str, item: dict[str, Any], cyc: int) -> None:
@@ -385,6 +400,9 @@ class CycleTracker:
             "max_abs_eps_top": o.max_eps_t,
             "max_abs_eps_bottom": o.max_eps_b,
             "max_tilt_rad": o.max_tilt,
+            "film_mass_balance_ratio": (
+                abs(o.oil_residual) / o.oil_throughput if self.mass_balance and o.oil_throughput > 0.0 else None
+            ),
             "running_clearance_m": self.clearance,  # the thermal clearance's result, as in the coefficients
             "min_centred_gap_m": self.min_centred_gap,  # the (hot) profile's narrowest gap along the skirt
             "cycles_used": None,

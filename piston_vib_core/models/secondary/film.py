@@ -47,6 +47,9 @@ class FilmDetails:
     # nodes (raw, h_rigid + C p) [m]; NaN for a rigid skirt (the stream reports h_min_m there)
     deflection_max_m: float = 0.0
     film_min_deformed_m: float = math.nan
+    # jfo: the oil balance since the stream's start (DirectFilm.oil_residual_m3, oil_throughput_m3) [m^3]
+    oil_residual_m3: float = 0.0
+    oil_throughput_m3: float = 0.0
 
 
 class FilmIntegrals:
@@ -110,6 +113,8 @@ class DirectFilm:
         else:
             self._q_c = "jfo" if self.jfo else "rupture"
         self.failures: dict[str, int] = {"active_set_not_converged": 0, "linalg_error": 0, "non_finite": 0}
+        if self.jfo and params.jfo_scheme == "mass_conserving":
+            self.failures.update(fill_not_converged=0, fill_negative=0)
         # The compiled solve (reynolds_kernel) where it applies and numba compiles it (`compiled` None); the
         # numpy solver is its reference (and the path of jfo, the elastic skirt and the rupture's film fraction).
         applies = not self.jfo and self.solver.compliance is None and self._q_c == "full"
@@ -124,6 +129,10 @@ class DirectFilm:
         if self._compiled is not None:
             self._compiled.reset()
         self.theta: FloatArray | None = self.solver.initial_theta() if self.jfo else None
+        # jfo's oil balance since the reset, summed over accepted steps [m^3]: inflow - outflow - storage change,
+        # and the oil that crossed the film's boundary either way (the cycle's film_mass_balance_ratio)
+        self.oil_residual_m3 = 0.0
+        self.oil_throughput_m3 = 0.0
         self._last_good: FilmStage = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._sol1: FilmSolution | None = None
         self._rates1 = (0.0, 0.0, 0.0)
@@ -243,14 +252,39 @@ class DirectFilm:
             return lg[0], lg[1], lg[6], lg[7]
         return out
 
-    def accept(self, h_s: float) -> None:
-        """A step of h_s [s] from the last stage-1 state was accepted: advance the jfo film fraction."""
+    def accept(self, h_s: float, e_t: float, e_b: float, u: float) -> None:
+        """A step of h_s [s] from the last stage-1 state to the ends' eccentricities (e_t, e_b) [m] and sliding
+        speed u [m/s] was accepted: advance jfo's film fraction (`jfo_scheme`), and its oil balance."""
         if self.theta is None or self._sol1 is None:
             return
-        v_t, v_b, u = self._rates1
-        rate = self.solver.theta_rate(self._sol1, v_t, v_b, u)
-        assert self._sol1.theta is not None
-        self.theta = np.clip(self._sol1.theta + h_s * rate, 0.0, 1.0)
+        solver = self.solver
+        floor = self.params.film_min_thickness_m
+        h_start = np.maximum(self.grid.film_at_nodes(*self._ends1), floor)
+        theta_start = self._sol1.theta if self._sol1.theta is not None else self.theta
+        if self.params.jfo_scheme == "mass_conserving":
+            try:
+                step = solver.fill_step(theta_start, h_start, e_t, e_b, u, h_s)
+            except np.linalg.LinAlgError:
+                self.failures["linalg_error"] += 1
+                return  # the fraction stays: a lost step of the balance, counted
+            if not step.converged:
+                self.failures["fill_not_converged"] += 1
+            self.failures["fill_negative"] += int(step.negative > 0)
+            self.theta = step.theta
+            storage, inflow, throughput = step.storage_m3, step.inflow_m3, step.throughput_m3
+        else:
+            sol = self._sol1
+            v_t, v_b, u1 = self._rates1
+            self.theta = np.clip(theta_start + h_s * solver.theta_rate(sol, v_t, v_b, u1), 0.0, 1.0)
+            assert sol.g_vt is not None and sol.g_z is not None
+            rate_in, rate_through = solver.boundary_flow(
+                sol.pressure_pa, theta_start, sol.h_zf_m, sol.g_vt, sol.g_z, u1
+            )
+            h_end = np.maximum(self.grid.film_at_nodes(e_t, e_b), floor)
+            storage = solver.oil_held_m3(self.theta, h_end) - solver.oil_held_m3(theta_start, h_start)
+            inflow, throughput = h_s * rate_in, h_s * rate_through
+        self.oil_residual_m3 += inflow - storage
+        self.oil_throughput_m3 += throughput
 
     def details(self) -> FilmDetails:
         """Outputs of the last stage-1 solution."""
@@ -277,4 +311,6 @@ class DirectFilm:
             (pads[2], pads[3]),
             defl,
             film_min,
+            self.oil_residual_m3,
+            self.oil_throughput_m3,
         )

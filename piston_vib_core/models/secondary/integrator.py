@@ -34,8 +34,8 @@ uninterrupted run.
 Skirt friction enters the forces (tan phi F_f and M_f) as evaluated at each stage; the pin friction moment
 -mu_pin |F_pin| r_pin tanh(r_pin (beta' - phi') / U_r) enters the tilt's, with phi' and |F_pin| linear between
 points like the drive. jfo's film fraction
-advances once per accepted step (explicit, from the stage-1 solution; the step is limited to a Couette
-CFL number of 0.5).
+moves once per accepted step (`DirectFilm.accept`, given the step's end state: the ends' eccentricities and U
+there; the step is limited to a Couette CFL number of 0.5).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class FilmEvaluator(Protocol):
 
     def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]: ...
 
-    def accept(self, h_s: float) -> None: ...
+    def accept(self, h_s: float, e_t: float, e_b: float, u: float) -> None: ...
 
     def reset(self) -> None: ...
 
@@ -652,8 +652,12 @@ class SecondaryIntegrator:
                 found = contact.evaluate_into(float(slot_in[SLOT_CONTACT, 0]), float(slot_in[SLOT_CONTACT, 1]),
                                               slot_out[SLOT_CONTACT, :N_CONTACT_OUT])  # fmt: skip
                 slot_ok[SLOT_CONTACT] = 1 if found else 2
-            elif ask == ASK_ACCEPTED:
-                film.accept(float(ys[Y_HACC]))
+            elif ask == ASK_ACCEPTED:  # the step's end state: the ends' eccentricities, U linear in time
+                k = int(ist[I_K])
+                frac = float(ys[Y_S]) / float(pts[0, k] - pts[0, k - 1])
+                u_end = float(pts[4, k - 1] + (pts[4, k] - pts[4, k - 1]) * frac)
+                e_end, b_end = float(ys[Y_E]), float(ys[Y_B])
+                film.accept(float(ys[Y_HACC]), e_end + kc[C_ZT] * b_end, e_end + kc[C_ZB] * b_end, u_end)
             elif ask == ASK_RECORDED:
                 dets.append(details())
         ist[I_TSTEPS] += ist[I_STEPS]

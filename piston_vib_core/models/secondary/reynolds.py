@@ -18,12 +18,13 @@ Cavitation:
   p < 0 joins the cavitated set, a cavitated one with mu < 0 leaves it). Finite and monotone for
   M-matrices; warm-started from the last call's set (usually 1-3 banded solves).
 - `jfo` (Elrod-Adams): film fraction theta per node, a state. Nodes with theta < 1 hold p = 0; the rest
-  solve the Swift-Stieber problem above with the Couette flux (U/2) h_f theta taken upwind. The state
-  advances by `theta_rate` (mass balance of each control volume, Couette upwind); at the inlet edge
-  theta = min(1, h_oil / h).
+  solve the Swift-Stieber problem above with the Couette flux (U/2) h_f theta taken upwind. Over a step
+  the state moves by `fill_step` (theta and p solved together at the step's end: the mass-conserving
+  complementarity problem) or by `theta_rate` (the explicit balance of each control volume, clipped by the
+  caller); at the inlet edge theta = min(1, h_oil / h).
 
-Every banded solve is one LAPACK pbsv call on the whole grid: cavitated and boundary nodes become
-identity rows, so the band never changes shape.
+Every banded solve is one LAPACK call on the whole grid (pbsv; gbsv for `fill_step` and wide bands):
+cavitated and boundary nodes become identity rows, so the band never changes shape.
 """
 
 from __future__ import annotations
@@ -67,6 +68,20 @@ class FilmSolution:
     f_u: FloatArray | None = None  # the wedge right-hand side per unit U
     h_vf_m: FloatArray | None = None  # clipped film at the vt faces
     deflection_m: FloatArray | None = None  # elastic skirt: delta = C p per node (None: rigid)
+
+
+@dataclass
+class FillStep:
+    """One step of the mass-conserving film fraction (`ReynoldsSolver.fill_step`) and its oil balance [m^3]."""
+
+    theta: FloatArray  # the film fraction at the step's end, per node
+    pressure_pa: FloatArray  # the backward-Euler pressure that goes with it
+    storage_m3: float  # change of the oil held by the free nodes over the step
+    inflow_m3: float  # net oil into the free nodes across their boundary over the step
+    throughput_m3: float  # the oil that crossed that boundary, either way
+    solves: int
+    converged: bool
+    negative: int  # nodes whose fraction came out below 0 (clipped)
 
 
 class ReynoldsSolver:
@@ -325,6 +340,114 @@ class ReynoldsSolver:
         dhdt = -(e_t_rate * g.w_t + e_b_rate * g.w_b) * g.cos
         rate = (inflow / g.area - theta * dhdt) / sol.h_f_m
         return np.asarray(np.where(g.fixed, 0.0, rate))
+
+    def fill_step(
+        self, theta_start: FloatArray, h_start_m: FloatArray, e_t: float, e_b: float, u: float, dt_s: float
+    ) -> FillStep:
+        """The film fraction and pressure at the end of a step of dt_s [s], solved together (backward Euler).
+
+        Per free control volume i (area A_i), on the end state's geometry (e_t, e_b [m], U [m/s]):
+            12 mu A_i (theta_i h_i - theta0_i h0_i) / dt = -(K p)_i + U F_u(theta)_i,
+            p >= 0,  theta <= 1,  p (1 - theta) = 0,
+        theta0, h0 the fraction and node film at the step's start, F_u the Couette flux with theta upwind.
+        A full node (theta = 1) solves for its pressure, a cavitated one (p = 0) for its fraction: each row's
+        unknown is one or the other, so the system stays one banded matrix (columns of K for full nodes, of
+        12 mu A h / dt - U dF_u/dtheta for cavitated ones), LU-factorised (upwinding makes it non-symmetric).
+        The active set starts from theta0 (full where theta0 = 1) and moves a full node with p < 0 to the
+        cavitated set and a cavitated one with theta > 1 to the full set, until it settles (Giacopini et al.
+        2010's complementarity, by active set). The inlet edge holds theta = min(1, h_oil / h). Summed over
+        the free nodes the rows telescope: storage change = dt (boundary inflow), which `FillStep` reports.
+        """
+        g = self.grid
+        n = g.n
+        hn, hz, _, gv, gz = self.conductances(e_t, e_b)
+        diag = self.diagonal(gv, gz)
+        twelve_mu = 12.0 * self.mu
+        d_end = twelve_mu * g.area * hn / dt_s
+        d_start = twelve_mu * g.area * h_start_m / dt_s
+        fixed = g.fixed
+        known = self.boundary_theta(np.where(fixed, 1.0, 0.0), hn, u)  # theta of the fixed nodes
+        known[~fixed] = 0.0
+        # Couette flux per unit theta of the upwind node, face by face (F_u's operator), times U
+        up = g.zf_p if u >= 0.0 else g.zf_q
+        cu = u * 6.0 * self.mu * g.zf_width * hz if self.wedge else np.zeros(g.zf_p.size)
+        # B = D - U dF_u/dtheta: diag D, and per face: row p += cu, row q -= cu in the upwind column
+        b_rows = np.concatenate((np.arange(n), g.zf_p, g.zf_q))
+        b_cols = np.concatenate((np.arange(n), up, up))
+        b_vals = np.concatenate((d_end, cu, -cu))
+        k_rows = np.concatenate((np.arange(n), g.vtf_p, g.vtf_q, g.zf_p, g.zf_q))
+        k_cols = np.concatenate((np.arange(n), g.vtf_q, g.vtf_p, g.zf_q, g.zf_p))
+        k_vals = np.concatenate((diag, -gv, -gv, -gz, -gz))
+        bw = g.bandwidth
+        rows_band = 3 * bw + 1
+
+        def b_times(x: FloatArray) -> FloatArray:
+            return np.asarray(np.bincount(b_rows, b_vals * x[b_cols], minlength=n))
+
+        full = ~fixed & (theta_start >= 1.0 - 1e-12)
+        iterations, converged = 0, False
+        p = np.zeros(n)
+        theta = known.copy()
+        for iterations in range(1, MAX_ACTIVE_SET_ITERATIONS + 1):  # noqa: B007 - the count is reported
+            cav = ~fixed & ~full
+            # the known part: full nodes' theta = 1 and the fixed nodes' theta, moved to the right-hand side
+            theta_known = np.where(full, 1.0, known)
+            rhs = np.where(fixed, 0.0, d_start * theta_start - b_times(theta_known))
+            keep_k = full[k_cols] & ~fixed[k_rows]
+            keep_b = cav[b_cols] & ~fixed[b_rows]
+            rows = np.concatenate((k_rows[keep_k], b_rows[keep_b], np.flatnonzero(fixed)))
+            cols = np.concatenate((k_cols[keep_k], b_cols[keep_b], np.flatnonzero(fixed)))
+            vals = np.concatenate((k_vals[keep_k], b_vals[keep_b], np.ones(int(fixed.sum()))))
+            ab = np.bincount((2 * bw + rows - cols) * n + cols, vals, minlength=rows_band * n).reshape(rows_band, n)
+            _, _, x, info = dgbsv(bw, bw, ab, rhs, overwrite_ab=1, overwrite_b=1)
+            self.stats["solves"] += 1
+            if info != 0:
+                raise np.linalg.LinAlgError(f"film fill-fraction matrix singular (LAPACK info {info})")
+            p = np.where(full, x, 0.0)
+            theta = np.where(full, 1.0, np.where(cav, x, known))
+            p_scale = float(np.abs(p).max()) or 1.0
+            new_full = ~fixed & ((full & (p >= -1e-13 * p_scale)) | (cav & (theta > 1.0 + 1e-12)))
+            if np.array_equal(new_full, full):
+                converged = True
+                break
+            full = new_full
+        if not converged:
+            self.stats["not_converged"] += 1
+        negative = int(np.count_nonzero(theta < 0.0))
+        p = np.maximum(p, 0.0)
+        theta = np.clip(theta, 0.0, 1.0)
+        inflow, throughput = self.boundary_flow(p, theta, hz, gv, gz, u)
+        return FillStep(
+            theta, p, self.oil_held_m3(theta, hn) - self.oil_held_m3(theta_start, h_start_m), dt_s * inflow,
+            dt_s * throughput, iterations, converged, negative,
+        )  # fmt: skip
+
+    def oil_held_m3(self, theta: FloatArray, h_f_m: FloatArray) -> float:
+        """The oil in the free nodes' control volumes, sum of A theta h_f [m^3] (the half domain solved)."""
+        g = self.grid
+        return float(np.dot(np.where(g.fixed, 0.0, g.area), theta * h_f_m))
+
+    def boundary_flow(
+        self, p: FloatArray, theta: FloatArray, h_zf: FloatArray, g_vt: FloatArray, g_z: FloatArray, u: float
+    ) -> tuple[float, float]:
+        """(net oil flow into the free nodes, the flow across their boundary either way) [m^3/s], face by face:
+        Poiseuille g (p_a - p_b) / (12 mu) on every face and the Couette U w h_f theta_up / 2 on the z faces,
+        counted where a face joins a free node to a fixed one."""
+        g = self.grid
+        fixed = g.fixed
+        couette = 0.5 * u * g.zf_width * h_zf * (theta[g.zf_p] if u >= 0.0 else theta[g.zf_q])
+        if not self.wedge:
+            couette = 0.0 * couette
+        twelve_mu = 12.0 * self.mu
+        inflow = throughput = 0.0
+        for flux, a, b in (
+            (g_z * (p[g.zf_p] - p[g.zf_q]) / twelve_mu + couette, g.zf_p, g.zf_q),  # from a to b
+            (g_vt * (p[g.vtf_p] - p[g.vtf_q]) / twelve_mu, g.vtf_p, g.vtf_q),
+        ):
+            into_free = np.where(fixed[a] & ~fixed[b], flux, 0.0) - np.where(~fixed[a] & fixed[b], flux, 0.0)
+            inflow += float(into_free.sum())
+            throughput += float(np.abs(into_free).sum())
+        return inflow, throughput
 
     def boundary_theta(self, theta: FloatArray, h_f: FloatArray, u: float) -> FloatArray:
         """theta with the inlet edge (z = 0 for U >= 0, z = l_s for U < 0) set to min(1, h_oil / h_f)."""

@@ -191,6 +191,7 @@ class SecondaryStream:
             params.displacement_m3,
             metric=params.slap_metric,
             min_centred_gap_m=min_centred_gap_m(params, self.geom),
+            mass_balance=params.cavitation_model == "jfo" and params.film_solver == "direct",
         )
         self._m_rl = rod_lateral_mass_kg(params)
         self._point_drive = PointDrive(params, self.mass, self.kin_crank, self.crank)
@@ -413,6 +414,9 @@ class SecondaryStream:
         ms = self.mass
         ks = 0.5 * (ms.m11 * ve * ve + 2.0 * ms.m21 * ve * vb + ms.m22 * vb * vb)
         pads = None
+        oil: tuple[FloatArray | None, FloatArray | None] = (None, None)
+        if dets and self.cycles.mass_balance:
+            oil = (np.array([d.oil_residual_m3 for d in dets]), np.array([d.oil_throughput_m3 for d in dets]))
         if dets:
             pads = (
                 (np.array([d.pad_force_n[0] for d in dets]), np.array([d.pad_force_n[1] for d in dets])),
@@ -442,6 +446,7 @@ class SecondaryStream:
             -r[:, _R["m_pin"]] * (vb - phi_rate),
             real,
             sample_t,
+            *oil,
         )
         self.cycles.update(views)
         return views, (w_ct, w_ca)

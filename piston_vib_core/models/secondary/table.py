@@ -485,7 +485,7 @@ class TableFilm:
     def reset(self) -> None:
         return None
 
-    def accept(self, h_s: float) -> None:
+    def accept(self, h_s: float, e_t: float, e_b: float, u: float) -> None:
         return None
 
     def kernel_table(self) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64], FloatArray]:

@@ -202,7 +202,8 @@ def test_parameters_refused_as_not_read_are_not_read(model: str, excitation: str
         "film_solver": "table", "film_wedge": False, "film_flow": "axial_only",
         "skirt_friction_in_dynamics": False, "external_force_n": 5.0, "external_moment_n_m": 0.1,
         "slap_metric": "traverse_peak", "pin_friction_coefficient": 0.05, "pin_radius_m": 0.01,
-        "cavitated_shear": "full", "thermal_profile": "linear", "piston_temperature_top_c": 155.0,
+        "cavitated_shear": "full", "jfo_scheme": "explicit", "thermal_profile": "linear",
+        "piston_temperature_top_c": 155.0,
         "piston_temperature_bottom_c": 145.0, "skirt_temperature_pin_delta_c": 10.0,
         "skirt_compliance": "winkler", "skirt_modulus_pa": 1e11, "skirt_wall_thickness_m": 5e-3,
         "skirt_compliance_file": "/no/such/file.csv",
@@ -243,8 +244,8 @@ def test_the_documented_example_spec_is_valid() -> None:
 
 SWITCH_ON = {"clearance_cold_m": [None, 2e-5], "viscosity_shear_model": ["newtonian", "cross"],
              "thermal_profile": ["off", "linear"], "film_temperature_source": ["oil", "liner"],
-             "skirt_compliance": ["none", "winkler"]}  # fmt: skip
-SECONDARY_SWITCHES = ("thermal_profile", "skirt_compliance")
+             "skirt_compliance": ["none", "winkler"], "cavitation_model": ["reynolds", "jfo"]}  # fmt: skip
+SECONDARY_SWITCHES = ("thermal_profile", "skirt_compliance", "cavitation_model")
 # a feature the preset has on, switched off for the test (the oil's temperature is the film's by default)
 SWITCH_OFF = {"oil_temperature_c": {"film_temperature_source": "liner"}}
 
@@ -266,6 +267,7 @@ def test_parameters_of_a_feature_switched_off_are_not_read(names: tuple[str, ...
         "piston_temperature_top_c": 200.0, "piston_temperature_bottom_c": 100.0, "oil_temperature_c": 60.0,
         "skirt_temperature_pin_delta_c": 30.0, "skirt_modulus_pa": 2e11, "skirt_wall_thickness_m": 5e-3,
         "skirt_compliance_file": "/no/such/file.csv",  # not even looked at while skirt_compliance is none
+        "jfo_scheme": "explicit",
     }  # fmt: skip
     for name in names:
         sol = pv.solve(base.replace(**{name: changes[name]}), **args)

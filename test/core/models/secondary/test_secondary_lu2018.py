@@ -133,7 +133,7 @@ def test_jfo_flooded_is_the_swift_stieber_film_and_a_thin_inlet_layer_starves_it
     for _ in range(625):
         for f in (starved, flooded):
             f.stage1(*state)
-            f.accept(dt)
+            f.accept(dt, state[0], state[1], state[4])  # the state held: the same geometry at the end
     assert starved.theta is not None and flooded.theta is not None
     assert starved.theta.min() >= 0.0 and starved.theta.max() <= 1.0
     load = [f.stage1(*state) for f in (starved, flooded)]

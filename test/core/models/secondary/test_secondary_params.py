@@ -38,6 +38,7 @@ NEW_NAMES = [
     "oil_film_inlet_m",
     "cavitation_model",
     "cavitated_shear",
+    "jfo_scheme",
     "thermal_profile",
     "piston_temperature_top_c",
     "piston_temperature_bottom_c",
