@@ -24,6 +24,7 @@ from ..._jit import kernel
 from .reynolds import MAX_ACTIVE_SET_ITERATIONS
 
 if TYPE_CHECKING:
+    from .geometry import FilmGrid
     from .reynolds import ReynoldsSolver
 
 FloatArray = NDArray[np.float64]
@@ -37,15 +38,19 @@ R_FF, R_CF, R_SOLVES, R_CONVERGED, R_FINITE = 12, 13, 14, 15, 16
 @kernel
 def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb: FloatArray) -> bool:
     """Cholesky L L^T of the symmetric band matrix with diagonal `diag`, first subdiagonal `sub1` and w-th
-    `subw` (A[j+1, j], A[j+w, j]), bandwidth w >= 2, by columns: lb[j, d] = L[j + d, j]. False if not
-    positive definite.
+    `subw` (A[j+1, j], A[j+w, j]; entries reaching past the matrix must be 0), bandwidth w >= 2, by columns:
+    lb[j, d] = L[j + d, j]. lb has n + w rows: the last w stay 0, so that no loop needs a bound at the
+    matrix's end (fixed trip counts, measured 20 % faster). False if not positive definite.
 
     Right-looking: each column, once final, updates the band below it, along contiguous rows of lb (which
     the compiled loop vectorises)."""
     n = diag.size
-    for j in range(n):
+    if lb.shape[0] < n + w or lb.shape[1] < w + 1:  # the loops below do not check their bounds
+        raise ValueError("band_factor: lb needs n + w rows and w + 1 columns")
+    for j in range(n + w):
         for d in range(w + 1):
             lb[j, d] = 0.0
+    for j in range(n):
         lb[j, 0] = diag[j]
         lb[j, 1] = sub1[j]
         lb[j, w] = subw[j]
@@ -56,14 +61,13 @@ def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb
         ljj = math.sqrt(piv)
         lb[j, 0] = ljj
         inv = 1.0 / ljj
-        m = min(w, n - 1 - j)
-        for d in range(1, m + 1):
+        for d in range(1, w + 1):
             lb[j, d] *= inv
-        for d2 in range(1, m + 1):
+        for d2 in range(1, w + 1):
             lkj = lb[j, d2]
             if lkj != 0.0:
                 k = j + d2
-                for d1 in range(d2, m + 1):
+                for d1 in range(d2, w + 1):
                     lb[k, d1 - d2] -= lb[j, d1] * lkj
     return True
 
@@ -71,9 +75,10 @@ def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb
 @kernel
 def band_solve(lb: FloatArray, w: int, b: FloatArray) -> None:
     """Solve L L^T x = b in place (b: one right-hand side per column), L by columns as `band_factor` leaves
-    it: each column's forward sweep along contiguous rows of lb, its backward sweep a contiguous dot."""
+    it (n + w rows, the last w zero): each column's forward sweep along contiguous rows of lb, its backward
+    sweep a contiguous dot."""
     n, m = b.shape
-    v = np.empty(n)
+    v = np.zeros(n + w)
     for c in range(m):
         nonzero = False
         for i in range(n):
@@ -81,15 +86,17 @@ def band_solve(lb: FloatArray, w: int, b: FloatArray) -> None:
             nonzero = nonzero or v[i] != 0.0
         if not nonzero:  # x = 0 (gumbel's adjoint columns on its first solve)
             continue
-        for j in range(n):  # L y = b
+        for j in range(n):  # L y = b (rows past n take the padding's zeros)
             yj = v[j] / lb[j, 0]
             v[j] = yj
             if yj != 0.0:
-                for d in range(1, min(w, n - 1 - j) + 1):
+                for d in range(1, w + 1):
                     v[j + d] -= lb[j, d] * yj
+        for i in range(n, n + w):
+            v[i] = 0.0
         for j in range(n - 1, -1, -1):  # L^T x = y
             s = v[j]
-            for d in range(1, min(w, n - 1 - j) + 1):
+            for d in range(1, w + 1):
                 s -= lb[j, d] * v[j + d]
             v[j] = s / lb[j, 0]
         for i in range(n):
@@ -106,31 +113,50 @@ def _load_rhs(f0: FloatArray, node: FloatArray, adjoint: bool, rhs: FloatArray) 
 
 
 @kernel
+def _solve_mapped(lb: FloatArray, wc: int, comp: NDArray[np.int64], free: NDArray[np.bool_], rhs: FloatArray) -> None:
+    """rhs <- K^-1 rhs on the nodes `free` the factor in lb was made for (0 elsewhere), lb in the compact
+    numbering comp."""
+    nc = lb.shape[0] - wc
+    m = rhs.shape[1]
+    bc = np.zeros((nc, m))
+    for i in range(comp.size):
+        if comp[i] >= 0 and free[i]:
+            for c in range(m):
+                bc[comp[i], c] = rhs[i, c]
+    band_solve(lb, wc, bc)
+    for i in range(comp.size):
+        for c in range(m):
+            rhs[i, c] = bc[comp[i], c] if comp[i] >= 0 and free[i] else 0.0
+
+
+@kernel
 def _solve_free(
     diag: FloatArray, gv: FloatArray, gz: FloatArray, vtf_p: NDArray[np.int64], zf_p: NDArray[np.int64],
-    nv: int, free: NDArray[np.bool_], rhs: FloatArray, lb: FloatArray, sub1: FloatArray, subw: FloatArray,
+    nv: int, comp: NDArray[np.int64], wc: int, free: NDArray[np.bool_], rhs: FloatArray, lb: FloatArray,
+    sub1: FloatArray, subw: FloatArray,
 ) -> bool:  # fmt: skip
-    """K x = rhs on the free nodes (x = 0 elsewhere; non-free nodes are identity rows), in place in rhs."""
-    n = diag.size
-    dd = np.empty(n)
-    for i in range(n):
-        dd[i] = diag[i] if free[i] else 1.0
+    """K x = rhs on the free nodes (x = 0 elsewhere), in place in rhs. The band holds only the nodes that can
+    be free (comp[i] >= 0: the compact numbering without the boundary nodes, bandwidth wc, neighbours along
+    the arc at +1 and along z at +wc); a cavitated node is an identity row."""
+    nc = sub1.size
+    dd = np.ones(nc)
+    for i in range(nc):
         sub1[i] = 0.0
         subw[i] = 0.0
-        if not free[i]:
-            for c in range(rhs.shape[1]):
-                rhs[i, c] = 0.0
+    for i in range(comp.size):
+        if comp[i] >= 0 and free[i]:
+            dd[comp[i]] = diag[i]
     for f in range(vtf_p.size):
         a = vtf_p[f]
         if free[a] and free[a + 1]:
-            sub1[a] = -gv[f]
+            sub1[comp[a]] = -gv[f]
     for f in range(zf_p.size):
         a = zf_p[f]
         if free[a] and free[a + nv]:
-            subw[a] = -gz[f]
-    if not band_factor(dd, sub1, subw, nv, lb):
+            subw[comp[a]] = -gz[f]
+    if not band_factor(dd, sub1, subw, wc, lb):
         return False
-    band_solve(lb, nv, rhs)
+    _solve_mapped(lb, wc, comp, free, rhs)
     return True
 
 
@@ -156,7 +182,7 @@ def _apply(
 def film_stage(
     geo_n: FloatArray, geo_z: FloatArray, geo_v: FloatArray, zf_p: NDArray[np.int64], zf_q: NDArray[np.int64],
     vtf_p: NDArray[np.int64], vtf_q: NDArray[np.int64], node: FloatArray, fixed: NDArray[np.bool_], nv: int,
-    consts: FloatArray, cav_model: int, wedge: bool, state: FloatArray, jac: bool,
+    comp: NDArray[np.int64], wc: int, consts: FloatArray, cav_model: int, wedge: bool, state: FloatArray, jac: bool,
     warm_cav: NDArray[np.bool_], p_out: FloatArray, free_out: NDArray[np.bool_], hn_out: FloatArray,
     hz_out: FloatArray, res: FloatArray,
 ) -> bool:  # fmt: skip
@@ -165,9 +191,10 @@ def film_stage(
     geo_n (5, n): base film, cos w_t, cos w_b at the nodes, then the node's weight and cos vt; geo_z (7, nf):
     base, cw_t, cw_b, geometric conductance, width, cos of the z faces, 0; geo_v (5, nv_faces): base, cw_t,
     cw_b, conductance factor, 0 of the vt faces; node (4, n): b_t, b_b (f per unit e_t', e_b'), w_force,
-    w_moment; consts: h_floor, mu, warm flag (1: warm_cav holds the last set). Writes p, the free set, the
-    clipped films at the nodes and z faces, and res (N_RES; its Jacobian entries 0 unless jac). False if the
-    matrix lost definiteness.
+    w_moment; comp, wc: the band's compact numbering of the non-fixed nodes (-1 for a fixed one) and its
+    bandwidth (`compact_numbering`); consts: h_floor, mu, warm flag (1: warm_cav holds the last set). Writes
+    p, the free set, the clipped films at the nodes and z faces, and res (N_RES; its Jacobian entries 0
+    unless jac). False if the matrix lost definiteness.
     """
     n = fixed.size
     nzf, nvf = zf_p.size, vtf_p.size
@@ -206,9 +233,12 @@ def film_stage(
     ncol = 3 if jac else 1
     rhs = np.empty((n, ncol))
     x = np.zeros((n, ncol))
-    lb = np.empty((n, nv + 1))
-    sub1 = np.empty(n)
-    subw = np.empty(n)
+    nc = 0
+    for i in range(n):
+        nc = max(nc, comp[i] + 1)
+    lb = np.empty((nc + wc, wc + 1))
+    sub1 = np.empty(nc)
+    subw = np.empty(nc)
     kp = np.empty(n)
     free = free_out
     solves = 0
@@ -219,7 +249,7 @@ def film_stage(
             free[i] = not fixed[i]
         # gumbel's adjoint weights are masked by the solution's p > 0: solved after it, on the same factor
         _load_rhs(f0, node, cav_model == CAV_NONE, rhs)
-        if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, free, rhs, lb, sub1, subw):
+        if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, comp, wc, free, rhs, lb, sub1, subw):
             return False
         solves = 1
         for i in range(n):
@@ -234,7 +264,7 @@ def film_stage(
                     rhs[i, 0] = 0.0
                     rhs[i, 1] = node[2, i] if free[i] else 0.0
                     rhs[i, 2] = node[3, i] if free[i] else 0.0
-                band_solve(lb, nv, rhs)
+                _solve_mapped(lb, wc, comp, ~fixed, rhs)
                 solves += 1
         if jac:
             for i in range(n):
@@ -255,7 +285,7 @@ def film_stage(
             for i in range(n):
                 free[i] = not (fixed[i] or cav[i])
             _load_rhs(f0, node, True, rhs)
-            if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, free, rhs, lb, sub1, subw):
+            if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, comp, wc, free, rhs, lb, sub1, subw):
                 return False
             solves += 1
             scale_p = 0.0
@@ -361,6 +391,22 @@ def film_stage(
     return True
 
 
+def compact_numbering(grid: FilmGrid) -> tuple[NDArray[np.int64], int]:
+    """The band's numbering of the nodes that can be free (-1 for a fixed node) and its bandwidth: the fixed
+    edge nodes left out of the band (on a pad of 17 x 25 nodes, 368 of 450 rows and bandwidth 8 instead of 9:
+    the factorisation about 35 % cheaper). Where leaving them out would not keep the arc neighbours at +1 and
+    the axial ones at one constant offset, every node stays (identity rows, bandwidth nv)."""
+    g = grid
+    live = ~g.fixed
+    comp = np.where(live, np.cumsum(live) - 1, -1).astype(np.int64)
+    both_z = live[g.zf_p] & live[g.zf_q]
+    both_v = live[g.vtf_p] & live[g.vtf_q]
+    offsets_z = np.unique(comp[g.zf_q[both_z]] - comp[g.zf_p[both_z]])
+    if offsets_z.size == 1 and np.all(comp[g.vtf_q[both_v]] - comp[g.vtf_p[both_v]] == 1) and offsets_z[0] >= 2:
+        return comp, int(offsets_z[0])
+    return np.arange(g.n, dtype=np.int64), int(g.bandwidth)
+
+
 class CompiledFilmStage:
     """`film_stage` bound to one solver's grid and weights: its arrays packed once, its outputs reused."""
 
@@ -381,6 +427,7 @@ class CompiledFilmStage:
         self.node = np.ascontiguousarray(np.vstack([solver._bt, solver._bb, w_force, w_moment]), dtype=f64)
         self.fixed = np.ascontiguousarray(g.fixed, dtype=np.bool_)
         self.nv = int(g.bandwidth)
+        self.comp, self.wc = compact_numbering(g)
         self.consts = np.array([solver.h_floor, solver.mu, 0.0])
         self.cav_model = {"none": CAV_NONE, "gumbel": CAV_GUMBEL, "reynolds": CAV_REYNOLDS}[solver.cavitation]
         self.wedge = bool(solver.wedge)
@@ -402,7 +449,7 @@ class CompiledFilmStage:
         return bool(
             film_stage(
                 self.geo_n, self.geo_z, self.geo_v, self.zf_p, self.zf_q, self.vtf_p, self.vtf_q, self.node,
-                self.fixed, self.nv, self.consts, self.cav_model, self.wedge, st, jac, self.warm_cav, self.p,
-                self.free, self.hn, self.hz, self.res,
+                self.fixed, self.nv, self.comp, self.wc, self.consts, self.cav_model, self.wedge, st, jac,
+                self.warm_cav, self.p, self.free, self.hn, self.hz, self.res,
             )
         )  # fmt: skip

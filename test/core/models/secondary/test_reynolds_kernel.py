@@ -78,16 +78,18 @@ def test_the_banded_cholesky_solves_like_a_dense_solve_and_the_same_interpreted(
     n, w = 9 * 25 * 2, 9
     diag, sub1, subw, a = _band(n, w, 1)
     b = np.random.default_rng(2).random((n, 3))
-    lb = np.empty((n, w + 1))
+    lb = np.empty((n + w, w + 1))
     assert rk.band_factor(diag, sub1, subw, w, lb)
     x = b.copy()
     rk.band_solve(lb, w, x)
     assert np.allclose(a @ x, b, rtol=0, atol=1e-12 * np.abs(b).max())
     assert np.allclose(x, np.linalg.solve(a, b), rtol=1e-11)
-    lb_i, x_i = np.empty((n, w + 1)), b.copy()
+    lb_i, x_i = np.empty((n + w, w + 1)), b.copy()
     assert rk.band_factor.py_func(diag, sub1, subw, w, lb_i)
     rk.band_solve.py_func(lb_i, w, x_i)
     np.testing.assert_allclose(x_i, x, rtol=1e-14, atol=0)
+    with pytest.raises(ValueError, match="n \\+ w rows"):  # too small a store is refused, not overrun
+        rk.band_factor(diag, sub1, subw, w, np.empty((n, w + 1)))
     diag[5] = -1.0  # not positive definite: refused, not a NaN
     assert not rk.band_factor(diag, sub1, subw, w, lb)
 
