@@ -20,7 +20,19 @@ from .friction import friction_moment_n_m, rupture_film_fraction, viscous_fricti
 from .geometry import FilmGrid
 from .params import SecondaryParams
 from .reynolds import FilmSolution, ReynoldsSolver
-from .reynolds_kernel import R_CF, R_CONVERGED, R_FF, R_FINITE, R_SOLVES, CompiledFilmStage
+from .reynolds_kernel import (
+    B_CALLS,
+    B_CF1,
+    B_CONVERGED1,
+    B_FF1,
+    B_HAS1,
+    B_LINALG,
+    B_NON_FINITE,
+    B_NOT_CONVERGED,
+    B_SOLVES,
+    B_SOLVES1,
+    CompiledFilmStage,
+)
 
 FloatArray = NDArray[np.float64]
 # The tuple the integrator reads from a stage-1 film evaluation: (F_h [N], M_h [N m],
@@ -120,9 +132,32 @@ class DirectFilm:
         applies = not self.jfo and self.solver.compliance is None and self._q_c == "full"
         use = (_jit.COMPILED if compiled is None else compiled) and applies
         self._compiled = (
-            CompiledFilmStage(self.solver, self.integrals.w_force, self.integrals.w_moment) if use else None
-        )
+            CompiledFilmStage(self.solver, self.integrals.w_force, self.integrals.w_moment, self.radius,
+                              self.pin_offset) if use else None
+        )  # fmt: skip
+        self._synced = np.zeros(5)  # the compiled film's counts already in failures and solver.stats
         self.reset()
+
+    def kernel_film(self) -> tuple[object, ...] | None:
+        """The compiled film's arrays, for the integrator's kernel to call `reynolds_kernel.film_eval` on
+        (None: the numpy path, asked of Python)."""
+        return self._compiled.arrays if self._compiled is not None else None
+
+    def sync(self) -> None:
+        """Bring the compiled film's counts (kept in its book) into `failures` and the solver's stats."""
+        ck = self._compiled
+        if ck is None:
+            return
+        now = ck.book[[B_CALLS, B_SOLVES, B_NOT_CONVERGED, B_LINALG, B_NON_FINITE]].copy()
+        d = (now - self._synced).astype(np.int64).tolist()
+        self._synced = now
+        st, fl = self.solver.stats, self.failures
+        st["calls"] += d[0]
+        st["solves"] += d[1]
+        st["not_converged"] += d[2]
+        fl["active_set_not_converged"] += d[2]
+        fl["linalg_error"] += d[3]
+        fl["non_finite"] += d[4]
 
     def reset(self) -> None:
         self.solver.reset()
@@ -134,10 +169,22 @@ class DirectFilm:
         self.oil_residual_m3 = 0.0
         self.oil_throughput_m3 = 0.0
         self._last_good: FilmStage = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        self._sol1: FilmSolution | None = None
+        self._sol1_numpy: FilmSolution | None = None
         self._rates1 = (0.0, 0.0, 0.0)
         self._ends1 = (0.0, 0.0)
-        self._friction1: tuple[float, float] | None = None  # the compiled stage 1's (F_f, C_f)
+
+    @property
+    def _sol1(self) -> FilmSolution | None:
+        """The last good stage-1 solution (the compiled film's from its arrays)."""
+        ck = self._compiled
+        if ck is None:
+            return self._sol1_numpy
+        if ck.book[B_HAS1] == 0.0:
+            return None
+        return FilmSolution(
+            ck.p1.copy(), np.zeros((ck.p1.size, 0)), ck.free1.copy(), ck.hn1.copy(), ck.hz1.copy(),
+            solves=int(ck.book[B_SOLVES1]), converged=ck.book[B_CONVERGED1] != 0.0,
+        )  # fmt: skip
 
     # --- state handling (jfo) ---------------------------------------------------------------------
     def state(self) -> object:
@@ -179,45 +226,11 @@ class DirectFilm:
             return viscous_friction(self.grid, sol, self.mu, u, rupture_film_fraction(self.grid, sol, u))
         return viscous_friction(self.grid, sol, self.mu, u)
 
-    def _run_compiled(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> bool:
-        """The compiled solve; False (counted) where it failed."""
-        ck = self._compiled
-        assert ck is not None
-        stats = self.solver.stats
-        stats["calls"] += 1
-        if not ck.run(e_t, e_b, v_t, v_b, u, jac):
-            self.failures["linalg_error"] += 1
-            return False
-        stats["solves"] += int(ck.res[R_SOLVES])
-        if ck.res[R_CONVERGED] == 0.0:
-            stats["not_converged"] += 1
-            self.failures["active_set_not_converged"] += 1
-        if ck.res[R_FINITE] == 0.0:
-            self.failures["non_finite"] += 1
-            return False
-        return True
-
-    def _stage1_compiled(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
-        if not self._run_compiled(e_t, e_b, v_t, v_b, u, True):
-            return self._last_good
-        ck = self._compiled
-        assert ck is not None
-        r = ck.res.tolist()
-        mf = friction_moment_n_m(self.radius, self.pin_offset, r[R_FF], r[R_CF])
-        out = (r[0], r[1], r[2], r[3], r[4], r[5], r[R_FF], mf, r[6], r[7], r[8], r[9], r[10], r[11])
-        self._sol1 = FilmSolution(
-            ck.p.copy(), np.zeros((ck.p.size, 0)), ck.free.copy(), ck.hn.copy(), ck.hz.copy(), solves=int(r[R_SOLVES]),
-            converged=r[R_CONVERGED] != 0.0,
-        )  # fmt: skip
-        self._rates1 = (v_t, v_b, u)
-        self._ends1 = (e_t, e_b)
-        self._friction1 = (r[R_FF], r[R_CF])
-        self._last_good = out
-        return out
-
     def stage1(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
         if self._compiled is not None:
-            return self._stage1_compiled(e_t, e_b, v_t, v_b, u)
+            vals = self._compiled.eval(e_t, e_b, v_t, v_b, u, True)
+            self.sync()
+            return tuple(vals)  # type: ignore[return-value]
         sol = self._solve(e_t, e_b, v_t, v_b, u, True)
         if sol is None:
             return self._last_good
@@ -227,7 +240,7 @@ class DirectFilm:
         if not all(math.isfinite(x) for x in out):
             self.failures["non_finite"] += 1
             return self._last_good
-        self._sol1 = sol
+        self._sol1_numpy = sol
         self._rates1 = (v_t, v_b, u)
         self._ends1 = (e_t, e_b)
         self._last_good = out
@@ -235,12 +248,9 @@ class DirectFilm:
 
     def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]:
         if self._compiled is not None:
-            if not self._run_compiled(e_t, e_b, v_t, v_b, u, False):
-                lg = self._last_good
-                return lg[0], lg[1], lg[6], lg[7]
-            r = self._compiled.res
-            ff, cf = float(r[R_FF]), float(r[R_CF])
-            return float(r[0]), float(r[1]), ff, friction_moment_n_m(self.radius, self.pin_offset, ff, cf)
+            f, m, ff, mf = self._compiled.eval(e_t, e_b, v_t, v_b, u, False)
+            self.sync()
+            return f, m, ff, mf
         sol = self._solve(e_t, e_b, v_t, v_b, u, False)
         if sol is None:
             lg = self._last_good
@@ -292,7 +302,10 @@ class DirectFilm:
         if sol is None:
             return FilmDetails(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
         p = sol.pressure_pa
-        ff, cf = self._friction1 if self._friction1 is not None else self._friction(sol, self._rates1[2])
+        ck = self._compiled
+        ff, cf = (
+            (float(ck.book[B_FF1]), float(ck.book[B_CF1])) if ck is not None else self._friction(sol, self._rates1[2])
+        )
         floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
         pads = (p @ self.integrals.w_pads).tolist()
         defl, film_min = 0.0, math.nan

@@ -22,10 +22,11 @@ atol = s (1e-4 c, 1e-4 c / l_s, 1e-4 c w, 1e-4 c w / l_s), w = max(|omega|, 100 
 is linear between samples (first-order hold, its slope in the stage right-hand sides).
 
 The step loop is one kernel (`_jit.kernel`: compiled with numba, interpreted without it) on array state:
-`run_points` integrates through the points with the table film, the contact and the friction all inside it
-(`table_kernel.table_eval`, `contact.contact_touch` / `contact_sums`, `friction`). What it cannot compute
-itself it asks Python for and is called again: a table node not computed yet, the direct film's solves
-(`film.DirectFilm`), `exact` contact pressures, jfo's film-fraction update after an accepted step, the film
+`run_points` integrates through the points with the table film or the compiled direct film, the contact and
+the friction all inside it (`table_kernel.table_eval`, `reynolds_kernel.film_eval`, `contact.contact_touch` /
+`contact_sums`, `friction`). What it cannot compute itself it asks Python for and is called again: a table
+node not computed yet, the numpy direct film's solves (`film.DirectFilm` where the compiled one does not
+apply), `exact` contact pressures, jfo's film-fraction update after an accepted step, the film
 details at a recorded point. The state it keeps between calls (ys, ist, c1) is the state at the start of
 the try in progress (a step's first try, or its retry with a smaller step), so a call that stops to ask
 repeats that try with the answer in hand: the same arithmetic and the same sequence of film calls as one
@@ -51,6 +52,7 @@ from ..._jit import kernel
 from .contact import F52_CODES, N_CONTACT_OUT, ContactModel, contact_sums, contact_touch
 from .dynamics import MassProperties
 from .friction import boundary_friction, friction_moment_n_m
+from .reynolds_kernel import empty_kernel_film, film_eval
 from .table_kernel import table_eval
 
 FloatArray = NDArray[np.float64]
@@ -170,6 +172,7 @@ def _forces(
     kc: FloatArray,
     tab: tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray],
     ct: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    fk: tuple[Any, ...],
     cbuf: FloatArray,
     slot_in: FloatArray,
     slot_out: FloatArray,
@@ -191,6 +194,8 @@ def _forces(
         if miss >= 0:
             ist[I_NODE] = miss
             return ASK_NODE
+    elif kc[C_FILM] == 2.0:
+        film_eval(fk, et, eb, vt, vbb, u, jac, fo)
     else:
         slot = SLOT_FILM1 if jac else SLOT_FILM2
         x = np.array([et, eb, vt, vbb, u])
@@ -234,7 +239,7 @@ def _forces(
                 lc, lcc = co[6], co[7]
                 ffb, cfb = boundary_friction(kc[C_MUB], kc[C_UREG], u, lc, lcc)
                 mfb = friction_moment_n_m(kc[C_RADIUS], kc[C_PIN], ffb, cfb)
-    if kc[C_FILM] != 0.0:  # the answers are used: the next ask of the same inputs is a new call
+    if kc[C_FILM] == 1.0:  # the answers are used: the next ask of the same inputs is a new call
         slot_ok[SLOT_FILM1 if jac else SLOT_FILM2] = 0
     if mode == 2.0:
         slot_ok[SLOT_CONTACT] = 0
@@ -307,6 +312,7 @@ def run_points(
     kc: FloatArray,
     tab: tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray],
     ct: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    fk: tuple[Any, ...],
     cbuf: FloatArray,
     fs: FloatArray,
     ist_all: IntArray,
@@ -379,7 +385,7 @@ def run_points(
                 # stage 1 at (tl + s, y)
                 if ist[I_C1] == 0:
                     ask = _forces(e, b, ve, vb, ul + du * s, tpl + dtp * s, phrl + dphr * s, fpnl + dfpn * s, True,
-                                  kc, tab, ct, cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
+                                  kc, tab, ct, fk, cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
                     if ask != 0:
                         return ask
                     ist[I_C1] = 1
@@ -410,7 +416,7 @@ def run_points(
                     vb2 = vb + h * k1vb
                     sh = s + h
                     ask = _forces(e2, be2, ve2, vb2, ul + du * sh, tpl + dtp * sh, phrl + dphr * sh,
-                                  fpnl + dfpn * sh, False, kc, tab, ct, cbuf, slot_in, slot_out, slot_ok, ist,
+                                  fpnl + dfpn * sh, False, kc, tab, ct, fk, cbuf, slot_in, slot_out, slot_ok, ist,
                                   f)  # fmt: skip
                     if ask != 0:
                         return ask
@@ -492,7 +498,7 @@ def run_points(
         if rec[k] != 0.0:
             if ist[I_C1] == 0:
                 ask = _forces(ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB], u[k], tp[k], phr[k], fpn[k], True, kc, tab, ct,
-                              cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
+                              fk, cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
                 if ask != 0:
                     return ask
                 ist[I_C1] = 1
@@ -555,7 +561,10 @@ class SecondaryIntegrator:
         kc[C_CFL] = cfl_length_m if cfl_length_m is not None else 0.0
         kc[C_MUPIN], kc[C_RPIN] = pin_friction_coefficient, pin_radius_m
         self._tab_of: Any = getattr(film, "kernel_table", None)  # the table film's arrays, or None (direct)
-        kc[C_FILM] = 0.0 if self._tab_of is not None else 1.0
+        fk = film.kernel_film() if hasattr(film, "kernel_film") else None  # the compiled direct film's arrays
+        # film mode: 0 the table, 2 the compiled direct film, both in the kernel; 1 the direct film asked of Python
+        kc[C_FILM] = 0.0 if self._tab_of is not None else (2.0 if fk is not None else 1.0)
+        self._fk = fk if fk is not None else empty_kernel_film()
         if contact is not None:
             kc[C_CONTACT] = 1.0 if contact.model == "power_fit" else 2.0
             kc[C_CT_C], kc[C_OVF], kc[C_HCUT] = contact.geom.clearance_m, contact.ov_floor, contact.h_cut
@@ -629,13 +638,13 @@ class SecondaryIntegrator:
         ist[I_WANT_DETAILS] = 1 if details is not None else 0
         film, contact = self.film, self.contact
         slot_in, slot_out, slot_ok = self._slot_in, self._slot_out, self._slot_ok
-        kc, ct, cbuf, fs, ist_all = self._kc, self._ct, self._cbuf, self._fs, self._ist_all
+        kc, ct, cbuf, fs, ist_all, fk = self._kc, self._ct, self._cbuf, self._fs, self._ist_all, self._fk
         tab = self._tab_of() if self._tab_of is not None else self._no_tab
         # the direct film's slots, bound once: its two solves per step are the asks of a run
         stage1, stage2 = getattr(film, "stage1", None), getattr(film, "stage2", None)
         in1, out1, in2, out2 = slot_in[SLOT_FILM1], slot_out[SLOT_FILM1], slot_in[SLOT_FILM2], slot_out[SLOT_FILM2, :4]
         while True:
-            ask = run_points(pts, kc, tab, ct, cbuf, fs, ist_all, recs)
+            ask = run_points(pts, kc, tab, ct, fk, cbuf, fs, ist_all, recs)
             if ask == ASK_FILM1:
                 out1[:] = stage1(*in1.tolist())  # type: ignore[misc]
                 slot_ok[SLOT_FILM1] = 1
@@ -663,6 +672,9 @@ class SecondaryIntegrator:
         ist[I_TSTEPS] += ist[I_STEPS]
         ist[I_TREJ] += ist[I_REJ]
         ist[I_STEPS] = ist[I_REJ] = 0
+        sync = getattr(film, "sync", None)
+        if sync is not None:  # the compiled film's counts, kept in its arrays during the run
+            sync()
         st = self.stats
         st.steps, st.rejected = int(ist[I_TSTEPS]), int(ist[I_TREJ])
         st.forced, st.recoveries = int(ist[I_FORCED]), int(ist[I_RECOV])

@@ -15,12 +15,13 @@ pad, bandwidth 9).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..._jit import kernel
+from .friction import friction_moment_n_m
 from .reynolds import MAX_ACTIVE_SET_ITERATIONS
 
 if TYPE_CHECKING:
@@ -33,6 +34,15 @@ CAV_NONE, CAV_GUMBEL, CAV_REYNOLDS = 0, 1, 2
 # every output and pressure is finite
 N_RES = 17
 R_FF, R_CF, R_SOLVES, R_CONVERGED, R_FINITE = 12, 13, 14, 15, 16
+# book, the bookkeeping `film_eval` keeps beside its arrays: the last good stage-1 output (14, film.FilmStage's
+# order), counts (calls, solves, active sets not settled, lost definiteness, non-finite results), whether the
+# stage-1 solution arrays hold one, its friction (F_f, C_f), solves and convergence, and a test's fault
+# injection (every k-th call fails as a lost definiteness would; 0: never)
+(B_CALLS, B_SOLVES, B_NOT_CONVERGED, B_LINALG, B_NON_FINITE, B_HAS1, B_FF1, B_CF1, B_SOLVES1, B_CONVERGED1,
+ B_FAIL_EVERY) = range(14, 25)  # fmt: skip
+N_BOOK = 25
+# consts: h_floor, mu, the warm flag (1: warm_cav holds the last set), skirt radius, pin offset; ints: nv, the
+# compact band's width, the cavitation model, the wedge term (1 on)
 
 
 @kernel
@@ -391,6 +401,62 @@ def film_stage(
     return True
 
 
+@kernel
+def film_eval(
+    fk: tuple[Any, ...], e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool, out: FloatArray
+) -> bool:
+    """One film call as the integrator asks for it, compiled end to end: `film_stage` on the arrays of fk
+    (`CompiledFilmStage.arrays`), its counts in book, and out = the stage-1 tuple (14, film.FilmStage) with
+    jac or (F_h, M_h, F_f, M_f) without. A failed call (lost definiteness, a non-finite result) gives the last
+    good stage-1 output and is counted; returns whether the call succeeded."""
+    (geo_n, geo_z, geo_v, node, zf_p, zf_q, vtf_p, vtf_q, comp, ints, fixed, warm_cav, free, free1, consts,
+     state, p, hn, hz, res, book, p1, hn1, hz1) = fk  # fmt: skip
+    state[0], state[1], state[2], state[3], state[4] = e_t, e_b, v_t, v_b, u
+    book[B_CALLS] += 1.0
+    every = book[B_FAIL_EVERY]
+    ok = False
+    if not (every > 0.0 and book[B_CALLS] % every == 0.0):
+        ok = film_stage(geo_n, geo_z, geo_v, zf_p, zf_q, vtf_p, vtf_q, node, fixed, ints[0], comp, ints[1], consts,
+                        ints[2], ints[3] != 0, state, jac, warm_cav, p, free, hn, hz, res)  # fmt: skip
+    if not ok:
+        book[B_LINALG] += 1.0
+    else:
+        book[B_SOLVES] += res[R_SOLVES]
+        if res[R_CONVERGED] == 0.0:
+            book[B_NOT_CONVERGED] += 1.0
+        if res[R_FINITE] == 0.0:
+            book[B_NON_FINITE] += 1.0
+            ok = False
+    if not ok:
+        if jac:
+            for k in range(14):
+                out[k] = book[k]
+        else:
+            out[0], out[1], out[2], out[3] = book[0], book[1], book[6], book[7]
+        return False
+    mf = friction_moment_n_m(consts[3], consts[4], res[R_FF], res[R_CF])
+    if not jac:
+        out[0], out[1], out[2], out[3] = res[0], res[1], res[R_FF], mf
+        return True
+    for k in range(6):
+        out[k] = res[k]
+    out[6], out[7] = res[R_FF], mf
+    for k in range(6):
+        out[8 + k] = res[6 + k]
+    for k in range(14):
+        book[k] = out[k]
+    for i in range(p.size):
+        p1[i] = p[i]
+        free1[i] = free[i]
+        hn1[i] = hn[i]
+    for f in range(hz.size):
+        hz1[f] = hz[f]
+    book[B_HAS1] = 1.0
+    book[B_FF1], book[B_CF1] = res[R_FF], res[R_CF]
+    book[B_SOLVES1], book[B_CONVERGED1] = res[R_SOLVES], res[R_CONVERGED]
+    return True
+
+
 def compact_numbering(grid: FilmGrid) -> tuple[NDArray[np.int64], int]:
     """The band's numbering of the nodes that can be free (-1 for a fixed node) and its bandwidth: the fixed
     edge nodes left out of the band (on a pad of 17 x 25 nodes, 368 of 450 rows and bandwidth 8 instead of 9:
@@ -408,48 +474,62 @@ def compact_numbering(grid: FilmGrid) -> tuple[NDArray[np.int64], int]:
 
 
 class CompiledFilmStage:
-    """`film_stage` bound to one solver's grid and weights: its arrays packed once, its outputs reused."""
+    """`film_eval` bound to one solver's grid and weights: its arrays packed once into one tuple (`arrays`, what
+    the integrator's kernel calls it with), its outputs reused."""
 
-    def __init__(self, solver: ReynoldsSolver, w_force: FloatArray, w_moment: FloatArray):
+    def __init__(self, solver: ReynoldsSolver, w_force: FloatArray, w_moment: FloatArray, radius_m: float,
+                 pin_offset_m: float):  # fmt: skip
         g = solver.grid
         f64 = np.float64
-        self.geo_n = np.ascontiguousarray(np.vstack([g.base, g.cw_t, g.cw_b, g.weight, g.cos]), dtype=f64)
         nzf = g.zf_p.size
-        self.geo_z = np.ascontiguousarray(
+        geo_n = np.ascontiguousarray(np.vstack([g.base, g.cw_t, g.cw_b, g.weight, g.cos]), dtype=f64)
+        geo_z = np.ascontiguousarray(
             np.vstack([g.zf_base, g.zf_cw_t, g.zf_cw_b, g.zf_geo, g.zf_width, g.zf_cos, np.zeros(nzf)]), dtype=f64
         )
-        self.geo_v = np.ascontiguousarray(
+        geo_v = np.ascontiguousarray(
             np.vstack([g.vtf_base, g.vtf_cw_t, g.vtf_cw_b, g.vtf_geo, np.zeros(g.vtf_p.size)]).reshape(5, -1),
             dtype=f64,
         )
-        self.zf_p, self.zf_q = g.zf_p.astype(np.int64), g.zf_q.astype(np.int64)
-        self.vtf_p, self.vtf_q = g.vtf_p.astype(np.int64), g.vtf_q.astype(np.int64)
-        self.node = np.ascontiguousarray(np.vstack([solver._bt, solver._bb, w_force, w_moment]), dtype=f64)
-        self.fixed = np.ascontiguousarray(g.fixed, dtype=np.bool_)
-        self.nv = int(g.bandwidth)
-        self.comp, self.wc = compact_numbering(g)
-        self.consts = np.array([solver.h_floor, solver.mu, 0.0])
-        self.cav_model = {"none": CAV_NONE, "gumbel": CAV_GUMBEL, "reynolds": CAV_REYNOLDS}[solver.cavitation]
-        self.wedge = bool(solver.wedge)
-        self.warm_cav = np.zeros(g.n, dtype=np.bool_)
-        self.p = np.zeros(g.n)
-        self.free = np.zeros(g.n, dtype=np.bool_)
-        self.hn = np.zeros(g.n)
-        self.hz = np.zeros(nzf)
-        self.res = np.zeros(N_RES)
-        self._state = np.zeros(5)
+        node = np.ascontiguousarray(np.vstack([solver._bt, solver._bb, w_force, w_moment]), dtype=f64)
+        comp, wc = compact_numbering(g)
+        cav = {"none": CAV_NONE, "gumbel": CAV_GUMBEL, "reynolds": CAV_REYNOLDS}[solver.cavitation]
+        ints = np.array([g.bandwidth, wc, cav, 1 if solver.wedge else 0], dtype=np.int64)
+        n = g.n
+        self.consts = np.array([solver.h_floor, solver.mu, 0.0, radius_m, pin_offset_m])
+        self.p, self.hn, self.hz, self.res = np.zeros(n), np.zeros(n), np.zeros(nzf), np.zeros(N_RES)
+        self.free = np.zeros(n, dtype=np.bool_)
+        self.book = np.zeros(N_BOOK)
+        self.p1, self.hn1, self.hz1 = np.zeros(n), np.zeros(n), np.zeros(nzf)
+        self.free1 = np.zeros(n, dtype=np.bool_)
+        self.warm_cav = np.zeros(n, dtype=np.bool_)
+        i64 = np.int64
+        self.arrays = (
+            geo_n, geo_z, geo_v, node, g.zf_p.astype(i64), g.zf_q.astype(i64), g.vtf_p.astype(i64),
+            g.vtf_q.astype(i64), comp, ints, np.ascontiguousarray(g.fixed, dtype=np.bool_), self.warm_cav, self.free,
+            self.free1, self.consts, np.zeros(5), self.p, self.hn, self.hz, self.res, self.book, self.p1, self.hn1,
+            self.hz1,
+        )  # fmt: skip
+        self._out = np.zeros(14)
 
     def reset(self) -> None:
-        self.consts[2] = 0.0  # no warm cavitation set
+        """No warm cavitation set, no stage-1 solution, no last good output; the counts stay."""
+        self.consts[2] = 0.0
+        self.book[:14] = 0.0
+        self.book[B_HAS1] = 0.0
 
-    def run(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> bool:
-        """One evaluation into p, free, hn, hz, res; False if the film matrix lost definiteness."""
-        st = self._state
-        st[0], st[1], st[2], st[3], st[4] = e_t, e_b, v_t, v_b, u
-        return bool(
-            film_stage(
-                self.geo_n, self.geo_z, self.geo_v, self.zf_p, self.zf_q, self.vtf_p, self.vtf_q, self.node,
-                self.fixed, self.nv, self.comp, self.wc, self.consts, self.cav_model, self.wedge, st, jac,
-                self.warm_cav, self.p, self.free, self.hn, self.hz, self.res,
-            )
-        )  # fmt: skip
+    def fail_every(self, k: int) -> None:
+        """Fault injection for tests: every k-th call from now on fails as a lost definiteness (0: never)."""
+        self.book[B_FAIL_EVERY] = float(k)
+
+    def eval(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> list[float]:
+        """`film_eval` at one state: the stage-1 tuple's 14 values with jac, else (F_h, M_h, F_f, M_f)."""
+        out = self._out
+        film_eval(self.arrays, e_t, e_b, v_t, v_b, u, jac, out)
+        return out.tolist() if jac else out[:4].tolist()
+
+
+def empty_kernel_film() -> tuple[Any, ...]:
+    """An `arrays` tuple of the right types and no content: what the integrator passes where no compiled
+    direct film is used (its kernel is compiled once for one argument type)."""
+    f, i, b = np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.bool_)
+    return (f, f, f, f, i, i, i, i, i, i, b, b, b, b, *(np.zeros(1) for _ in range(10)))

@@ -285,9 +285,9 @@ def test_node_counts_failed_film_solves_reports_each_reason_once_and_publishes_n
     ros_context: object, ros_namespace: str, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
 ) -> None:
     from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
-    from piston_vib_core.models.secondary.reynolds_kernel import CompiledFilmStage
+    from piston_vib_core.models.secondary.reynolds_kernel import B_CALLS
 
-    real, real_run = ReynoldsSolver.solve, CompiledFilmStage.run
+    real = ReynoldsSolver.solve
     calls = {"n": 0}
 
     def flaky(self: ReynoldsSolver, *a: object, **k: object) -> object:  # the numpy solve: LAPACK fails
@@ -296,13 +296,13 @@ def test_node_counts_failed_film_solves_reports_each_reason_once_and_publishes_n
             raise np.linalg.LinAlgError("injected")
         return real(self, *a, **k)  # type: ignore[arg-type]
 
-    def flaky_run(self: CompiledFilmStage, *a: object) -> bool:  # the compiled solve: lost definiteness
-        calls["n"] += 1
-        return False if calls["n"] % 5 == 0 else real_run(self, *a)  # type: ignore[arg-type]
-
     monkeypatch.setattr(ReynoldsSolver, "solve", flaky)
-    monkeypatch.setattr(CompiledFilmStage, "run", flaky_run)
     h = Harness(ros_context, ros_namespace, model="secondary", **overrides())
+    ck = getattr(h.node.pipeline.stream.film, "_compiled", None)  # type: ignore[attr-defined]
+    before = 0  # the calls of the node's start-up (its kernels' warm-up) before the injection
+    if ck is not None:  # the compiled solve, inside the integrator's kernel: its own fault injection
+        before = int(ck.book[B_CALLS])
+        ck.fail_every(5)
     h.probe.create_subscription(Float64MultiArray, topics.SECONDARY_TOPIC, h._store(topics.SECONDARY_TOPIC), 1000)
     try:
         s = samples()
@@ -318,7 +318,8 @@ def test_node_counts_failed_film_solves_reports_each_reason_once_and_publishes_n
             h.executor.spin_once(timeout_sec=0)
         assert h.spin_until(lambda: len(h.outputs[topics.SECONDARY_TOPIC]) >= n, 30.0)
         failed = h.node.pipeline.stream.film_failures["linalg_error"]  # type: ignore[attr-defined]
-        assert failed > 0 and failed == calls["n"] // 5
+        injected = int(ck.book[B_CALLS]) // 5 - before // 5 if ck is not None else calls["n"] // 5
+        assert failed > 0 and failed == injected
         assert h.diag_at_least({"film_failures.linalg_error": failed, "samples_solved": n}), h.diagnostics
         assert int(h.diagnostics["film_failures.linalg_error"]) == failed and "output_non_finite" not in h.diagnostics
         for m in h.outputs[topics.SECONDARY_TOPIC]:

@@ -6,7 +6,6 @@ docs/secondary.md sections 6 and 7.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ from piston_vib_core import _jit
 from piston_vib_core.engine.piston_forces import forces_from_torque, torque_from_pressure
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.reynolds import ReynoldsSolver
-from piston_vib_core.models.secondary.reynolds_kernel import CompiledFilmStage
+from piston_vib_core.models.secondary.reynolds_kernel import B_CALLS, CompiledFilmStage
 from piston_vib_core.models.secondary.stream import EXTRA_KEYS, STEP_OUTPUTS, SecondaryStream
 
 MOTO_P = moto_127cc_pressure_model().pressure_pa
@@ -143,14 +142,10 @@ def test_failed_film_solves_are_counted_and_never_give_nan(monkeypatch: pytest.M
     p = moto_127cc_params()
     s = SecondaryStream(p)
     calls = {"n": 0}
+    ck: CompiledFilmStage | None = getattr(s.film, "_compiled", None)
     if compiled:
-        real_run = CompiledFilmStage.run
-
-        def flaky_run(self: CompiledFilmStage, *a: Any) -> bool:
-            calls["n"] += 1
-            return False if calls["n"] % 3 == 0 else real_run(self, *a)
-
-        monkeypatch.setattr(CompiledFilmStage, "run", flaky_run)
+        assert ck is not None
+        ck.fail_every(3)  # inside the integrator's kernel: the compiled film's own fault injection
     else:
         real = ReynoldsSolver.solve
 
@@ -163,6 +158,8 @@ def test_failed_film_solves_are_counted_and_never_give_nan(monkeypatch: pytest.M
         monkeypatch.setattr(ReynoldsSolver, "solve", flaky)
     e = _window(60)
     out = s.process(e["t"], e["theta"], np.zeros(60), e["omega"], e["pressure"])
+    if ck is not None:
+        calls["n"] = int(ck.book[B_CALLS])
     assert s.film_failures["linalg_error"] == calls["n"] // 3 > 0
     assert all(np.all(np.isfinite(v)) for v in out.extra.values()) and np.all(np.isfinite(out.x_m))
 
