@@ -116,6 +116,20 @@ def kernel(fn: F) -> F:
     """Compile `fn` with numba (cached, lazily) where numba imports; else `fn`, said once on stderr."""
     if _numba is not None:
         return _numba.njit(cache=True, nogil=True)(fn)
+    return _interpreted(fn)
+
+
+def inlined_kernel(fn: F) -> F:
+    """`kernel`, inlined by numba into each compiled caller: for a helper called in a hot loop with many array
+    arguments, whose call would pass each array's descriptor (measured on the integrator's force assembly:
+    0.9 us a call inlined against 1.6 us called)."""
+    if _numba is not None:
+        return _numba.njit(cache=True, nogil=True, inline="always")(fn)
+    return _interpreted(fn)
+
+
+def _interpreted(fn: F) -> F:
+    """`fn` as it is, its first call saying once on stderr that the kernels run interpreted."""
 
     def interpreted(*args: Any) -> Any:
         _say_interpreted()

@@ -48,7 +48,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..._jit import kernel
+from ..._jit import inlined_kernel, kernel
 from .contact import F52_CODES, N_CONTACT_OUT, ContactModel, contact_sums, contact_touch
 from .dynamics import MassProperties
 from .friction import boundary_friction, friction_moment_n_m
@@ -100,6 +100,7 @@ RECORD_FIELDS = (
     "rejected",
     "m_pin",
 )
+N_SCRATCH = 14 + N_CONTACT_OUT  # `_forces`' scratch: the film's answer (14), the contact's
 N_FORCES = 23  # `_forces`' vector: F, M, Cv (4), Kq (4), then the record's parts (10), dF/dU, dM/dU, M_pin
 
 # kc, the kernel's constants, by position. Contact mode: 0 none, 1 in the kernel (power fit), 2 asked of
@@ -158,7 +159,7 @@ def _asked(slot: int, x: FloatArray, n: int, slot_in: FloatArray, slot_ok: IntAr
     return False
 
 
-@kernel
+@inlined_kernel
 def _forces(
     e: float,
     b: float,
@@ -178,16 +179,18 @@ def _forces(
     slot_out: FloatArray,
     slot_ok: IntArray,
     ist: IntArray,
+    scratch: FloatArray,
     out: FloatArray,
 ) -> int:
     """The generalized forces (F, M) at one state, with jac their Jacobians (the stage matrices' Cv and Kq in
-    (e_p, beta) coordinates), and the record's parts, into out (N_FORCES); returns 0, or what to ask for."""
+    (e_p, beta) coordinates), and the record's parts, into out (N_FORCES); returns 0, or what to ask for.
+    scratch (N_SCRATCH): the film's and the contact's answers (the caller's, so a call allocates nothing)."""
     zt, zb = kc[C_ZT], kc[C_ZB]
     et = e + zt * b
     eb = e + zb * b
     vt = ve + zt * vb
     vbb = ve + zb * vb
-    fo = np.zeros(14)
+    fo = scratch[:14]
     if kc[C_FILM] == 0.0:
         tkc, rbl, cou, index, values = tab
         miss = table_eval(et, eb, vt, vbb, u, jac, tkc, rbl, cou, index, values, fo)
@@ -214,7 +217,7 @@ def _forces(
     if mode != 0.0:
         mm = abs(et) if abs(et) > abs(eb) else abs(eb)
         if kc[C_CT_C] - mm + kc[C_OVF] < kc[C_HCUT]:  # contact possible (`ContactModel.possible`)
-            co = np.zeros(N_CONTACT_OUT)
+            co = scratch[14:]  # written whole by contact_sums or from the slot before it is read
             found = False
             if mode == 1.0:
                 base_z, w_t, w_b, zeta, cosv, ov, w, thrust = ct
@@ -337,6 +340,7 @@ def run_points(
     ate, atb = kc[C_ATE], kc[C_ATB]
     cfl = kc[C_CFL]
     f = np.empty(N_FORCES)
+    scratch = np.empty(N_SCRATCH)
     while ist[I_K] < n:
         k = ist[I_K]
         if ist[I_PHASE] == 0:
@@ -385,7 +389,7 @@ def run_points(
                 # stage 1 at (tl + s, y)
                 if ist[I_C1] == 0:
                     ask = _forces(e, b, ve, vb, ul + du * s, tpl + dtp * s, phrl + dphr * s, fpnl + dfpn * s, True,
-                                  kc, tab, ct, fk, cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
+                                  kc, tab, ct, fk, cbuf, slot_in, slot_out, slot_ok, ist, scratch, c1)  # fmt: skip
                     if ask != 0:
                         return ask
                     ist[I_C1] = 1
@@ -417,7 +421,7 @@ def run_points(
                     sh = s + h
                     ask = _forces(e2, be2, ve2, vb2, ul + du * sh, tpl + dtp * sh, phrl + dphr * sh,
                                   fpnl + dfpn * sh, False, kc, tab, ct, fk, cbuf, slot_in, slot_out, slot_ok, ist,
-                                  f)  # fmt: skip
+                                  scratch, f)  # fmt: skip
                     if ask != 0:
                         return ask
                     ae2, ab2 = _accel(f[0] + fdl + dfd * sh, f[1] + mdl + dmd * sh, m11, m12l + dm12 * sh, m21,
@@ -498,7 +502,7 @@ def run_points(
         if rec[k] != 0.0:
             if ist[I_C1] == 0:
                 ask = _forces(ys[Y_E], ys[Y_B], ys[Y_VE], ys[Y_VB], u[k], tp[k], phr[k], fpn[k], True, kc, tab, ct,
-                              fk, cbuf, slot_in, slot_out, slot_ok, ist, c1)  # fmt: skip
+                              fk, cbuf, slot_in, slot_out, slot_ok, ist, scratch, c1)  # fmt: skip
                 if ask != 0:
                     return ask
                 ist[I_C1] = 1

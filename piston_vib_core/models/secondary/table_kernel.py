@@ -49,39 +49,46 @@ class NodeBlocks:
         self.values[blk, j, :] = vals[:N_KERNEL_OUT]
 
 
+# The helpers below return tuples, not arrays: a lookup allocates nothing (measured: the four small arrays a
+# lookup used to allocate were a third of its time).
 @kernel
-def _node(index: NDArray[np.int64], values: FloatArray, node: int, fs: int, out: FloatArray) -> bool:
-    """The node's four outputs into out; False when it is not computed yet."""
+def _node(index: NDArray[np.int64], values: FloatArray, node: int, fs: int) -> tuple[bool, float, float, float, float]:
+    """(computed, the node's four outputs); computed False when it is not computed yet."""
     blk = index[node // fs]
     if blk < 0:
-        return False
+        return False, 0.0, 0.0, 0.0, 0.0
     j = node % fs
     v0 = values[blk, j, 0]
     if v0 != v0:  # NaN: not computed
-        return False
-    out[0] = v0
-    out[1] = values[blk, j, 1]
-    out[2] = values[blk, j, 2]
-    out[3] = values[blk, j, 3]
-    return True
+        return False, 0.0, 0.0, 0.0, 0.0
+    return True, v0, values[blk, j, 1], values[blk, j, 2], values[blk, j, 3]
 
 
 @kernel
-def _order(qu: float, qp: float, qa: float, qb: float, order: NDArray[np.int64]) -> None:
-    """The Kuhn walk's dimension order: the fractions sorted descending, ties to the higher dimension."""
+def _before(qa: float, a: int, qb: float, b: int) -> bool:
+    """Whether dimension b goes before a in the Kuhn walk: the larger fraction first, ties to the higher."""
+    return qb > qa or (qb == qa and b > a)
+
+
+@kernel
+def _order(qu: float, qp: float, qa: float, qb: float) -> tuple[int, int, int, int]:
+    """The Kuhn walk's dimension order: the fractions sorted descending, ties to the higher dimension (an
+    insertion sort, stable in reverse dimension order)."""
     q = (qu, qp, qa, qb)
-    for i in range(4):
-        order[i] = i
-    for i in range(1, 4):  # insertion sort, stable in reverse dimension order
-        j = i
-        while j > 0:
-            a, b = order[j - 1], order[j]
-            qa_, qb_ = q[a], q[b]
-            if qb_ > qa_ or (qb_ == qa_ and b > a):
-                order[j - 1], order[j] = b, a
-                j -= 1
-            else:
-                break
+    o0, o1, o2, o3 = 0, 1, 2, 3
+    if _before(q[o0], o0, q[o1], o1):
+        o0, o1 = o1, o0
+    if _before(q[o1], o1, q[o2], o2):
+        o1, o2 = o2, o1
+        if _before(q[o0], o0, q[o1], o1):
+            o0, o1 = o1, o0
+    if _before(q[o2], o2, q[o3], o3):
+        o2, o3 = o3, o2
+        if _before(q[o1], o1, q[o2], o2):
+            o1, o2 = o2, o1
+            if _before(q[o0], o0, q[o1], o1):
+                o0, o1 = o1, o0
+    return o0, o1, o2, o3
 
 
 @kernel
@@ -176,24 +183,21 @@ def table_eval(
     qb = xb - ib
     fr = (qu, qp, qa, qb)
     st = (st0, st1, st2, st3)
-    order = np.empty(4, dtype=np.int64)
-    _order(qu, qp, qa, qb, order)
-    nv = np.empty(N_KERNEL_OUT)
+    order = _order(qu, qp, qa, qb)
     node = iu * st0 + ip * st1 + face * face_stride + ia * st2 + ib * st3
     # every node of the simplex first: a missing one is reported before any arithmetic
     walk = node
-    if not _node(index, values, walk, fs, nv):
+    if not _node(index, values, walk, fs)[0]:
         return walk
     for i in range(4):
         walk += st[order[i]]
-        if not _node(index, values, walk, fs, nv):
+        if not _node(index, values, walk, fs)[0]:
             return walk
-    _node(index, values, node, fs, nv)
-    f0, f1, f2, f3 = nv[0], nv[1], nv[2], nv[3]
+    _, f0, f1, f2, f3 = _node(index, values, node, fs)
     wprev = 1.0
     acc0 = acc1 = acc2 = acc3 = 0.0
-    g0 = np.zeros(4)  # d F^/d x_dim
-    g1 = np.zeros(4)  # d M^/d x_dim
+    # d F^/d x_dim and d M^/d x_dim, dim = u, psi, a, b
+    g0u = g0p = g0a = g0b = g1u = g1p = g1a = g1b = 0.0
     for i in range(4):
         dim = order[i]
         frac = fr[dim]
@@ -204,10 +208,16 @@ def table_eval(
         acc3 += wj * f3
         wprev = frac
         node += st[dim]
-        _node(index, values, node, fs, nv)
-        g0[dim] = nv[0] - f0
-        g1[dim] = nv[1] - f1
-        f0, f1, f2, f3 = nv[0], nv[1], nv[2], nv[3]
+        _, n0, n1, n2, n3 = _node(index, values, node, fs)
+        if dim == 0:
+            g0u, g1u = n0 - f0, n1 - f1
+        elif dim == 1:
+            g0p, g1p = n0 - f0, n1 - f1
+        elif dim == 2:
+            g0a, g1a = n0 - f0, n1 - f1
+        else:
+            g0b, g1b = n0 - f0, n1 - f1
+        f0, f1, f2, f3 = n0, n1, n2, n3
     acc0 += wprev * f0
     acc1 += wprev * f1
     acc2 += wprev * f2
@@ -227,8 +237,8 @@ def table_eval(
         out[0], out[1], out[2], out[3] = fh, mh, ff, mf
         return -1
     # velocity Jacobian of F = m F^(a, b) on the face (Euler's identity for the main axis)
-    fa, fb = g0[2] * half, g0[3] * half
-    ma, mb = g1[2] * half, g1[3] * half
+    fa, fb = g0a * half, g0b * half
+    ma, mb = g1a * half, g1b * half
     fk = acc0 - a * fa - b * fb
     mk = acc1 - a * ma - b * mb
     sgn = 1.0 if face % 2 == 0 else -1.0
@@ -249,8 +259,8 @@ def table_eval(
     if r > 1e-9:
         r2 = r * r
         dpsi_t, dpsi_b = -eb / r2, et / r2
-        gfu, gmu = g0[0] * m, g1[0] * m
-        gfp, gmp = g0[1] * m * npsi_per_pi, g1[1] * m * npsi_per_pi
+        gfu, gmu = g0u * m, g1u * m
+        gfp, gmp = g0p * m * npsi_per_pi, g1p * m * npsi_per_pi
         pft = gfp * dpsi_t
         pfb = gfp * dpsi_b
         pmt = gmp * dpsi_t
