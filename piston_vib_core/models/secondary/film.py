@@ -27,8 +27,10 @@ from .reynolds_kernel import (
     B_FF1,
     B_HAS1,
     B_LINALG,
+    B_LOAD_THRUST,
     B_NON_FINITE,
     B_NOT_CONVERGED,
+    B_PAD_M_ANTI,
     B_SOLVES,
     B_SOLVES1,
     CompiledFilmStage,
@@ -79,6 +81,8 @@ class FilmIntegrals:
         self.w_pads = np.column_stack(
             [self.w_force * share, self.w_force * (1.0 - share), self.w_moment * share, self.w_moment * (1.0 - share)]
         )
+        # (6, n): the pad loads' and the pads' F_h and M_h weights, the rows the compiled film's details sum
+        self.w_details = np.vstack([self.w_thrust, self.w_anti, self.w_pads.T])
 
     def force_moment(self, p: FloatArray) -> tuple[float, float]:
         fm = p @ self.w_fm
@@ -132,10 +136,11 @@ class DirectFilm:
         applies = not self.jfo and self.solver.compliance is None and self._q_c == "full"
         use = (_jit.COMPILED if compiled is None else compiled) and applies
         self._compiled = (
-            CompiledFilmStage(self.solver, self.integrals.w_force, self.integrals.w_moment, self.radius,
-                              self.pin_offset) if use else None
+            CompiledFilmStage(self.solver, self.integrals.w_force, self.integrals.w_moment, self.integrals.w_details,
+                              self.radius, self.pin_offset) if use else None
         )  # fmt: skip
-        self._synced = np.zeros(5)  # the compiled film's counts already in failures and solver.stats
+        # the compiled film's counts already in failures and solver.stats
+        self._synced: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.reset()
 
     def kernel_film(self) -> tuple[object, ...] | None:
@@ -148,8 +153,9 @@ class DirectFilm:
         ck = self._compiled
         if ck is None:
             return
-        now = ck.book[[B_CALLS, B_SOLVES, B_NOT_CONVERGED, B_LINALG, B_NON_FINITE]].copy()
-        d = (now - self._synced).astype(np.int64).tolist()
+        b = ck.book
+        now = (b[B_CALLS], b[B_SOLVES], b[B_NOT_CONVERGED], b[B_LINALG], b[B_NON_FINITE])
+        d = [int(x - y) for x, y in zip(now, self._synced, strict=True)]
         self._synced = now
         st, fl = self.solver.stats, self.failures
         st["calls"] += d[0]
@@ -297,15 +303,21 @@ class DirectFilm:
         self.oil_throughput_m3 += throughput
 
     def details(self) -> FilmDetails:
-        """Outputs of the last stage-1 solution."""
+        """Outputs of the last stage-1 solution (the compiled film's summed in its kernel)."""
+        ck = self._compiled
+        if ck is not None:
+            if ck.book[B_HAS1] == 0.0:
+                return FilmDetails(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
+            d = ck.book[B_LOAD_THRUST : B_PAD_M_ANTI + 1].tolist()
+            return FilmDetails(
+                d[0], d[1], float(ck.book[B_FF1]), float(ck.book[B_CF1]), d[2], d[3], int(ck.book[B_SOLVES1]),
+                (d[4], d[5]), (d[6], d[7]), 0.0, math.nan, self.oil_residual_m3, self.oil_throughput_m3,
+            )  # fmt: skip
         sol = self._sol1
         if sol is None:
             return FilmDetails(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
         p = sol.pressure_pa
-        ck = self._compiled
-        ff, cf = (
-            (float(ck.book[B_FF1]), float(ck.book[B_CF1])) if ck is not None else self._friction(sol, self._rates1[2])
-        )
+        ff, cf = self._friction(sol, self._rates1[2])
         floor = float(np.dot(self.grid.weight, sol.h_f_m <= self.params.film_min_thickness_m) / self.grid.weight.sum())
         pads = (p @ self.integrals.w_pads).tolist()
         defl, film_min = 0.0, math.nan

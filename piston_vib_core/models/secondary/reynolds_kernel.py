@@ -36,11 +36,13 @@ N_RES = 17
 R_FF, R_CF, R_SOLVES, R_CONVERGED, R_FINITE = 12, 13, 14, 15, 16
 # book, the bookkeeping `film_eval` keeps beside its arrays: the last good stage-1 output (14, film.FilmStage's
 # order), counts (calls, solves, active sets not settled, lost definiteness, non-finite results), whether the
-# stage-1 solution arrays hold one, its friction (F_f, C_f), solves and convergence, and a test's fault
-# injection (every k-th call fails as a lost definiteness would; 0: never)
+# stage-1 solution arrays hold one, its friction (F_f, C_f), solves and convergence, a test's fault
+# injection (every k-th call fails as a lost definiteness would; 0: never), and the stage-1 solution's details
+# (film.FilmDetails: pad loads, max pressure, the share of the area at h_floor, each pad's F_h and M_h)
 (B_CALLS, B_SOLVES, B_NOT_CONVERGED, B_LINALG, B_NON_FINITE, B_HAS1, B_FF1, B_CF1, B_SOLVES1, B_CONVERGED1,
- B_FAIL_EVERY) = range(14, 25)  # fmt: skip
-N_BOOK = 25
+ B_FAIL_EVERY, B_LOAD_THRUST, B_LOAD_ANTI, B_P_MAX, B_FLOOR_SHARE, B_PAD_F_THRUST, B_PAD_F_ANTI, B_PAD_M_THRUST,
+ B_PAD_M_ANTI) = range(14, 33)  # fmt: skip
+N_BOOK = 33
 # consts: h_floor, mu, the warm flag (1: warm_cav holds the last set), skirt radius, pin offset; ints: nv, the
 # compact band's width, the cavitation model, the wedge term (1 on)
 
@@ -410,7 +412,7 @@ def film_eval(
     jac or (F_h, M_h, F_f, M_f) without. A failed call (lost definiteness, a non-finite result) gives the last
     good stage-1 output and is counted; returns whether the call succeeded."""
     (geo_n, geo_z, geo_v, node, zf_p, zf_q, vtf_p, vtf_q, comp, ints, fixed, warm_cav, free, free1, consts,
-     state, p, hn, hz, res, book, p1, hn1, hz1) = fk  # fmt: skip
+     state, p, hn, hz, res, book, p1, hn1, hz1, wdet) = fk  # fmt: skip
     state[0], state[1], state[2], state[3], state[4] = e_t, e_b, v_t, v_b, u
     book[B_CALLS] += 1.0
     every = book[B_FAIL_EVERY]
@@ -454,6 +456,27 @@ def film_eval(
     book[B_HAS1] = 1.0
     book[B_FF1], book[B_CF1] = res[R_FF], res[R_CF]
     book[B_SOLVES1], book[B_CONVERGED1] = res[R_SOLVES], res[R_CONVERGED]
+    # the details (film.DirectFilm.details): wdet's rows are the weights of the pad loads and of each pad's part
+    # of F_h and M_h
+    sums = np.zeros(6)
+    p_max = -math.inf
+    floor_w = 0.0
+    total_w = 0.0
+    for i in range(p.size):
+        for r in range(6):
+            sums[r] += wdet[r, i] * p[i]
+        p_max = max(p_max, p[i])
+        total_w += geo_n[3, i]
+        if hn[i] <= consts[0]:
+            floor_w += geo_n[3, i]
+    book[B_LOAD_THRUST], book[B_LOAD_ANTI], book[B_P_MAX] = sums[0], sums[1], p_max
+    book[B_FLOOR_SHARE] = floor_w / total_w
+    book[B_PAD_F_THRUST], book[B_PAD_F_ANTI], book[B_PAD_M_THRUST], book[B_PAD_M_ANTI] = (
+        sums[2],
+        sums[3],
+        sums[4],
+        sums[5],
+    )
     return True
 
 
@@ -477,8 +500,8 @@ class CompiledFilmStage:
     """`film_eval` bound to one solver's grid and weights: its arrays packed once into one tuple (`arrays`, what
     the integrator's kernel calls it with), its outputs reused."""
 
-    def __init__(self, solver: ReynoldsSolver, w_force: FloatArray, w_moment: FloatArray, radius_m: float,
-                 pin_offset_m: float):  # fmt: skip
+    def __init__(self, solver: ReynoldsSolver, w_force: FloatArray, w_moment: FloatArray, w_details: FloatArray,
+                 radius_m: float, pin_offset_m: float):  # fmt: skip
         g = solver.grid
         f64 = np.float64
         nzf = g.zf_p.size
@@ -507,7 +530,7 @@ class CompiledFilmStage:
             geo_n, geo_z, geo_v, node, g.zf_p.astype(i64), g.zf_q.astype(i64), g.vtf_p.astype(i64),
             g.vtf_q.astype(i64), comp, ints, np.ascontiguousarray(g.fixed, dtype=np.bool_), self.warm_cav, self.free,
             self.free1, self.consts, np.zeros(5), self.p, self.hn, self.hz, self.res, self.book, self.p1, self.hn1,
-            self.hz1,
+            self.hz1, np.ascontiguousarray(w_details, dtype=f64),
         )  # fmt: skip
         self._out = np.zeros(14)
 
@@ -532,4 +555,4 @@ def empty_kernel_film() -> tuple[Any, ...]:
     """An `arrays` tuple of the right types and no content: what the integrator passes where no compiled
     direct film is used (its kernel is compiled once for one argument type)."""
     f, i, b = np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.bool_)
-    return (f, f, f, f, i, i, i, i, i, i, b, b, b, b, *(np.zeros(1) for _ in range(10)))
+    return (f, f, f, f, i, i, i, i, i, i, b, b, b, b, *(np.zeros(1) for _ in range(10)), f)
