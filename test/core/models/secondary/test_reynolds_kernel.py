@@ -48,8 +48,10 @@ def test_the_compiled_solve_is_the_numpy_solvers_film(case: dict[str, object]) -
         _close(fast.stage1(*st), ref.stage1(*st))
         a, b = fast.details(), ref.details()
         assert (a.solves, a.floor_share) == (b.solves, b.floor_share)
-        _close((a.load_thrust_n, a.load_anti_n, a.friction_viscous_n, a.max_pressure_pa, *a.pad_force_n),
-               (b.load_thrust_n, b.load_anti_n, b.friction_viscous_n, b.max_pressure_pa, *b.pad_force_n))  # fmt: skip
+        _close((a.load_thrust_n, a.load_anti_n, a.friction_viscous_n, a.friction_viscous_cos_n, a.max_pressure_pa,
+                *a.pad_force_n, *a.pad_moment_n_m),
+               (b.load_thrust_n, b.load_anti_n, b.friction_viscous_n, b.friction_viscous_cos_n, b.max_pressure_pa,
+                *b.pad_force_n, *b.pad_moment_n_m))  # fmt: skip
         _close(fast.stage2(*st), ref.stage2(*st))
     assert fast.failures == ref.failures == {"active_set_not_converged": 0, "linalg_error": 0, "non_finite": 0}
     assert fast.solver.stats == ref.solver.stats
