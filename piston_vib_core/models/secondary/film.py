@@ -234,7 +234,7 @@ class DirectFilm:
 
     def stage1(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> FilmStage:
         if self._compiled is not None:
-            vals = self._compiled.eval(e_t, e_b, v_t, v_b, u, True)
+            vals = self._compiled.evaluate(e_t, e_b, v_t, v_b, u, True)
             self.sync()
             return tuple(vals)  # type: ignore[return-value]
         sol = self._solve(e_t, e_b, v_t, v_b, u, True)
@@ -254,7 +254,7 @@ class DirectFilm:
 
     def stage2(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float) -> tuple[float, float, float, float]:
         if self._compiled is not None:
-            f, m, ff, mf = self._compiled.eval(e_t, e_b, v_t, v_b, u, False)
+            f, m, ff, mf = self._compiled.evaluate(e_t, e_b, v_t, v_b, u, False)
             self.sync()
             return f, m, ff, mf
         sol = self._solve(e_t, e_b, v_t, v_b, u, False)

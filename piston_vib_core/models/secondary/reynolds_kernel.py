@@ -544,7 +544,7 @@ class CompiledFilmStage:
         """Fault injection for tests: every k-th call from now on fails as a lost definiteness (0: never)."""
         self.book[B_FAIL_EVERY] = float(k)
 
-    def eval(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> list[float]:
+    def evaluate(self, e_t: float, e_b: float, v_t: float, v_b: float, u: float, jac: bool) -> list[float]:
         """`film_eval` at one state: the stage-1 tuple's 14 values with jac, else (F_h, M_h, F_f, M_f)."""
         out = self._out
         film_eval(self.arrays, e_t, e_b, v_t, v_b, u, jac, out)
