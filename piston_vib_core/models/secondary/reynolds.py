@@ -106,6 +106,7 @@ class ReynoldsSolver:
         self.stats = {"solves": 0, "calls": 0, "not_converged": 0}
         self.compliance = SkirtCompliance.from_params(params, self.grid)  # None: the rigid skirt
         self.warm_elastic: tuple[FloatArray | None, BoolArray | None] = (None, None)
+        self._fill_patterns: dict[bool, tuple[NDArray[np.int64], ...]] = {}
 
     # --- assembly ---------------------------------------------------------------------------------
     def conductances(self, e_t: float, e_b: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -369,14 +370,10 @@ class ReynoldsSolver:
         known = self.boundary_theta(np.where(fixed, 1.0, 0.0), hn, u)  # theta of the fixed nodes
         known[~fixed] = 0.0
         # Couette flux per unit theta of the upwind node, face by face (F_u's operator), times U
-        up = g.zf_p if u >= 0.0 else g.zf_q
         cu = u * 6.0 * self.mu * g.zf_width * hz if self.wedge else np.zeros(g.zf_p.size)
         # B = D - U dF_u/dtheta: diag D, and per face: row p += cu, row q -= cu in the upwind column
-        b_rows = np.concatenate((np.arange(n), g.zf_p, g.zf_q))
-        b_cols = np.concatenate((np.arange(n), up, up))
+        k_rows, k_cols, b_rows, b_cols = self._fill_pattern(u >= 0.0)
         b_vals = np.concatenate((d_end, cu, -cu))
-        k_rows = np.concatenate((np.arange(n), g.vtf_p, g.vtf_q, g.zf_p, g.zf_q))
-        k_cols = np.concatenate((np.arange(n), g.vtf_q, g.vtf_p, g.zf_q, g.zf_p))
         k_vals = np.concatenate((diag, -gv, -gv, -gz, -gz))
         bw = g.bandwidth
         rows_band = 3 * bw + 1
@@ -422,6 +419,21 @@ class ReynoldsSolver:
             dt_s * throughput, iterations, converged, negative,
         )  # fmt: skip
 
+    def _fill_pattern(self, forward: bool) -> tuple[NDArray[np.int64], ...]:
+        """(rows, columns) of K's entries and of B's (`fill_step`), B's upwind column by the sign of U; made
+        once per sign."""
+        if forward not in self._fill_patterns:
+            g = self.grid
+            nodes = np.arange(g.n)
+            up = g.zf_p if forward else g.zf_q
+            self._fill_patterns[forward] = (
+                np.concatenate((nodes, g.vtf_p, g.vtf_q, g.zf_p, g.zf_q)),
+                np.concatenate((nodes, g.vtf_q, g.vtf_p, g.zf_q, g.zf_p)),
+                np.concatenate((nodes, g.zf_p, g.zf_q)),
+                np.concatenate((nodes, up, up)),
+            )
+        return self._fill_patterns[forward]
+
     def oil_held_m3(self, theta: FloatArray, h_f_m: FloatArray) -> float:
         """The oil in the free nodes' control volumes, sum of A theta h_f [m^3] (the half domain solved)."""
         g = self.grid
@@ -435,9 +447,10 @@ class ReynoldsSolver:
         counted where a face joins a free node to a fixed one."""
         g = self.grid
         fixed = g.fixed
-        couette = 0.5 * u * g.zf_width * h_zf * (theta[g.zf_p] if u >= 0.0 else theta[g.zf_q])
-        if not self.wedge:
-            couette = 0.0 * couette
+        if self.wedge:
+            couette = 0.5 * u * g.zf_width * h_zf * (theta[g.zf_p] if u >= 0.0 else theta[g.zf_q])
+        else:
+            couette = np.zeros(g.zf_p.size)
         twelve_mu = 12.0 * self.mu
         inflow = throughput = 0.0
         for flux, a, b in (

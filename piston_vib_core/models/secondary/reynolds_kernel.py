@@ -519,18 +519,16 @@ class CompiledFilmStage:
         ints = np.array([g.bandwidth, wc, cav, 1 if solver.wedge else 0], dtype=np.int64)
         n = g.n
         self.consts = np.array([solver.h_floor, solver.mu, 0.0, radius_m, pin_offset_m])
-        self.p, self.hn, self.hz, self.res = np.zeros(n), np.zeros(n), np.zeros(nzf), np.zeros(N_RES)
-        self.free = np.zeros(n, dtype=np.bool_)
         self.book = np.zeros(N_BOOK)
+        # the last good stage-1 solution (what `DirectFilm._sol1` reads); the rest of the tuple is work space
         self.p1, self.hn1, self.hz1 = np.zeros(n), np.zeros(n), np.zeros(nzf)
         self.free1 = np.zeros(n, dtype=np.bool_)
-        self.warm_cav = np.zeros(n, dtype=np.bool_)
-        i64 = np.int64
+        i64, b1 = np.int64, np.bool_
         self.arrays = (
             geo_n, geo_z, geo_v, node, g.zf_p.astype(i64), g.zf_q.astype(i64), g.vtf_p.astype(i64),
-            g.vtf_q.astype(i64), comp, ints, np.ascontiguousarray(g.fixed, dtype=np.bool_), self.warm_cav, self.free,
-            self.free1, self.consts, np.zeros(5), self.p, self.hn, self.hz, self.res, self.book, self.p1, self.hn1,
-            self.hz1, np.ascontiguousarray(w_details, dtype=f64),
+            g.vtf_q.astype(i64), comp, ints, np.ascontiguousarray(g.fixed, dtype=b1), np.zeros(n, dtype=b1),
+            np.zeros(n, dtype=b1), self.free1, self.consts, np.zeros(5), np.zeros(n), np.zeros(n), np.zeros(nzf),
+            np.zeros(N_RES), self.book, self.p1, self.hn1, self.hz1, np.ascontiguousarray(w_details, dtype=f64),
         )  # fmt: skip
         self._out = np.zeros(14)
 

@@ -65,29 +65,24 @@ def _node(index: NDArray[np.int64], values: FloatArray, node: int, fs: int) -> t
 
 
 @kernel
-def _before(qa: float, a: int, qb: float, b: int) -> bool:
-    """Whether dimension b goes before a in the Kuhn walk: the larger fraction first, ties to the higher."""
-    return qb > qa or (qb == qa and b > a)
+def _ordered(q: tuple[float, float, float, float], a: int, b: int) -> tuple[int, int]:
+    """Dimensions a, b in the Kuhn walk's order: the larger fraction first, a tie to the higher dimension."""
+    if q[b] > q[a] or (q[b] == q[a] and b > a):
+        return b, a
+    return a, b
 
 
 @kernel
 def _order(qu: float, qp: float, qa: float, qb: float) -> tuple[int, int, int, int]:
-    """The Kuhn walk's dimension order: the fractions sorted descending, ties to the higher dimension (an
-    insertion sort, stable in reverse dimension order)."""
+    """The Kuhn walk's dimension order: the fractions sorted descending, ties to the higher dimension. The
+    order is strict, so the six compare-exchanges of a bubble sort give the one sorted order."""
     q = (qu, qp, qa, qb)
-    o0, o1, o2, o3 = 0, 1, 2, 3
-    if _before(q[o0], o0, q[o1], o1):
-        o0, o1 = o1, o0
-    if _before(q[o1], o1, q[o2], o2):
-        o1, o2 = o2, o1
-        if _before(q[o0], o0, q[o1], o1):
-            o0, o1 = o1, o0
-    if _before(q[o2], o2, q[o3], o3):
-        o2, o3 = o3, o2
-        if _before(q[o1], o1, q[o2], o2):
-            o1, o2 = o2, o1
-            if _before(q[o0], o0, q[o1], o1):
-                o0, o1 = o1, o0
+    o0, o1 = _ordered(q, 0, 1)
+    o1, o2 = _ordered(q, o1, 2)
+    o2, o3 = _ordered(q, o2, 3)
+    o0, o1 = _ordered(q, o0, o1)
+    o1, o2 = _ordered(q, o1, o2)
+    o0, o1 = _ordered(q, o0, o1)
     return o0, o1, o2, o3
 
 

@@ -8,6 +8,7 @@ for about 94 % of random states, not for all).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -27,6 +28,7 @@ from piston_vib_core.models.secondary.table import (
     default_cache_dir,
     table_key,
 )
+from piston_vib_core.models.secondary.table_kernel import _order
 
 SMALL = TableResolution(8, 8, 6)
 
@@ -155,3 +157,10 @@ def test_read_only_cache_and_default_directory(tmp_path: Path, monkeypatch: pyte
         assert all(math.isfinite(x) for x in r)
     finally:
         os.chmod(ro, 0o700)
+
+
+def test_the_kuhn_walk_order_is_the_fractions_sorted_descending_ties_to_the_higher_dimension() -> None:
+    """Every pattern of ties among four fractions, compiled and interpreted."""
+    for q in itertools.product((0.0, 0.25, 0.5, 1.0), repeat=4):
+        want = tuple(sorted(range(4), key=lambda d: (-q[d], -d)))
+        assert _order(*q) == want and _order.py_func(*q) == want, q
