@@ -71,6 +71,7 @@ def summary(res: PeriodicResult, c: float = 50e-6) -> dict[str, Any]:
         "fmep_kpa": cy["fmep_pa"] / 1e3,
         "max_contact_pa": cy["max_contact_pressure_pa"],
         "steps": float(s["integrator_steps"].sum()),
+        "film_mass_balance_ratio": cy["film_mass_balance_ratio"],
     }
 
 

@@ -191,7 +191,7 @@ class SecondaryStream:
             params.displacement_m3,
             metric=params.slap_metric,
             min_centred_gap_m=min_centred_gap_m(params, self.geom),
-            mass_balance=params.cavitation_model == "jfo" and params.film_solver == "direct",
+            mass_balance=params.cavitation_model == "jfo",  # jfo runs on the direct film only
         )
         self._m_rl = rod_lateral_mass_kg(params)
         self._point_drive = PointDrive(params, self.mass, self.kin_crank, self.crank)
