@@ -121,8 +121,9 @@ def kernel(fn: F) -> F:
 
 def inlined_kernel(fn: F) -> F:
     """`kernel`, inlined by numba into each compiled caller: for a helper called in a hot loop with many array
-    arguments, whose call would pass each array's descriptor (measured on the integrator's force assembly:
-    0.9 us a call inlined against 1.6 us called)."""
+    arguments, whose call would pass each array's descriptor. The integrator's force assembly alone, in a
+    loop of its own: 0.9 us a call inlined against 1.6 us called (inside the step loop the rate did not move
+    measurably; the loop compiles faster)."""
     if _numba is not None:
         return _numba.njit(cache=True, nogil=True, inline="always")(fn)
     return _interpreted(fn)
