@@ -3,7 +3,8 @@
     python _bench_source.py NAMESPACE RATE_HZ COUNT [--batch N] [--reliable]
 
 Waits (with a deadline) until its topic has a subscriber, publishes COUNT messages at RATE_HZ,
-header.stamp = send time (a batch's t column: a steady sample clock from the first send), then
+header.stamp = send time and the crank angle at that instant (a batch's t column: a steady sample clock
+from the first send), then
 prints `SENT n` and exits. Loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST from the
 parent's environment).
 """
@@ -76,7 +77,12 @@ def main() -> None:
             b.data = array("d", rows.tobytes())
             pub.publish(b)
         else:
-            th = math.fmod(omega * i * period, 2 * math.pi)
+            if i == 0:
+                t_first = t
+            # the angle at the stamp's instant, as a bench's acquisition pairs them: an angle of the send
+            # index against a stamp of the send time would tell the model the crank's speed swings by the
+            # send jitter (at 1 kHz, a millisecond late is twice the speed over that sample)
+            th = math.fmod(omega * (t - t_first), 2 * math.pi)
             msg.header.stamp = stamp
             msg.position = [th]
             msg.velocity = [omega]

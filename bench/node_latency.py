@@ -25,6 +25,9 @@ of the secondary target).
 an engine (lu2018_i4, moto_v2_90) the sink listens to the last cylinder's topics (cylinder_N/piston/...),
 which it publishes after every cylinder is solved, so the latency covers the whole engine.
 
+--only-1khz N: only the 1 kHz single-sample run, N times in a row; RESULT gives the worst run's drops, p50
+and p99.
+
 --markers: only the 1 kHz single-sample run, alternately with piston/markers off (marker_rate_hz:=0) and
 on (the default 30 Hz, the sink subscribed to them, so they are serialised and sent), twice each, in the
 same minute: what the markers cost the dynamics path (with an engine --preset, every cylinder's markers
@@ -329,6 +332,8 @@ def main() -> None:
     ap.add_argument("--preset", default=None, help="the node's preset (default: by model)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--seconds", type=float, default=None, help="length of each run (default 4, --quick 0.5)")
+    ap.add_argument("--only-1khz", type=int, default=0, metavar="N",
+                    help="only the 1 kHz single-sample run, N times (RESULT: the worst drops and p99)")  # fmt: skip
     args = ap.parse_args()
     configure_node(args.model, args.overrides, args.preset)
     env = environment()
@@ -343,6 +348,17 @@ def main() -> None:
         )
         if args.markers:
             marker_runs(sink, seconds, args.executor, env, args.preset, args.model)
+            return
+        if args.only_1khz:
+            runs = [measure(sink, "node", 1000.0, seconds, args.executor, env) for _ in range(args.only_1khz)]
+            for r in runs:
+                print(r.line())
+            pct = [(np.percentile(r.latency_ms, 50), np.percentile(r.latency_ms, 99)) if r.latency_ms.size
+                   else (float("nan"),) * 2 for r in runs]  # fmt: skip
+            print(
+                f"RESULT drops_1khz={max(r.drops for r in runs)} p50_ms_1khz={max(p[0] for p in pct):.3f} "
+                f"p99_ms_1khz={max(p[1] for p in pct):.3f} runs={len(runs)}"
+            )
             return
         ours = {r: measure(sink, "node", r, seconds, args.executor, env) for r in rates}
         for r in rates:

@@ -10,6 +10,8 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
   fraction solved with the pressure (`jfo_scheme: mass_conserving`) and advanced explicitly;
 - `step()` per 18 deg sample, the live node's path at 1 kHz and 3000 rpm (table film);
 - one direct film call on lu2018, compiled and numpy, beside LAPACK's banded Cholesky alone;
+- a table save of one new node into a cache file of 175 840 nodes: merged as arrays (what a save does)
+  against rebuilt from every value (a file that does not read back);
 - `solve(lu2018, model="secondary", method="periodic")` at 1680 rpm (direct film), unless --quick;
 - start-up of a fresh process to its first `step()` output (import, stream, table from its cache, one
   sample): cold (an empty kernel cache: numba compiles) and warm (the cache that run left);
@@ -21,7 +23,8 @@ Every rate is given per CPU second of this process (time.process_time) and per w
 
 Ends with: RESULT table_ksps=... direct_ksps=... step_18deg_us=... lu2018_periodic_s=... cold_start_s=...
 warm_start_s=... table_ksps_wall=... squeeze_ksps=... direct_winkler_ksps=... direct_jfo_ksps=...
-direct_jfo_explicit_ksps=... (CPU-second rates;
+direct_jfo_explicit_ksps=... film_call_us=... film_call_numpy_us=... table_save_ms=... table_save_full_ms=...
+(CPU-second rates;
 lu2018_periodic_s and the starts in wall seconds)
 """
 
@@ -39,6 +42,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -46,6 +50,7 @@ import piston_vib_core as pv
 from piston_vib_core import _jit
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
+from piston_vib_core.models.secondary.table import N_OUT, TableResolution, table_key, write_cache
 from piston_vib_core.models.squeeze import SqueezeStream
 
 RPM = 3000.0
@@ -87,6 +92,32 @@ def start_up(cache: str, kernel_cache: str) -> float:
     for line in proc.stderr.splitlines():
         print("   ", line)
     return float(proc.stdout.split()[-1])
+
+
+def table_save_ms(n_nodes: int = 175_840) -> tuple[float, float]:
+    """A table save of one new node into a cache file of `n_nodes` (the size of a cache that many runs of
+    both presets filled): merged as arrays (`write_cache` given the fresh nodes, as `FilmTable.save` does),
+    and rebuilt from every value (`write_cache` without them, a file that does not read back): ms each."""
+    p = moto_127cc_params(film_solver="table")
+    res = TableResolution()
+    key = table_key(p, res)
+    total = (res.n_u + 1) * (res.n_psi + 1) * 6 * (res.n_face + 1) ** 2
+    rng = np.random.default_rng(0)
+    nodes = rng.choice(total, n_nodes + 1, replace=False).tolist()
+    values = {k: tuple(rng.standard_normal(N_OUT).tolist()) for k in nodes}
+    folder = tempfile.mkdtemp(prefix="piston_vib_bench_save_")
+    try:
+        path = Path(folder) / "table.npz"
+        write_cache(path, key, {k: values[k] for k in nodes[:-1]}, total)
+        t0 = time.perf_counter()
+        write_cache(path, key, values, total, nodes[-1:])
+        merged = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        write_cache(path, key, values, total)
+        full = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return merged * 1e3, full * 1e3
 
 
 def film_call_us(reps: int = 2000) -> tuple[float, float, float]:
@@ -194,6 +225,11 @@ def main() -> None:
         k_us, np_us, lapack_us = film_call_us(200 if args.quick else 2000)
         print(f"  a film call (lu2018, stage 1): compiled {k_us:.1f} us, numpy {np_us:.1f} us; LAPACK pbsv alone "
               f"(3 right-hand sides) {lapack_us:.1f} us (CPU)")  # fmt: skip
+        save_ms, save_full_ms = table_save_ms(20_000 if args.quick else 175_840)
+        print(
+            f"  a table save of one new node into a cache of {20_000 if args.quick else 175_840} nodes: "
+            f"{save_ms:.0f} ms (merged as arrays), {save_full_ms:.0f} ms (rebuilt from every value)"
+        )
         lu_s = float("nan")
         if not args.quick:
             lu = pv.load_preset("lu2018")
@@ -208,7 +244,7 @@ def main() -> None:
             f"warm_start_s={warm_s:.1f} table_ksps_wall={n / t_wall / 1e3:.2f} squeeze_ksps={n / sq_cpu / 1e3:.1f} "
             f"direct_winkler_ksps={nd / e_cpu / 1e3:.3f} direct_jfo_ksps={nd / jfo['mass_conserving'][0] / 1e3:.3f} "
             f"direct_jfo_explicit_ksps={nd / jfo['explicit'][0] / 1e3:.3f} film_call_us={k_us:.1f} "
-            f"film_call_numpy_us={np_us:.1f}"
+            f"film_call_numpy_us={np_us:.1f} table_save_ms={save_ms:.0f} table_save_full_ms={save_full_ms:.0f}"
         )
     finally:
         shutil.rmtree(cache, ignore_errors=True)

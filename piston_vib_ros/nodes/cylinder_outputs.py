@@ -233,13 +233,17 @@ class CylinderOutputs:
             self.publish_markers(raw)
 
     def _publish_model_topic(self, topic: str, msg: Any) -> None:
-        """Publish on a model-specific topic; a recording gets its channel at the first message."""
+        """Publish a message (or its serialised bytes) on a model-specific topic; a recording gets its channel
+        at the first message."""
         pub = self._model_pubs[topic]
         recorder = self.host.recorder
         if recorder is not None and topic not in self._recorded_model_topics:
             recorder.add_channel(pub.topic_name, topics.SECONDARY_MODEL_TOPICS[topic], self.out_qos)
             self._recorded_model_topics.add(topic)
-        self.publish(pub, topic, msg)
+        if isinstance(msg, bytes):
+            self.publish_bytes(pub, topic, msg)
+        else:
+            self.publish(pub, topic, msg)
 
     def publish(self, pub: Any, topic: str, msg: Any) -> None:
         self.publish_bytes(pub, topic, serialize_message(msg))

@@ -15,6 +15,7 @@ Per batch input message: piston/batch, N rows of BATCH_OUT_FIELDS (t echoed from
 from __future__ import annotations
 
 import array
+import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -23,6 +24,7 @@ from numpy.typing import NDArray
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from piston_vib_core.stream import StreamOutput
+from piston_vib_ros.bag.cdr import multi_array_layout
 from piston_vib_ros.replay.bulk_outputs import batch_table
 from piston_vib_ros.topics import (
     BATCH_OUT_LABEL,
@@ -155,6 +157,25 @@ def secondary_message(table: NDArray[np.float64]) -> Float64MultiArray:
     """piston/secondary: row-major N x SECONDARY_FIELDS (replay/secondary_outputs.py has the layout)."""
     rows, width = table.shape
     return multi_array_message([(SAMPLES_LABEL, rows, rows * width), (SECONDARY_LABEL, width, width)], table)
+
+
+class SecondaryRowBytes:
+    """piston/secondary of one sample as CDR bytes: `secondary_message` of one row, its values packed into a
+    copy of that layout's template. The live node publishes it after every sample: 1 us a row, against 16 us
+    to build the message and let rclpy serialise it (both timed in a loop of 20 000 rows on one machine).
+    test/ros/bag/test_mcap_cdr.py holds it to rclpy's bytes."""
+
+    def __init__(self, width: int):
+        lay = multi_array_layout([(SAMPLES_LABEL, 1, width), (SECONDARY_LABEL, width, width)], 0, width)
+        self._template = bytes(lay.template)
+        self._offset = lay.values["data"][0]
+        self._pack = struct.Struct(f"<{width}d")
+
+    def encode(self, t_s: float, values: tuple[float, ...]) -> bytes:
+        """The row (t_s, *values) serialised."""
+        buf = bytearray(self._template)
+        self._pack.pack_into(buf, self._offset, t_s, *values)
+        return bytes(buf)
 
 
 def engine_message(table: NDArray[np.float64]) -> Float64MultiArray:

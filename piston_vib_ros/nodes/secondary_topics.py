@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from piston_vib_core.stream import StreamOutput
 from piston_vib_ros import topics
-from piston_vib_ros.nodes.messages import multi_array_message, secondary_message
+from piston_vib_ros.nodes.messages import SecondaryRowBytes, multi_array_message, secondary_message
 from piston_vib_ros.replay.pipeline import DynamicsPipeline
 from piston_vib_ros.replay.secondary_outputs import OUTPUT_NAMES, cycle_summary_data, secondary_columns
 
@@ -50,6 +50,7 @@ class SecondaryTopics:
         self._log = log
         self._reported: set[str] = set()
         self._seen: tuple[int, dict[str, int]] = (0, {})  # (id of the stream, its failures counted so far)
+        self._row: tuple[int, SecondaryRowBytes] | None = None  # one sample's encoder, by its width
 
     @property
     def active(self) -> bool:
@@ -71,11 +72,16 @@ class SecondaryTopics:
 
     def publish_one(self, stamp_ns: int, values: tuple[float, ...]) -> None:
         """piston/secondary of one sample, then what the stream completed (cycle blocks, slaps, failures)."""
-        table = np.empty((1, len(values) + 1))
-        table[0, 0] = stamp_ns * 1e-9
-        table[0, 1:] = values
-        self._publish(topics.SECONDARY_TOPIC, secondary_message(table))
-        self._housekeeping()
+        row = self._row
+        if row is None or row[0] != len(values):
+            row = self._row = (len(values), SecondaryRowBytes(len(values) + 1))
+        self._publish(topics.SECONDARY_TOPIC, row[1].encode(stamp_ns * 1e-9, values))
+        self._housekeeping(flush=False)  # the samples the stream has not tracked yet come a few samples later
+
+    def flush(self) -> None:
+        """Publish what the stream still holds untracked (its last few samples' slaps): at the node's close."""
+        if self.active:
+            self._housekeeping()
 
     def columns(self, t_s: F64, out: StreamOutput) -> dict[str, F64] | None:
         """A solved batch's outputs by name, or None if not all finite."""
@@ -88,13 +94,13 @@ class SecondaryTopics:
         self._publish(topics.SECONDARY_TOPIC, secondary_message(np.column_stack([t_s, *columns.values()])))
         self._housekeeping()
 
-    def _housekeeping(self) -> None:
+    def _housekeeping(self, flush: bool = True) -> None:
         pipeline = self._pipeline()
-        slaps = pipeline.pop_slap_events()
+        slaps = pipeline.pop_slap_events(flush)
         self.counters["slap_events"] += len(slaps)
         if slaps and self._on_slaps is not None:
             self._on_slaps(slaps)
-        for block in pipeline.pop_cycle_blocks():
+        for block in pipeline.pop_cycle_blocks(flush):
             dims, data = cycle_summary_data(block)
             self._publish(topics.CYCLE_SUMMARY_TOPIC, multi_array_message(dims, data))
             self.counters["cycle_summaries"] += 1

@@ -107,32 +107,33 @@ class DynamicsPipeline:
         self.last_stamp_ns = None
 
     # -- the secondary model's cycle blocks and slap events, on the stamp clock ---------------------
-    def _collect(self) -> None:
+    def _collect(self, flush: bool = True) -> None:
         """Take the stream's completed cycle blocks and slap events (the secondary model's; others have
         none) with their times as stamps [ns]: `stamp_ns` (the block's end, the event's impact) and, for
         a block, `final_stamp_ns` (the sample that completed it). Done before any reset, since the
-        stream's times are relative to this run's origin."""
+        stream's times are relative to this run's origin. flush=False: only what the stream has tracked
+        (its `step` tracks samples a few at a time; the live node asks after every sample)."""
         blocks = getattr(self.stream, "pop_cycle_summaries", None)
         if blocks is None or self.origin_ns is None:
             return
         origin = self.origin_ns
-        for blk in blocks():
+        for blk in blocks(flush=flush):
             blk["stamp_ns"] = origin + round(blk["end_t_s"] * 1e9)
             blk["final_stamp_ns"] = origin + round(blk["final_t_s"] * 1e9)
             self._blocks.append(blk)
-        for ev in self.stream.pop_events():  # type: ignore[attr-defined]
+        for ev in self.stream.pop_events(flush=flush):  # type: ignore[attr-defined]
             ev["stamp_ns"] = origin + round(ev["t_s"] * 1e9)
             self._slaps.append(ev)
 
-    def pop_cycle_blocks(self) -> list[dict[str, Any]]:
+    def pop_cycle_blocks(self, flush: bool = True) -> list[dict[str, Any]]:
         """Cycle blocks completed since the last call (secondary model; see `_collect`)."""
-        self._collect()
+        self._collect(flush)
         out, self._blocks = self._blocks, []
         return out
 
-    def pop_slap_events(self) -> list[dict[str, Any]]:
+    def pop_slap_events(self, flush: bool = True) -> list[dict[str, Any]]:
         """Slap events found since the last call (secondary model; see `_collect`)."""
-        self._collect()
+        self._collect(flush)
         out, self._slaps = self._slaps, []
         return out
 

@@ -17,6 +17,9 @@ docs/secondary.md describes the model; here only how a chunk is handled:
 5. The film views at every point (`film_views`, a compiled kernel) and the records go to a `CycleTracker`:
    slap events, crossings and cycle blocks are found on the points, not only at the samples
    (`pop_events()`, `pop_cycle_summaries()`); the outputs are the samples' rows, assembled vectorised.
+   `step()` (one sample, the live node's path) gives its points to the tracker a few samples at a time
+   (TRACK_EVERY_SAMPLES, TRACK_EVERY_S) and takes its own outputs' film views at the sample alone; the pops
+   and `process` first give the tracker what `step` still holds.
 
 Chunk invariance: every step depends only on the carried state and on the current and previous point,
 never on where a chunk starts, so any chunking gives bit-identical outputs.
@@ -25,6 +28,7 @@ never on where a chunk starts, so any chunking gives bit-identical outputs.
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +53,14 @@ from .point_drive import PointDrive
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to the cache
+# step() (the live path) saves them at most this often [s of wall time]: a save stops the sample path for
+# tens of milliseconds (bench/secondary_throughput.py's table_save_ms), and a live node saves at its close
+SAVE_EVERY_S = 60.0
+# step()'s samples reach the cycle tracker together, up to 8 of them or 10 ms of stream time (the most its
+# events and cycle blocks wait): its numpy bookkeeping costs about the same for one sample's points as for
+# eight (bench/secondary_throughput.py's step_18deg_us)
+TRACK_EVERY_SAMPLES = 8
+TRACK_EVERY_S = 0.01
 END_BAND_RATIO = 0.1  # an end's film for the impact metric: the band within 10 % of l_s from that end
 
 
@@ -149,6 +161,7 @@ class SecondaryStream:
         if not (math.isfinite(tolerance_scale) and tolerance_scale > 0):
             raise ValueError(f"tolerance_scale={tolerance_scale!r}: must be a finite number > 0")
         self._max_step_rad = math.radians(params.integrator_max_step_deg)
+        self._saved_s = time.monotonic()  # when step() last saved the film table (SAVE_EVERY_S)
         self.params = params
         self.geom = SkirtGeometry.from_params(params)
         self.mass = MassProperties.from_params(params)
@@ -222,17 +235,35 @@ class SecondaryStream:
         self.integrator.reset()
         self.speed.reset()
         self.cycles.reset()
+        self._untracked: list[tuple[Any, ...]] = []  # step()'s samples not yet given to the cycle tracker
         self._last: tuple[float, float, float, float, float] | None = None  # t, theta, omega, alpha, F_gas
         self._angle: float | None = None  # accumulated cycle angle at the last sample [rad]
         self._theta_last = 0.0
 
-    def pop_events(self) -> list[dict[str, Any]]:
-        """Slap events since the last call (dicts, docs/secondary.md section 7)."""
+    def pop_events(self, flush: bool = True) -> list[dict[str, Any]]:
+        """Slap events since the last call (dicts, docs/secondary.md section 7). flush=False: only those of
+        the samples already tracked (`step` gives its samples to the tracker a few at a time: TRACK_EVERY_SAMPLES,
+        TRACK_EVERY_S; the live node asks after every sample and takes the rest a few samples later)."""
+        if flush:
+            self.track_pending()
         return self.cycles.pop_events()
 
-    def pop_cycle_summaries(self) -> list[dict[str, Any]]:
-        """Cycle blocks completed since the last call."""
+    def pop_cycle_summaries(self, flush: bool = True) -> list[dict[str, Any]]:
+        """Cycle blocks completed since the last call (flush: as for `pop_events`)."""
+        if flush:
+            self.track_pending()
         return self.cycles.pop_cycle_summaries()
+
+    def track_pending(self) -> None:
+        """Give the cycle tracker the points of the samples `step` has not given it yet."""
+        pending, self._untracked = self._untracked, []
+        if not pending:
+            return
+        cols = [np.concatenate([x[k] for x in pending]) for k in (0, 1, 3, 4, 6, 7, 8)]
+        t, theta, u, phd, real, sample_t, angles = cols
+        recs = np.concatenate([x[2] for x in pending])
+        dets = [d for x in pending for d in x[5]]
+        self._track(t, theta, recs, u, phd, dets, real, sample_t, angles)
 
     def save_film_table(self) -> None:
         """Write the film table's new nodes to its cache file (`film_solver: table`; else nothing)."""
@@ -298,14 +329,18 @@ class SecondaryStream:
         details = getattr(self.film, "details", None)
         recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, np.ones(n, dtype=bool), start, details, phd, fpin)
         self._last = (t_s, theta_rad, omega, alpha, gas)
-        if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES:
+        if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES and time.monotonic() - self._saved_s >= SAVE_EVERY_S:
             self.film.save()
+            self._saved_s = time.monotonic()
         real = np.zeros(n, dtype=bool)
         real[-1] = True
-        views, _ = self._track(np.array(ts), th, recs, u, phd, dets, real, np.full(n, t_s))
+        angles = self._cycle_angles(th)
+        self._untracked.append((np.array(ts), th, recs, u, phd, dets, real, np.full(n, t_s), angles))
+        if len(self._untracked) >= TRACK_EVERY_SAMPLES or t_s - self._untracked[0][0][0] >= TRACK_EVERY_S:
+            self.track_pending()
         k = n - 1
         drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))
-        return self._outputs_one(recs[k].tolist(), drive, views)
+        return self._outputs_one(recs[k].tolist(), drive, float(angles[k]))
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
@@ -344,9 +379,10 @@ class SecondaryStream:
         (f_t, f_a), (m_t, m_a) = pads
         return -(f_t * ve + m_t * vb), -(f_a * ve + m_a * vb)
 
-    def _outputs_one(self, r: list[float], drive: tuple[float, ...], views: CycleInputs) -> StepResult:
-        """step()'s outputs: the last point's record r and drive terms in floats, its film views and cycle angle
-        from `views` (`_track`'s, last row); sets `last_outputs` (STEP_OUTPUTS)."""
+    def _outputs_one(self, r: list[float], drive: tuple[float, ...], angle: float) -> StepResult:
+        """step()'s outputs: the last point's record r, drive terms and cycle angle [rad] in floats, its film
+        views by the helpers `_track` uses (the same arithmetic on one point); sets `last_outputs`
+        (STEP_OUTPUTS)."""
         p = self.params
         e, b, ve, vb, ae, ab = r[0], r[1], r[2], r[3], r[4], r[5]
         tp, u, fg, a_pin, qr, y_pin = drive
@@ -356,14 +392,16 @@ class SecondaryStream:
         ff_dyn = ff if p.skirt_friction_in_dynamics else 0.0
         f_side = tp * (fg + mp * a_pin - mp * xg * ab - ff_dyn) - qr - self._m_rl * ae
         f_pin = mp * (a_pin - xg * ab) + fg - ff_dyn
-        angle = float(views.cycle_angle_rad[-1])
+        et, eb, vt, vbt = self._ends(e, b, ve, vb)
+        v = self._film_views(np.array([et]), np.array([eb]), np.array([vt]), np.array([vbt]))
+        pc_max = self._contact_loads(et, eb)[2] if r[_R["load_contact"]] > 0.0 else 0.0
         self.last_outputs = (
             (math.degrees(angle) + 360.0) % 720.0 - 360.0,
-            float(views.e_end_m[0][-1]),
-            float(views.e_end_m[1][-1]),
+            et,
+            eb,
             b,
-            float(views.v_end_m_per_s[0][-1]),
-            float(views.v_end_m_per_s[1][-1]),
+            vt,
+            vbt,
             vb,
             f_side,
             f_pin,
@@ -371,14 +409,36 @@ class SecondaryStream:
             r[_R["m_film"]],
             r[_R["f_contact"]],
             r[_R["m_contact"]],
-            float(views.contact_pressure_max_pa[-1]),
+            pc_max,
             ff,
             mf,
-            float(views.friction_power_viscous_w[-1] + views.friction_power_boundary_w[-1]),
-            float(views.h_min_m[-1]),
-            float(views.kinetic_energy_j[-1]),
+            -r[_R["f_fric_visc"]] * u + -r[_R["f_fric_bound"]] * u,
+            float(v[0, fv.V_H_MIN]),
+            self._kinetic_energy(ve, vb),
         )
         return (f_side, f_pin, e, y_pin - self._y_offset, ve, u)
+
+    def _ends(self, e: Any, b: Any, ve: Any, vb: Any) -> tuple[Any, Any, Any, Any]:
+        """The skirt ends' eccentricities and speeds (e_t, e_b, e_t', e_b') from the pin's (floats or arrays)."""
+        zt, zb = self.params.skirt_top_from_pin_m, self.params.skirt_bottom_from_pin_m
+        return e + zt * b, e + zb * b, ve + zt * vb, ve + zb * vb
+
+    def _kinetic_energy(self, ve: Any, vb: Any) -> Any:
+        """The secondary motion's kinetic energy [J] (floats or arrays)."""
+        ms = self.mass
+        return 0.5 * (ms.m11 * ve * ve + 2.0 * ms.m21 * ve * vb + ms.m22 * vb * vb)
+
+    def _film_views(self, et: FloatArray, eb: FloatArray, vt: FloatArray, vbt: FloatArray) -> FloatArray:
+        """`film_views.film_views` at these points: (n, N_VIEWS)."""
+        v = np.empty((et.size, fv.N_VIEWS))
+        fv.film_views(et, eb, vt, vbt, self._a_all, self._w_b_all, self.geom.ovality_m, self._cos_arc, self._n_top,
+                   self._i_pin, self._n_band_top, self._i_band_bottom, v)  # fmt: skip
+        return v
+
+    def _contact_loads(self, et: float, eb: float) -> tuple[float, float, float]:
+        """(thrust load [N], anti-thrust load [N], max pressure [Pa]) of the asperity contact at one point."""
+        res = self.contact.evaluate(et, eb)
+        return (res.load_thrust_n, res.load_anti_n, res.max_pressure_pa) if res is not None else (0.0, 0.0, 0.0)
 
     def _track(
         self,
@@ -390,29 +450,25 @@ class SecondaryStream:
         dets: list[Any],
         real: NDArray[np.bool_],
         sample_t: FloatArray,
+        angles: FloatArray | None = None,
     ) -> tuple[CycleInputs, tuple[FloatArray, FloatArray]]:
         """The film views, contact, powers and cycle angle at every integrator point (rows of r, the
         integrator's records; u and phi' there), given to the cycle tracker. Returns them with the contact's
-        (thrust, anti-thrust) loads at each point."""
+        (thrust, anti-thrust) loads at each point. `angles`: the points' cycle angles if already taken
+        (`_cycle_angles` moves on with each call)."""
         p = self.params
         zt, zb = p.skirt_top_from_pin_m, p.skirt_bottom_from_pin_m
         c = p.clearance_m
         e, b, ve, vb, ae, ab = (r[:, _R[k]] for k in ("e_p", "beta", "v_e", "v_b", "a_e", "a_b"))
-        et, eb = e + zt * b, e + zb * b
-        vt, vbt = ve + zt * vb, ve + zb * vb
-        v = np.empty((t.size, fv.N_VIEWS))
-        fv.film_views(et, eb, vt, vbt, self._a_all, self._w_b_all, self.geom.ovality_m, self._cos_arc, self._n_top,
-                   self._i_pin, self._n_band_top, self._i_band_bottom, v)  # fmt: skip
+        et, eb, vt, vbt = self._ends(e, b, ve, vb)
+        v = self._film_views(et, eb, vt, vbt)
         n = t.size
         w_ct = np.zeros(n)
         w_ca = np.zeros(n)
         pc_max = np.zeros(n)
         for i in np.flatnonzero(r[:, _R["load_contact"]] > 0.0).tolist():
-            res = self.contact.evaluate(float(et[i]), float(eb[i]))
-            if res is not None:
-                w_ct[i], w_ca[i], pc_max[i] = res.load_thrust_n, res.load_anti_n, res.max_pressure_pa
-        ms = self.mass
-        ks = 0.5 * (ms.m11 * ve * ve + 2.0 * ms.m21 * ve * vb + ms.m22 * vb * vb)
+            w_ct[i], w_ca[i], pc_max[i] = self._contact_loads(float(et[i]), float(eb[i]))
+        ks = self._kinetic_energy(ve, vb)
         pads = None
         oil: tuple[FloatArray | None, FloatArray | None] = (None, None)
         if dets and self.cycles.mass_balance:
@@ -424,7 +480,7 @@ class SecondaryStream:
             )
         views = CycleInputs(
             t,
-            self._cycle_angles(theta),
+            self._cycle_angles(theta) if angles is None else angles,
             (et, eb),
             (vt, vbt),
             fv.by_end_and_side(v, fv.V_PART_TOP_THRUST),
@@ -464,6 +520,7 @@ class SecondaryStream:
         if t.size == 0:
             return StreamOutput.empty(EXTRA_KEYS)
         inp.check_time_order(self.last_time_s)
+        self.track_pending()  # step()'s points first: the tracker takes points in time order
         theta = inp.theta_rad
         omega, alpha = self.speed.process(t, theta, inp.omega_rad_s)
         p = self.params

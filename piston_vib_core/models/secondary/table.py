@@ -44,10 +44,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ... import _jit
 from . import table_kernel as tk
 from .geometry import FilmGrid, thermal_drop_ends_m
 from .params import SecondaryParams
-from .reynolds import ReynoldsSolver
+from .reynolds import MAX_ACTIVE_SET_ITERATIONS, ReynoldsSolver
+from .reynolds_kernel import R_FINITE, R_SOLVES, CompiledFilmStage, film_stage
 
 FloatArray = NDArray[np.float64]
 TABLE_VERSION = 1
@@ -150,7 +152,8 @@ class NodeStore:
 
     MAX_STATES = 256  # assembled states kept (bounded LRU)
 
-    def __init__(self, params: SecondaryParams, res: TableResolution, grid: FilmGrid, coords: TableCoordinates):
+    def __init__(self, params: SecondaryParams, res: TableResolution, grid: FilmGrid, coords: TableCoordinates,
+                 compiled: bool | None = None):  # fmt: skip
         self.params = params
         self.res = res
         self.grid = grid
@@ -161,7 +164,7 @@ class NodeStore:
         self._w_static = np.stack([-g.weight * g.cos, -g.weight * g.cos * (zt - g.z), g.weight * g.thrust_share,
                                    g.weight * (1.0 - g.thrust_share)])  # fmt: skip
         self.values: dict[int, tuple[float, ...]] = {}
-        self.new = 0
+        self.fresh: list[int] = []  # nodes computed since the last save
         self.solves = 0
         self._states: dict[int, tuple[Any, ...]] = {}
         nf = res.n_face + 1
@@ -169,6 +172,14 @@ class NodeStore:
         self._scale_u = g.geom.clearance_m / g.geom.length_m
         self.u_nodes = np.linspace(0.0, coords.u_max, res.n_u + 1)
         self.psi_nodes = np.linspace(0.0, math.pi, res.n_psi + 1)
+        # reynolds' active set compiled (reynolds_kernel.film_stage, from the same start) where numba compiles
+        # it; the numpy loop of `compute` is its reference and the path without numba
+        use = (_jit.COMPILED if compiled is None else compiled) and self.solver.cavitation == "reynolds"
+        self._fk = (
+            CompiledFilmStage(self.solver, self._w_static[0], self._w_static[1], np.zeros((6, g.n)), 0.0, 0.0).arrays
+            if use and self.solver.compliance is None
+            else None
+        )
 
     def direction(self, d: int) -> FloatArray:
         """Physical (e_t', e_b', U) of cube-map direction d (face, ia, ib)."""
@@ -218,7 +229,10 @@ class NodeStore:
         v = self.direction(d)
         p = x @ v
         solver = self.solver
-        if solver.cavitation == "none":
+        p_comp = self._compiled_pressure(si, v, ~self.grid.fixed & ~(p > 0.0)) if self._fk is not None else None
+        if p_comp is not None:
+            vals = w @ p_comp
+        elif solver.cavitation == "none":
             vals = w @ p
         elif solver.cavitation == "gumbel":
             vals = w @ np.maximum(p, 0.0)
@@ -227,7 +241,7 @@ class NodeStore:
             f0 = rhs @ v
             tol_f = 1e-11 * (float(np.abs(f0).max()) or 1.0)
             cav = ~fixed & ~(p > 0.0)
-            for _ in range(60):
+            for _ in range(MAX_ACTIVE_SET_ITERATIONS):
                 free = ~(fixed | cav)
                 pp = solver.solve_free(diag, gv, gz, free, f0[:, None])[:, 0]
                 self.solves += 1
@@ -240,8 +254,31 @@ class NodeStore:
             vals = w @ np.where(free, np.maximum(pp, 0.0), 0.0)
         out = tuple(float(x_) for x_ in vals)
         self.values[node] = out
-        self.new += 1
+        self.fresh.append(node)
         return out
+
+    def _compiled_pressure(self, si: int, v: FloatArray, cav0: NDArray[np.bool_]) -> FloatArray | None:
+        """reynolds' clipped pressure at state si and velocity v by `film_stage`, its active set started from
+        cav0 (gumbel's cavitated nodes, as the numpy loop starts); None where it failed (the numpy loop then)."""
+        (geo_n, geo_z, geo_v, node, zf_p, zf_q, vtf_p, vtf_q, comp, ints, fixed, warm_cav, free, _, consts, state,
+         p, hn, hz, res, *_) = self._fk  # type: ignore[misc]  # fmt: skip
+        iu, ip = divmod(si, self.res.n_psi + 1)
+        c = self.grid.geom.clearance_m
+        et, eb = self.coords.eps_of(np.array(self.u_nodes[iu]), np.array(self.psi_nodes[ip]))
+        state[:] = (float(et) * c, float(eb) * c, v[0], v[1], v[2])
+        warm_cav[:] = cav0
+        consts[2] = 1.0
+        ok = film_stage(geo_n, geo_z, geo_v, zf_p, zf_q, vtf_p, vtf_q, node, fixed, ints[0], comp, ints[1], consts,
+                        ints[2], ints[3] != 0, state, False, warm_cav, p, free, hn, hz, res)  # fmt: skip
+        if not ok or res[R_FINITE] == 0.0:
+            return None
+        self.solves += int(res[R_SOLVES])
+        return np.asarray(p)
+
+    @property
+    def new(self) -> int:
+        """Nodes computed since the last save."""
+        return len(self.fresh)
 
     def get(self, node: int) -> tuple[float, ...]:
         got = self.values.get(node)
@@ -273,32 +310,52 @@ def cache_path(params: SecondaryParams, res: TableResolution, cache_dir: str | P
     return folder / f"secondary_film_{key_hash(table_key(params, res))}.npz"
 
 
-def read_cache(path: Path, key: dict[str, Any], n_nodes: int) -> tuple[dict[int, tuple[float, ...]], str | None]:
-    """Node values of a cache file, or ({}, reason) when it is missing, foreign, damaged or mismatched."""
+def read_cache_arrays(
+    path: Path, key: dict[str, Any], n_nodes: int
+) -> tuple[NDArray[np.int64], FloatArray, str | None]:
+    """(node indices, (N, N_OUT) values, None) of a cache file, or empty arrays and the reason it is not
+    used (missing: None; foreign, damaged or mismatched: the reason)."""
+    empty = (np.zeros(0, dtype=np.int64), np.zeros((0, N_OUT)))
     if not path.is_file():
-        return {}, None
+        return *empty, None
     try:
         with np.load(path, allow_pickle=False) as z:
             stored = json.loads(str(z["key"]))
             idx = np.array(z["nodes"])
             val = np.array(z["values"])
     except Exception as exc:  # truncated, foreign or corrupt: rebuild, never trust
-        return {}, f"unreadable ({type(exc).__name__})"
+        return *empty, f"unreadable ({type(exc).__name__})"
     if stored != key:
-        return {}, "key mismatch"
+        return *empty, "key mismatch"
     if idx.ndim != 1 or val.shape != (idx.size, N_OUT) or idx.dtype.kind != "i":
-        return {}, "shape mismatch"
+        return *empty, "shape mismatch"
     if idx.size and (idx.min() < 0 or idx.max() >= n_nodes or not np.all(np.isfinite(val))):
-        return {}, "values out of range"
-    return dict(zip(idx.tolist(), map(tuple, val.tolist()), strict=True)), None
+        return *empty, "values out of range"
+    return idx.astype(np.int64, copy=False), val, None
 
 
-def write_cache(path: Path, key: dict[str, Any], values: dict[int, tuple[float, ...]], n_nodes: int) -> None:
-    """Merge `values` with what the file holds now (another process may have added nodes), atomically."""
-    merged, _ = read_cache(path, key, n_nodes)
-    merged.update(values)
-    idx = np.fromiter(merged.keys(), dtype=np.int64, count=len(merged))
-    val = np.array(list(merged.values()), dtype=float).reshape(-1, N_OUT)
+def read_cache(path: Path, key: dict[str, Any], n_nodes: int) -> tuple[dict[int, tuple[float, ...]], str | None]:
+    """Node values of a cache file by node, or ({}, reason) when it is missing, foreign, damaged or mismatched."""
+    idx, val, reason = read_cache_arrays(path, key, n_nodes)
+    return dict(zip(idx.tolist(), map(tuple, val.tolist()), strict=True)), reason
+
+
+def write_cache(path: Path, key: dict[str, Any], values: dict[int, tuple[float, ...]], n_nodes: int,
+                fresh: list[int] | None = None) -> None:  # fmt: skip
+    """Merge `values` with what the file holds now (another process may have added nodes), atomically.
+
+    With `fresh` (the nodes computed since the last save) and a file that reads back, only those are
+    merged into the file's arrays: the rest of `values` came from the file, which only ever grows. A save
+    of one node into a 175 840-node file then takes 36 ms, against 218 ms rebuilt from every value
+    (bench/secondary_throughput.py's table_save_ms, table_save_full_ms): a live node saves from its sample
+    path. A file that does not read back gets all of `values`."""
+    old_idx, old_val, reason = read_cache_arrays(path, key, n_nodes)
+    new = list(values) if fresh is None or reason is not None or not old_idx.size else fresh
+    new_idx = np.fromiter(new, dtype=np.int64, count=len(new))
+    new_val = np.array([values[k] for k in new], dtype=float).reshape(-1, N_OUT)
+    keep = ~np.isin(old_idx, new_idx)
+    idx = np.concatenate((old_idx[keep], new_idx))
+    val = np.concatenate((old_val[keep], new_val))
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".tmp.npz", dir=path.parent)
     os.close(fd)
@@ -334,11 +391,12 @@ class FilmTable:
 
     def save(self) -> None:
         """Merge the nodes computed since the last save into the cache file (a read-only cache is not an error)."""
-        if self.store.new == 0:
+        store = self.store
+        if not store.fresh:
             return
         try:
-            write_cache(self.path, self.key, self.store.values, self.n_nodes)
-            self.store.new = 0
+            write_cache(self.path, self.key, store.values, self.n_nodes, store.fresh)
+            store.fresh = []
         except OSError as exc:
             self.write_error = str(exc)
 

@@ -283,6 +283,23 @@ def test_the_nodes_sample_bytes_are_rclpys_messages(frame_id: str) -> None:
             assert np.array_equal(np.frombuffer(data, np.uint8)[meaningful], theirs[meaningful])
 
 
+def test_the_nodes_secondary_row_bytes_are_rclpys_message() -> None:
+    """SecondaryRowBytes (piston/secondary of one sample, as the live node publishes it) deserialises, in
+    rclpy, to secondary_message of the same row, and carries its bytes."""
+    from piston_vib_ros.nodes.messages import SecondaryRowBytes, secondary_message
+    from piston_vib_ros.topics import SECONDARY_FIELDS
+
+    rng = np.random.default_rng(12)
+    width = len(SECONDARY_FIELDS)
+    ours = SecondaryRowBytes(width)
+    for _ in range(40):
+        row = (rng.normal(size=width) * 10.0 ** rng.integers(-9, 4, width)).tolist()
+        data = ours.encode(row[0], tuple(row[1:]))
+        msg = secondary_message(np.array([row]))
+        assert plain(deserialize_message(data, type(msg))) == plain(msg)
+        assert bytes(serialize_message(msg))[: len(data)] == data
+
+
 def test_decode_joint_state_reads_what_rclpy_deserialises() -> None:
     """cdr.decode_joint_state (the live node's reader of crank samples) against rclpy, on random
     JointStates: several joints, empty and unequal lists, non-ASCII names, any stamp; and bytes

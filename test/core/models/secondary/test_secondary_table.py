@@ -21,12 +21,16 @@ from test_secondary_common import TABLE_DIR, lu_periodic, moto_periodic
 from piston_vib_core.models.secondary.film import DirectFilm
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params
 from piston_vib_core.models.secondary.table import (
+    N_OUT,
     FilmTable,
+    NodeStore,
     TableFilm,
     TableResolution,
     cache_path,
     default_cache_dir,
+    read_cache,
     table_key,
+    write_cache,
 )
 from piston_vib_core.models.secondary.table_kernel import _order
 
@@ -82,6 +86,25 @@ def test_nodes_are_the_direct_solution_and_random_states_are_close() -> None:
     scale = 0.01 * 12.7e3 * p.skirt_length_m / 2  # the moment: 1 % of the peak load at half the skirt
     err_m = np.abs(out["M_film_N_m"] - ref[:, 1]) / np.maximum(np.abs(ref[:, 1]), scale)
     assert np.median(err_m) < 0.01 and np.mean(err_m < 0.02) > 0.85
+
+
+@pytest.mark.parametrize("preset", ["lu2018", "moto_127cc"])
+def test_a_node_by_the_compiled_active_set_is_the_numpy_loops_node(preset: str) -> None:
+    """reynolds' nodes by reynolds_kernel.film_stage (compiled where numba is, else interpreted) against the
+    numpy loop of NodeStore.compute, from the same start: the same values to rounding, the same solves."""
+    p = (lu2018_params if preset == "lu2018" else moto_127cc_params)(film_solver="table")
+    t = FilmTable(p, SMALL, TableFilm(p, cache_dir=None, resolution=SMALL).grid, cache_dir=None)
+    fast = NodeStore(p, SMALL, t.grid, t.coords, compiled=True)
+    ref = NodeStore(p, SMALL, t.grid, t.coords, compiled=False)
+    assert fast._fk is not None and ref._fk is None
+    rng = np.random.default_rng(5)
+    per = 6 * (SMALL.n_face + 1) ** 2
+    nodes = [si * per + d for si in rng.choice(t.n_nodes // per, 4, replace=False).tolist()
+             for d in rng.choice(per, 8, replace=False).tolist()]  # fmt: skip
+    for node in nodes:
+        a, b = np.array(fast.get(node)), np.array(ref.get(node))
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max(), err_msg=str(node))
+    assert fast.solves == ref.solves and fast.new == ref.new == len(nodes)
 
 
 def test_scalar_lookup_equals_the_vectorised_one_and_its_jacobians_are_the_interpolants() -> None:
@@ -140,6 +163,37 @@ def test_cache_is_keyed_reused_and_never_trusted_when_it_does_not_match(tmp_path
     path.write_bytes(b"not a table")
     fourth = TableFilm(p, cache_dir=tmp_path, resolution=SMALL)
     assert fourth.cache_info["rejected"].startswith("unreadable") and fourth.stage1(*state) == ref
+
+
+def test_a_save_merges_its_fresh_nodes_into_the_file_and_rewrites_a_file_that_does_not_read_back(
+    tmp_path: Path,
+) -> None:
+    key = table_key(moto_127cc_params(film_solver="table"), SMALL)
+    path = tmp_path / "t.npz"
+
+    def vals(*nodes: int) -> dict[int, tuple[float, ...]]:
+        return {k: tuple(float(k + j) for j in range(N_OUT)) for k in nodes}
+
+    def on_file() -> dict[int, tuple[float, ...]]:
+        got, reason = read_cache(path, key, 1000)
+        assert reason is None
+        return got
+
+    write_cache(path, key, vals(1, 2, 3), 1000)
+    assert on_file() == vals(1, 2, 3)
+    write_cache(path, key, vals(1, 2, 3, 4), 1000, [4])  # this process computed 4
+    write_cache(path, key, vals(1, 2, 3, 10), 1000, [10])  # another one, which loaded 1-3, computed 10
+    assert on_file() == vals(1, 2, 3, 4, 10)
+    # only the fresh nodes are taken from `values`: the file's own are kept as they are
+    write_cache(path, key, {**vals(1, 2, 3, 11), 1: (9.0,) * N_OUT}, 1000, [11])
+    assert on_file() == vals(1, 2, 3, 4, 10, 11)
+    for damage in (b"not a table", None):  # damaged, then deleted: the writer's every value is written
+        if damage is None:
+            path.unlink()
+        else:
+            path.write_bytes(damage)
+        write_cache(path, key, vals(1, 2, 12), 1000, [12])
+        assert on_file() == vals(1, 2, 12)
 
 
 def test_read_only_cache_and_default_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
