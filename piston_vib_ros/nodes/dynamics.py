@@ -745,7 +745,7 @@ class DynamicsNode(ros_params.CoreReasonsNode):
         if self.engine_pressures is not None:
             self.counters["ignored_at_stop"] += self.engine_pressures.drop_waiting()
         for cylinder in self.cylinders:
-            if not self._interrupted:
+            if not self._interrupted and self.context.ok():  # a shut-down context publishes nothing
                 cylinder.secondary.flush()  # the last samples' slaps and blocks, published and recorded
             save_table = getattr(cylinder.pipeline.stream, "save_film_table", None)
             if save_table is not None and not self._interrupted:  # an abandoned solve may have left it half-way

@@ -277,8 +277,12 @@ class SecondaryStream:
 
     def warm_up(self) -> None:
         """Compile the live path's kernels now (numba compiles at a kernel's first call; a load from the
-        cache once compiled): two samples from rest through `step`, then `reset`. A node calls it before it
+        cache once compiled): the table film's node fill solve, two samples from rest through `step`, then
+        `reset`. A node calls it before it
         subscribes, so that its first sample, and a stop signal, never wait for the compiler."""
+        warm_film = getattr(self.film, "warm_up", None)  # the table's node fills
+        if warm_film is not None:
+            warm_film()
         omega = 2.0 * math.pi * 3000.0 / 60.0
         dt = 1e-4
         self.step(0.0, 0.0, 0.0, omega)

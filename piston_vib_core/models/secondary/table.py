@@ -22,9 +22,9 @@ Couette shear needs no pressure solve: integral(1/h_f dA) and integral(cos vt / 
 
 Nodes are filled lazily: the first lookup that needs a node computes it exactly with the direct
 solver's equations and grid (gumbel from the state's three basis responses, reynolds by the active set
-method), so only the part of the 4-D space a run visits is ever computed (about 3000 nodes, 3 s, for the
-cycles of either preset; the full grid would be 1.5 million). Nodes are cached on disk in
-`secondary_film_<key hash>.npz` under the cache directory, with the full key (everything the film
+method, compiled where numba is: `NodeStore`), so only the part of the 4-D space a run visits is ever
+computed (about 3000 nodes for the cycles of either preset; the full grid would be 1.5 million). Nodes are
+cached on disk in `secondary_film_<key hash>.npz` under the cache directory, with the full key (everything the film
 depends on, see `table_key`) stored inside and compared on load; a file whose key, shapes or values do
 not match, or that cannot be read, is ignored and replaced, never trusted. Saving merges with what the
 file holds at that moment (atomic rename), so concurrent runs only add nodes.
@@ -256,6 +256,14 @@ class NodeStore:
         self.values[node] = out
         self.fresh.append(node)
         return out
+
+    def warm_up(self) -> None:
+        """Load (numba: compile, or read from its cache) the compiled active set now, on the centred state: a
+        live run's first node fill must not wait for it."""
+        if self._fk is not None:
+            x = self._state(0)[5]
+            v = self.direction(0)
+            self._compiled_pressure(0, v, ~self.grid.fixed & ~(x @ v > 0.0))
 
     def _compiled_pressure(self, si: int, v: FloatArray, cav0: NDArray[np.bool_]) -> FloatArray | None:
         """reynolds' clipped pressure at state si and velocity v by `film_stage`, its active set started from
@@ -496,7 +504,7 @@ class TableFilm:
     Same interface as `film.DirectFilm` (stage1 with Jacobians, stage2, accept, reset, failures), and
     `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. The integrator's kernel
     reads the arrays of `kernel_table()` itself; a node it needs for the first time is computed by `fill`
-    (about 0.1-1 ms each, the direct solver's equations) and saved with `save()`.
+    (the direct solver's equations; a reynolds node 0.13 ms compiled, 0.44 ms by numpy) and saved by `save()`.
     """
 
     def __init__(
@@ -539,6 +547,10 @@ class TableFilm:
 
     def save(self) -> None:
         self.table.save()
+
+    def warm_up(self) -> None:
+        """The node fills' compiled solve loaded now (`NodeStore.warm_up`)."""
+        self.table.store.warm_up()
 
     def reset(self) -> None:
         return None
