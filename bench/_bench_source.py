@@ -4,9 +4,8 @@
 
 Waits (with a deadline) until its topic has a subscriber, publishes COUNT messages at RATE_HZ,
 header.stamp = send time and the crank angle at that instant (a batch's t column: a steady sample clock
-from the first send), then
-prints `SENT n` and exits. Loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST from the
-parent's environment).
+from the first send), then prints `SENT n` and exits. Loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+from the parent's environment).
 """
 
 from __future__ import annotations

@@ -58,7 +58,8 @@ SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to 
 SAVE_EVERY_S = 60.0
 # step()'s samples reach the cycle tracker together, up to 8 of them or 10 ms of stream time (the most its
 # events and cycle blocks wait): its numpy bookkeeping costs about the same for one sample's points as for
-# eight (bench/secondary_throughput.py's step_18deg_us)
+# eight (step() at 1 kHz input, 18 deg a sample: 428-451 us against 495-517 us tracking every sample alone,
+# docs/secondary.md section 11)
 TRACK_EVERY_SAMPLES = 8
 TRACK_EVERY_S = 0.01
 END_BAND_RATIO = 0.1  # an end's film for the impact metric: the band within 10 % of l_s from that end
@@ -278,8 +279,8 @@ class SecondaryStream:
     def warm_up(self) -> None:
         """Compile the live path's kernels now (numba compiles at a kernel's first call; a load from the
         cache once compiled): the table film's node fill solve, two samples from rest through `step`, then
-        `reset`. A node calls it before it
-        subscribes, so that its first sample, and a stop signal, never wait for the compiler."""
+        `reset`. A node calls it before it subscribes, so that its first sample, and a stop signal, never
+        wait for the compiler."""
         warm_film = getattr(self.film, "warm_up", None)  # the table's node fills
         if warm_film is not None:
             warm_film()

@@ -353,10 +353,10 @@ def write_cache(path: Path, key: dict[str, Any], values: dict[int, tuple[float, 
     """Merge `values` with what the file holds now (another process may have added nodes), atomically.
 
     With `fresh` (the nodes computed since the last save) and a file that reads back, only those are
-    merged into the file's arrays: the rest of `values` came from the file, which only ever grows. A save
-    of one node into a 175 840-node file then takes 36 ms, against 218 ms rebuilt from every value
-    (bench/secondary_throughput.py's table_save_ms, table_save_full_ms): a live node saves from its sample
-    path. A file that does not read back gets all of `values`."""
+    merged into the file's arrays: the rest of `values` came from the file, which writers only add to. A
+    save of one node into a 175 840-node file then takes 35-39 ms, against 202-212 ms rebuilt from every
+    value (bench/secondary_throughput.py's table_save_ms, table_save_full_ms). A file that does not read
+    back gets all of `values`."""
     old_idx, old_val, reason = read_cache_arrays(path, key, n_nodes)
     new = list(values) if fresh is None or reason is not None or not old_idx.size else fresh
     new_idx = np.fromiter(new, dtype=np.int64, count=len(new))
