@@ -12,6 +12,9 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
 - one direct film call on lu2018, compiled and numpy, beside LAPACK's banded Cholesky alone;
 - a table save of one new node into a cache file of 175 840 nodes: merged as arrays (what a save does)
   against rebuilt from every value (a file that does not read back);
+- a reynolds table node's fill, compiled against its numpy reference, on the same 500 nodes;
+- the node bench's input (1 kHz at 3000 rpm, torque only), 6000 samples: `step()` as it runs against
+  tracking each sample alone, and `process` in chunks of 4, 16 and 64 samples;
 - `solve(lu2018, model="secondary", method="periodic")` at 1680 rpm (direct film), unless --quick;
 - start-up of a fresh process to its first `step()` output (import, stream, table from its cache, one
   sample): cold (an empty kernel cache: numba compiles) and warm (the cache that run left);
@@ -24,7 +27,8 @@ Every rate is given per CPU second of this process (time.process_time) and per w
 Ends with: RESULT table_ksps=... direct_ksps=... step_18deg_us=... lu2018_periodic_s=... cold_start_s=...
 warm_start_s=... table_ksps_wall=... squeeze_ksps=... direct_winkler_ksps=... direct_jfo_ksps=...
 direct_jfo_explicit_ksps=... film_call_us=... film_call_numpy_us=... table_save_ms=... table_save_full_ms=...
-(CPU-second rates;
+node_fill_ms=... node_fill_numpy_ms=... step_1khz_us=... step_1khz_track_each_us=... process_4_us=...
+process_16_us=... process_64_us=... (CPU-second rates;
 lu2018_periodic_s and the starts in wall seconds)
 """
 
@@ -48,9 +52,10 @@ import numpy as np
 
 import piston_vib_core as pv
 from piston_vib_core import _jit
+from piston_vib_core.models.secondary import stream as secondary_stream
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
-from piston_vib_core.models.secondary.table import N_OUT, TableResolution, table_key, write_cache
+from piston_vib_core.models.secondary.table import N_OUT, NodeStore, TableFilm, TableResolution, table_key, write_cache
 from piston_vib_core.models.squeeze import SqueezeStream
 
 RPM = 3000.0
@@ -118,6 +123,71 @@ def table_save_ms(n_nodes: int = 175_840) -> tuple[float, float]:
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     return merged * 1e3, full * 1e3
+
+
+def node_fill_ms(n_states: int = 20, per_state: int = 25) -> tuple[float, float]:
+    """CPU ms per reynolds table node (moto_127cc, n_states states of per_state directions each, as a run
+    reaches them): the compiled active set (`NodeStore` as it runs) and the numpy loop (its reference) on the
+    same nodes, each store with its own state cache, the compiled solve loaded first."""
+    p = moto_127cc_params(film_solver="table")
+    folder = tempfile.mkdtemp(prefix="piston_vib_bench_nodes_")
+    try:
+        t = TableFilm(p, cache_dir=folder).table
+        rng = np.random.default_rng(0)
+        per = 6 * (t.res.n_face + 1) ** 2
+        nodes = [si * per + d for si in rng.choice(t.n_nodes // per, n_states, replace=False).tolist()
+                 for d in rng.choice(per, per_state, replace=False).tolist()]  # fmt: skip
+        times = []
+        for compiled in (True, False):
+            store = NodeStore(p, t.res, t.grid, t.coords, compiled=compiled)
+            store.warm_up()
+            c0 = time.process_time()
+            for node in nodes:
+                store.compute(node)
+            times.append((time.process_time() - c0) / len(nodes) * 1e3)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return times[0], times[1]
+
+
+def live_input(n: int) -> dict[str, np.ndarray]:
+    """n samples of the node bench's input (bench/_bench_source.py): 1 kHz at 3000 rpm, torque 10 + 5 sin."""
+    omega = 2.0 * math.pi * RPM / 60.0
+    t = np.arange(n) / 1000.0
+    theta = np.fmod(omega * t, 2.0 * math.pi)
+    return {"t": t, "theta": theta, "torque": 10.0 + 5.0 * np.sin(theta), "omega": np.full(n, omega)}
+
+
+def live_path_us(cache: str, n: int) -> dict[str, float]:
+    """CPU us per sample of that input: `step()` as it runs (the cycle tracker fed TRACK_EVERY_SAMPLES at a
+    time) and tracking each sample alone (TRACK_EVERY_SAMPLES = 1, the baseline), then `process` in chunks of
+    4, 16 and 64 samples (what solving a node's queue at once would cost)."""
+    s = live_input(n)
+    out: dict[str, float] = {}
+
+    def timed_steps(label: str) -> None:
+        st = SecondaryStream(moto_127cc_params(film_solver="table"), cache_dir=cache)
+        st.warm_up()
+        c0 = time.process_time()
+        for i in range(n):
+            st.step(float(s["t"][i]), float(s["theta"][i]), float(s["torque"][i]), float(s["omega"][i]))
+        out[label] = (time.process_time() - c0) / n * 1e6
+
+    timed_steps("step")
+    kept = secondary_stream.TRACK_EVERY_SAMPLES
+    secondary_stream.TRACK_EVERY_SAMPLES = 1
+    try:
+        timed_steps("step_track_each")
+    finally:
+        secondary_stream.TRACK_EVERY_SAMPLES = kept
+    for k in (4, 16, 64):
+        st = SecondaryStream(moto_127cc_params(film_solver="table"), cache_dir=cache)
+        st.warm_up()
+        c0 = time.process_time()
+        for i in range(0, n, k):
+            st.process(s["t"][i : i + k], s["theta"][i : i + k], s["torque"][i : i + k], s["omega"][i : i + k])
+        out[f"process_{k}"] = (time.process_time() - c0) / n * 1e6
+    return out
 
 
 def film_call_us(reps: int = 2000) -> tuple[float, float, float]:
@@ -225,6 +295,12 @@ def main() -> None:
         k_us, np_us, lapack_us = film_call_us(200 if args.quick else 2000)
         print(f"  a film call (lu2018, stage 1): compiled {k_us:.1f} us, numpy {np_us:.1f} us; LAPACK pbsv alone "
               f"(3 right-hand sides) {lapack_us:.1f} us (CPU)")  # fmt: skip
+        fill_ms, fill_numpy_ms = node_fill_ms(4 if args.quick else 20)
+        print(f"  a reynolds table node: compiled {fill_ms:.3f} ms, numpy {fill_numpy_ms:.3f} ms (CPU)")
+        lp = live_path_us(cache, 128 if args.quick else 6000)
+        print(f"  1 kHz input (18 deg a sample, {128 if args.quick else 6000} samples), us/sample CPU: step() "
+              f"{lp['step']:.0f} (tracking each sample alone {lp['step_track_each']:.0f}); process in chunks of "
+              f"4 / 16 / 64: {lp['process_4']:.0f} / {lp['process_16']:.0f} / {lp['process_64']:.0f}")  # fmt: skip
         save_ms, save_full_ms = table_save_ms(20_000 if args.quick else 175_840)
         print(
             f"  a table save of one new node into a cache of {20_000 if args.quick else 175_840} nodes: "
@@ -244,7 +320,10 @@ def main() -> None:
             f"warm_start_s={warm_s:.1f} table_ksps_wall={n / t_wall / 1e3:.2f} squeeze_ksps={n / sq_cpu / 1e3:.1f} "
             f"direct_winkler_ksps={nd / e_cpu / 1e3:.3f} direct_jfo_ksps={nd / jfo['mass_conserving'][0] / 1e3:.3f} "
             f"direct_jfo_explicit_ksps={nd / jfo['explicit'][0] / 1e3:.3f} film_call_us={k_us:.1f} "
-            f"film_call_numpy_us={np_us:.1f} table_save_ms={save_ms:.0f} table_save_full_ms={save_full_ms:.0f}"
+            f"film_call_numpy_us={np_us:.1f} table_save_ms={save_ms:.0f} table_save_full_ms={save_full_ms:.0f} "
+            f"node_fill_ms={fill_ms:.3f} node_fill_numpy_ms={fill_numpy_ms:.3f} step_1khz_us={lp['step']:.0f} "
+            f"step_1khz_track_each_us={lp['step_track_each']:.0f} process_4_us={lp['process_4']:.0f} "
+            f"process_16_us={lp['process_16']:.0f} process_64_us={lp['process_64']:.0f}"
         )
     finally:
         shutil.rmtree(cache, ignore_errors=True)

@@ -50,7 +50,7 @@ class SecondaryTopics:
         self._log = log
         self._reported: set[str] = set()
         self._seen: tuple[int, dict[str, int]] = (0, {})  # (id of the stream, its failures counted so far)
-        self._row: tuple[int, SecondaryRowBytes] | None = None  # one sample's encoder, by its width
+        self._row_bytes = SecondaryRowBytes(len(topics.SECONDARY_FIELDS))  # one sample's piston/secondary
 
     @property
     def active(self) -> bool:
@@ -72,10 +72,7 @@ class SecondaryTopics:
 
     def publish_one(self, stamp_ns: int, values: tuple[float, ...]) -> None:
         """piston/secondary of one sample, then what the stream completed (cycle blocks, slaps, failures)."""
-        row = self._row
-        if row is None or row[0] != len(values):
-            row = self._row = (len(values), SecondaryRowBytes(len(values) + 1))
-        self._publish(topics.SECONDARY_TOPIC, row[1].encode(stamp_ns * 1e-9, values))
+        self._publish(topics.SECONDARY_TOPIC, self._row_bytes.encode(stamp_ns * 1e-9, values))
         self._housekeeping(flush=False)  # the samples the stream has not tracked yet come a few samples later
 
     def flush(self) -> None:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,11 +58,25 @@ SAVE_EVERY_NODES = 500  # table nodes computed before the stream writes them to 
 SAVE_EVERY_S = 60.0
 # step()'s samples reach the cycle tracker together, up to 8 of them or 10 ms of stream time (the most its
 # events and cycle blocks wait): its numpy bookkeeping costs about the same for one sample's points as for
-# eight (step() at 1 kHz input, 18 deg a sample: 428-451 us against 495-517 us tracking every sample alone,
-# docs/secondary.md section 11)
+# eight (bench/secondary_throughput.py's step_1khz_us against step_1khz_track_each_us: 396 against 491 us a
+# sample at 18 deg)
 TRACK_EVERY_SAMPLES = 8
 TRACK_EVERY_S = 0.01
 END_BAND_RATIO = 0.1  # an end's film for the impact metric: the band within 10 % of l_s from that end
+
+
+class _Untracked(NamedTuple):
+    """One `step()` sample's points, kept for the cycle tracker (`_track`'s arguments)."""
+
+    t: FloatArray
+    theta: FloatArray
+    records: FloatArray
+    u: FloatArray
+    phi_rate: FloatArray
+    details: list[Any]
+    real: NDArray[np.bool_]
+    sample_t: FloatArray
+    angles: FloatArray
 
 
 def unsaved_table_nodes(film: Any) -> int:
@@ -236,7 +250,7 @@ class SecondaryStream:
         self.integrator.reset()
         self.speed.reset()
         self.cycles.reset()
-        self._untracked: list[tuple[Any, ...]] = []  # step()'s samples not yet given to the cycle tracker
+        self._untracked: list[_Untracked] = []  # step()'s samples not yet given to the cycle tracker
         self._last: tuple[float, float, float, float, float] | None = None  # t, theta, omega, alpha, F_gas
         self._angle: float | None = None  # accumulated cycle angle at the last sample [rad]
         self._theta_last = 0.0
@@ -260,11 +274,13 @@ class SecondaryStream:
         pending, self._untracked = self._untracked, []
         if not pending:
             return
-        cols = [np.concatenate([x[k] for x in pending]) for k in (0, 1, 3, 4, 6, 7, 8)]
-        t, theta, u, phd, real, sample_t, angles = cols
-        recs = np.concatenate([x[2] for x in pending])
-        dets = [d for x in pending for d in x[5]]
-        self._track(t, theta, recs, u, phd, dets, real, sample_t, angles)
+
+        def joined(field: str) -> Any:
+            return np.concatenate([getattr(x, field) for x in pending])
+
+        details = [d for x in pending for d in x.details]
+        self._track(joined("t"), joined("theta"), joined("records"), joined("u"), joined("phi_rate"), details,
+                    joined("real"), joined("sample_t"), joined("angles"))  # fmt: skip
 
     def save_film_table(self) -> None:
         """Write the film table's new nodes to its cache file (`film_solver: table`; else nothing)."""
@@ -340,8 +356,8 @@ class SecondaryStream:
         real = np.zeros(n, dtype=bool)
         real[-1] = True
         angles = self._cycle_angles(th)
-        self._untracked.append((np.array(ts), th, recs, u, phd, dets, real, np.full(n, t_s), angles))
-        if len(self._untracked) >= TRACK_EVERY_SAMPLES or t_s - self._untracked[0][0][0] >= TRACK_EVERY_S:
+        self._untracked.append(_Untracked(np.array(ts), th, recs, u, phd, dets, real, np.full(n, t_s), angles))
+        if len(self._untracked) >= TRACK_EVERY_SAMPLES or t_s - self._untracked[0].t[0] >= TRACK_EVERY_S:
             self.track_pending()
         k = n - 1
         drive = (float(tp[k]), float(u[k]), gas, float(a_pin[k]), float(qr[k]), float(y_pin[k]))

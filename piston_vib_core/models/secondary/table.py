@@ -199,8 +199,9 @@ class NodeStore:
         iu, ip = divmod(si, self.res.n_psi + 1)
         c = self.grid.geom.clearance_m
         et, eb = self.coords.eps_of(np.array(self.u_nodes[iu]), np.array(self.psi_nodes[ip]))
+        ends = (float(et) * c, float(eb) * c)  # (e_t, e_b) [m]
         solver, g = self.solver, self.grid
-        _, hz, _, gv, gz = solver.conductances(float(et) * c, float(eb) * c)
+        _, hz, _, gv, gz = solver.conductances(*ends)
         diag = solver.diagonal(gv, gz)
         f_u = solver.wedge_basis(hz)
         rhs = np.column_stack([solver._bt, solver._bb, f_u])
@@ -212,7 +213,7 @@ class NodeStore:
         w = np.stack([ws[0], ws[1], wf, wc, ws[2], ws[3]])
         x = solver.solve_free(diag, gv, gz, ~g.fixed, rhs)
         self.solves += 1
-        st = (diag, gv, gz, rhs, w, x)
+        st = (diag, gv, gz, rhs, w, x, ends)
         if len(self._states) >= self.MAX_STATES:
             self._states.pop(next(iter(self._states)))
         self._states[si] = st
@@ -225,11 +226,11 @@ class NodeStore:
             out = self.get(d)
             self.values[node] = out
             return out
-        diag, gv, gz, rhs, w, x = self._state(si)
+        diag, gv, gz, rhs, w, x, ends = self._state(si)
         v = self.direction(d)
         p = x @ v
         solver = self.solver
-        p_comp = self._compiled_pressure(si, v, ~self.grid.fixed & ~(p > 0.0)) if self._fk is not None else None
+        p_comp = self._compiled_pressure(ends, v, ~self.grid.fixed & ~(p > 0.0)) if self._fk is not None else None
         if p_comp is not None:
             vals = w @ p_comp
         elif solver.cavitation == "none":
@@ -261,19 +262,19 @@ class NodeStore:
         """Load (numba: compile, or read from its cache) the compiled active set now, on the centred state: a
         live run's first node fill must not wait for it."""
         if self._fk is not None:
-            x = self._state(0)[5]
+            x, ends = self._state(0)[5:]
             v = self.direction(0)
-            self._compiled_pressure(0, v, ~self.grid.fixed & ~(x @ v > 0.0))
+            self._compiled_pressure(ends, v, ~self.grid.fixed & ~(x @ v > 0.0))
 
-    def _compiled_pressure(self, si: int, v: FloatArray, cav0: NDArray[np.bool_]) -> FloatArray | None:
-        """reynolds' clipped pressure at state si and velocity v by `film_stage`, its active set started from
-        cav0 (gumbel's cavitated nodes, as the numpy loop starts); None where it failed (the numpy loop then)."""
+    def _compiled_pressure(
+        self, ends: tuple[float, float], v: FloatArray, cav0: NDArray[np.bool_]
+    ) -> FloatArray | None:
+        """reynolds' clipped pressure at the state's (e_t, e_b) [m] and velocity v by `film_stage`, its active
+        set started from cav0 (gumbel's cavitated nodes, as the numpy loop starts); None where it failed (the
+        numpy loop then)."""
         (geo_n, geo_z, geo_v, node, zf_p, zf_q, vtf_p, vtf_q, comp, ints, fixed, warm_cav, free, _, consts, state,
          p, hn, hz, res, *_) = self._fk  # type: ignore[misc]  # fmt: skip
-        iu, ip = divmod(si, self.res.n_psi + 1)
-        c = self.grid.geom.clearance_m
-        et, eb = self.coords.eps_of(np.array(self.u_nodes[iu]), np.array(self.psi_nodes[ip]))
-        state[:] = (float(et) * c, float(eb) * c, v[0], v[1], v[2])
+        state[:] = (ends[0], ends[1], v[0], v[1], v[2])
         warm_cav[:] = cav0
         consts[2] = 1.0
         ok = film_stage(geo_n, geo_z, geo_v, zf_p, zf_q, vtf_p, vtf_q, node, fixed, ints[0], comp, ints[1], consts,
@@ -504,7 +505,8 @@ class TableFilm:
     Same interface as `film.DirectFilm` (stage1 with Jacobians, stage2, accept, reset, failures), and
     `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. The integrator's kernel
     reads the arrays of `kernel_table()` itself; a node it needs for the first time is computed by `fill`
-    (the direct solver's equations; a reynolds node 0.13 ms compiled, 0.44 ms by numpy) and saved by `save()`.
+    (the direct solver's equations; a reynolds node 0.09 ms compiled, 0.27 ms by numpy: bench/secondary_throughput.py's
+    node_fill_ms) and saved by `save()`.
     """
 
     def __init__(

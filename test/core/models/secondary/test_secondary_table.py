@@ -89,11 +89,11 @@ def test_nodes_are_the_direct_solution_and_random_states_are_close() -> None:
 
 
 @pytest.mark.parametrize("preset", ["lu2018", "moto_127cc"])
-def test_a_node_by_the_compiled_active_set_is_the_numpy_loops_node(preset: str) -> None:
+def test_a_node_by_the_compiled_active_set_is_the_numpy_loops_node(preset: str, tmp_path: Path) -> None:
     """reynolds' nodes by reynolds_kernel.film_stage (compiled where numba is, else interpreted) against the
     numpy loop of NodeStore.compute, from the same start: the same values to rounding, the same solves."""
     p = (lu2018_params if preset == "lu2018" else moto_127cc_params)(film_solver="table")
-    t = FilmTable(p, SMALL, TableFilm(p, cache_dir=None, resolution=SMALL).grid, cache_dir=None)
+    t = TableFilm(p, cache_dir=tmp_path, resolution=SMALL).table
     fast = NodeStore(p, SMALL, t.grid, t.coords, compiled=True)
     ref = NodeStore(p, SMALL, t.grid, t.coords, compiled=False)
     assert fast._fk is not None and ref._fk is None
