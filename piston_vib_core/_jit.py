@@ -1,4 +1,5 @@
-"""The one decorator for the core's compiled kernels: `kernel`.
+"""The decorator for the core's compiled kernels: `kernel` (with two variants for the hot loop: `inlined_kernel`,
+a helper numba inlines into its callers, and `noalloc_kernel`, a loop compiled without numba's runtime).
 
 With numba installed, `kernel(fn)` is `numba.njit(fn, cache=True)`: compiled lazily at its first call
 (importing the package or `--help` compiles nothing), the machine code cached under a writable user
@@ -116,6 +117,21 @@ def kernel(fn: F) -> F:
     """Compile `fn` with numba (cached, lazily) where numba imports; else `fn`, said once on stderr."""
     if _numba is not None:
         return _numba.njit(cache=True, nogil=True)(fn)
+    return _interpreted(fn)
+
+
+def noalloc_kernel(fn: F) -> F:
+    """`kernel` without numba's runtime (its `_nrt=False` option): for a loop that allocates no array and
+    returns none, all its work space passed in. numba counts references to every array a compiled function
+    holds, with an atomic increment and decrement each time a variable takes one (a tuple of arrays passed
+    on, a view, an inlined helper's argument), and its pruning does not remove them across the branches of a
+    long loop. In the integrator's step loop those atomic operations took 40 % of a table-film run (perf,
+    the `lock incq` / `lock decq` of NRT_incref and NRT_decref); without them the loop ran 2.8 times faster
+    (6.9 against 2.4 us a sample, table_ksps of bench/secondary_throughput.py from 97 to 173 k/s). The
+    kernels it calls keep their own runtime (they may allocate); the arrays it receives carry no runtime
+    record, so they only borrow them."""
+    if _numba is not None:
+        return _numba.njit(cache=True, nogil=True, _nrt=False)(fn)
     return _interpreted(fn)
 
 

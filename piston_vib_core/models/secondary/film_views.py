@@ -71,6 +71,10 @@ def film_views(
     thrust pad wins a tie for the minimum film. V_Z_INDEX is the index into z of the minimum.
     """
     nz = rest_m.size
+    # z in segments that each lie wholly inside or outside every range (the parts, the bands): a segment's
+    # minimum (its first smallest) updates the ranges it lies in, in z order, so each range gets its own first
+    # smallest, with one comparison per z sample in the inner loop
+    cuts = (n_band_top, n_top, i_pin, i_band_bottom)
     for i in range(e_top_m.size):
         et, eb = e_top_m[i], e_bottom_m[i]
         best_h, best_c, best_k, best_side = math.inf, 1.0, 0, 1.0
@@ -80,20 +84,30 @@ def film_views(
             part_t, part_b = math.inf, math.inf
             band_t, band_tc, band_tk = math.inf, 1.0, 0
             band_b, band_bc, band_bk = math.inf, 1.0, 0
-            for k in range(nz):
-                w = w_bottom[k]
-                se = s * (et * (1.0 - w) + eb * w)
-                h, c = _film(rest_m[k], se, ovality_m, cos_arc)
-                if h < h_row:
-                    h_row, c_row, k_row = h, c, k
-                if k < n_top and h < part_t:
-                    part_t = h
-                if k >= i_pin and h < part_b:
-                    part_b = h
-                if k < n_band_top and h < band_t:
-                    band_t, band_tc, band_tk = h, c, k
-                if k >= i_band_bottom and h < band_b:
-                    band_b, band_bc, band_bk = h, c, k
+            lo = 0
+            while lo < nz:
+                hi = nz
+                for cut in cuts:
+                    if lo < cut < hi:
+                        hi = cut
+                seg_h, seg_c, seg_k = math.inf, 1.0, lo
+                for k in range(lo, hi):
+                    w = w_bottom[k]
+                    se = s * (et * (1.0 - w) + eb * w)
+                    h, c = _film(rest_m[k], se, ovality_m, cos_arc)
+                    if h < seg_h:
+                        seg_h, seg_c, seg_k = h, c, k
+                if seg_h < h_row:
+                    h_row, c_row, k_row = seg_h, seg_c, seg_k
+                if lo < n_top and seg_h < part_t:
+                    part_t = seg_h
+                if lo >= i_pin and seg_h < part_b:
+                    part_b = seg_h
+                if lo < n_band_top and seg_h < band_t:
+                    band_t, band_tc, band_tk = seg_h, seg_c, seg_k
+                if lo >= i_band_bottom and seg_h < band_b:
+                    band_b, band_bc, band_bk = seg_h, seg_c, seg_k
+                lo = hi
             if row == 0 or h_row < best_h:
                 best_h, best_c, best_k, best_side = h_row, c_row, k_row, s
             out[i, V_PART_TOP_THRUST + row] = part_t

@@ -21,7 +21,8 @@ atol = s (1e-4 c, 1e-4 c / l_s, 1e-4 c w, 1e-4 c w / l_s), w = max(|omega|, 100 
 `tolerance_scale`; step factor 0.9 err^-1/2 in [0.2, 4]. Steps end on every (virtual) sample; the forcing
 is linear between samples (first-order hold, its slope in the stage right-hand sides).
 
-The step loop is one kernel (`_jit.kernel`: compiled with numba, interpreted without it) on array state:
+The step loop is one kernel (`_jit.noalloc_kernel`: compiled with numba, without its runtime, as it allocates
+nothing; interpreted without numba) on array state:
 `run_points` integrates through the points with the table film or the compiled direct film, the contact and
 the friction all inside it (`table_kernel.table_eval`, `reynolds_kernel.film_eval`, `contact.contact_touch` /
 `contact_sums`, `friction`). What it cannot compute itself it asks Python for and is called again: a table
@@ -48,7 +49,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..._jit import inlined_kernel, kernel
+from ..._jit import inlined_kernel, kernel, noalloc_kernel
 from .contact import F52_CODES, N_CONTACT_OUT, ContactModel, contact_sums, contact_touch
 from .dynamics import MassProperties
 from .friction import boundary_friction, friction_moment_n_m
@@ -100,7 +101,9 @@ RECORD_FIELDS = (
     "rejected",
     "m_pin",
 )
-N_SCRATCH = 14 + N_CONTACT_OUT  # `_forces`' scratch: the film's answer (14), the contact's
+# `_forces`' scratch, by offset: the film's answer (14), the contact's, an ask's inputs (5)
+S_FILM, S_CONTACT, S_ASK = 0, 14, 14 + N_CONTACT_OUT
+N_SCRATCH = S_ASK + 5
 N_FORCES = 23  # `_forces`' vector: F, M, Cv (4), Kq (4), then the record's parts (10), dF/dU, dM/dU, M_pin
 
 # kc, the kernel's constants, by position. Contact mode: 0 none, 1 in the kernel (power fit), 2 asked of
@@ -120,12 +123,15 @@ Y_E, Y_B, Y_VE, Y_VB, Y_HSUG, Y_S, Y_H, Y_HACC = range(8)
 ASK_DONE, ASK_NODE, ASK_FILM1, ASK_FILM2, ASK_CONTACT, ASK_ACCEPTED, ASK_RECORDED = range(7)
 SLOT_FILM1, SLOT_FILM2, SLOT_CONTACT = range(3)
 N_Y, N_IST, N_SLOT, N_SLOT_IN, N_SLOT_OUT = 8, 14, 3, 5, 14
-# fs, the kernel's one float state array: ys, c1 (the stage-1 forces), the slots' inputs and answers
+# fs, the kernel's one float array: its state (ys, c1 the stage-1 forces, the slots' inputs and answers),
+# then its work space (stage 2's forces, `_forces`' scratch): the kernel allocates nothing (`noalloc_kernel`)
 F_YS = 0
 F_C1 = F_YS + N_Y
 F_SLOT_IN = F_C1 + N_FORCES
 F_SLOT_OUT = F_SLOT_IN + N_SLOT * N_SLOT_IN
-N_FS = F_SLOT_OUT + N_SLOT * N_SLOT_OUT
+F_WORK_FORCES = F_SLOT_OUT + N_SLOT * N_SLOT_OUT
+F_WORK_SCRATCH = F_WORK_FORCES + N_FORCES
+N_FS = F_WORK_SCRATCH + N_SCRATCH
 # pts, the points as one array, by row: t, fd, md, tp, u, m12, omega, phi', |F_pin|, record (1.0 or 0.0)
 P_ROWS = 10
 
@@ -190,7 +196,7 @@ def _forces(
     eb = e + zb * b
     vt = ve + zt * vb
     vbb = ve + zb * vb
-    fo = scratch[:14]
+    fo = scratch[S_FILM:S_CONTACT]
     if kc[C_FILM] == 0.0:
         tkc, rbl, cou, index, values = tab
         miss = table_eval(et, eb, vt, vbb, u, jac, tkc, rbl, cou, index, values, fo)
@@ -201,7 +207,8 @@ def _forces(
         film_eval(fk, et, eb, vt, vbb, u, jac, fo)
     else:
         slot = SLOT_FILM1 if jac else SLOT_FILM2
-        x = np.array([et, eb, vt, vbb, u])
+        x = scratch[S_ASK:]
+        x[0], x[1], x[2], x[3], x[4] = et, eb, vt, vbb, u
         if not _asked(slot, x, 5, slot_in, slot_ok):
             return ASK_FILM1 if jac else ASK_FILM2
         for i in range(14):
@@ -217,7 +224,7 @@ def _forces(
     if mode != 0.0:
         mm = abs(et) if abs(et) > abs(eb) else abs(eb)
         if kc[C_CT_C] - mm + kc[C_OVF] < kc[C_HCUT]:  # contact possible (`ContactModel.possible`)
-            co = scratch[14:]  # written whole by contact_sums or from the slot before it is read
+            co = scratch[S_CONTACT:S_ASK]  # written whole by contact_sums or from the slot before it is read
             found = False
             if mode == 1.0:
                 base_z, w_t, w_b, zeta, cosv, ov, w, thrust = ct
@@ -227,7 +234,8 @@ def _forces(
                     contact_sums(n, base_z, w_t, w_b, zeta, cosv, ov, w, thrust, kc[C_OVF], cbuf, co)
                     found = True
             else:
-                x = np.array([et, eb])
+                x = scratch[S_ASK:]
+                x[0], x[1] = et, eb
                 if not _asked(SLOT_CONTACT, x, 2, slot_in, slot_ok):
                     return ASK_CONTACT
                 found = slot_ok[SLOT_CONTACT] == 1
@@ -309,7 +317,7 @@ def _stage_solve(
     return rqe + gh * kve, rqb + gh * kvb, kve, kvb
 
 
-@kernel
+@noalloc_kernel
 def run_points(
     pts: FloatArray,
     kc: FloatArray,
@@ -339,8 +347,8 @@ def run_points(
     g = GAMMA
     ate, atb = kc[C_ATE], kc[C_ATB]
     cfl = kc[C_CFL]
-    f = np.empty(N_FORCES)
-    scratch = np.empty(N_SCRATCH)
+    f = fs[F_WORK_FORCES : F_WORK_FORCES + N_FORCES]
+    scratch = fs[F_WORK_SCRATCH : F_WORK_SCRATCH + N_SCRATCH]
     while ist[I_K] < n:
         k = ist[I_K]
         if ist[I_PHASE] == 0:

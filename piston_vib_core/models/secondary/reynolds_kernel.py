@@ -85,12 +85,13 @@ def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb
 
 
 @kernel
-def band_solve(lb: FloatArray, w: int, b: FloatArray) -> None:
+def band_solve(lb: FloatArray, w: int, b: FloatArray, v: FloatArray) -> None:
     """Solve L L^T x = b in place (b: one right-hand side per column), L by columns as `band_factor` leaves
     it (n + w rows, the last w zero): each column's forward sweep along contiguous rows of lb, its backward
-    sweep a contiguous dot."""
+    sweep a contiguous dot. v: work space of n + w values."""
     n, m = b.shape
-    v = np.zeros(n + w)
+    if v.size < n + w:  # the loops below do not check their bounds
+        raise ValueError("band_solve: v needs n + w values")
     for c in range(m):
         nonzero = False
         for i in range(n):
@@ -125,17 +126,21 @@ def _load_rhs(f0: FloatArray, node: FloatArray, adjoint: bool, rhs: FloatArray) 
 
 
 @kernel
-def _solve_mapped(lb: FloatArray, wc: int, comp: NDArray[np.int64], free: NDArray[np.bool_], rhs: FloatArray) -> None:
+def _solve_mapped(
+    lb: FloatArray, wc: int, comp: NDArray[np.int64], free: NDArray[np.bool_], rhs: FloatArray, bc: FloatArray,
+    v: FloatArray,
+) -> None:  # fmt: skip
     """rhs <- K^-1 rhs on the nodes `free` the factor in lb was made for (0 elsewhere), lb in the compact
-    numbering comp."""
-    nc = lb.shape[0] - wc
+    numbering comp; bc (nc, rhs' columns) and v (nc + wc): work space."""
     m = rhs.shape[1]
-    bc = np.zeros((nc, m))
+    for i in range(bc.shape[0]):
+        for c in range(m):
+            bc[i, c] = 0.0
     for i in range(comp.size):
         if comp[i] >= 0 and free[i]:
             for c in range(m):
                 bc[comp[i], c] = rhs[i, c]
-    band_solve(lb, wc, bc)
+    band_solve(lb, wc, bc, v)
     for i in range(comp.size):
         for c in range(m):
             rhs[i, c] = bc[comp[i], c] if comp[i] >= 0 and free[i] else 0.0
@@ -145,14 +150,14 @@ def _solve_mapped(lb: FloatArray, wc: int, comp: NDArray[np.int64], free: NDArra
 def _solve_free(
     diag: FloatArray, gv: FloatArray, gz: FloatArray, vtf_p: NDArray[np.int64], zf_p: NDArray[np.int64],
     nv: int, comp: NDArray[np.int64], wc: int, free: NDArray[np.bool_], rhs: FloatArray, lb: FloatArray,
-    sub1: FloatArray, subw: FloatArray,
+    sub1: FloatArray, subw: FloatArray, dd: FloatArray, bc: FloatArray, v: FloatArray,
 ) -> bool:  # fmt: skip
     """K x = rhs on the free nodes (x = 0 elsewhere), in place in rhs. The band holds only the nodes that can
     be free (comp[i] >= 0: the compact numbering without the boundary nodes, bandwidth wc, neighbours along
-    the arc at +1 and along z at +wc); a cavitated node is an identity row."""
+    the arc at +1 and along z at +wc); a cavitated node is an identity row. dd (nc), bc, v: work space."""
     nc = sub1.size
-    dd = np.ones(nc)
     for i in range(nc):
+        dd[i] = 1.0
         sub1[i] = 0.0
         subw[i] = 0.0
     for i in range(comp.size):
@@ -168,7 +173,7 @@ def _solve_free(
             subw[comp[a]] = -gz[f]
     if not band_factor(dd, sub1, subw, wc, lb):
         return False
-    _solve_mapped(lb, wc, comp, free, rhs)
+    _solve_mapped(lb, wc, comp, free, rhs, bc, v)
     return True
 
 
@@ -191,12 +196,46 @@ def _apply(
 
 
 @kernel
+def _work_offsets(
+    n: int, nzf: int, nvf: int, nc: int, wc: int
+) -> tuple[int, int, int, int, int, int, int, int, int, int, int, int, int, int, int, int, int, int]:
+    """Where `film_stage`'s work arrays start in its float work space (the last entry: its size): gz, hv,
+    gv; diag, f_u, f0, kp, the unclipped solution, a copy of p (n each); rhs and x (3 n each); the band
+    factor (nc + wc rows of wc + 1); sub1, subw, the diagonal (nc each); the compact right-hand sides (3 nc);
+    the band solve's vector (nc + wc)."""
+    o0 = 0
+    o1 = o0 + nzf
+    o2 = o1 + nvf
+    o3 = o2 + nvf
+    o4 = o3 + n
+    o5 = o4 + n
+    o6 = o5 + n
+    o7 = o6 + n
+    o8 = o7 + n
+    o9 = o8 + n
+    o10 = o9 + 3 * n
+    o11 = o10 + 3 * n
+    o12 = o11 + (nc + wc) * (wc + 1)
+    o13 = o12 + nc
+    o14 = o13 + nc
+    o15 = o14 + nc
+    o16 = o15 + 3 * nc
+    o17 = o16 + nc + wc
+    return o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14, o15, o16, o17
+
+
+def work_sizes(n: int, nzf: int, nvf: int, comp: NDArray[np.int64], wc: int) -> tuple[int, int]:
+    """(floats, booleans) of `film_stage`'s work space for a grid of n nodes, nzf z and nvf vt faces."""
+    return int(_work_offsets(n, nzf, nvf, int(comp.max()) + 1, wc)[-1]), 2 * n
+
+
+@kernel
 def film_stage(
     geo_n: FloatArray, geo_z: FloatArray, geo_v: FloatArray, zf_p: NDArray[np.int64], zf_q: NDArray[np.int64],
     vtf_p: NDArray[np.int64], vtf_q: NDArray[np.int64], node: FloatArray, fixed: NDArray[np.bool_], nv: int,
     comp: NDArray[np.int64], wc: int, consts: FloatArray, cav_model: int, wedge: bool, state: FloatArray, jac: bool,
     warm_cav: NDArray[np.bool_], p_out: FloatArray, free_out: NDArray[np.bool_], hn_out: FloatArray,
-    hz_out: FloatArray, res: FloatArray,
+    hz_out: FloatArray, res: FloatArray, work: FloatArray, bwork: NDArray[np.bool_],
 ) -> bool:  # fmt: skip
     """One film evaluation of the direct solver at state = (e_t, e_b, v_t, v_b, U) [m, m/s].
 
@@ -206,16 +245,38 @@ def film_stage(
     w_moment; comp, wc: the band's compact numbering of the non-fixed nodes (-1 for a fixed one) and its
     bandwidth (`compact_numbering`); consts: h_floor, mu, warm flag (1: warm_cav holds the last set). Writes
     p, the free set, the clipped films at the nodes and z faces, and res (N_RES; its Jacobian entries 0
-    unless jac). False if the matrix lost definiteness.
+    unless jac). False if the matrix lost definiteness. work and bwork: its work space (`work_sizes`), so that
+    it allocates nothing (it runs inside the integrator's step loop, `_jit.noalloc_kernel`).
     """
     n = fixed.size
     nzf, nvf = zf_p.size, vtf_p.size
     floor, mu = consts[0], consts[1]
     e_t, e_b, v_t, v_b, u = state[0], state[1], state[2], state[3], state[4]
     hz = hz_out
-    gz = np.empty(nzf)
-    hv = np.empty(nvf)
-    gv = np.empty(nvf)
+    nc = 0
+    for i in range(n):
+        nc = max(nc, comp[i] + 1)
+    ncol = 3 if jac else 1
+    o = _work_offsets(n, nzf, nvf, nc, wc)
+    gz = work[o[0] : o[1]]
+    hv = work[o[1] : o[2]]
+    gv = work[o[2] : o[3]]
+    diag = work[o[3] : o[4]]
+    f_u = work[o[4] : o[5]]
+    f0 = work[o[5] : o[6]]
+    kp = work[o[6] : o[7]]
+    unconstrained = work[o[7] : o[8]]
+    p_copy = work[o[8] : o[9]]
+    rhs = work[o[9] : o[9] + n * ncol].reshape((n, ncol))
+    x = work[o[10] : o[10] + n * ncol].reshape((n, ncol))
+    lb = work[o[11] : o[12]].reshape((nc + wc, wc + 1))
+    sub1 = work[o[12] : o[13]]
+    subw = work[o[13] : o[14]]
+    dd = work[o[14] : o[15]]
+    bc = work[o[15] : o[15] + nc * ncol].reshape((nc, ncol))
+    v = work[o[16] : o[17]]
+    cav = bwork[:n]
+    not_fixed = bwork[n : 2 * n]
     for i in range(n):
         hn_out[i] = max(geo_n[0, i] - e_t * geo_n[1, i] - e_b * geo_n[2, i], floor)
     for f in range(nzf):
@@ -226,42 +287,34 @@ def film_stage(
         h = max(geo_v[0, f] - e_t * geo_v[1, f] - e_b * geo_v[2, f], floor)
         hv[f] = h
         gv[f] = geo_v[3, f] * h * h * h
-    diag = np.zeros(n)
+    for i in range(n):
+        diag[i] = 0.0
+        f_u[i] = 0.0
+        unconstrained[i] = 0.0
+        for c in range(ncol):
+            x[i, c] = 0.0
     for f in range(nvf):
         diag[vtf_p[f]] += gv[f]
         diag[vtf_q[f]] += gv[f]
     for f in range(nzf):
         diag[zf_p[f]] += gz[f]
         diag[zf_q[f]] += gz[f]
-    f_u = np.zeros(n)
     if wedge:
         for f in range(nzf):
             flux = 6.0 * mu * geo_z[4, f] * hz[f]
             f_u[zf_q[f]] += flux
             f_u[zf_p[f]] -= flux
-    f0 = np.empty(n)
     for i in range(n):
         f0[i] = v_t * node[0, i] + v_b * node[1, i] + u * f_u[i]
-    ncol = 3 if jac else 1
-    rhs = np.empty((n, ncol))
-    x = np.zeros((n, ncol))
-    nc = 0
-    for i in range(n):
-        nc = max(nc, comp[i] + 1)
-    lb = np.empty((nc + wc, wc + 1))
-    sub1 = np.empty(nc)
-    subw = np.empty(nc)
-    kp = np.empty(n)
     free = free_out
     solves = 0
     converged = True
-    unconstrained = np.zeros(n)
     if cav_model != CAV_REYNOLDS:
         for i in range(n):
             free[i] = not fixed[i]
         # gumbel's adjoint weights are masked by the solution's p > 0: solved after it, on the same factor
         _load_rhs(f0, node, cav_model == CAV_NONE, rhs)
-        if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, comp, wc, free, rhs, lb, sub1, subw):
+        if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, comp, wc, free, rhs, lb, sub1, subw, dd, bc, v):
             return False
         solves = 1
         for i in range(n):
@@ -276,17 +329,17 @@ def film_stage(
                     rhs[i, 0] = 0.0
                     rhs[i, 1] = node[2, i] if free[i] else 0.0
                     rhs[i, 2] = node[3, i] if free[i] else 0.0
-                _solve_mapped(lb, wc, comp, ~fixed, rhs)
+                for i in range(n):
+                    not_fixed[i] = not fixed[i]
+                _solve_mapped(lb, wc, comp, not_fixed, rhs, bc, v)
                 solves += 1
         if jac:
             for i in range(n):
                 x[i, 1] = rhs[i, 1]
                 x[i, 2] = rhs[i, 2]
     else:
-        cav = np.zeros(n, dtype=np.bool_)
-        if consts[2] != 0.0:
-            for i in range(n):
-                cav[i] = warm_cav[i] and not fixed[i]
+        for i in range(n):
+            cav[i] = consts[2] != 0.0 and warm_cav[i] and not fixed[i]
         scale_f = 0.0
         for i in range(n):
             scale_f = max(scale_f, abs(f0[i]))
@@ -297,7 +350,7 @@ def film_stage(
             for i in range(n):
                 free[i] = not (fixed[i] or cav[i])
             _load_rhs(f0, node, True, rhs)
-            if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, comp, wc, free, rhs, lb, sub1, subw):
+            if not _solve_free(diag, gv, gz, vtf_p, zf_p, nv, comp, wc, free, rhs, lb, sub1, subw, dd, bc, v):
                 return False
             solves += 1
             scale_p = 0.0
@@ -307,7 +360,9 @@ def film_stage(
                 scale_p = max(scale_p, abs(rhs[i, 0]))
             if scale_p == 0.0:
                 scale_p = 1.0
-            _apply(x[:, 0].copy(), diag, gv, gz, vtf_p, vtf_q, zf_p, zf_q, kp)
+            for i in range(n):
+                p_copy[i] = x[i, 0]
+            _apply(p_copy, diag, gv, gz, vtf_p, vtf_q, zf_p, zf_q, kp)
             same = True
             for i in range(n):
                 new = False
@@ -412,14 +467,14 @@ def film_eval(
     jac or (F_h, M_h, F_f, M_f) without. A failed call (lost definiteness, a non-finite result) gives the last
     good stage-1 output and is counted; returns whether the call succeeded."""
     (geo_n, geo_z, geo_v, node, zf_p, zf_q, vtf_p, vtf_q, comp, ints, fixed, warm_cav, free, free1, consts,
-     state, p, hn, hz, res, book, p1, hn1, hz1, wdet) = fk  # fmt: skip
+     state, p, hn, hz, res, book, p1, hn1, hz1, wdet, work, bwork) = fk  # fmt: skip
     state[0], state[1], state[2], state[3], state[4] = e_t, e_b, v_t, v_b, u
     book[B_CALLS] += 1.0
     every = book[B_FAIL_EVERY]
     ok = False
     if not (every > 0.0 and book[B_CALLS] % every == 0.0):
         ok = film_stage(geo_n, geo_z, geo_v, zf_p, zf_q, vtf_p, vtf_q, node, fixed, ints[0], comp, ints[1], consts,
-                        ints[2], ints[3] != 0, state, jac, warm_cav, p, free, hn, hz, res)  # fmt: skip
+                        ints[2], ints[3] != 0, state, jac, warm_cav, p, free, hn, hz, res, work, bwork)  # fmt: skip
     if not ok:
         book[B_LINALG] += 1.0
     else:
@@ -458,7 +513,9 @@ def film_eval(
     book[B_SOLVES1], book[B_CONVERGED1] = res[R_SOLVES], res[R_CONVERGED]
     # the details (film.DirectFilm.details): wdet's rows are the weights of the pad loads and of each pad's part
     # of F_h and M_h
-    sums = np.zeros(6)
+    sums = work[:6]  # film_stage's work space, free again
+    for r in range(6):
+        sums[r] = 0.0
     p_max = -math.inf
     floor_w = 0.0
     total_w = 0.0
@@ -524,11 +581,13 @@ class CompiledFilmStage:
         self.p1, self.hn1, self.hz1 = np.zeros(n), np.zeros(n), np.zeros(nzf)
         self.free1 = np.zeros(n, dtype=np.bool_)
         i64, b1 = np.int64, np.bool_
+        n_work, n_bwork = work_sizes(n, nzf, g.vtf_p.size, comp, wc)
         self.arrays = (
             geo_n, geo_z, geo_v, node, g.zf_p.astype(i64), g.zf_q.astype(i64), g.vtf_p.astype(i64),
             g.vtf_q.astype(i64), comp, ints, np.ascontiguousarray(g.fixed, dtype=b1), np.zeros(n, dtype=b1),
             np.zeros(n, dtype=b1), self.free1, self.consts, np.zeros(5), np.zeros(n), np.zeros(n), np.zeros(nzf),
             np.zeros(N_RES), self.book, self.p1, self.hn1, self.hz1, np.ascontiguousarray(w_details, dtype=f64),
+            np.zeros(n_work), np.zeros(n_bwork, dtype=b1),
         )  # fmt: skip
         self._out = np.zeros(14)
 
@@ -553,4 +612,4 @@ def empty_kernel_film() -> tuple[Any, ...]:
     """An `arrays` tuple of the right types and no content: what the integrator passes where no compiled
     direct film is used (its kernel is compiled once for one argument type)."""
     f, i, b = np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.bool_)
-    return (f, f, f, f, i, i, i, i, i, i, b, b, b, b, *(np.zeros(1) for _ in range(10)), f)
+    return (f, f, f, f, i, i, i, i, i, i, b, b, b, b, *(np.zeros(1) for _ in range(10)), f, np.zeros(1), b)

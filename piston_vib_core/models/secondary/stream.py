@@ -154,6 +154,15 @@ def min_centred_gap_m(params: SecondaryParams, geom: SkirtGeometry) -> float:
     return float(np.min(params.clearance_m + geom.profile.drop_m(np.concatenate(z))))
 
 
+def _towards(a: float, d: float, b: float, fs: FloatArray) -> FloatArray:
+    """a + f d at the fractions fs, then b: a quantity at a sample's virtual points and at the sample (b = a + d),
+    with `SecondaryStream._points`' arithmetic."""
+    out = np.empty(fs.size + 1)
+    out[:-1] = a + fs * d
+    out[-1] = b
+    return out
+
+
 class SecondaryStream:
     """Streaming `secondary` model (the `PistonStream` protocol of `piston_vib_core.stream`).
 
@@ -332,23 +341,21 @@ class SecondaryStream:
             raise ValueError(f"sample time {t_s!r} is before the previous sample {last!r}")
         omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
         p = self.params
-        ts, ths, ws, als, fs = self._points_one(t_s, theta_rad, omega, alpha)
+        ts, th, ws, als, fs = self._points_one(t_s, theta_rad, omega, alpha)
         # sin and cos through numpy, as `process` has them; the rest point by point (`point_drive`)
-        th = np.array(ths)
         sn, cs = np.sin(th), np.cos(th)
         pd = self._point_drive
         if pressure_pa is not None:
             gas = (pressure_pa - p.crankcase_pressure_pa) * p.piston_area_m2
         else:
             gas = pd.gas_from_torque(float(sn[-1]), float(cs[-1]), omega, alpha, torque_n_m)
-        gases = [gas] if self._last is None else [self._last[4] + f * (gas - self._last[4]) for f in fs] + [gas]
-        wsa = np.array(ws)
-        fd, md, tp, u, m12, a_pin, qr, y_pin, phd = pd.drive_all(sn, cs, wsa, np.array(als), np.array(gases))
-        fpin = self._pin_force(np.array(gases), a_pin, tp)
+        gases = np.array([gas]) if self._last is None else _towards(self._last[4], gas - self._last[4], gas, fs)
+        fd, md, tp, u, m12, a_pin, qr, y_pin, phd = pd.drive_all(sn, cs, ws, als, gases)
+        fpin = self._pin_force(gases, a_pin, tp)
         start = self.integrator.last_point if self._last is not None else None
-        n = len(ts)
+        n = ts.size
         details = getattr(self.film, "details", None)
-        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, wsa, np.ones(n, dtype=bool), start, details, phd, fpin)
+        recs, dets = self.integrator.run(ts, fd, md, tp, u, m12, ws, np.ones(n, dtype=bool), start, details, phd, fpin)
         self._last = (t_s, theta_rad, omega, alpha, gas)
         if unsaved_table_nodes(self.film) >= SAVE_EVERY_NODES and time.monotonic() - self._saved_s >= SAVE_EVERY_S:
             self.film.save()
@@ -356,7 +363,7 @@ class SecondaryStream:
         real = np.zeros(n, dtype=bool)
         real[-1] = True
         angles = self._cycle_angles(th)
-        self._untracked.append(_Untracked(np.array(ts), th, recs, u, phd, dets, real, np.full(n, t_s), angles))
+        self._untracked.append(_Untracked(ts, th, recs, u, phd, dets, real, np.full(n, t_s), angles))
         if len(self._untracked) >= TRACK_EVERY_SAMPLES or t_s - self._untracked[0].t[0] >= TRACK_EVERY_S:
             self.track_pending()
         k = n - 1
@@ -365,23 +372,22 @@ class SecondaryStream:
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
-    ) -> tuple[list[float], list[float], list[float], list[float], list[float]]:
-        """`_points` of one sample: (t, theta, omega, alpha) of its virtual points, the sample last, and the
-        virtual points' fractions of the interval (the gas force is interpolated with them)."""
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """`_points` of one sample: (t, theta, omega, alpha) at its virtual points, the sample last, and the
+        virtual points' fractions of the interval (the gas force is interpolated with them), as arrays, with
+        `_points`' arithmetic (the same bits)."""
         if self._last is None:
-            return [t], [theta], [omega], [alpha], []
+            return np.array([t]), np.array([theta]), np.array([omega]), np.array([alpha]), np.empty(0)
         t0, th0, w0, a0, _ = self._last
         d_theta = theta - th0
         d_theta -= TWO_PI * round(d_theta / TWO_PI)
         n = max(1, math.ceil(abs(d_theta) / self._max_step_rad - 1e-9))
-        if n == 1:
-            return [t], [theta], [omega], [alpha], []
-        fs = [j / n for j in range(1, n)]
+        fs = np.arange(1, n) / n
         return (
-            [t0 + f * (t - t0) for f in fs] + [t],
-            [th0 + f * d_theta for f in fs] + [theta],
-            [w0 + f * (omega - w0) for f in fs] + [omega],
-            [a0 + f * (alpha - a0) for f in fs] + [alpha],
+            _towards(t0, t - t0, t, fs),
+            _towards(th0, d_theta, theta, fs),
+            _towards(w0, omega - w0, omega, fs),
+            _towards(a0, alpha - a0, alpha, fs),
             fs,
         )
 

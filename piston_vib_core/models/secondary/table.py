@@ -273,12 +273,12 @@ class NodeStore:
         set started from cav0 (gumbel's cavitated nodes, as the numpy loop starts); None where it failed (the
         numpy loop then)."""
         (geo_n, geo_z, geo_v, node, zf_p, zf_q, vtf_p, vtf_q, comp, ints, fixed, warm_cav, free, _, consts, state,
-         p, hn, hz, res, *_) = self._fk  # type: ignore[misc]  # fmt: skip
+         p, hn, hz, res, *_, work, bwork) = self._fk  # type: ignore[misc]  # fmt: skip
         state[:] = (ends[0], ends[1], v[0], v[1], v[2])
         warm_cav[:] = cav0
         consts[2] = 1.0
         ok = film_stage(geo_n, geo_z, geo_v, zf_p, zf_q, vtf_p, vtf_q, node, fixed, ints[0], comp, ints[1], consts,
-                        ints[2], ints[3] != 0, state, False, warm_cav, p, free, hn, hz, res)  # fmt: skip
+                        ints[2], ints[3] != 0, state, False, warm_cav, p, free, hn, hz, res, work, bwork)  # fmt: skip
         if not ok or res[R_FINITE] == 0.0:
             return None
         self.solves += int(res[R_SOLVES])
@@ -535,6 +535,7 @@ class TableFilm:
         self._kc = kc
         self._rb = np.ascontiguousarray(co.rb)
         self._cou = np.ascontiguousarray(t.couette[..., :2].reshape(-1))
+        self._floor = np.ascontiguousarray(t.couette[..., 2].reshape(-1))
         self.blocks = tk.NodeBlocks(t.n_nodes, t.face_stride)
         for node, vals in t.store.values.items():
             self.blocks.put(node, vals)
@@ -587,5 +588,16 @@ class TableFilm:
     def pad_loads_and_floor(
         self, e_t: FloatArray, e_b: FloatArray, v_t: FloatArray, v_b: FloatArray, u: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        out = self.table.outputs(e_t, e_b, v_t, v_b, u)
-        return out["W_thrust_N"], out["W_anti_N"], out["floor_share"]
+        """(W_thrust [N], W_anti [N], floor share) at N states (`table_kernel.table_pads`; the vectorised
+        `FilmTable.outputs` is its reference)."""
+        et, eb, vt, vb, uu = (np.ascontiguousarray(x, dtype=float) for x in (e_t, e_b, v_t, v_b, u))
+        out = np.empty((et.size, 3))
+        at = np.zeros(1, dtype=np.int64)
+        b = self.blocks
+        while (
+            miss := tk.table_pads(
+                et, eb, vt, vb, uu, self._kc, self._rb, self._floor, b.index, b.values, b.pads, at, out
+            )
+        ) >= 0:
+            self.fill(miss)
+        return out[:, 0], out[:, 1], out[:, 2]

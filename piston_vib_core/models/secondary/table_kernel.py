@@ -7,6 +7,9 @@ gradient (the Jacobians), the Couette integrals. It reads the node values from `
 when the first node of that block is. A lookup that meets a missing node returns its index (and writes
 nothing else); Python computes it with the direct solver's equations (`table.NodeStore.get`), puts it in
 the blocks and repeats the lookup, so the table is filled lazily as before and its values are the same.
+`table_pads` is the same lookup, at many states, of what only the outputs read: the pad loads (the nodes'
+other two outputs, in blocks of their own) and the floor share (bilinear in (u, psi)); the vectorised
+`table.FilmTable.outputs` is its reference (test/core/models/secondary/test_table.py holds them together).
 """
 
 from __future__ import annotations
@@ -16,10 +19,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..._jit import kernel
+from ..._jit import inlined_kernel, kernel
 
 FloatArray = NDArray[np.float64]
 N_KERNEL_OUT = 4  # the node outputs a lookup interpolates: F_h^, M_h^, Poiseuille F_f^ and C_f^
+N_PAD_OUT = 2  # the node outputs only `table_pads` reads: W_thrust^, W_anti^
 # kc, the lookup's constants (`TableFilm._constants`), by position
 (K_C, K_NRB, K_ONE_D, K_LR, K_RHO_MAX, K_U_MAX, K_NU_PER_UMAX, K_SCALE_U, K_NU, K_NPSI, K_NF, K_HALF,
  K_ST0, K_ST1, K_ST2, K_ST3, K_FACE_STRIDE, K_COU_SU, K_MU, K_RADIUS, K_PIN, K_NPSI_PER_PI) = range(22)  # fmt: skip
@@ -33,6 +37,7 @@ class NodeBlocks:
         self.face_stride = face_stride
         self.index = np.full(n_nodes // face_stride, -1, dtype=np.int64)  # block of (state, face), or -1
         self.values = np.full((16, face_stride, N_KERNEL_OUT), np.nan)
+        self.pads = np.full((16, face_stride, N_PAD_OUT), np.nan)  # the same blocks' pad loads
         self.used = 0
 
     def put(self, node: int, vals: tuple[float, ...]) -> None:
@@ -40,13 +45,18 @@ class NodeBlocks:
         blk = int(self.index[key])
         if blk < 0:
             if self.used == self.values.shape[0]:
-                grown = np.full((2 * self.used, self.face_stride, N_KERNEL_OUT), np.nan)
-                grown[: self.used] = self.values
-                self.values = grown
+                self.values = self._grown(self.values)
+                self.pads = self._grown(self.pads)
             blk = self.used
             self.used += 1
             self.index[key] = blk
         self.values[blk, j, :] = vals[:N_KERNEL_OUT]
+        self.pads[blk, j, :] = vals[N_KERNEL_OUT : N_KERNEL_OUT + N_PAD_OUT]
+
+    def _grown(self, blocks: FloatArray) -> FloatArray:
+        grown = np.full((2 * self.used, *blocks.shape[1:]), np.nan)
+        grown[: self.used] = blocks
+        return grown
 
 
 # The helpers below return tuples, not arrays: a lookup allocates nothing (measured: the four small arrays a
@@ -86,36 +96,25 @@ def _order(qu: float, qp: float, qa: float, qb: float) -> tuple[int, int, int, i
     return o0, o1, o2, o3
 
 
-@kernel
-def table_eval(
-    e_t: float,
-    e_b: float,
-    v_t: float,
-    v_b: float,
-    u: float,
-    jac: bool,
-    kc: FloatArray,
-    rbl: FloatArray,
-    cou: FloatArray,
-    index: NDArray[np.int64],
-    values: FloatArray,
-    out: FloatArray,
-) -> int:
-    """The table's film at one state into out: with jac, (F_h, M_h, their velocity Jacobian (4), F_f, M_f
-    viscous, d(F_h, M_h)/dU, their position Jacobian (4)); else (F_h, M_h, F_f, M_f). Returns -1, or the
-    index of a node not yet computed (out then holds nothing)."""
+@inlined_kernel
+def _cell(
+    e_t: float, e_b: float, v_t: float, v_b: float, u: float, kc: FloatArray, rbl: FloatArray
+) -> tuple[float, float, float, float, float, float, float, float, float, bool, int, int, float, float,
+           tuple[float, float, float, float], tuple[int, int, int, int], int, int, int]:  # fmt: skip
+    """Where a state falls in the table: (s the mirror's sign, e_t / c and e_b / c mirrored, r, r_b(psi),
+    r_b's step in its fine table, m = |v_s|_inf, (a, b) on the cube face, radial_live (rho below rho_max),
+    the (u, psi) cell iu, ip and fractions qu, qp, the four fractions, the Kuhn walk's order, the base node,
+    the cube axis k, the face)."""
     c = kc[K_C]
     nrb = int(kc[K_NRB])
     nrb_f = kc[K_NRB]
     one_d, lr, rho_max, u_max = kc[K_ONE_D], kc[K_LR], kc[K_RHO_MAX], kc[K_U_MAX]
-    nu_per_umax, scale_u = kc[K_NU_PER_UMAX], kc[K_SCALE_U]
+    scale_u = kc[K_SCALE_U]
     nu, npsi, nf = int(kc[K_NU]), int(kc[K_NPSI]), int(kc[K_NF])
     nu_f, npsi_f = kc[K_NU], kc[K_NPSI]
     half = kc[K_HALF]
     st0, st1, st2, st3 = int(kc[K_ST0]), int(kc[K_ST1]), int(kc[K_ST2]), int(kc[K_ST3])
-    face_stride, cou_su = int(kc[K_FACE_STRIDE]), int(kc[K_COU_SU])
-    mu, radius, dp, npsi_per_pi = kc[K_MU], kc[K_RADIUS], kc[K_PIN], kc[K_NPSI_PER_PI]
-    fs = face_stride
+    face_stride = int(kc[K_FACE_STRIDE])
     et = e_t / c
     eb = e_b / c
     psi = math.atan2(eb, et)
@@ -176,11 +175,15 @@ def table_eval(
     qp = xp - ip
     qa = xa - ia
     qb = xb - ib
-    fr = (qu, qp, qa, qb)
-    st = (st0, st1, st2, st3)
     order = _order(qu, qp, qa, qb)
     node = iu * st0 + ip * st1 + face * face_stride + ia * st2 + ib * st3
-    # every node of the simplex first: a missing one is reported before any arithmetic
+    return s, et, eb, r, rb, drb, m, a, b, radial_live, iu, ip, qu, qp, (qu, qp, qa, qb), order, node, k, face
+
+
+@inlined_kernel
+def _missing(index: NDArray[np.int64], values: FloatArray, node: int, order: tuple[int, int, int, int],
+             st: tuple[int, int, int, int], fs: int) -> int:  # fmt: skip
+    """-1 when every node of the simplex from `node` along `order` is computed, else the first missing one."""
     walk = node
     if not _node(index, values, walk, fs)[0]:
         return walk
@@ -188,6 +191,46 @@ def table_eval(
         walk += st[order[i]]
         if not _node(index, values, walk, fs)[0]:
             return walk
+    return -1
+
+
+@kernel
+def table_eval(
+    e_t: float,
+    e_b: float,
+    v_t: float,
+    v_b: float,
+    u: float,
+    jac: bool,
+    kc: FloatArray,
+    rbl: FloatArray,
+    cou: FloatArray,
+    index: NDArray[np.int64],
+    values: FloatArray,
+    out: FloatArray,
+) -> int:
+    """The table's film at one state into out: with jac, (F_h, M_h, their velocity Jacobian (4), F_f, M_f
+    viscous, d(F_h, M_h)/dU, their position Jacobian (4)); else (F_h, M_h, F_f, M_f). Returns -1, or the
+    index of a node not yet computed (out then holds nothing)."""
+    s, et, eb, r, rb, drb, m, a, b, radial_live, iu, ip, qu, qp, fr, order, node, k, face = _cell(
+        e_t, e_b, v_t, v_b, u, kc, rbl
+    )
+    c = kc[K_C]
+    nrb_f = kc[K_NRB]
+    one_d, lr = kc[K_ONE_D], kc[K_LR]
+    nu_per_umax, scale_u = kc[K_NU_PER_UMAX], kc[K_SCALE_U]
+    half = kc[K_HALF]
+    st = (int(kc[K_ST0]), int(kc[K_ST1]), int(kc[K_ST2]), int(kc[K_ST3]))
+    fs = int(kc[K_FACE_STRIDE])
+    cou_su = int(kc[K_COU_SU])
+    mu, radius, dp, npsi_per_pi = kc[K_MU], kc[K_RADIUS], kc[K_PIN], kc[K_NPSI_PER_PI]
+    rho = r / rb
+    if not radial_live:
+        rho = kc[K_RHO_MAX]
+    # every node of the simplex first: a missing one is reported before any arithmetic
+    miss = _missing(index, values, node, order, st, fs)
+    if miss >= 0:
+        return miss
     _, f0, f1, f2, f3 = _node(index, values, node, fs)
     wprev = 1.0
     acc0 = acc1 = acc2 = acc3 = 0.0
@@ -275,4 +318,59 @@ def table_eval(
         pmb /= c
     out[0], out[1], out[2], out[3], out[4], out[5], out[6] = fh, mh, dft, dfb, dmt, dmb, ff
     out[7], out[8], out[9], out[10], out[11], out[12], out[13] = mf, dfu, dmu, pft, pfb, pmt, pmb
+    return -1
+
+
+@kernel
+def table_pads(
+    e_t: FloatArray,
+    e_b: FloatArray,
+    v_t: FloatArray,
+    v_b: FloatArray,
+    u: FloatArray,
+    kc: FloatArray,
+    rbl: FloatArray,
+    floor: FloatArray,
+    index: NDArray[np.int64],
+    values: FloatArray,
+    pads: FloatArray,
+    at: NDArray[np.int64],
+    out: FloatArray,
+) -> int:
+    """out[i] = (W_thrust [N], W_anti [N], floor share) for the states i = at[0], ... (arrays of n): the
+    lookup of `table_eval` on the pad loads, and the floor share bilinear in (u, psi) (floor: its (n_u + 1)
+    x (n_psi + 1) values, flat). Returns -1 when done, or the index of a node not yet computed (at[0] is
+    then the state that met it: fill the node and call again)."""
+    st = (int(kc[K_ST0]), int(kc[K_ST1]), int(kc[K_ST2]), int(kc[K_ST3]))
+    fs = int(kc[K_FACE_STRIDE])
+    n_psi1 = int(kc[K_COU_SU]) // 2
+    for i in range(at[0], e_t.size):
+        s, _, _, _, _, _, m, _, _, _, iu, ip, qu, qp, fr, order, node, _, _ = _cell(
+            e_t[i], e_b[i], v_t[i], v_b[i], u[i], kc, rbl
+        )
+        miss = _missing(index, values, node, order, st, fs)
+        if miss >= 0:
+            at[0] = i
+            return miss
+        blk = index[node // fs]
+        w0, w1 = pads[blk, node % fs, 0], pads[blk, node % fs, 1]
+        wprev = 1.0
+        acc0 = acc1 = 0.0
+        for j in range(4):
+            dim = order[j]
+            wj = wprev - fr[dim]
+            acc0 += wj * w0
+            acc1 += wj * w1
+            wprev = fr[dim]
+            node += st[dim]
+            blk = index[node // fs]
+            w0, w1 = pads[blk, node % fs, 0], pads[blk, node % fs, 1]
+        acc0 = (acc0 + wprev * w0) * m
+        acc1 = (acc1 + wprev * w1) * m
+        j0 = iu * n_psi1 + ip
+        j1 = j0 + n_psi1
+        out[i, 0], out[i, 1] = (acc1, acc0) if s < 0.0 else (acc0, acc1)
+        out[i, 2] = (1.0 - qu) * (1.0 - qp) * floor[j0] + qu * (1.0 - qp) * floor[j1] + (1.0 - qu) * qp * floor[
+            j0 + 1] + qu * qp * floor[j1 + 1]  # fmt: skip
+    at[0] = e_t.size
     return -1

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from test_secondary_common import TABLE_DIR, lu_periodic, moto_periodic
 
+from piston_vib_core.models.secondary import table_kernel
 from piston_vib_core.models.secondary.film import DirectFilm
 from piston_vib_core.models.secondary.presets import lu2018_params, moto_127cc_params
 from piston_vib_core.models.secondary.table import (
@@ -129,6 +130,28 @@ def test_scalar_lookup_equals_the_vectorised_one_and_its_jacobians_are_the_inter
         assert (tf.stage1(*up)[0] - tf.stage1(*dn)[0]) / (2 * d) == pytest.approx(
             r[jf], rel=1e-4, abs=1e-6 * abs(r[jf])
         )
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_compiled_pad_loads_are_the_vectorised_lookups(compiled: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`TableFilm.pad_loads_and_floor` (table_kernel.table_pads, compiled and interpreted) against
+    `FilmTable.outputs`, on states of both signs of psi (the mirror swaps the pads) and of every cube face."""
+    if not compiled:
+        monkeypatch.setattr(table_kernel, "table_pads", table_kernel.table_pads.py_func)
+    p = moto_127cc_params(film_solver="table")
+    tf = TableFilm(p, cache_dir=TABLE_DIR, resolution=SMALL)
+    rng = np.random.default_rng(11)
+    c = p.clearance_m
+    n = 60
+    et, eb = rng.uniform(-0.8, 0.8, n) * c, rng.uniform(-0.8, 0.8, n) * c
+    vt, vb, uu = rng.normal(0, 0.01, n), rng.normal(0, 0.01, n), rng.uniform(-10, 10, n)
+    uu[:10] *= 1e-4  # the velocity's largest component along e_t' or e_b': the other cube faces
+    w_t, w_a, floor = tf.pad_loads_and_floor(et, eb, vt, vb, uu)
+    ref = tf.table.outputs(et, eb, vt, vb, uu)
+    assert np.any(np.arctan2(eb, et) < 0) and np.any(np.arctan2(eb, et) > 0)
+    for got, key in ((w_t, "W_thrust_N"), (w_a, "W_anti_N"), (floor, "floor_share")):
+        np.testing.assert_allclose(got, ref[key], rtol=1e-12, atol=1e-12 * np.abs(ref[key]).max(), err_msg=key)
+    assert np.abs(w_t - w_a).max() > 1e-3 * np.abs(w_t).max()  # the pads differ: a swap would show
 
 
 @pytest.mark.slow
