@@ -503,10 +503,10 @@ class TableFilm:
     """`film_solver: table`: the integrator's film evaluator from the table (`table_kernel.table_eval`).
 
     Same interface as `film.DirectFilm` (stage1 with Jacobians, stage2, accept, reset, failures), and
-    `pad_loads_and_floor` (vectorised) for the outputs the dynamics does not need. The integrator's kernel
-    reads the arrays of `kernel_table()` itself; a node it needs for the first time is computed by `fill`
-    (the direct solver's equations; a reynolds node 0.09 ms compiled, 0.27 ms by numpy: bench/secondary_throughput.py's
-    node_fill_ms) and saved by `save()`.
+    `pad_loads_and_floor` (`table_kernel.table_pads`, at many states) for the outputs the dynamics does not
+    need. The integrator's kernel reads the arrays of `kernel_table()` itself; a node it needs for the first
+    time is computed by `fill` (the direct solver's equations; a reynolds node 0.10 ms compiled, 0.34 ms by
+    numpy: bench/secondary_throughput.py's node_fill_ms) and saved by `save()`.
     """
 
     def __init__(
