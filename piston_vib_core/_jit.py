@@ -127,9 +127,11 @@ def noalloc_kernel(fn: F) -> F:
     on, a view, an inlined helper's argument), and its pruning does not remove them across the branches of a
     long loop. In the integrator's step loop those atomic operations took 40 % of a table-film run (perf,
     the `lock incq` / `lock decq` of NRT_incref and NRT_decref); without them the loop ran 2.8 times faster
-    (6.9 against 2.4 us a sample, table_ksps of bench/secondary_throughput.py from 97 to 173 k/s). The
-    kernels it calls keep their own runtime (they may allocate); the arrays it receives carry no runtime
-    record, so they only borrow them."""
+    (6.9 against 2.4 us a sample of the bench's table case, timed ad hoc; with the rest of that change
+    bench/secondary_throughput.py's table_ksps went from 123 to 304 k/s). numba compiles the kernels such a
+    loop calls with its options, so they must not allocate either (the compiled direct film takes its work
+    space from its caller for that: `reynolds_kernel.work_sizes`); the arrays it receives only lend it their
+    data."""
     if _numba is not None:
         return _numba.njit(cache=True, nogil=True, _nrt=False)(fn)
     return _interpreted(fn)

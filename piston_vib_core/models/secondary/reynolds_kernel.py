@@ -258,6 +258,8 @@ def film_stage(
         nc = max(nc, comp[i] + 1)
     ncol = 3 if jac else 1
     o = _work_offsets(n, nzf, nvf, nc, wc)
+    if work.size < o[17] or bwork.size < 2 * n:  # the loops below do not check their bounds
+        raise ValueError("film_stage: its work space is smaller than work_sizes gives")
     gz = work[o[0] : o[1]]
     hv = work[o[1] : o[2]]
     gv = work[o[2] : o[3]]

@@ -97,6 +97,24 @@ def test_the_banded_cholesky_solves_like_a_dense_solve_and_the_same_interpreted(
 
 
 @pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: the direct film takes its numpy path")
+@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: the direct film takes its numpy path")
+def test_the_film_solve_refuses_a_work_space_too_small_rather_than_overrun_it() -> None:
+    """film_stage and the band solve take their work space from the caller (they allocate nothing); one
+    smaller than `work_sizes` gives is refused with a message, whether compiled or interpreted."""
+    film = DirectFilm(lu2018_params(cavitation_model="reynolds"), compiled=True)
+    assert film._compiled is not None
+    arrays = list(film._compiled.arrays)
+    n_work, n_bwork = arrays[-2].size, arrays[-1].size
+    assert film._compiled.evaluate(*STATES[0], True)[0] != 0.0  # the work space as sized: a film
+    for fn in (rk.film_eval, rk.film_eval.py_func):
+        for short in ((np.zeros(n_work - 1), arrays[-1]), (arrays[-2], np.zeros(n_bwork - 1, dtype=np.bool_))):
+            with pytest.raises(ValueError, match="work space"):
+                fn(tuple(arrays[:-2]) + short, *STATES[0], True, np.zeros(14))
+    lb = np.zeros((12, 3))
+    with pytest.raises(ValueError, match="n \\+ w values"):
+        rk.band_solve(lb, 2, np.ones((10, 1)), np.zeros(11))
+
+
 def test_a_stream_on_the_compiled_film_follows_the_numpy_film(monkeypatch: pytest.MonkeyPatch) -> None:
     """moto_127cc from rest over the firing TDC on 1 deg samples: the same trajectory to the integrator's
     arithmetic (the two films differ in their last bits only, which can move an adaptive step's size)."""
