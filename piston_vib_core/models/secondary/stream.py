@@ -155,8 +155,8 @@ def min_centred_gap_m(params: SecondaryParams, geom: SkirtGeometry) -> float:
 
 
 def _towards(a: float, d: float, b: float, fs: FloatArray) -> FloatArray:
-    """a + f d at the fractions fs, then b: a quantity at a sample's virtual points and at the sample (b = a + d),
-    with `SecondaryStream._points`' arithmetic."""
+    """a + f d at the fractions fs, then b: a quantity at a sample's virtual points, then the sample's own value
+    (a + d, or the crank angle a + d wrapped), with `SecondaryStream._points`' arithmetic."""
     out = np.empty(fs.size + 1)
     out[:-1] = a + fs * d
     out[-1] = b

@@ -9,7 +9,8 @@ nothing else); Python computes it with the direct solver's equations (`table.Nod
 the blocks and repeats the lookup, so the table is filled lazily as before and its values are the same.
 `table_pads` is the same lookup, at many states, of what only the outputs read: the pad loads (the nodes'
 other two outputs, in blocks of their own) and the floor share (bilinear in (u, psi)); the vectorised
-`table.FilmTable.outputs` is its reference (test/core/models/secondary/test_table.py holds them together).
+`table.FilmTable.outputs` is its reference (test/core/models/secondary/test_secondary_table.py holds them
+together).
 """
 
 from __future__ import annotations
