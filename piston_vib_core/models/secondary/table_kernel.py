@@ -225,9 +225,6 @@ def table_eval(
     fs = int(kc[K_FACE_STRIDE])
     cou_su = int(kc[K_COU_SU])
     mu, radius, dp, npsi_per_pi = kc[K_MU], kc[K_RADIUS], kc[K_PIN], kc[K_NPSI_PER_PI]
-    rho = r / rb
-    if not radial_live:
-        rho = kc[K_RHO_MAX]
     # every node of the simplex first: a missing one is reported before any arithmetic
     miss = _missing(index, values, node, order, st, fs)
     if miss >= 0:
@@ -304,7 +301,8 @@ def table_eval(
         pfb = gfp * dpsi_b
         pmt = gmp * dpsi_t
         pmb = gmp * dpsi_b
-        if radial_live:
+        if radial_live:  # rho = r / r_b below rho_max
+            rho = r / rb
             drb_dpsi = drb * nrb_f / math.pi
             drho_t = (et / r) / rb - rho * drb_dpsi / rb * dpsi_t
             drho_b = (eb / r) / rb - rho * drb_dpsi / rb * dpsi_b

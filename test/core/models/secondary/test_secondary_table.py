@@ -108,14 +108,18 @@ def test_a_node_by_the_compiled_active_set_is_the_numpy_loops_node(preset: str, 
     assert fast.solves == ref.solves and fast.new == ref.new == len(nodes)
 
 
+def _random_states(c: float, seed: int, n: int) -> tuple[np.ndarray, ...]:
+    """n random states (e_t, e_b [m], e_t', e_b' [m/s], U [m/s]) inside 0.8 c."""
+    rng = np.random.default_rng(seed)
+    et, eb = rng.uniform(-0.8, 0.8, n) * c, rng.uniform(-0.8, 0.8, n) * c
+    return et, eb, rng.normal(0, 0.01, n), rng.normal(0, 0.01, n), rng.uniform(-10, 10, n)
+
+
 def test_scalar_lookup_equals_the_vectorised_one_and_its_jacobians_are_the_interpolants() -> None:
     p = moto_127cc_params(film_solver="table")
     tf = TableFilm(p, cache_dir=TABLE_DIR, resolution=SMALL)
-    rng = np.random.default_rng(5)
-    c = p.clearance_m
     n = 40
-    et, eb = rng.uniform(-0.8, 0.8, n) * c, rng.uniform(-0.8, 0.8, n) * c
-    vt, vb, uu = rng.normal(0, 0.01, n), rng.normal(0, 0.01, n), rng.uniform(-10, 10, n)
+    et, eb, vt, vb, uu = _random_states(p.clearance_m, 5, n)
     vec = tf.table.outputs(et, eb, vt, vb, uu)
     sc = np.array([tf.stage1(et[k], eb[k], vt[k], vb[k], uu[k]) for k in range(n)])
     np.testing.assert_allclose(sc[:, 0], vec["F_film_N"], rtol=1e-10, atol=1e-9 * np.abs(vec["F_film_N"]).max())
@@ -140,11 +144,7 @@ def test_the_compiled_pad_loads_are_the_vectorised_lookups(compiled: bool, monke
         monkeypatch.setattr(table_kernel, "table_pads", table_kernel.table_pads.py_func)
     p = moto_127cc_params(film_solver="table")
     tf = TableFilm(p, cache_dir=TABLE_DIR, resolution=SMALL)
-    rng = np.random.default_rng(11)
-    c = p.clearance_m
-    n = 60
-    et, eb = rng.uniform(-0.8, 0.8, n) * c, rng.uniform(-0.8, 0.8, n) * c
-    vt, vb, uu = rng.normal(0, 0.01, n), rng.normal(0, 0.01, n), rng.uniform(-10, 10, n)
+    et, eb, vt, vb, uu = _random_states(p.clearance_m, 11, 60)
     uu[:10] *= 1e-4  # the velocity's largest component along e_t' or e_b': the other cube faces
     w_t, w_a, floor = tf.pad_loads_and_floor(et, eb, vt, vb, uu)
     ref = tf.table.outputs(et, eb, vt, vb, uu)
