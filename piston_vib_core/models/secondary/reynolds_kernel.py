@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..._jit import kernel
+from ..._jit import inlined_kernel, kernel
 from .friction import friction_moment_n_m
 from .reynolds import MAX_ACTIVE_SET_ITERATIONS
 
@@ -84,36 +84,92 @@ def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb
     return True
 
 
+@inlined_kernel
+def _sweep1(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> None:
+    """Column c of b <- (L L^T)^-1 b[:, c] (`band_solve`), one column: its forward sweep along contiguous rows
+    of lb, its backward sweep a contiguous dot; v[:, 0] (n + w rows) the work vector."""
+    n = b.shape[0]
+    nonzero = False
+    for i in range(n):
+        v[i, 0] = b[i, c]
+        nonzero = nonzero or v[i, 0] != 0.0
+    if not nonzero:  # x = 0 (gumbel's adjoint columns on its first solve)
+        return
+    for j in range(n):  # L y = b (rows past n take the padding's zeros)
+        yj = v[j, 0] / lb[j, 0]
+        v[j, 0] = yj
+        if yj != 0.0:
+            for d in range(1, w + 1):
+                v[j + d, 0] -= lb[j, d] * yj
+    for i in range(n, n + w):
+        v[i, 0] = 0.0
+    for j in range(n - 1, -1, -1):  # L^T x = y
+        s = v[j, 0]
+        for d in range(1, w + 1):
+            s -= lb[j, d] * v[j + d, 0]
+        v[j, 0] = s / lb[j, 0]
+    for i in range(n):
+        b[i, c] = v[i, 0]
+
+
+@inlined_kernel
+def _sweep3(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> None:
+    """Columns c, c + 1, c + 2 of b solved together: `_sweep1`'s operations on each column in the same order
+    (the same bits), the three columns' chains interleaved. A sweep is bound by its dependency chain (a
+    division, then the update the next row waits for), so three chains side by side cost about half of three
+    apart (12.3 against 23.3 us for 368 rows of bandwidth 8, measured, machine B)."""
+    n = b.shape[0]
+    for i in range(n):
+        v[i, 0], v[i, 1], v[i, 2] = b[i, c], b[i, c + 1], b[i, c + 2]
+    for j in range(n):  # L y = b
+        l0 = lb[j, 0]
+        y0, y1, y2 = v[j, 0] / l0, v[j, 1] / l0, v[j, 2] / l0
+        v[j, 0], v[j, 1], v[j, 2] = y0, y1, y2
+        for d in range(1, w + 1):
+            ld = lb[j, d]
+            v[j + d, 0] -= ld * y0
+            v[j + d, 1] -= ld * y1
+            v[j + d, 2] -= ld * y2
+    for i in range(n, n + w):
+        v[i, 0], v[i, 1], v[i, 2] = 0.0, 0.0, 0.0
+    for j in range(n - 1, -1, -1):  # L^T x = y
+        s0, s1, s2 = v[j, 0], v[j, 1], v[j, 2]
+        for d in range(1, w + 1):
+            ld = lb[j, d]
+            s0 -= ld * v[j + d, 0]
+            s1 -= ld * v[j + d, 1]
+            s2 -= ld * v[j + d, 2]
+        l0 = lb[j, 0]
+        v[j, 0], v[j, 1], v[j, 2] = s0 / l0, s1 / l0, s2 / l0
+    for i in range(n):
+        b[i, c], b[i, c + 1], b[i, c + 2] = v[i, 0], v[i, 1], v[i, 2]
+
+
 @kernel
 def band_solve(lb: FloatArray, w: int, b: FloatArray, v: FloatArray) -> None:
     """Solve L L^T x = b in place (b: one right-hand side per column), L by columns as `band_factor` leaves
-    it (n + w rows, the last w zero): each column's forward sweep along contiguous rows of lb, its backward
-    sweep a contiguous dot. v: work space of n + w values."""
+    it (n + w rows, the last w zero). Three columns at a time where none of them is zero (`_sweep3`), else
+    one at a time (`_sweep1`, which skips a zero column): the same result bit for bit. v: work space of
+    (n + w, 3) values."""
     n, m = b.shape
-    if v.size < n + w:  # the loops below do not check their bounds
-        raise ValueError("band_solve: v needs n + w values")
-    for c in range(m):
-        nonzero = False
-        for i in range(n):
-            v[i] = b[i, c]
-            nonzero = nonzero or v[i] != 0.0
-        if not nonzero:  # x = 0 (gumbel's adjoint columns on its first solve)
-            continue
-        for j in range(n):  # L y = b (rows past n take the padding's zeros)
-            yj = v[j] / lb[j, 0]
-            v[j] = yj
-            if yj != 0.0:
-                for d in range(1, w + 1):
-                    v[j + d] -= lb[j, d] * yj
-        for i in range(n, n + w):
-            v[i] = 0.0
-        for j in range(n - 1, -1, -1):  # L^T x = y
-            s = v[j]
-            for d in range(1, w + 1):
-                s -= lb[j, d] * v[j + d]
-            v[j] = s / lb[j, 0]
-        for i in range(n):
-            b[i, c] = v[i]
+    if v.shape[0] < n + w or v.shape[1] < 3:  # the loops below do not check their bounds
+        raise ValueError("band_solve: v needs (n + w, 3) values")
+    c = 0
+    while c < m:
+        together = c + 3 <= m
+        for k in range(c, min(c + 3, m)):
+            nonzero = False
+            for i in range(n):
+                if b[i, k] != 0.0:
+                    nonzero = True
+                    break
+            together = together and nonzero
+        if together:
+            _sweep3(lb, w, b, c, v)
+            c += 3
+        else:
+            _sweep1(lb, w, b, c, v)
+            c += 1
 
 
 @kernel
@@ -131,7 +187,7 @@ def _solve_mapped(
     v: FloatArray,
 ) -> None:  # fmt: skip
     """rhs <- K^-1 rhs on the nodes `free` the factor in lb was made for (0 elsewhere), lb in the compact
-    numbering comp; bc (nc, rhs' columns) and v (nc + wc): work space."""
+    numbering comp; bc (nc, rhs' columns) and v (nc + wc, 3): work space."""
     m = rhs.shape[1]
     for i in range(bc.shape[0]):
         for c in range(m):
@@ -202,7 +258,7 @@ def _work_offsets(
     """Where `film_stage`'s work arrays start in its float work space (the last entry: its size): gz, hv,
     gv; diag, f_u, f0, kp, the unclipped solution, a copy of p (n each); rhs and x (3 n each); the band
     factor (nc + wc rows of wc + 1); sub1, subw, the diagonal (nc each); the compact right-hand sides (3 nc);
-    the band solve's vector (nc + wc)."""
+    the band solve's vectors (nc + wc rows of 3)."""
     o0 = 0
     o1 = o0 + nzf
     o2 = o1 + nvf
@@ -220,7 +276,7 @@ def _work_offsets(
     o14 = o13 + nc
     o15 = o14 + nc
     o16 = o15 + 3 * nc
-    o17 = o16 + nc + wc
+    o17 = o16 + 3 * (nc + wc)
     return o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14, o15, o16, o17
 
 
@@ -276,7 +332,7 @@ def film_stage(
     subw = work[o[13] : o[14]]
     dd = work[o[14] : o[15]]
     bc = work[o[15] : o[15] + nc * ncol].reshape((nc, ncol))
-    v = work[o[16] : o[17]]
+    v = work[o[16] : o[17]].reshape((nc + wc, 3))
     cav = bwork[:n]
     not_fixed = bwork[n : 2 * n]
     for i in range(n):

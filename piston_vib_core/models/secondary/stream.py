@@ -49,6 +49,7 @@ from .geometry import FilmGrid, SkirtGeometry
 from .integrator import RECORD_FIELDS, SecondaryIntegrator
 from .params import SecondaryParams
 from .point_drive import PointDrive
+from .sample_points import cycle_angles, towards
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
@@ -152,15 +153,6 @@ def min_centred_gap_m(params: SecondaryParams, geom: SkirtGeometry) -> float:
     elif params.skirt_profile == "table" and params.skirt_profile_table is not None:
         z.append(np.array([p[0] for p in params.skirt_profile_table]))
     return float(np.min(params.clearance_m + geom.profile.drop_m(np.concatenate(z))))
-
-
-def _towards(a: float, d: float, b: float, fs: FloatArray) -> FloatArray:
-    """a + f d at the fractions fs, then b: a quantity at a sample's virtual points, then the sample's own value
-    (a + d, or the crank angle a + d wrapped), with `SecondaryStream._points`' arithmetic."""
-    out = np.empty(fs.size + 1)
-    out[:-1] = a + fs * d
-    out[-1] = b
-    return out
 
 
 class SecondaryStream:
@@ -341,7 +333,7 @@ class SecondaryStream:
             raise ValueError(f"sample time {t_s!r} is before the previous sample {last!r}")
         omega, alpha = self.speed.step(t_s, theta_rad, omega_rad_s)
         p = self.params
-        ts, th, ws, als, fs = self._points_one(t_s, theta_rad, omega, alpha)
+        ts, th, ws, als = self._points_one(t_s, theta_rad, omega, alpha)
         # sin and cos through numpy, as `process` has them; the rest point by point (`point_drive`)
         sn, cs = np.sin(th), np.cos(th)
         pd = self._point_drive
@@ -349,7 +341,9 @@ class SecondaryStream:
             gas = (pressure_pa - p.crankcase_pressure_pa) * p.piston_area_m2
         else:
             gas = pd.gas_from_torque(float(sn[-1]), float(cs[-1]), omega, alpha, torque_n_m)
-        gases = np.array([gas]) if self._last is None else _towards(self._last[4], gas - self._last[4], gas, fs)
+        gases = np.empty(ts.size)
+        towards(gas if self._last is None else self._last[4], 0.0 if self._last is None else gas - self._last[4], gas,
+                ts.size, gases)  # fmt: skip
         fd, md, tp, u, m12, a_pin, qr, y_pin, phd = pd.drive_all(sn, cs, ws, als, gases)
         fpin = self._pin_force(gases, a_pin, tp)
         start = self.integrator.last_point if self._last is not None else None
@@ -372,24 +366,21 @@ class SecondaryStream:
 
     def _points_one(
         self, t: float, theta: float, omega: float, alpha: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """`_points` of one sample: (t, theta, omega, alpha) at its virtual points, the sample last, and the
-        virtual points' fractions of the interval (the gas force is interpolated with them), as arrays, with
-        `_points`' arithmetic (the same bits)."""
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """`_points` of one sample: (t, theta, omega, alpha) at its virtual points, the sample last, as arrays,
+        with `_points`' arithmetic (`sample_points.towards`: the same bits)."""
         if self._last is None:
-            return np.array([t]), np.array([theta]), np.array([omega]), np.array([alpha]), np.empty(0)
+            return np.array([t]), np.array([theta]), np.array([omega]), np.array([alpha])
         t0, th0, w0, a0, _ = self._last
         d_theta = theta - th0
         d_theta -= TWO_PI * round(d_theta / TWO_PI)
         n = max(1, math.ceil(abs(d_theta) / self._max_step_rad - 1e-9))
-        fs = np.arange(1, n) / n
-        return (
-            _towards(t0, t - t0, t, fs),
-            _towards(th0, d_theta, theta, fs),
-            _towards(w0, omega - w0, omega, fs),
-            _towards(a0, alpha - a0, alpha, fs),
-            fs,
-        )
+        out = np.empty((4, n))
+        towards(t0, t - t0, t, n, out[0])
+        towards(th0, d_theta, theta, n, out[1])
+        towards(w0, omega - w0, omega, n, out[2])
+        towards(a0, alpha - a0, alpha, n, out[3])
+        return out[0], out[1], out[2], out[3]
 
     def _pin_force(self, gas: FloatArray, a_pin: FloatArray, tan_phi: FloatArray) -> FloatArray:
         """|F_pin| [N] for the pin friction: the rod force of the drive, |p_g A + m_p a_P| / cos phi (the
@@ -636,15 +627,10 @@ class SecondaryStream:
     def _cycle_angles(self, theta: FloatArray) -> FloatArray:
         """Accumulated cycle angle [rad]: the first sample's theta in [-2 pi, 2 pi), then wrapped increments
         (summed in order, as a running sum)."""
-        d = np.empty(theta.size)
-        d[1:] = theta[1:] - theta[:-1]
-        d[0] = 0.0 if self._angle is None else float(theta[0]) - self._theta_last
-        d -= TWO_PI * np.round(d / TWO_PI)
-        if self._angle is None:
-            d[0] = (float(theta[0]) + TWO_PI) % (2.0 * TWO_PI) - TWO_PI
-        else:
-            d[0] += self._angle
-        out = np.cumsum(d)
+        out = np.empty(theta.size)
+        theta = np.ascontiguousarray(theta, dtype=np.float64)
+        angle = self._angle
+        cycle_angles(theta, angle is not None, 0.0 if angle is None else angle, self._theta_last, out)
         self._angle = float(out[-1])
         self._theta_last = float(theta[-1])
         return out

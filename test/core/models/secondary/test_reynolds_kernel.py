@@ -83,12 +83,12 @@ def test_the_banded_cholesky_solves_like_a_dense_solve_and_the_same_interpreted(
     lb = np.empty((n + w, w + 1))
     assert rk.band_factor(diag, sub1, subw, w, lb)
     x = b.copy()
-    rk.band_solve(lb, w, x, np.empty(n + w))
+    rk.band_solve(lb, w, x, np.empty((n + w, 3)))
     assert np.allclose(a @ x, b, rtol=0, atol=1e-12 * np.abs(b).max())
     assert np.allclose(x, np.linalg.solve(a, b), rtol=1e-11)
     lb_i, x_i = np.empty((n + w, w + 1)), b.copy()
     assert rk.band_factor.py_func(diag, sub1, subw, w, lb_i)
-    rk.band_solve.py_func(lb_i, w, x_i, np.empty(n + w))
+    rk.band_solve.py_func(lb_i, w, x_i, np.empty((n + w, 3)))
     np.testing.assert_allclose(x_i, x, rtol=1e-14, atol=0)
     with pytest.raises(ValueError, match="n \\+ w rows"):  # too small a store is refused, not overrun
         rk.band_factor(diag, sub1, subw, w, np.empty((n, w + 1)))
@@ -96,7 +96,26 @@ def test_the_banded_cholesky_solves_like_a_dense_solve_and_the_same_interpreted(
     assert not rk.band_factor(diag, sub1, subw, w, lb)
 
 
-@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: the direct film takes its numpy path")
+@pytest.mark.parametrize("compiled", [True, False])
+def test_three_columns_solved_together_are_each_column_solved_alone_bit_for_bit(compiled: bool) -> None:
+    """`band_solve` runs three nonzero columns side by side (`_sweep3`) and the rest one by one (`_sweep1`,
+    which skips a zero column): any split of the columns gives the same bits."""
+    n, w = 8 * 23 * 2, 8
+    diag, sub1, subw, _ = _band(n, w, 3)
+    lb = np.empty((n + w, w + 1))
+    assert rk.band_factor(diag, sub1, subw, w, lb)
+    solve = rk.band_solve if compiled else rk.band_solve.py_func
+    b = np.random.default_rng(4).standard_normal((n, 7))
+    b[:, 4] = 0.0  # a zero column: the group it falls in goes one column at a time
+    together = b.copy()
+    solve(lb, w, together, np.empty((n + w, 3)))
+    for c in range(b.shape[1]):
+        alone = np.ascontiguousarray(b[:, c : c + 1])
+        solve(lb, w, alone, np.full((n + w, 3), np.nan))  # the work space's old contents do not matter
+        assert np.array_equal(alone[:, 0], together[:, c]), c
+    assert np.all(together[:, 4] == 0.0)
+
+
 @pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: the direct film takes its numpy path")
 def test_the_film_solve_refuses_a_work_space_too_small_rather_than_overrun_it() -> None:
     """film_stage and the band solve take their work space from the caller (they allocate nothing); one
@@ -111,8 +130,8 @@ def test_the_film_solve_refuses_a_work_space_too_small_rather_than_overrun_it() 
             with pytest.raises(ValueError, match="work space"):
                 fn(tuple(arrays[:-2]) + short, *STATES[0], True, np.zeros(14))
     lb = np.zeros((12, 3))
-    with pytest.raises(ValueError, match="n \\+ w values"):
-        rk.band_solve(lb, 2, np.ones((10, 1)), np.zeros(11))
+    with pytest.raises(ValueError, match="\\(n \\+ w, 3\\) values"):
+        rk.band_solve(lb, 2, np.ones((10, 1)), np.zeros((11, 3)))
 
 
 def test_a_stream_on_the_compiled_film_follows_the_numpy_film(monkeypatch: pytest.MonkeyPatch) -> None:
