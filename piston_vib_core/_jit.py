@@ -3,9 +3,13 @@ a helper numba inlines into its callers, and `noalloc_kernel`, a loop compiled w
 
 With numba installed, `kernel(fn)` is `numba.njit(fn, cache=True)`: compiled lazily at its first call
 (importing the package or `--help` compiles nothing), the machine code cached under a writable user
-directory, `$XDG_CACHE_HOME/piston_vib/numba-<numba version>` (default `~/.cache/...`), so a read-only
-install tree (a root-owned `colcon build` prefix) still caches and compilation happens once per installed
-version. A compilation prints one line on stderr with its duration. Without numba, or with the
+directory, `$XDG_CACHE_HOME/piston_vib/numba-<numba version>-<source digest>` (default `~/.cache/...`), so
+a read-only install tree (a root-owned `colcon build` prefix) still caches and compilation happens once per
+installed version. The digest is of this package's Python sources (`source_digest`): numba checks a cached
+kernel against its own file only, not against the files of the kernels it calls, so after a change to a
+callee in another file (`reynolds_kernel.film_eval`, called by `integrator.run_points`) it would load the
+caller's machine code with the old callee inside; a new digest is a new, empty cache instead. A compilation
+prints one line on stderr with its duration. Without numba, or with the
 environment variable PISTON_VIB_NO_JIT=1, `kernel(fn)` is `fn` itself, interpreted (the same results,
 slower): the first interpreted call says so once on stderr, never silently slow. Either way the plain
 function stays reachable as `.py_func` (the test suite runs both and compares them).
@@ -13,6 +17,7 @@ function stays reachable as `.py_func` (the test suite runs both and compares th
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import time
@@ -25,14 +30,27 @@ F = TypeVar("F", bound=Callable[..., Any])
 NO_JIT_ENV = "PISTON_VIB_NO_JIT"
 
 
+def source_digest(root: Path | None = None) -> str:
+    """12 hex digits of SHA-256 over the .py files under root (default: this package), their relative paths
+    and contents in path order: any change to any source gives another digest (about 2 ms for the core)."""
+    root = Path(__file__).resolve().parent if root is None else root
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def cache_dir() -> Path | None:
-    """Where numba's cache goes: $XDG_CACHE_HOME/piston_vib/numba-<version> (None without numba)."""
+    """Where numba's cache goes: $XDG_CACHE_HOME/piston_vib/numba-<version>-<source digest> (None without
+    numba). Caches of other versions and sources stay beside it (another install may use them); deleting
+    them is safe."""
     try:
         ver = metadata.version("numba")
     except metadata.PackageNotFoundError:
         return None
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "piston_vib" / f"numba-{ver}"
+    return Path(base) / "piston_vib" / f"numba-{ver}-{source_digest()}"
 
 
 def _load_numba() -> Any:

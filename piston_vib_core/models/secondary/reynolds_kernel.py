@@ -49,13 +49,18 @@ N_BOOK = 33
 
 @kernel
 def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb: FloatArray) -> bool:
-    """Cholesky L L^T of the symmetric band matrix with diagonal `diag`, first subdiagonal `sub1` and w-th
-    `subw` (A[j+1, j], A[j+w, j]; entries reaching past the matrix must be 0), bandwidth w >= 2, by columns:
-    lb[j, d] = L[j + d, j]. lb has n + w rows: the last w stay 0, so that no loop needs a bound at the
-    matrix's end (fixed trip counts, measured 20 % faster). False if not positive definite.
+    """L D L^T (L unit lower triangular) of the symmetric band matrix with diagonal `diag`, first subdiagonal
+    `sub1` and w-th `subw` (A[j+1, j], A[j+w, j]; entries reaching past the matrix must be 0), bandwidth
+    w >= 2, by columns: lb[j, d] = L[j + d, j] for d >= 1 and lb[j, 0] = 1 / D[j]. lb has n + w rows: the
+    last w stay 0, so that no loop needs a bound at the matrix's end (fixed trip counts, measured 20 %
+    faster). False if not positive definite (a pivot D[j] <= 0).
 
-    Right-looking: each column, once final, updates the band below it, along contiguous rows of lb (which
-    the compiled loop vectorises)."""
+    Right-looking: each column, once final, updates the band below it, along contiguous rows of lb. Why
+    L D L^T and the reciprocal pivot (decision, measured on 368 rows of bandwidth 8, machine B): the factor
+    and the substitutions are bound by their chains of dependent operations; without the square root a
+    column waits for one division instead of a square root and a division (10.3 against 12.5 us), and the
+    substitutions multiply (a third of a division's latency) and, with a unit diagonal, go forward with no
+    product on their chain (one column 4.6 against 6.2 us; three 6.8 against 7.8 us)."""
     n = diag.size
     if lb.shape[0] < n + w or lb.shape[1] < w + 1:  # the loops below do not check their bounds
         raise ValueError("band_factor: lb needs n + w rows and w + 1 columns")
@@ -70,24 +75,24 @@ def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb
         piv = lb[j, 0]
         if not piv > 0.0:
             return False
-        ljj = math.sqrt(piv)
-        lb[j, 0] = ljj
-        inv = 1.0 / ljj
-        for d in range(1, w + 1):
-            lb[j, d] *= inv
-        for d2 in range(1, w + 1):
-            lkj = lb[j, d2]
-            if lkj != 0.0:
+        r = 1.0 / piv
+        lb[j, 0] = r
+        for d2 in range(1, w + 1):  # A[k, i] -= A[k, j] A[i, j] / D[j] below the pivot
+            a = lb[j, d2]
+            if a != 0.0:
+                l_kj = a * r
                 k = j + d2
                 for d1 in range(d2, w + 1):
-                    lb[k, d1 - d2] -= lb[j, d1] * lkj
+                    lb[k, d1 - d2] -= lb[j, d1] * l_kj
+        for d in range(1, w + 1):
+            lb[j, d] *= r
     return True
 
 
 @inlined_kernel
 def _sweep1(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> None:
-    """Column c of b <- (L L^T)^-1 b[:, c] (`band_solve`), one column: its forward sweep along contiguous rows
-    of lb, its backward sweep a contiguous dot; v[:, 0] (n + w rows) the work vector."""
+    """Column c of b <- (L D L^T)^-1 b[:, c] (`band_solve`), one column: its forward sweep along contiguous
+    rows of lb, its backward sweep a contiguous dot; v[:, 0] (n + w rows) the work vector."""
     n = b.shape[0]
     nonzero = False
     for i in range(n):
@@ -95,19 +100,18 @@ def _sweep1(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> Non
         nonzero = nonzero or v[i, 0] != 0.0
     if not nonzero:  # x = 0 (gumbel's adjoint columns on its first solve)
         return
-    for j in range(n):  # L y = b (rows past n take the padding's zeros)
-        yj = v[j, 0] / lb[j, 0]
-        v[j, 0] = yj
+    for j in range(n):  # L y = b (unit diagonal; rows past n take the padding's zeros)
+        yj = v[j, 0]
         if yj != 0.0:
             for d in range(1, w + 1):
                 v[j + d, 0] -= lb[j, d] * yj
     for i in range(n, n + w):
         v[i, 0] = 0.0
-    for j in range(n - 1, -1, -1):  # L^T x = y
-        s = v[j, 0]
-        for d in range(1, w + 1):
-            s -= lb[j, d] * v[j + d, 0]
-        v[j, 0] = s / lb[j, 0]
+    for j in range(n - 1, -1, -1):  # L^T x = D^-1 y; the row just solved (d = 1) last, off the sum's chain
+        s = 0.0
+        for d in range(w, 1, -1):
+            s += lb[j, d] * v[j + d, 0]
+        v[j, 0] = v[j, 0] * lb[j, 0] - s - lb[j, 1] * v[j + 1, 0]
     for i in range(n):
         b[i, c] = v[i, 0]
 
@@ -115,16 +119,14 @@ def _sweep1(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> Non
 @inlined_kernel
 def _sweep3(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> None:
     """Columns c, c + 1, c + 2 of b solved together: `_sweep1`'s operations on each column in the same order
-    (the same bits), the three columns' chains interleaved. A sweep is bound by its dependency chain (a
-    division, then the update the next row waits for), so three chains side by side cost about half of three
-    apart (12.3 against 23.3 us for 368 rows of bandwidth 8, measured, machine B)."""
+    (the same bits), the three columns' chains interleaved. A sweep is bound by its dependency chain (the
+    update the next row waits for), so three chains side by side cost far less than three apart (6.8 against
+    13.8 us for 368 rows of bandwidth 8; 12.3 against 23.3 us when the chains held divisions; machine B)."""
     n = b.shape[0]
     for i in range(n):
         v[i, 0], v[i, 1], v[i, 2] = b[i, c], b[i, c + 1], b[i, c + 2]
     for j in range(n):  # L y = b
-        l0 = lb[j, 0]
-        y0, y1, y2 = v[j, 0] / l0, v[j, 1] / l0, v[j, 2] / l0
-        v[j, 0], v[j, 1], v[j, 2] = y0, y1, y2
+        y0, y1, y2 = v[j, 0], v[j, 1], v[j, 2]
         for d in range(1, w + 1):
             ld = lb[j, d]
             v[j + d, 0] -= ld * y0
@@ -132,25 +134,27 @@ def _sweep3(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> Non
             v[j + d, 2] -= ld * y2
     for i in range(n, n + w):
         v[i, 0], v[i, 1], v[i, 2] = 0.0, 0.0, 0.0
-    for j in range(n - 1, -1, -1):  # L^T x = y
-        s0, s1, s2 = v[j, 0], v[j, 1], v[j, 2]
-        for d in range(1, w + 1):
+    for j in range(n - 1, -1, -1):  # L^T x = D^-1 y
+        s0 = s1 = s2 = 0.0
+        for d in range(w, 1, -1):
             ld = lb[j, d]
-            s0 -= ld * v[j + d, 0]
-            s1 -= ld * v[j + d, 1]
-            s2 -= ld * v[j + d, 2]
-        l0 = lb[j, 0]
-        v[j, 0], v[j, 1], v[j, 2] = s0 / l0, s1 / l0, s2 / l0
+            s0 += ld * v[j + d, 0]
+            s1 += ld * v[j + d, 1]
+            s2 += ld * v[j + d, 2]
+        r, l1 = lb[j, 0], lb[j, 1]
+        v[j, 0] = v[j, 0] * r - s0 - l1 * v[j + 1, 0]
+        v[j, 1] = v[j, 1] * r - s1 - l1 * v[j + 1, 1]
+        v[j, 2] = v[j, 2] * r - s2 - l1 * v[j + 1, 2]
     for i in range(n):
         b[i, c], b[i, c + 1], b[i, c + 2] = v[i, 0], v[i, 1], v[i, 2]
 
 
 @kernel
 def band_solve(lb: FloatArray, w: int, b: FloatArray, v: FloatArray) -> None:
-    """Solve L L^T x = b in place (b: one right-hand side per column), L by columns as `band_factor` leaves
-    it (n + w rows, the last w zero). Three columns at a time where none of them is zero (`_sweep3`), else
-    one at a time (`_sweep1`, which skips a zero column): the same result bit for bit. v: work space of
-    (n + w, 3) values."""
+    """Solve L D L^T x = b in place (b: one right-hand side per column), L and 1 / D by columns as
+    `band_factor` leaves them (n + w rows, the last w zero). Three columns at a time where none of them is
+    zero (`_sweep3`), else one at a time (`_sweep1`, which skips a zero column): the same result bit for bit.
+    v: work space of (n + w, 3) values."""
     n, m = b.shape
     if v.shape[0] < n + w or v.shape[1] < 3:  # the loops below do not check their bounds
         raise ValueError("band_solve: v needs (n + w, 3) values")
@@ -468,43 +472,48 @@ def film_stage(
     res[R_CONVERGED] = 1.0 if converged else 0.0
     if jac:
         # film.adjoint_jacobian: lambda . (b_t, b_b, f_u, position_rhs)
+        # the force's (lam_f = x[:, 1]) and the moment's (lam_m = x[:, 2]) sums in one pass: each sum takes the
+        # same terms in the same order as a pass of its own (the face terms do not depend on lambda)
         pr = unconstrained  # reynolds.position_rhs reads the unclipped solution (gumbel), else p
-        for k in range(2):
-            lam = x[:, 1 + k]
-            jt = 0.0
-            jb = 0.0
-            ju = 0.0
-            for i in range(n):
-                jt += lam[i] * node[0, i]
-                jb += lam[i] * node[1, i]
-                ju += lam[i] * f_u[i]
-            pos_t = 0.0
-            pos_b = 0.0
-            for f in range(nzf):
-                a, b = zf_p[f], zf_q[f]
-                live = 1.0 if hz[f] > floor else 0.0
-                dpz = pr[a] - pr[b]
-                dgt = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[1, f] * live)
-                dgb = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[2, f] * live)
-                rt = dgt * dpz
-                rb = dgb * dpz
-                if wedge and u != 0.0:
-                    rt -= u * 6.0 * mu * geo_z[4, f] * geo_z[1, f] * live
-                    rb -= u * 6.0 * mu * geo_z[4, f] * geo_z[2, f] * live
-                pos_t += rt * (lam[b] - lam[a])
-                pos_b += rb * (lam[b] - lam[a])
-            for f in range(nvf):
-                a, b = vtf_p[f], vtf_q[f]
-                live = 1.0 if hv[f] > floor else 0.0
-                dpv = pr[a] - pr[b]
-                dgt = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[1, f] * live)
-                dgb = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[2, f] * live)
-                pos_t -= dgt * dpv * (lam[a] - lam[b])
-                pos_b -= dgb * dpv * (lam[a] - lam[b])
-            if k == 0:
-                res[2], res[3], res[6], res[8], res[9] = jt, jb, ju, pos_t, pos_b
-            else:
-                res[4], res[5], res[7], res[10], res[11] = jt, jb, ju, pos_t, pos_b
+        jt_f = jb_f = ju_f = jt_m = jb_m = ju_m = 0.0
+        for i in range(n):
+            lf, lm = x[i, 1], x[i, 2]
+            jt_f += lf * node[0, i]
+            jb_f += lf * node[1, i]
+            ju_f += lf * f_u[i]
+            jt_m += lm * node[0, i]
+            jb_m += lm * node[1, i]
+            ju_m += lm * f_u[i]
+        pt_f = pb_f = pt_m = pb_m = 0.0
+        for f in range(nzf):
+            a, b = zf_p[f], zf_q[f]
+            live = 1.0 if hz[f] > floor else 0.0
+            dpz = pr[a] - pr[b]
+            dgt = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[1, f] * live)
+            dgb = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[2, f] * live)
+            rt = dgt * dpz
+            rb = dgb * dpz
+            if wedge and u != 0.0:
+                rt -= u * 6.0 * mu * geo_z[4, f] * geo_z[1, f] * live
+                rb -= u * 6.0 * mu * geo_z[4, f] * geo_z[2, f] * live
+            dl_f, dl_m = x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+            pt_f += rt * dl_f
+            pb_f += rb * dl_f
+            pt_m += rt * dl_m
+            pb_m += rb * dl_m
+        for f in range(nvf):
+            a, b = vtf_p[f], vtf_q[f]
+            live = 1.0 if hv[f] > floor else 0.0
+            dpv = pr[a] - pr[b]
+            dgt = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[1, f] * live)
+            dgb = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[2, f] * live)
+            dl_f, dl_m = x[a, 1] - x[b, 1], x[a, 2] - x[b, 2]
+            pt_f -= dgt * dpv * dl_f
+            pb_f -= dgb * dpv * dl_f
+            pt_m -= dgt * dpv * dl_m
+            pb_m -= dgb * dpv * dl_m
+        res[2], res[3], res[6], res[8], res[9] = jt_f, jb_f, ju_f, pt_f, pb_f
+        res[4], res[5], res[7], res[10], res[11] = jt_m, jb_m, ju_m, pt_m, pb_m
     finite = True
     for i in range(n):
         if not math.isfinite(p_out[i]):

@@ -1,5 +1,5 @@
 """The direct film's compiled solve (reynolds_kernel.py) against its numpy reference (reynolds.py, film.py)
-and its banded Cholesky against numpy's dense solve and against itself interpreted."""
+and its banded L D L^T factor against numpy's dense solve and against itself interpreted."""
 
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def _band(n: int, w: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return diag, sub1, subw, a
 
 
-def test_the_banded_cholesky_solves_like_a_dense_solve_and_the_same_interpreted() -> None:
+def test_the_banded_factor_solves_like_a_dense_solve_and_the_same_interpreted() -> None:
     n, w = 9 * 25 * 2, 9
     diag, sub1, subw, a = _band(n, w, 1)
     b = np.random.default_rng(2).random((n, 3))
