@@ -7,9 +7,10 @@ interpreted). For cavitation reynolds, gumbel and none on a rigid skirt; jfo, th
 rupture's film fraction take the numpy path.
 
 Why by hand: LAPACK's banded Cholesky through scipy (`pbsv`) takes longer on its own than this kernel's whole
-call, and the numpy solver around it adds the band's assembly and masking: 104-112 us for `pbsv` alone, 253-300
-us a numpy call, 55-66 us a compiled one (`bench/secondary_throughput.py`'s film_call_us, lu2018, 17 x 25 nodes
-per pad, bandwidth 9; the compiled band leaves the fixed nodes out, bandwidth 8).
+call, and the numpy solver around it adds the band's assembly and masking: 104-121 us for `pbsv` alone, 253-338
+us a numpy call, 52-66 us a compiled one; in the latest run 0.17 of the numpy call's time
+(`bench/secondary_throughput.py`'s film_call_us, lu2018, 17 x 25 nodes per pad, bandwidth 9; the compiled band
+leaves the fixed nodes out, bandwidth 8).
 """
 
 from __future__ import annotations
