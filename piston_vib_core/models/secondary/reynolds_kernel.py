@@ -256,6 +256,17 @@ def _apply(
         out[b] -= gz[f] * p[a]
 
 
+@inlined_kernel
+def _face_slopes(geo: FloatArray, h: float, f: int, floor: float, dp: float) -> tuple[float, float, float]:
+    """A face's conductance g = geo[3] h^3 differentiated in e_t and e_b (h = base - e_t cw_t - e_b cw_b, zero
+    where the film is at its floor), times the pressure difference dp across it; and whether h is above the
+    floor (1.0 or 0.0). The position Jacobian's term of each face (`film_stage`)."""
+    live = 1.0 if h > floor else 0.0
+    dgt = 3.0 * geo[3, f] * h * h * (-geo[1, f] * live)
+    dgb = 3.0 * geo[3, f] * h * h * (-geo[2, f] * live)
+    return dgt * dp, dgb * dp, live
+
+
 @kernel
 def _work_offsets(
     n: int, nzf: int, nvf: int, nc: int, wc: int
@@ -488,12 +499,7 @@ def film_stage(
         pt_f = pb_f = pt_m = pb_m = 0.0
         for f in range(nzf):
             a, b = zf_p[f], zf_q[f]
-            live = 1.0 if hz[f] > floor else 0.0
-            dpz = pr[a] - pr[b]
-            dgt = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[1, f] * live)
-            dgb = 3.0 * geo_z[3, f] * hz[f] * hz[f] * (-geo_z[2, f] * live)
-            rt = dgt * dpz
-            rb = dgb * dpz
+            rt, rb, live = _face_slopes(geo_z, hz[f], f, floor, pr[a] - pr[b])
             if wedge and u != 0.0:
                 rt -= u * 6.0 * mu * geo_z[4, f] * geo_z[1, f] * live
                 rb -= u * 6.0 * mu * geo_z[4, f] * geo_z[2, f] * live
@@ -504,15 +510,12 @@ def film_stage(
             pb_m += rb * dl_m
         for f in range(nvf):
             a, b = vtf_p[f], vtf_q[f]
-            live = 1.0 if hv[f] > floor else 0.0
-            dpv = pr[a] - pr[b]
-            dgt = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[1, f] * live)
-            dgb = 3.0 * geo_v[3, f] * hv[f] * hv[f] * (-geo_v[2, f] * live)
+            st, sb, _ = _face_slopes(geo_v, hv[f], f, floor, pr[a] - pr[b])
             dl_f, dl_m = x[a, 1] - x[b, 1], x[a, 2] - x[b, 2]
-            pt_f -= dgt * dpv * dl_f
-            pb_f -= dgb * dpv * dl_f
-            pt_m -= dgt * dpv * dl_m
-            pb_m -= dgb * dpv * dl_m
+            pt_f -= st * dl_f
+            pb_f -= sb * dl_f
+            pt_m -= st * dl_m
+            pb_m -= sb * dl_m
         res[2], res[3], res[6], res[8], res[9] = jt_f, jb_f, ju_f, pt_f, pb_f
         res[4], res[5], res[7], res[10], res[11] = jt_m, jb_m, ju_m, pt_m, pb_m
     finite = True

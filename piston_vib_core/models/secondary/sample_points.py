@@ -2,10 +2,11 @@
 
 `SecondaryStream.step` inserts virtual points where a sample's interval exceeds integrator_max_step_deg
 (37 points at 18 deg per sample and the default 0.5 deg), as `process` does on whole arrays
-(`SecondaryStream._points`). Built with numpy, those few values cost about 11 us a sample in call
-overhead, against about 1 us here (measured, machine B). `towards` has `_points`' arithmetic operation by
-operation (the point at fraction f = k / n of an interval is a + f d), so `step` and `process` give the
-same bits; `cycle_angles` is the only implementation of the cycle angle, used by both.
+(`SecondaryStream._points`). Built with numpy, those few values cost 11.0 us a sample in call overhead,
+against 3.9 us here, and the cycle angle 7.4 against 1.4 us (timeit, 37 points, machine B). `towards` has
+`_points`' arithmetic operation by operation (the point at fraction f = k / n of an interval is a + f d), so
+`step` and `process` give the same bits; `cycle_angles` is the only implementation of the cycle angle, used
+by both.
 """
 
 from __future__ import annotations

@@ -342,8 +342,8 @@ class SecondaryStream:
         else:
             gas = pd.gas_from_torque(float(sn[-1]), float(cs[-1]), omega, alpha, torque_n_m)
         gases = np.empty(ts.size)
-        towards(gas if self._last is None else self._last[4], 0.0 if self._last is None else gas - self._last[4], gas,
-                ts.size, gases)  # fmt: skip
+        gas0 = gas if self._last is None else self._last[4]
+        towards(gas0, gas - gas0, gas, ts.size, gases)
         fd, md, tp, u, m12, a_pin, qr, y_pin, phd = pd.drive_all(sn, cs, ws, als, gases)
         fpin = self._pin_force(gases, a_pin, tp)
         start = self.integrator.last_point if self._last is not None else None
