@@ -121,8 +121,9 @@ def _sweep1(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> Non
 def _sweep3(lb: FloatArray, w: int, b: FloatArray, c: int, v: FloatArray) -> None:
     """Columns c, c + 1, c + 2 of b solved together: `_sweep1`'s operations on each column in the same order
     (the same bits), the three columns' chains interleaved. A sweep is bound by its dependency chain (the
-    update the next row waits for), so three chains side by side cost far less than three apart (6.8 against
-    13.8 us for 368 rows of bandwidth 8; 12.3 against 23.3 us when the chains held divisions; machine B)."""
+    update the next row waits for), so three chains side by side cost far less than three apart (6.8 us for
+    368 rows of bandwidth 8, where one column takes 4.6 us; 12.3 against 23.3 us when the chains held
+    divisions; machine B)."""
     n = b.shape[0]
     for i in range(n):
         v[i, 0], v[i, 1], v[i, 2] = b[i, c], b[i, c + 1], b[i, c + 2]
