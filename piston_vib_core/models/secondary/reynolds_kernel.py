@@ -61,7 +61,8 @@ def band_factor(diag: FloatArray, sub1: FloatArray, subw: FloatArray, w: int, lb
     and the substitutions are bound by their chains of dependent operations; without the square root a
     column waits for one division instead of a square root and a division (10.3 against 12.5 us), and the
     substitutions multiply (a third of a division's latency) and, with a unit diagonal, go forward with no
-    product on their chain (one column 4.6 against 6.2 us; three 6.8 against 7.8 us)."""
+    product on their chain (one column 4.6 us, against 6.2 us for L L^T with reciprocal pivots and 7.5 us
+    with divisions; three columns together 6.8 against 7.8 us for L L^T)."""
     n = diag.size
     if lb.shape[0] < n + w or lb.shape[1] < w + 1:  # the loops below do not check their bounds
         raise ValueError("band_factor: lb needs n + w rows and w + 1 columns")
