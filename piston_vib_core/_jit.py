@@ -8,8 +8,12 @@ a read-only install tree (a root-owned `colcon build` prefix) still caches and c
 installed version. The digest is of this package's Python sources (`source_digest`): numba checks a cached
 kernel against its own file only, not against the files of the kernels it calls, so after a change to a
 callee in another file (`reynolds_kernel.film_eval`, called by `integrator.run_points`) it would load the
-caller's machine code with the old callee inside; a new digest is a new, empty cache instead. A compilation
-prints one line on stderr with its duration. Without numba, or with the
+caller's machine code with the old callee inside; a new digest is a new, empty cache instead. So the caches
+of earlier versions would pile up beside it (about 13 MB each with the secondary model): each import stamps
+its cache as used, and the first compilation in a process deletes the other caches beyond the
+CACHE_KEEP_OTHERS most recently used, and those unused for CACHE_KEEP_DAYS (`prune_caches`; another install
+whose cache went compiles again, once). A compilation prints one line on stderr with its duration, a
+deletion one line with what it freed. Without numba, or with the
 environment variable PISTON_VIB_NO_JIT=1, `kernel(fn)` is `fn` itself, interpreted (the same results,
 slower): the first interpreted call says so once on stderr, never silently slow. Either way the plain
 function stays reachable as `.py_func` (the test suite runs both and compares them).
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -28,6 +33,9 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 NO_JIT_ENV = "PISTON_VIB_NO_JIT"
+CACHE_KEEP_OTHERS = 4  # other versions' numba caches kept beside this one, the most recently used
+CACHE_KEEP_DAYS = 30.0  # and of those only the ones used within this many days
+USED_STAMP = "last_used"  # a file in each cache, touched by every import that uses it
 
 
 def source_digest(root: Path | None = None) -> str:
@@ -43,14 +51,87 @@ def source_digest(root: Path | None = None) -> str:
 
 def cache_dir() -> Path | None:
     """Where numba's cache goes: $XDG_CACHE_HOME/piston_vib/numba-<version>-<source digest> (None without
-    numba). Caches of other versions and sources stay beside it (another install may use them); deleting
-    them is safe."""
+    numba). Caches of other versions and sources stay beside it, as far as `prune_caches` keeps them; deleting
+    them by hand is safe too."""
     try:
         ver = metadata.version("numba")
     except metadata.PackageNotFoundError:
         return None
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "piston_vib" / f"numba-{ver}-{source_digest()}"
+
+
+def mark_used(folder: Path) -> None:
+    """Stamp a cache as used now (its USED_STAMP file's time). A cache home that cannot be written is left as it
+    is: numba then says itself that it cannot cache."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / USED_STAMP).touch()
+    except OSError:
+        pass
+
+
+def last_used_s(folder: Path) -> float:
+    """When a cache was last used [s since the epoch]: its stamp's time, else (made before stamps) the
+    folder's own."""
+    for path in (folder / USED_STAMP, folder):
+        try:
+            return path.stat().st_mtime
+        except OSError:
+            continue
+    return 0.0
+
+
+def prune_caches(folder: Path, now_s: float | None = None) -> list[Path]:
+    """Delete the numba caches beside `folder` (the `numba-*` folders of other versions and sources; never
+    `folder` itself, never the film tables) that are beyond the CACHE_KEEP_OTHERS most recently used or
+    unused for CACHE_KEEP_DAYS. Returns the folders deleted."""
+    now_s = time.time() if now_s is None else now_s
+    try:
+        others = [p for p in folder.parent.glob("numba-*") if p.is_dir() and p.name != folder.name]
+    except OSError:
+        return []
+    used = {p: last_used_s(p) for p in others}
+    others.sort(key=lambda p: used[p], reverse=True)
+    deleted = []
+    for rank, path in enumerate(others):
+        if rank >= CACHE_KEEP_OTHERS or now_s - used[path] > CACHE_KEEP_DAYS * 86400.0:
+            shutil.rmtree(path, ignore_errors=True)
+            if not path.exists():
+                deleted.append(path)
+    return deleted
+
+
+def _folder_mb(folder: Path) -> float:
+    """A folder's files' size [MB]; what another process deletes meanwhile counts nothing."""
+    total = 0
+    for path in folder.rglob("*"):
+        try:
+            total += path.stat().st_size if path.is_file() else 0
+        except OSError:
+            continue
+    return total / 1e6
+
+
+def _prune_after_compiling() -> None:
+    """The first compilation's housekeeping: prune the other caches of our cache home (not of a folder the
+    caller chose with NUMBA_CACHE_DIR), one line on stderr if any went."""
+    folder = cache_dir()
+    if folder is None or os.environ.get("NUMBA_CACHE_DIR") != str(folder):
+        return
+    try:
+        sizes = {p: _folder_mb(p) for p in folder.parent.glob("numba-*") if p.is_dir()}
+    except OSError:  # the cache home gone meanwhile: nothing to prune
+        return
+    deleted = prune_caches(folder)
+    if deleted:
+        freed = sum(sizes.get(p, 0.0) for p in deleted)
+        print(
+            f"piston_vib: deleted {len(deleted)} kernel cache(s) of other versions ({freed:.0f} MB) in "
+            f"{folder.parent}: unused for {CACHE_KEEP_DAYS:.0f} days or beyond the {CACHE_KEEP_OTHERS} most "
+            "recently used",
+            file=sys.stderr,
+        )
 
 
 def _load_numba() -> Any:
@@ -61,6 +142,8 @@ def _load_numba() -> Any:
         return None
     # numba reads NUMBA_CACHE_DIR when it is imported; a caller's own setting wins.
     os.environ.setdefault("NUMBA_CACHE_DIR", str(folder))
+    if os.environ["NUMBA_CACHE_DIR"] == str(folder):
+        mark_used(folder)
     try:
         import numba
     except ImportError:
@@ -91,6 +174,7 @@ class _CompileReport:
         self.depth = 0
         self.start = 0.0
         self.name = ""
+        self.pruned = False
 
     def on_start(self, name: str) -> None:
         if self.depth == 0:
@@ -107,6 +191,9 @@ class _CompileReport:
                 f"(cached in {os.environ.get('NUMBA_CACHE_DIR')}: once per installed version)",
                 file=sys.stderr,
             )
+            if not self.pruned:
+                self.pruned = True
+                _prune_after_compiling()
 
 
 _REPORT = _CompileReport()

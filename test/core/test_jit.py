@@ -1,0 +1,101 @@
+"""The kernel cache's housekeeping (piston_vib_core/_jit.py): each import stamps its cache as used, the first
+compilation in a process deletes the other versions' caches beyond the most recently used few and those
+long unused."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from piston_vib_core import _jit
+
+DAY_S = 86400.0
+
+
+def _cache(home: Path, name: str, used_days_ago: float | None, now_s: float, stamped: bool = True) -> Path:
+    """A fake cache folder with one file, last used that many days before now (None: just made)."""
+    folder = home / name
+    folder.mkdir(parents=True)
+    (folder / "kernel.nbi").write_bytes(b"x" * 1000)
+    if used_days_ago is not None:
+        when = now_s - used_days_ago * DAY_S
+        if stamped:
+            (folder / _jit.USED_STAMP).touch()
+            os.utime(folder / _jit.USED_STAMP, (when, when))
+        os.utime(folder, (when, when))
+    return folder
+
+
+def test_prune_keeps_this_cache_the_most_recent_others_and_no_long_unused_one(tmp_path: Path) -> None:
+    now = time.time()
+    current = _cache(tmp_path, "numba-0.68.1-000000000000", 400.0, now)  # never deleted, however old
+    recent = [_cache(tmp_path, f"numba-0.68.1-00000000000{i}", 1.0 + i, now) for i in range(1, 6)]
+    stale = _cache(tmp_path, "numba-0.60.0-aaaaaaaaaaaa", _jit.CACHE_KEEP_DAYS + 1.0, now)
+    legacy = _cache(tmp_path, "numba-0.68.1", 2.5, now, stamped=False)  # from before stamps: the folder's time
+    table = tmp_path / "secondary_film_0123.npz"
+    table.write_bytes(b"table")
+    other = tmp_path / "notes"
+    other.mkdir()
+    deleted = _jit.prune_caches(current, now_s=now)
+    kept = {p.name for p in tmp_path.iterdir()}
+    # by last use: recent[0] (2 days), legacy (2.5), recent[1] (3), recent[2] (4) kept; recent[3], recent[4]
+    # beyond the 4 most recent; stale too old
+    assert sorted(p.name for p in deleted) == sorted(p.name for p in (recent[3], recent[4], stale))
+    assert kept == {current.name, recent[0].name, legacy.name, recent[1].name, recent[2].name, table.name, "notes"}
+    assert _jit.CACHE_KEEP_OTHERS == 4
+
+
+def test_prune_of_a_cache_home_with_nothing_else_deletes_nothing(tmp_path: Path) -> None:
+    current = _cache(tmp_path, "numba-0.68.1-000000000000", None, time.time())
+    assert _jit.prune_caches(current) == []
+    assert _jit.prune_caches(tmp_path / "missing" / "numba-x") == []  # no cache home yet
+    assert current.exists()
+
+
+@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: nothing is cached")
+def test_an_import_stamps_its_cache_and_the_first_compilation_prunes_the_others(tmp_path: Path) -> None:
+    """Real processes on a cache home seeded with an old cache and a long-unused one: importing the core
+    stamps its own cache and deletes nothing; a compilation deletes the long-unused one and says so."""
+    home = tmp_path / "piston_vib"
+    now = time.time()
+    recent = _cache(home, "numba-0.0.1-111111111111", 3.0, now)
+    stale = _cache(home, "numba-0.0.1-222222222222", _jit.CACHE_KEEP_DAYS + 5.0, now)
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    importing = subprocess.run(
+        [sys.executable, "-c", "from piston_vib_core import _jit; print(_jit.cache_dir())"],
+        env=env, capture_output=True, text=True, check=True, timeout=120,
+    )  # fmt: skip
+    mine = Path(importing.stdout.strip())
+    assert (mine / _jit.USED_STAMP).stat().st_mtime >= now - 1.0
+    assert stale.exists() and "deleted" not in importing.stderr  # an import deletes nothing
+    compiling = "import numpy as np\nfrom piston_vib_core.models.secondary.sample_points import towards\n"
+    compiling += "out = np.empty(3)\ntowards(0.0, 3.0, 3.0, 3, out)\nprint(out.tolist())"
+    proc = subprocess.run([sys.executable, "-c", compiling], env=env, capture_output=True, text=True, check=True,
+                          timeout=300)  # fmt: skip
+    assert proc.stdout.strip() == "[1.0, 2.0, 3.0]"
+    assert "compiled the kernel towards" in proc.stderr
+    assert f"deleted 1 kernel cache(s) of other versions (0 MB) in {home}" in proc.stderr
+    assert not stale.exists() and recent.exists() and mine.exists()
+
+
+@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: nothing is cached")
+def test_a_cache_folder_the_caller_chose_is_neither_stamped_nor_pruned(tmp_path: Path) -> None:
+    """NUMBA_CACHE_DIR set by the caller wins: its folder is the caller's business, and so are ours."""
+    home = tmp_path / "xdg" / "piston_vib"
+    stale = _cache(home, "numba-0.0.1-222222222222", _jit.CACHE_KEEP_DAYS + 5.0, time.time())
+    env = {k: v for k, v in os.environ.items() if k != _jit.NO_JIT_ENV}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "chosen")
+    code = "import numpy as np\nfrom piston_vib_core.models.secondary.sample_points import towards\n"
+    code += "towards(0.0, 1.0, 1.0, 2, np.empty(2))"
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                          timeout=300)  # fmt: skip
+    assert "compiled the kernel towards" in proc.stderr and "deleted" not in proc.stderr
+    assert stale.exists()
+    assert not any(p.name == _jit.USED_STAMP for p in (tmp_path / "chosen").rglob("*"))
