@@ -1,7 +1,7 @@
 """The decorator for the core's compiled kernels: `kernel` (with two variants for the hot loop: `inlined_kernel`,
 a helper numba inlines into its callers, and `noalloc_kernel`, a loop compiled without numba's runtime).
 
-With numba installed, `kernel(fn)` is `numba.njit(fn, cache=True)`: compiled lazily at its first call
+With numba installed, `kernel(fn)` is `numba.njit(fn, cache=True, nogil=True)`: compiled lazily at its first call
 (importing the package or `--help` compiles nothing), the machine code cached under a writable user
 directory, `$XDG_CACHE_HOME/piston_vib/numba-<numba version>-<source digest>` (default `~/.cache/...`), so
 a read-only install tree (a root-owned `colcon build` prefix) still caches and compilation happens once per
@@ -12,8 +12,11 @@ caller's machine code with the old callee inside; a new digest is a new, empty c
 of earlier versions would pile up beside it (about 13 MB each with the secondary model): each import stamps
 its cache as used, and the first compilation in a process deletes the other caches beyond the
 CACHE_KEEP_OTHERS most recently used, and those unused for CACHE_KEEP_DAYS (`prune_caches`; another install
-whose cache went compiles again, once). A compilation prints one line on stderr with its duration, a
-deletion one line with what it freed. Without numba, or with the
+whose cache went compiles again, once). numba takes the folder from NUMBA_CACHE_DIR (a caller's own setting
+wins), re-read here in case numba was imported first. A folder that cannot be written would send numba to
+its next choice, `__pycache__` beside the sources, keyed by each file alone: then nothing is cached, said
+once on stderr at import. A compilation prints one line on stderr with its duration, a deletion one line
+with what it freed. Without numba, or with the
 environment variable PISTON_VIB_NO_JIT=1, `kernel(fn)` is `fn` itself, interpreted (the same results,
 slower): the first interpreted call says so once on stderr, never silently slow. Either way the plain
 function stays reachable as `.py_func` (the test suite runs both and compares them).
@@ -61,14 +64,15 @@ def cache_dir() -> Path | None:
     return Path(base) / "piston_vib" / f"numba-{ver}-{source_digest()}"
 
 
-def mark_used(folder: Path) -> None:
-    """Stamp a cache as used now (its USED_STAMP file's time). A cache home that cannot be written is left as it
-    is: numba then says itself that it cannot cache."""
+def mark_used(folder: Path) -> str | None:
+    """Stamp a cache as used now (its USED_STAMP file's time). Returns None, or why the folder cannot be
+    written (then nothing is cached: `_load_numba`)."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / USED_STAMP).touch()
-    except OSError:
-        pass
+    except OSError as exc:
+        return f"{type(exc).__name__}: {exc.strerror or exc}"
+    return None
 
 
 def last_used_s(folder: Path) -> float:
@@ -117,7 +121,7 @@ def _prune_after_compiling() -> None:
     """The first compilation's housekeeping: prune the other caches of our cache home (not of a folder the
     caller chose with NUMBA_CACHE_DIR), one line on stderr if any went."""
     folder = cache_dir()
-    if folder is None or os.environ.get("NUMBA_CACHE_DIR") != str(folder):
+    if folder is None or not _CACHE or os.environ.get("NUMBA_CACHE_DIR") != str(folder):
         return
     try:
         sizes = {p: _folder_mb(p) for p in folder.parent.glob("numba-*") if p.is_dir()}
@@ -134,26 +138,41 @@ def _prune_after_compiling() -> None:
         )
 
 
-def _load_numba() -> Any:
+def _load_numba() -> tuple[Any, str | None]:
+    """(numba or None, why our cache cannot be written or None)."""
     if os.environ.get(NO_JIT_ENV, "") not in ("", "0"):
-        return None
+        return None, None
     folder = cache_dir()
     if folder is None:
-        return None
-    # numba reads NUMBA_CACHE_DIR when it is imported; a caller's own setting wins.
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(folder))
-    if os.environ["NUMBA_CACHE_DIR"] == str(folder):
-        mark_used(folder)
+        return None, None
+    # numba reads NUMBA_CACHE_DIR when it is imported, and again when it compiles; a caller's own setting wins
+    ours = "NUMBA_CACHE_DIR" not in os.environ
+    unwritable = mark_used(folder) if ours else None
+    if ours:
+        os.environ["NUMBA_CACHE_DIR"] = str(folder)
     try:
         import numba
+        from numba.core import config
     except ImportError:
-        return None
-    return numba
+        return None, None
+    # numba imported before this package read the environment without our folder, and it picks a kernel's
+    # cache folder when the kernel is decorated: without this the kernels would cache beside their sources,
+    # keyed by their own file only (the stale callee of `source_digest`)
+    config.reload_config()
+    return numba, unwritable
 
 
-_numba = _load_numba()
+_numba, _UNWRITABLE = _load_numba()
 COMPILED = _numba is not None
+# a cache folder numba cannot write would send it to its next choice, beside the sources: then cache nothing
+_CACHE = _UNWRITABLE is None
 _said_interpreted = False
+if COMPILED and not _CACHE:
+    print(
+        f"piston_vib: the kernel cache {cache_dir()} cannot be written ({_UNWRITABLE}): the kernels compile anew "
+        "in every process (set XDG_CACHE_HOME or NUMBA_CACHE_DIR to a writable folder)",
+        file=sys.stderr,
+    )
 
 
 def _say_interpreted() -> None:
@@ -186,9 +205,11 @@ class _CompileReport:
         self.depth -= 1
         if self.depth == 0:
             took = time.perf_counter() - self.start
+            where = (
+                f"cached in {os.environ.get('NUMBA_CACHE_DIR')}: once per installed version" if _CACHE else "not cached"
+            )
             print(
-                f"piston_vib: compiled the kernel {self.name} and its callees in {took:.1f} s "
-                f"(cached in {os.environ.get('NUMBA_CACHE_DIR')}: once per installed version)",
+                f"piston_vib: compiled the kernel {self.name} and its callees in {took:.1f} s ({where})",
                 file=sys.stderr,
             )
             if not self.pruned:
@@ -221,7 +242,7 @@ if _numba is not None:
 def kernel(fn: F) -> F:
     """Compile `fn` with numba (cached, lazily) where numba imports; else `fn`, said once on stderr."""
     if _numba is not None:
-        return _numba.njit(cache=True, nogil=True)(fn)
+        return _numba.njit(cache=_CACHE, nogil=True)(fn)
     return _interpreted(fn)
 
 
@@ -238,7 +259,7 @@ def noalloc_kernel(fn: F) -> F:
     space from its caller for that: `reynolds_kernel.work_sizes`); the arrays it receives only lend it their
     data."""
     if _numba is not None:
-        return _numba.njit(cache=True, nogil=True, _nrt=False)(fn)
+        return _numba.njit(cache=_CACHE, nogil=True, _nrt=False)(fn)
     return _interpreted(fn)
 
 
@@ -248,7 +269,7 @@ def inlined_kernel(fn: F) -> F:
     loop of its own: 0.9 us a call inlined against 1.6 us called (inside the step loop the rate did not move
     measurably; the loop compiles faster)."""
     if _numba is not None:
-        return _numba.njit(cache=True, nogil=True, inline="always")(fn)
+        return _numba.njit(cache=_CACHE, nogil=True, inline="always")(fn)
     return _interpreted(fn)
 
 

@@ -5,6 +5,7 @@ long unused."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -99,3 +100,59 @@ def test_a_cache_folder_the_caller_chose_is_neither_stamped_nor_pruned(tmp_path:
     assert "compiled the kernel towards" in proc.stderr and "deleted" not in proc.stderr
     assert stale.exists()
     assert not any(p.name == _jit.USED_STAMP for p in (tmp_path / "chosen").rglob("*"))
+
+
+def _copy_of_the_core(tmp_path: Path) -> Path:
+    """The core's sources copied under tmp_path/src (no __pycache__): a run from there caches nothing in the
+    checkout, and what it writes beside its sources can be seen."""
+    root = tmp_path / "src"
+    shutil.copytree(Path(_jit.__file__).parent, root / "piston_vib_core", ignore=shutil.ignore_patterns("__pycache__"))
+    return root
+
+
+CALL_TOWARDS = (
+    "import numpy as np\nfrom piston_vib_core.models.secondary.sample_points import towards\n"
+    "out = np.empty(3)\ntowards(0.0, 3.0, 3.0, 3, out)\nprint(out.tolist())\n"
+)
+
+
+def _run_copy(root: Path, env: dict[str, str], first: str = "") -> subprocess.CompletedProcess[str]:
+    code = f"import sys\nsys.path.insert(0, {str(root)!r})\n{first}\n" + CALL_TOWARDS
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                          timeout=300)  # fmt: skip
+
+
+def _beside_sources(root: Path) -> list[Path]:
+    return list(root.rglob("*.nbi"))
+
+
+@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: nothing is cached")
+def test_with_numba_imported_first_the_kernels_still_cache_in_our_folder(tmp_path: Path) -> None:
+    """numba imported before the package has read its environment already: the kernels must not cache beside
+    their sources (keyed by their own file alone), but in the digest's folder."""
+    root = _copy_of_the_core(tmp_path)
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+    proc = _run_copy(root, env, first="import numba")
+    assert proc.stdout.strip() == "[1.0, 2.0, 3.0]"
+    assert _beside_sources(root) == []
+    ours = list((tmp_path / "xdg" / "piston_vib").glob("numba-*/**/*towards*.nbi"))
+    assert len(ours) == 1, proc.stderr
+
+
+@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: nothing is cached")
+def test_a_cache_home_that_cannot_be_written_caches_nothing_and_says_so(tmp_path: Path) -> None:
+    """XDG_CACHE_HOME on a file (no folder can be made there, root or not): one line at import says the kernels
+    compile in every process; the compilation says it is not cached; nothing lands beside the sources."""
+    root = _copy_of_the_core(tmp_path)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
+    env["XDG_CACHE_HOME"] = str(blocker)
+    for _ in range(2):  # the second process compiles again: nothing was cached
+        proc = _run_copy(root, env)
+        assert proc.stdout.strip() == "[1.0, 2.0, 3.0]"
+        lines = proc.stderr.splitlines()
+        assert sum("cannot be written" in line for line in lines) == 1, proc.stderr
+        assert any("compiled the kernel towards" in line and "not cached" in line for line in lines), proc.stderr
+        assert _beside_sources(root) == []
