@@ -146,7 +146,8 @@ def _load_numba() -> tuple[Any, str | None]:
     if folder is None:
         return None, None
     # numba reads NUMBA_CACHE_DIR when it is imported, and again when it compiles; a caller's own setting wins
-    ours = "NUMBA_CACHE_DIR" not in os.environ
+    # (ours too when it names our folder: a child process of ours inherits it)
+    ours = os.environ.get("NUMBA_CACHE_DIR") in (None, str(folder))
     unwritable = mark_used(folder) if ours else None
     if ours:
         os.environ["NUMBA_CACHE_DIR"] = str(folder)

@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import time
+from importlib import metadata
 from pathlib import Path
 
 import pytest
@@ -149,7 +150,10 @@ def test_a_cache_home_that_cannot_be_written_caches_nothing_and_says_so(tmp_path
     blocker.write_text("not a folder")
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
     env["XDG_CACHE_HOME"] = str(blocker)
-    for _ in range(2):  # the second process compiles again: nothing was cached
+    for child in (False, True):  # the second process compiles again: nothing was cached
+        if child:  # as a child process of ours sees it: NUMBA_CACHE_DIR already names our folder
+            digest = _jit.source_digest(root / "piston_vib_core")
+            env["NUMBA_CACHE_DIR"] = str(blocker / "piston_vib" / f"numba-{metadata.version('numba')}-{digest}")
         proc = _run_copy(root, env)
         assert proc.stdout.strip() == "[1.0, 2.0, 3.0]"
         lines = proc.stderr.splitlines()
