@@ -8,7 +8,7 @@ rupture's film fraction take the numpy path.
 
 Why by hand: LAPACK's banded Cholesky through scipy (`pbsv`) takes longer on its own than this kernel's whole
 call, and the numpy solver around it adds the band's assembly and masking: 104-121 us for `pbsv` alone, 253-338
-us a numpy call, 52-66 us a compiled one; in the latest run 0.17 of the numpy call's time
+us a numpy call, 52-66 us a compiled one, 0.16-0.21 of the numpy call's time in the same run
 (`bench/secondary_throughput.py`'s film_call_us, lu2018, 17 x 25 nodes per pad, bandwidth 9; the compiled band
 leaves the fixed nodes out, bandwidth 8).
 """

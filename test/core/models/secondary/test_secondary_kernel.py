@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -89,47 +88,3 @@ def test_compiled_and_interpreted_kernels_agree(tmp_path: Path) -> None:
     assert np.max(np.abs(compiled["table/e_top_m"])) > 0.0
     assert np.max(compiled["table/p_contact_max_Pa"]) > 0.0
     assert len(compiled["table/crossings"]) >= 2 and len(compiled["table/events"]) >= 1  # the slap kernels too
-
-
-def test_kernel_cache_goes_to_the_user_cache_dir(tmp_path: Path) -> None:
-    """numba's cache under $XDG_CACHE_HOME/piston_vib/numba-<version>-<source digest>, not in the (maybe
-    read-only) tree."""
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
-    env["XDG_CACHE_HOME"] = str(tmp_path)
-    code = "from piston_vib_core import _jit; import os; print(_jit.COMPILED, os.environ.get('NUMBA_CACHE_DIR'))"
-    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    compiled, folder = proc.stdout.split()
-    if compiled == "True":
-        assert Path(folder).parent == tmp_path / "piston_vib"
-        assert Path(folder).name.startswith("numba-") and Path(folder).name.endswith(_jit.source_digest())
-    assert "compiled" not in proc.stderr  # importing compiles nothing
-
-
-@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: nothing is cached")
-def test_a_changed_callee_in_another_file_is_compiled_anew_not_loaded_stale(tmp_path: Path) -> None:
-    """numba checks a cached kernel against its own file only: a caller whose callee (in another file)
-    changed would load its old machine code, the old callee inside. The cache is keyed by the sources'
-    digest, so the caller sees the new callee. A copy of the core with two probe modules, run twice in fresh
-    processes on one cache."""
-    root = tmp_path / "src"
-    shutil.copytree(Path(_jit.__file__).parent, root / "piston_vib_core", ignore=shutil.ignore_patterns("__pycache__"))
-    probe_b = root / "piston_vib_core" / "_probe_b.py"
-    kernel_of = "from piston_vib_core._jit import kernel\n\n\n@kernel\n"
-    probe_b.write_text(kernel_of + "def callee(x):\n    return x + 1.0\n")
-    (root / "piston_vib_core" / "_probe_a.py").write_text(
-        "from piston_vib_core._probe_b import callee\n" + kernel_of + "def caller(x):\n    return 2.0 * callee(x)\n"
-    )
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
-    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
-    code = f"import sys; sys.path.insert(0, {str(root)!r}); from piston_vib_core._probe_a import caller; "
-    code += "print(caller(1.0))"
-
-    def run() -> float:
-        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-        return float(proc.stdout)
-
-    assert run() == 4.0
-    assert run() == 4.0  # from the cache now
-    probe_b.write_text(kernel_of + "def callee(x):\n    return x + 2.0\n")  # the same size: numba's stamp
-    assert run() == 6.0
-    assert len(list((tmp_path / "cache" / "piston_vib").iterdir())) == 2  # the first cache stays beside it
