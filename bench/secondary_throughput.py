@@ -8,7 +8,8 @@ pressure of the project's single-zone model at 3000 rpm full load, sampled every
   timed on its own line, and is timed on the samples), `direct`, `direct` on the elastic skirt
   (`skirt_compliance: winkler`, 3 mm of aluminium) and `direct` with jfo cavitation (flooded), its film
   fraction solved with the pressure (`jfo_scheme: mass_conserving`) and advanced explicitly;
-- `step()` per 18 deg sample, the live node's path at 1 kHz and 3000 rpm (table film);
+- `step()` per 18 deg sample, the live node's path at 1 kHz and 3000 rpm (table film), and the part of it
+  spent in the compiled step loop;
 - one direct film call on lu2018, compiled and numpy, beside LAPACK's banded Cholesky alone;
 - a table save of one new node into a cache file of 175 840 nodes: merged as arrays (what a save does)
   against rebuilt from every value (a file that does not read back);
@@ -28,7 +29,7 @@ Ends with: RESULT table_ksps=... direct_ksps=... step_18deg_us=... lu2018_period
 warm_start_s=... table_ksps_wall=... squeeze_ksps=... direct_winkler_ksps=... direct_jfo_ksps=...
 direct_jfo_explicit_ksps=... film_call_us=... film_call_numpy_us=... table_save_ms=... table_save_full_ms=...
 node_fill_ms=... node_fill_numpy_ms=... step_1khz_us=... step_1khz_track_each_us=... process_4_us=...
-process_16_us=... process_64_us=... (CPU-second rates;
+process_16_us=... process_64_us=... step_loop_us=... (CPU-second rates;
 lu2018_periodic_s and the starts in wall seconds)
 """
 
@@ -47,11 +48,13 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import piston_vib_core as pv
 from piston_vib_core import _jit
+from piston_vib_core.models.secondary import integrator as secondary_integrator
 from piston_vib_core.models.secondary import stream as secondary_stream
 from piston_vib_core.models.secondary.presets import moto_127cc_params, moto_127cc_pressure_model
 from piston_vib_core.models.secondary.stream import SecondaryStream
@@ -158,6 +161,28 @@ def live_input(n: int) -> dict[str, np.ndarray]:
     return {"t": t, "theta": theta, "torque": 10.0 + 5.0 * np.sin(theta), "omega": np.full(n, omega)}
 
 
+def step_loop_us(stream: SecondaryStream, live: dict[str, np.ndarray]) -> float:
+    """CPU us per sample inside the compiled step loop (`integrator.run_points`, timed around each of its
+    calls) while `stream.step` runs the samples: the part of `step()` the loop alone takes."""
+    inner = secondary_integrator.run_points
+    spent = [0.0]
+
+    def timed_loop(*args: Any) -> int:
+        t0 = time.process_time()
+        ask = inner(*args)
+        spent[0] += time.process_time() - t0
+        return int(ask)
+
+    secondary_integrator.run_points = timed_loop  # type: ignore[assignment]
+    try:
+        for i in range(live["t"].size):
+            stream.step(float(live["t"][i]), float(live["theta"][i]), 0.0, float(live["omega"][i]),
+                        float(live["pressure"][i]))  # fmt: skip
+    finally:
+        secondary_integrator.run_points = inner
+    return spent[0] / live["t"].size * 1e6
+
+
 def live_path_us(cache: str, n: int) -> dict[str, float]:
     """CPU us per sample of that input: `step()` as it runs (the cycle tracker fed TRACK_EVERY_SAMPLES at a
     time) and tracking each sample alone (TRACK_EVERY_SAMPLES = 1, the baseline), then `process` in chunks of
@@ -252,6 +277,7 @@ def main() -> None:
         sq.reset()
         sq_cpu, sq_wall, _ = timed(lambda: run(sq, s))
         st = SecondaryStream(p_table, cache_dir=cache)
+        st.warm_up()  # the live path's kernels compiled or loaded before the timing, as the node does
         m = live["t"].size
 
         def steps() -> None:
@@ -292,6 +318,8 @@ def main() -> None:
             for line in buf.getvalue().splitlines():
                 if "(" in line and "/" in line:
                     print("   ", line.strip()[:150])
+        loop_us = step_loop_us(SecondaryStream(p_table, cache_dir=cache), live)
+        print(f"  of step(), the compiled step loop alone: {loop_us:.1f} us/sample CPU")
         k_us, np_us, lapack_us = film_call_us(200 if args.quick else 2000)
         print(f"  a film call (lu2018, stage 1): compiled {k_us:.1f} us, numpy {np_us:.1f} us; LAPACK pbsv alone "
               f"(3 right-hand sides) {lapack_us:.1f} us (CPU)")  # fmt: skip
@@ -323,7 +351,7 @@ def main() -> None:
             f"film_call_numpy_us={np_us:.1f} table_save_ms={save_ms:.0f} table_save_full_ms={save_full_ms:.0f} "
             f"node_fill_ms={fill_ms:.3f} node_fill_numpy_ms={fill_numpy_ms:.3f} step_1khz_us={lp['step']:.0f} "
             f"step_1khz_track_each_us={lp['step_track_each']:.0f} process_4_us={lp['process_4']:.0f} "
-            f"process_16_us={lp['process_16']:.0f} process_64_us={lp['process_64']:.0f}"
+            f"process_16_us={lp['process_16']:.0f} process_64_us={lp['process_64']:.0f} step_loop_us={loop_us:.1f}"
         )
     finally:
         shutil.rmtree(cache, ignore_errors=True)

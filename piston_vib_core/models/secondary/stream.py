@@ -295,9 +295,9 @@ class SecondaryStream:
 
     def warm_up(self) -> None:
         """Compile the live path's kernels now (numba compiles at a kernel's first call; a load from the
-        cache once compiled): the table film's node fill solve, two samples from rest through `step`, then
-        `reset`. A node calls it before it subscribes, so that its first sample, and a stop signal, never
-        wait for the compiler."""
+        cache once compiled): the table film's node fill solve, two samples from rest through `step` and the
+        cycle tracker (which `step` feeds only every TRACK_EVERY_SAMPLES), then `reset`. A node calls it
+        before it subscribes, so that no sample, and no stop signal, waits for the compiler."""
         warm_film = getattr(self.film, "warm_up", None)  # the table's node fills
         if warm_film is not None:
             warm_film()
@@ -305,6 +305,7 @@ class SecondaryStream:
         dt = 1e-4
         self.step(0.0, 0.0, 0.0, omega)
         self.step(dt, omega * dt, 0.0, omega)
+        self.track_pending()
         self.reset()
 
     def step(

@@ -6,6 +6,10 @@ docs/secondary.md sections 6 and 7.
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -232,3 +236,34 @@ def test_tightening_the_tolerances_tenfold_moves_cycle_outputs_by_less_than_one_
     for key in ("e_top_m", "e_bottom_m"):
         assert np.abs(xa[key] - xb[key]).max() < 0.01 * c
     assert xb["integrator_steps"].sum() > 1.5 * xa["integrator_steps"].sum()
+
+
+WARM_THEN_STEP = r"""
+import math, sys
+from piston_vib_core.models.secondary.presets import moto_127cc_params
+from piston_vib_core.models.secondary.stream import TRACK_EVERY_SAMPLES, SecondaryStream
+st = SecondaryStream(moto_127cc_params(film_solver="table"), cache_dir=sys.argv[1])
+st.warm_up()
+assert st.last_time_s is None and st.pop_events() == [] and st.pop_cycle_summaries() == []
+print("WARMED", file=sys.stderr, flush=True)
+w = 2.0 * math.pi * 3000.0 / 60.0
+for i in range(3 * TRACK_EVERY_SAMPLES):  # 18 deg a sample: the tracker fed three times
+    st.step(i * 1e-3, -math.pi + w * i * 1e-3, 0.0, w)
+st.pop_events()
+print("STEPPED", file=sys.stderr, flush=True)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _jit.COMPILED, reason="numba is not installed: nothing compiles")
+def test_after_warm_up_no_live_sample_waits_for_the_compiler(tmp_path: Path) -> None:
+    """On an empty kernel cache, `warm_up` compiles every kernel of the live path, the cycle tracker's too
+    (step() feeds it only every TRACK_EVERY_SAMPLES): the samples after it compile nothing."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", _jit.NO_JIT_ENV)}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+    proc = subprocess.run([sys.executable, "-c", WARM_THEN_STEP, str(tmp_path / "tables")], env=env,
+                          capture_output=True, text=True, check=True, timeout=600)  # fmt: skip
+    before, _, after = proc.stderr.partition("WARMED")
+    assert "compiled the kernel run_points" in before  # the cache was empty: warm_up compiled
+    assert "STEPPED" in after
+    assert "compiled the kernel" not in after, after
